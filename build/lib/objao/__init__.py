@@ -1,0 +1,20 @@
+"""objao: per-vertex ambient occlusion for static and animated triangle meshes.
+
+>>> import objao, trimesh
+>>> mesh = trimesh.creation.icosphere()
+>>> ao = objao.ambient_occlusion(mesh, method="exact")   # (V,) float32, 1 = open
+"""
+from .api import DEFAULT_METHOD, METHODS, ambient_occlusion
+from .errors import (BackendUnavailableError, InvalidMeshError, InvalidOptionError,
+                     MeshFileError, ObjaoError)
+from .geometry import vertex_normals
+from .io import load_mesh, read_ao, save_ao
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ambient_occlusion", "METHODS", "DEFAULT_METHOD", "vertex_normals",
+    "load_mesh", "save_ao", "read_ao",
+    "ObjaoError", "InvalidMeshError", "InvalidOptionError", "MeshFileError",
+    "BackendUnavailableError", "__version__",
+]

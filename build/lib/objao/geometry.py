@@ -1,0 +1,214 @@
+"""Validation of user input and the per-element data that every method needs.
+
+Nothing here imports numba or the rest of objao: these are plain numpy
+functions that take ``(V, 3)`` vertices and ``(F, 3)`` faces and return arrays.
+Vertex order is never changed.
+"""
+import numpy as np
+
+from .errors import InvalidMeshError
+
+__all__ = [
+    "as_vertices_faces",
+    "validate_vertices",
+    "validate_faces",
+    "validate_normals",
+    "face_normals_areas",
+    "vertex_normals",
+    "bounding_diagonal",
+]
+
+
+def _describe(x):
+    return f"array of shape {np.shape(x)} and dtype {getattr(x, 'dtype', type(x).__name__)}"
+
+
+def validate_vertices(vertices, name="vertices"):
+    """Return ``vertices`` as a C-contiguous float64 ``(V, 3)`` array.
+
+    Raises
+    ------
+    InvalidMeshError
+        If the array is not ``(V, 3)`` numeric, is empty, or holds NaN or inf.
+    """
+    try:
+        arr = np.asarray(vertices)
+    except Exception as exc:  # ragged lists and the like
+        raise InvalidMeshError(f"{name} could not be read as an array: {exc}") from None
+    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.floating)
+                                   or np.issubdtype(arr.dtype, np.integer)):
+        raise InvalidMeshError(f"{name} must be a numeric (V, 3) array, got {_describe(arr)}")
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise InvalidMeshError(f"{name} must have shape (V, 3), got shape {arr.shape}")
+    if arr.shape[0] == 0:
+        raise InvalidMeshError(f"{name} is empty: the mesh has no vertices")
+    arr = np.ascontiguousarray(arr, dtype=np.float64)
+    bad = ~np.isfinite(arr).all(axis=1)
+    if bad.any():
+        idx = np.flatnonzero(bad)
+        raise InvalidMeshError(
+            f"{name} contain NaN or inf coordinates at {idx.size} vertices "
+            f"(first at index {idx[0]}: {arr[idx[0]].tolist()})")
+    return arr
+
+
+def validate_faces(faces, vertex_count, name="faces"):
+    """Return ``faces`` as a C-contiguous int64 ``(F, 3)`` array of valid indices.
+
+    Raises
+    ------
+    InvalidMeshError
+        If the array is not ``(F, 3)`` of integers, is empty, or refers to a
+        vertex that does not exist.
+    """
+    if faces is None:
+        raise InvalidMeshError(f"{name} are missing: pass faces with a (V, 3) vertex array")
+    try:
+        arr = np.asarray(faces)
+    except Exception as exc:
+        raise InvalidMeshError(f"{name} could not be read as an array: {exc}") from None
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise InvalidMeshError(
+            f"{name} must have shape (F, 3) (triangles only), got shape {arr.shape}")
+    if arr.shape[0] == 0:
+        raise InvalidMeshError(f"{name} is empty: the mesh has no triangles")
+    if np.issubdtype(arr.dtype, np.floating):
+        if not np.isfinite(arr).all() or (arr != np.round(arr)).any():
+            raise InvalidMeshError(f"{name} must hold integer vertex indices, got non-integer values")
+    elif not np.issubdtype(arr.dtype, np.integer):
+        raise InvalidMeshError(f"{name} must hold integer vertex indices, got {_describe(arr)}")
+    arr = np.ascontiguousarray(arr, dtype=np.int64)
+    lo, hi = int(arr.min()), int(arr.max())
+    if lo < 0:
+        raise InvalidMeshError(f"{name} hold a negative vertex index ({lo})")
+    if hi >= vertex_count:
+        raise InvalidMeshError(
+            f"{name} refer to vertex {hi}, out of range for {vertex_count} vertices")
+    return arr
+
+
+def as_vertices_faces(mesh, faces=None):
+    """Split a trimesh-like object or a vertex array into checked arrays.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh or (V, 3) array_like
+        Anything with ``.vertices`` and ``.faces`` attributes, or vertex
+        positions (then ``faces`` is required).
+    faces : (F, 3) array_like of int, optional
+        Triangles, when ``mesh`` is a vertex array.
+
+    Returns
+    -------
+    vertices : (V, 3) float64
+    faces : (F, 3) int64
+    """
+    if hasattr(mesh, "vertices") and hasattr(mesh, "faces"):
+        if faces is not None:
+            raise InvalidMeshError("faces given twice: pass either a mesh object or (vertices, faces)")
+        vertices, faces = mesh.vertices, mesh.faces
+    else:
+        vertices = mesh
+    v = validate_vertices(vertices)
+    f = validate_faces(faces, len(v))
+    return v, f
+
+
+def validate_normals(normals, vertex_count):
+    """Return caller-given normals as unit float64 ``(V, 3)``.
+
+    Raises
+    ------
+    InvalidMeshError
+        On a wrong shape, NaN or inf, or a zero-length normal.
+    """
+    n = validate_vertices(normals, name="normals")
+    if len(n) != vertex_count:
+        raise InvalidMeshError(
+            f"normals must have one row per vertex: got {len(n)} rows for {vertex_count} vertices")
+    length = np.linalg.norm(n, axis=1)
+    if (length <= 1e-30).any():
+        raise InvalidMeshError(
+            f"normals has zero-length vectors (first at vertex {int(np.argmax(length <= 1e-30))})")
+    return n / length[:, None]
+
+
+def face_normals_areas(vertices, faces):
+    """Unit face normals (zero for degenerate faces) and face areas.
+
+    Returns
+    -------
+    normals : (F, 3) float64
+    areas : (F,) float64
+    """
+    tri = vertices[faces]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    double_area = np.linalg.norm(cross, axis=1)
+    normals = np.zeros_like(cross)
+    ok = double_area > 0
+    normals[ok] = cross[ok] / double_area[ok, None]
+    return normals, 0.5 * double_area
+
+
+def _corner_angles(vertices, faces):
+    tri = vertices[faces]
+    angles = np.zeros(faces.shape, dtype=np.float64)
+    for k in range(3):
+        u = tri[:, (k + 1) % 3] - tri[:, k]
+        w = tri[:, (k + 2) % 3] - tri[:, k]
+        # atan2 of |u x w| and u.w is accurate for needle triangles, unlike arccos
+        angles[:, k] = np.arctan2(np.linalg.norm(np.cross(u, w), axis=1),
+                                  np.einsum("ij,ij->i", u, w))
+    return angles
+
+
+def vertex_normals(vertices, faces, weighting="angle"):
+    """Unit vertex normals, in vertex order.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float
+    faces : (F, 3) int
+    weighting : {"angle", "area"}
+        ``"angle"`` weights each face normal by its corner angle at the vertex
+        (Thuermer and Wuethrich), as trimesh's ``vertex_normals`` does and as the
+        shared reference AO was made; ``"area"`` weights by face area.
+
+    Returns
+    -------
+    (V, 3) float64
+        Unit normals. A vertex that no face uses, or whose face normals cancel,
+        gets the area-weighted normal if that exists and +z otherwise, so that
+        every receiver has a defined hemisphere.
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    fn, area = face_normals_areas(vertices, faces)
+    if weighting == "angle":
+        weights = _corner_angles(vertices, faces)
+    elif weighting == "area":
+        weights = np.repeat(area[:, None], 3, axis=1)
+    else:
+        raise InvalidMeshError(f"unknown normal weighting {weighting!r}: use 'angle' or 'area'")
+    summed = np.zeros_like(vertices)
+    for k in range(3):
+        np.add.at(summed, faces[:, k], fn * weights[:, k, None])
+    length = np.linalg.norm(summed, axis=1)
+    weak = length <= 1e-12 * max(1.0, float(length.max(initial=0.0)))
+    if weak.any() and weighting == "angle":
+        fallback = vertex_normals(vertices, faces, weighting="area")
+        summed[weak] = fallback[weak]
+        length[weak] = 1.0
+    summed[length <= 0] = (0.0, 0.0, 1.0)
+    length[length <= 0] = 1.0
+    out = summed / length[:, None]
+    still_bad = ~np.isfinite(out).all(axis=1) | (np.abs(np.linalg.norm(out, axis=1) - 1) > 1e-6)
+    out[still_bad] = (0.0, 0.0, 1.0)
+    return out
+
+
+def bounding_diagonal(vertices):
+    """Length of the axis-aligned bounding box diagonal (1.0 for a single point)."""
+    extent = np.ptp(vertices, axis=0)
+    diag = float(np.linalg.norm(extent))
+    return diag if diag > 0 else 1.0

@@ -1,0 +1,186 @@
+"""Command line: ``objao bake | demo | bench``.
+
+Errors end the program with one readable line on stderr and exit status 2,
+never a traceback; outputs are written atomically, so a failed run leaves no
+half-written file.
+"""
+import argparse
+import os
+import sys
+import time
+
+from . import __version__
+from .api import DEFAULT_METHOD, METHODS, ambient_occlusion
+from .errors import ObjaoError
+from .io import AO_FORMATS, load_mesh, save_ao
+
+__all__ = ["main"]
+
+DEFAULT_SCENE = "default_scene.ply"
+
+
+class _CliError(Exception):
+    pass
+
+
+def _default_scene_path():
+    # the project's data/ folder is installed as the package objao.data
+    try:
+        from importlib.resources import files
+
+        p = files("objao.data") / DEFAULT_SCENE
+        if p.is_file():
+            return str(p)
+    except (ImportError, ModuleNotFoundError, TypeError):
+        pass
+    p = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data",
+                                      DEFAULT_SCENE))
+    if os.path.exists(p):
+        return p
+    raise _CliError(f"the bundled scene {DEFAULT_SCENE} is missing from the installation")
+
+
+def _progress_bar(total, enabled, desc):
+    if not enabled:
+        return None, None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=desc, unit="vtx", unit_scale=True, leave=False,
+               disable=None if enabled == "auto" else False)
+    return bar, bar.update
+
+
+def _positive_int(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return v
+
+
+def _add_ao_options(p):
+    p.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD,
+                   help=f"how AO is computed (default {DEFAULT_METHOD})")
+    p.add_argument("--rays", type=_positive_int, default=64, help="rays per vertex for raytrace")
+    p.add_argument("--seed", type=int, default=0, help="seed of the ray directions")
+    p.add_argument("--max-distance", type=float, default=None,
+                   help="ignore occluders farther than this (mesh units)")
+    p.add_argument("--falloff", choices=("step", "quadratic"), default="step",
+                   help="weighting inside --max-distance")
+    p.add_argument("--normals", choices=("angle", "area"), default="angle",
+                   help="vertex normal weighting")
+
+
+def _compute(mesh, args, progress):
+    from .geometry import as_vertices_faces, vertex_normals
+
+    v, f = as_vertices_faces(mesh)
+    bar, update = _progress_bar(len(v), progress, f"AO ({args.method})")
+    t0 = time.perf_counter()
+    try:
+        ao = ambient_occlusion(mesh, method=args.method, rays=args.rays, seed=args.seed,
+                               max_distance=args.max_distance, falloff=args.falloff,
+                               normals=vertex_normals(v, f, args.normals), progress=update)
+    finally:
+        if bar is not None:
+            bar.close()
+    return ao, time.perf_counter() - t0
+
+
+def _picture(path, mesh, ao):
+    from .render import Camera, render_image, save_picture, shade
+
+    cam = Camera(azimuth=30, elevation=30)
+    plain = render_image(mesh.vertices, mesh.faces, shade(mesh.vertices, mesh.faces, ao, cam,
+                                                          "diffuse"), cam)
+    aoimg = render_image(mesh.vertices, mesh.faces, ao, cam)
+    tmp = path + ".tmp.png"
+    try:
+        save_picture(tmp, [plain, aoimg], ["plain shading", "ambient occlusion (objao)"])
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+def _cmd_bake(args):
+    ext = os.path.splitext(args.output)[1].lower()
+    if ext not in AO_FORMATS:
+        raise _CliError(f"output {args.output!r} must end in one of {', '.join(AO_FORMATS)}")
+    mesh = load_mesh(args.input)
+    ao, seconds = _compute(mesh, args, "auto" if not args.quiet else False)
+    save_ao(args.output, mesh, ao, colors=not args.no_colors)
+    if args.picture:
+        _picture(args.picture, mesh, ao)
+    if not args.quiet:
+        print(f"{args.input}: {len(mesh.vertices)} vertices, {args.method}, {seconds:.2f} s, "
+              f"mean AO {float(ao.mean()):.3f} -> {args.output}"
+              + (f", {args.picture}" if args.picture else ""))
+    return 0
+
+
+def _cmd_demo(args):
+    os.makedirs(args.output_dir, exist_ok=True)
+    scene = _default_scene_path()
+    mesh = load_mesh(scene)
+    ao, seconds = _compute(mesh, args, "auto")
+    ply = os.path.join(args.output_dir, "default_scene_ao.ply")
+    png = os.path.join(args.output_dir, "default_scene_ao.png")
+    save_ao(ply, mesh, ao)
+    _picture(png, mesh, ao)
+    print(f"baked the bundled scene ({len(mesh.vertices)} vertices, {len(mesh.faces)} triangles) "
+          f"with {args.method} in {seconds:.2f} s; mean AO {float(ao.mean()):.3f}")
+    print(f"wrote {ply} (AO as 'quality' and 'ao' vertex properties, grey vertex colours)")
+    print(f"wrote {png} (plain shading beside AO shading)")
+    return 0
+
+
+def _cmd_bench(args):
+    from .bench import run_from_args
+
+    return run_from_args(args)
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog="objao", description="Per-vertex ambient occlusion for triangle meshes.")
+    parser.add_argument("--version", action="version", version=f"objao {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    bake = sub.add_parser("bake", help="compute AO for a mesh file and write it out")
+    bake.add_argument("input", help="mesh file (any format trimesh reads)")
+    bake.add_argument("-o", "--output", required=True,
+                      help="output: .ply (quality/ao), .glb (_AO, COLOR_0) or .npy")
+    _add_ao_options(bake)
+    bake.add_argument("--picture", help="also write a PNG of the mesh shaded by AO")
+    bake.add_argument("--no-colors", action="store_true", help="do not write grey vertex colours")
+    bake.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
+    bake.set_defaults(run=_cmd_bake)
+
+    demo = sub.add_parser("demo", help="bake the bundled default scene, write PLY and PNG")
+    demo.add_argument("-o", "--output-dir", default="objao-demo", help="folder for the results")
+    _add_ao_options(demo)
+    demo.set_defaults(run=_cmd_demo)
+
+    from .bench import add_arguments
+
+    bench = sub.add_parser("bench", help="accuracy-vs-time benchmark, table and CSV")
+    add_arguments(bench)
+    bench.set_defaults(run=_cmd_bench)
+    return parser
+
+
+def main(argv=None):
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.run(args)
+    except KeyboardInterrupt:
+        print("objao: interrupted", file=sys.stderr)
+        return 130
+    except (_CliError, ObjaoError, ValueError, TypeError, OSError, ImportError) as exc:
+        print(f"objao: error: {exc}", file=sys.stderr)
+        return 2

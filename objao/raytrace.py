@@ -1,0 +1,248 @@
+"""Monte Carlo ambient occlusion with Embree: a user-facing method and the reference.
+
+Directions are a stratified cosine-weighted set per receiver: the ``k``-point
+Hammersley set shifted by a per-receiver Cranley-Patterson rotation (seeded,
+independent of chunking and thread count), mapped to the hemisphere around the
+receiver's normal. Rays are generated in compiled code in chunks and traced by
+Embree (through embreex) on several threads: embreex releases the GIL while it
+traces, and the ray generation runs without the GIL too.
+
+embreex is imported softly, as trimesh does: objao imports without it, and the
+ray mode raises :class:`~objao.errors.BackendUnavailableError` saying what to
+install.
+"""
+import math
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from ._numba import jit_serial
+from .errors import BackendUnavailableError
+from .kernels import FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP
+
+try:  # soft import: the ray mode needs Embree, nothing else does
+    from embreex import rtcore_scene as _rtcs
+    from embreex.mesh_construction import TriangleMesh as _EmbreeTriangleMesh
+    HAS_EMBREE = True
+except Exception as _exc:  # pragma: no cover - depends on the install
+    _rtcs = None
+    _EmbreeTriangleMesh = None
+    HAS_EMBREE = False
+    _EMBREE_ERROR = str(_exc)
+
+__all__ = ["HAS_EMBREE", "EmbreeOccluder", "raytraced_accessibility",
+           "hemisphere_directions", "require_embree"]
+
+# rays per batch handed to one Embree call (bounded memory, good throughput)
+_RAYS_PER_BATCH = 1 << 17
+
+
+def require_embree():
+    """Raise a clear error when Embree (embreex) is not importable."""
+    if not HAS_EMBREE:
+        raise BackendUnavailableError(
+            "the 'raytrace' method needs Embree through the 'embreex' package, which could "
+            f"not be imported ({_EMBREE_ERROR}); install it with: pip install embreex")
+
+
+@jit_serial
+def _splitmix64(x):
+    x = (x + np.uint64(0x9E3779B97F4A7C15))
+    z = x
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+@jit_serial
+def _unit_from_bits(z):
+    # top 53 bits to a float in [0, 1)
+    return float(z >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@jit_serial
+def _radical_inverse_base2(i):
+    result = 0.0
+    f = 0.5
+    while i > 0:
+        if i & 1:
+            result += f
+        i >>= 1
+        f *= 0.5
+    return result
+
+
+@jit_serial
+def _orthonormal_basis(nx, ny, nz):
+    # Duff et al. 2017: a branch-light basis that is continuous except at nz = 0
+    sign = 1.0 if nz >= 0.0 else -1.0
+    a = -1.0 / (sign + nz)
+    b = nx * ny * a
+    tx, ty, tz = 1.0 + sign * nx * nx * a, sign * b, -sign * nx
+    bx, by, bz = b, sign + ny * ny * a, -ny
+    return tx, ty, tz, bx, by, bz
+
+
+@jit_serial(nogil=True)
+def _fill_rays(points, normals, first, count, rays, seed, offset, org, dirs):
+    """Write ``count * rays`` rays for receivers ``first .. first+count-1``."""
+    seed64 = np.uint64(seed)
+    for r in range(count):
+        v = first + r
+        nx, ny, nz = normals[v, 0], normals[v, 1], normals[v, 2]
+        tx, ty, tz, bx, by, bz = _orthonormal_basis(nx, ny, nz)
+        h = _splitmix64(seed64 * np.uint64(0x100000001B3) ^ np.uint64(v))
+        shift_u = _unit_from_bits(h)
+        shift_v = _unit_from_bits(_splitmix64(h))
+        ox = points[v, 0] + offset * nx
+        oy = points[v, 1] + offset * ny
+        oz = points[v, 2] + offset * nz
+        for k in range(rays):
+            u = (k + 0.5) / rays + shift_u
+            w = _radical_inverse_base2(k) + shift_v
+            u -= math.floor(u)
+            w -= math.floor(w)
+            # Malley's method: uniform on the disc, lifted to the hemisphere
+            rad = math.sqrt(u)
+            phi = 2.0 * math.pi * w
+            lx = rad * math.cos(phi)
+            ly = rad * math.sin(phi)
+            lz = math.sqrt(max(0.0, 1.0 - u))
+            i = r * rays + k
+            org[i, 0] = ox
+            org[i, 1] = oy
+            org[i, 2] = oz
+            dirs[i, 0] = lx * tx + ly * bx + lz * nx
+            dirs[i, 1] = lx * ty + ly * by + lz * ny
+            dirs[i, 2] = lx * tz + ly * bz + lz * nz
+
+
+@jit_serial(nogil=True)
+def _accumulate_hits(hit_value, count, rays, max_distance, falloff_mode, by_distance, out, first):
+    for r in range(count):
+        occluded = 0.0
+        for k in range(rays):
+            x = hit_value[r * rays + k]
+            if by_distance:
+                if x < max_distance:
+                    q = x / max_distance
+                    occluded += 1.0 - q * q if falloff_mode == 2 else 1.0
+            elif x >= 0:
+                # embreex's occlusion query: 0 for a hit, -1 for a miss
+                occluded += 1.0
+        out[first + r] = 1.0 - occluded / rays
+
+
+def hemisphere_directions(normals, rays, seed=0):
+    """The ray directions the ray mode uses, as a ``(V, rays, 3)`` array.
+
+    Meant for tests and inspection; the tracer itself generates them in
+    chunks without this temporary.
+    """
+    normals = np.ascontiguousarray(normals, dtype=np.float64)
+    n = len(normals)
+    org = np.empty((n * rays, 3), np.float32)
+    dirs = np.empty((n * rays, 3), np.float32)
+    _fill_rays(np.zeros_like(normals), normals, 0, n, rays, seed, 0.0, org, dirs)
+    return dirs.reshape(n, rays, 3)
+
+
+class EmbreeOccluder:
+    """An Embree scene of triangles that answers occlusion rays.
+
+    Parameters
+    ----------
+    triangles : (F, 3, 3) float
+        Occluder triangles (both sides block rays).
+    """
+
+    def __init__(self, triangles):
+        require_embree()
+        self._triangles = np.ascontiguousarray(triangles, dtype=np.float32)
+        self._scene = _rtcs.EmbreeScene()
+        self._mesh = _EmbreeTriangleMesh(self._scene, self._triangles)
+
+    def occluded(self, origins, directions, max_distance=None):
+        """0 where a ray hits something (within ``max_distance``), -1 where it escapes."""
+        if max_distance is None:
+            return self._scene.run(origins, directions, query="OCCLUDED")
+        dists = np.full(len(origins), max_distance, dtype=np.float32)
+        return self._scene.run(origins, directions, dists=dists, query="OCCLUDED")
+
+    def hit_distance(self, origins, directions):
+        """Distance to the first hit along each ray (about 1e37 when it escapes)."""
+        return self._scene.run(origins, directions, query="DISTANCE")
+
+
+def raytraced_accessibility(triangles, points, normals, *, rays=64, seed=0, offset=0.0,
+                            max_distance=None, falloff_mode=FALLOFF_NONE, workers=None,
+                            progress=None):
+    """Cosine-weighted Monte Carlo accessibility per receiver.
+
+    Parameters
+    ----------
+    triangles : (F, 3, 3) float
+        Occluders.
+    points, normals : (V, 3) float
+        Receivers and their unit normals.
+    rays : int
+        Rays per receiver.
+    seed : int
+        Seed of the per-receiver rotations; the result is a pure function of it.
+    offset : float
+        Receivers are pushed out by this distance along their normal.
+    max_distance : float or None
+        Hits beyond it do not count.
+    falloff_mode : int
+        ``FALLOFF_STEP`` or ``FALLOFF_QUADRATIC`` with ``max_distance``.
+    workers : int, optional
+        Threads tracing at once (default: the number of CPUs).
+    progress : callable, optional
+        Called with the number of receivers finished after each batch.
+
+    Returns
+    -------
+    (V,) float64
+        Fraction of the cosine-weighted rays that escape (1 = open).
+    """
+    occ = EmbreeOccluder(triangles)
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    normals = np.ascontiguousarray(normals, dtype=np.float64)
+    n = len(points)
+    out = np.empty(n, dtype=np.float64)
+    if n == 0:
+        return out
+    if max_distance is None:
+        falloff_mode = FALLOFF_NONE
+    by_distance = falloff_mode == FALLOFF_QUADRATIC
+    limit = float(max_distance) if max_distance is not None else math.inf
+    per_batch = max(1, _RAYS_PER_BATCH // rays)
+    starts = list(range(0, n, per_batch))
+    workers = workers or os.cpu_count() or 1
+
+    def trace(first):
+        count = min(per_batch, n - first)
+        org = np.empty((count * rays, 3), np.float32)
+        dirs = np.empty((count * rays, 3), np.float32)
+        _fill_rays(points, normals, first, count, rays, seed, offset, org, dirs)
+        if by_distance:
+            hits = occ.hit_distance(org, dirs).astype(np.float64)
+        elif falloff_mode == FALLOFF_STEP:
+            hits = occ.occluded(org, dirs, max_distance=limit)
+        else:
+            hits = occ.occluded(org, dirs)
+        _accumulate_hits(hits, count, rays, limit, falloff_mode, by_distance, out, first)
+        return count
+
+    if workers == 1 or len(starts) == 1:
+        for s in starts:
+            done = trace(s)
+            if progress is not None:
+                progress(done)
+    else:
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            for done in pool.map(trace, starts):
+                if progress is not None:
+                    progress(done)
+    return out

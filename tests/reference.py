@@ -1,0 +1,55 @@
+"""Slow, obvious reference implementations that the fast kernels are checked against."""
+import numpy as np
+
+
+def triangle_form_factor_quadrature(p, n, tri, m=300):
+    """Form factor of a triangle at point ``p`` with normal ``n`` by direct quadrature.
+
+    The integrand ``max(cos_r, 0) max(cos_e, 0) / (pi r^2)`` over the triangle's
+    area, evaluated at the centroids of an ``m x m`` split into congruent
+    sub-triangles. The ``max`` clips to the receiver's hemisphere and to the
+    triangle's front side by itself, so nothing here shares code or ideas with
+    the edge formula.
+    """
+    a, b, c = (np.asarray(x, float) for x in tri)
+    normal = np.cross(b - a, c - a)
+    area = 0.5 * np.linalg.norm(normal)
+    normal = normal / (2 * area)
+    i, j = np.meshgrid(np.arange(m), np.arange(m), indexing="ij")
+    keep = i + j <= m - 1
+    up = np.column_stack([(i[keep] + 1 / 3), (j[keep] + 1 / 3)]) / m
+    keep2 = i + j <= m - 2
+    down = np.column_stack([(i[keep2] + 2 / 3), (j[keep2] + 2 / 3)]) / m
+    uv = np.vstack([up, down])
+    pts = a + uv[:, :1] * (b - a) + uv[:, 1:] * (c - a)
+    d = pts - p
+    r2 = np.einsum("ij,ij->i", d, d)
+    r = np.sqrt(r2)
+    cos_r = np.maximum(d @ n / r, 0)
+    cos_e = np.maximum(-(d @ normal) / r, 0)
+    return float(np.sum(cos_r * cos_e / (np.pi * r2)) * area / m**2)
+
+
+def exact_sum_loop(triangles, points, normals, kernel):
+    """Per-receiver sum over triangles with a plain double loop over a serial kernel."""
+    out = np.zeros(len(points))
+    poly = np.empty((4, 3))
+    for r in range(len(points)):
+        for t in range(len(triangles)):
+            f, _ = kernel(triangles[t] - points[r], *normals[r], poly)
+            out[r] += f
+    return out
+
+
+def cosine_monte_carlo(p, n, hit, rays=200000, seed=1):
+    """Plain random cosine-weighted estimate of occlusion with a caller's hit test."""
+    rng = np.random.default_rng(seed)
+    u = rng.random((rays, 2))
+    r, phi = np.sqrt(u[:, 0]), 2 * np.pi * u[:, 1]
+    local = np.column_stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(1 - u[:, 0])])
+    helper = np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 else np.array([0, 1.0, 0])
+    t = np.cross(n, helper)
+    t /= np.linalg.norm(t)
+    b = np.cross(n, t)
+    w = local[:, :1] * t + local[:, 1:2] * b + local[:, 2:] * n
+    return float(np.mean(hit(p, w)))
