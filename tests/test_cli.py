@@ -1,0 +1,64 @@
+"""The command line, run for real (in-process and as a subprocess)."""
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import objao
+from objao.cli import main
+from conftest import DATA
+
+KNIGHT = os.path.join(DATA, "knight.off")
+
+
+def test_bake_ply_and_picture(tmp_path, capsys):
+    out, png = tmp_path / "k.ply", tmp_path / "k.png"
+    assert main(["bake", KNIGHT, "-o", str(out), "--rays", "32", "--picture", str(png)]) == 0
+    ao = objao.read_ao(out)
+    mesh = objao.load_mesh(KNIGHT)
+    np.testing.assert_array_equal(ao, objao.ambient_occlusion(mesh, rays=32))
+    from matplotlib.image import imread
+    img = imread(png)
+    assert img.ndim == 3 and img.shape[1] > img.shape[0]
+    assert "vertices" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("ext", ["glb", "npy"])
+def test_bake_other_formats_exact(tmp_path, ext):
+    out = tmp_path / f"k.{ext}"
+    assert main(["bake", KNIGHT, "-o", str(out), "--method", "exact", "-q"]) == 0
+    np.testing.assert_allclose(objao.read_ao(out),
+                               objao.ambient_occlusion(objao.load_mesh(KNIGHT), method="exact"))
+
+
+@pytest.mark.parametrize("argv,words", [
+    (["bake", "missing.obj", "-o", "x.ply"], "not found"),
+    (["bake", KNIGHT, "-o", "x.stl"], "must end in"),
+    (["bake", KNIGHT, "-o", "x.ply", "--max-distance", "-2"], "max_distance"),
+])
+def test_bake_errors_are_one_line(tmp_path, capsys, argv, words):
+    os.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("objao: error:") and words in err and "\n" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_bad_option_value_exits_nonzero(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["bake", KNIGHT, "-o", "x.ply", "--rays", "0"])
+    assert info.value.code != 0
+    assert "positive integer" in capsys.readouterr().err
+
+
+def test_demo_as_subprocess(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "objao", "demo", "-o", str(tmp_path / "d"),
+                        "--rays", "16"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    ply, png = tmp_path / "d" / "default_scene_ao.ply", tmp_path / "d" / "default_scene_ao.png"
+    ao = objao.read_ao(ply)
+    assert ao.shape == (len(objao.load_mesh(ply).vertices),)
+    assert 0.2 < ao.mean() < 0.95 and ao.min() < 0.3  # the scene has contact shadows
+    assert png.stat().st_size > 20000
