@@ -2,9 +2,9 @@
 
 >>> import objao, trimesh
 >>> mesh = trimesh.creation.icosphere()
->>> ao = objao.ambient_occlusion(mesh, method="exact")   # (V,) float32, 1 = open
+>>> ao = objao.ambient_occlusion(mesh)   # (V,) float32, 1 = open
 """
-from .api import DEFAULT_METHOD, METHODS, ambient_occlusion
+from .api import DEFAULT_METHOD, DEFAULT_OPENING_EPS, METHODS, HierarchicalAO, ambient_occlusion
 from .errors import (BackendUnavailableError, InvalidMeshError, InvalidOptionError,
                      MeshFileError, ObjaoError)
 from .geometry import vertex_normals
@@ -13,7 +13,7 @@ from .io import load_mesh, read_ao, save_ao
 __version__ = "0.1.0"
 
 __all__ = [
-    "ambient_occlusion", "METHODS", "DEFAULT_METHOD", "vertex_normals",
+    "ambient_occlusion", "HierarchicalAO", "METHODS", "DEFAULT_METHOD", "DEFAULT_OPENING_EPS", "vertex_normals",
     "load_mesh", "save_ao", "read_ao",
     "ObjaoError", "InvalidMeshError", "InvalidOptionError", "MeshFileError",
     "BackendUnavailableError", "__version__",

@@ -4,16 +4,25 @@ import numbers
 
 import numpy as np
 
-from .errors import InvalidOptionError
-from .geometry import as_vertices_faces, bounding_diagonal, validate_normals, vertex_normals
+from .errors import InvalidMeshError, InvalidOptionError
+from .geometry import (as_vertices_faces, bounding_diagonal, validate_normals, validate_vertices,
+                       vertex_normals)
 from .kernels import FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP
+from .hierarchy import build_hierarchy, refit
 from .raytrace import raytraced_accessibility, require_embree
-from .solver import exact_occlusion_sum
+from .solver import VIS_CELLS, VIS_SUM, exact_occlusion_sum, hierarchy_occlusion
 
-__all__ = ["ambient_occlusion", "METHODS", "DEFAULT_METHOD", "RECEIVER_OFFSET"]
+__all__ = ["ambient_occlusion", "HierarchicalAO", "METHODS", "DEFAULT_METHOD",
+           "DEFAULT_OPENING_EPS", "VISIBILITY", "RECEIVER_OFFSET"]
 
-METHODS = ("raytrace", "exact")
-DEFAULT_METHOD = "raytrace"
+METHODS = ("hierarchy", "raytrace", "exact")
+DEFAULT_METHOD = "hierarchy"
+# the accuracy knob: a node is used whole when d^2 >= opening_eps * max(A, R^2);
+# larger is more accurate and slower (see the README's accuracy-vs-time table)
+DEFAULT_OPENING_EPS = 4.0
+# "cells": per-receiver saturating hemisphere cells; "sum": single-pass sum;
+# "bunnell": Bunnell's second pass (occluders weighted by their own first-pass AO)
+VISIBILITY = ("cells", "sum", "bunnell")
 # receivers are pushed out by this fraction of the bounding-box diagonal along
 # their normal, as the shared references were made; it keeps a receiver at a
 # concave crease from seeing its own neighbouring faces edge-on
@@ -43,6 +52,7 @@ def _check_distance(name, value, allow_none=True):
 
 def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, rays=64,
                       seed=0, max_distance=None, falloff="step", offset=None,
+                      opening_eps=DEFAULT_OPENING_EPS, visibility=None,
                       workers=None, progress=None):
     """Per-vertex ambient occlusion (accessibility) of a triangle mesh.
 
@@ -53,12 +63,13 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
         is both receiver (its vertices) and occluder (its triangles).
     faces : (F, 3) array_like of int, optional
         Triangles, when ``mesh`` is a vertex array.
-    method : {"raytrace", "exact"}
-        ``"raytrace"``: Monte Carlo with Embree, ``rays`` stratified
-        cosine-weighted rays per vertex. ``"exact"``: the sum over all
-        triangles of the exact form factor, clipped to each receiver's tangent
-        plane, front-facing triangles only, single pass, clamped to [0, 1];
-        it costs O(V F) and counts every layer that a ray would cross.
+    method : {"hierarchy", "raytrace", "exact"}
+        ``"hierarchy"`` (default): a walk of the level-of-detail occluder tree,
+        exact clipped triangles near the receiver and coarse nodes far away,
+        about O(log F) per vertex. ``"raytrace"``: Monte Carlo with Embree,
+        ``rays`` stratified cosine-weighted rays per vertex. ``"exact"``: every
+        triangle's exact form factor, clipped to each receiver's tangent plane,
+        front-facing triangles only; O(V F), the reference for the hierarchy.
     normals : (V, 3) array_like, optional
         Receiver normals. Default: angle-weighted vertex normals, as trimesh
         computes them.
@@ -76,6 +87,17 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
     offset : float, optional
         Receivers are pushed out by this distance along their normals. Default:
         ``1e-4`` times the bounding-box diagonal.
+    opening_eps : float
+        The hierarchy's accuracy knob: a node of area ``A`` and bounding radius
+        ``R`` at distance ``d`` is used whole when ``d^2 >= opening_eps * max(A, R^2)``.
+        Larger is more accurate and slower.
+    visibility : {"cells", "sum", "bunnell"}, optional
+        How occluders combine (``"hierarchy"`` and ``"exact"``). ``"cells"``
+        accumulates them per cell of each receiver's hemisphere, saturating,
+        so that occluders behind occluders are not counted twice (default for
+        ``"hierarchy"``). ``"sum"`` is the single-pass sum of form factors,
+        clamped (default for ``"exact"``, which then counts every layer).
+        ``"bunnell"`` is Bunnell's two-pass correction, for comparison.
     workers : int, optional
         Threads for the ray tracer (default: all CPUs).
     progress : callable, optional
@@ -117,28 +139,161 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
             raise InvalidOptionError(f"offset must be a finite number >= 0, got {offset!r}")
     if workers is not None:
         workers = _check_positive_int("workers", workers)
+    if visibility is None:
+        visibility = "sum" if method == "exact" else "cells"
+    if visibility not in VISIBILITY:
+        raise InvalidOptionError(
+            f"unknown visibility {visibility!r}: use one of {', '.join(VISIBILITY)}")
+    opening_eps = _check_distance("opening_eps", opening_eps, allow_none=False)
     triangles = vertices[faces]
 
+    # checked for every method: a bad value is a mistake whichever method runs
+    rays = _check_positive_int("rays", rays)
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
+        raise InvalidOptionError(f"seed must be an integer >= 0, got {seed!r}")
+
     if method == "raytrace":
-        rays = _check_positive_int("rays", rays)
-        if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-            raise InvalidOptionError(f"seed must be an integer >= 0, got {seed!r}")
         require_embree()
         ao = raytraced_accessibility(triangles, vertices, normals, rays=rays, seed=int(seed),
                                      offset=offset, max_distance=max_distance,
                                      falloff_mode=falloff_mode, workers=workers,
                                      progress=progress)
-    else:
+    elif method == "exact":
         points = vertices + offset * normals
         limit = max_distance if max_distance is not None else 0.0
-        if progress is None:
-            occlusion = exact_occlusion_sum(triangles, points, normals, limit, falloff_mode)
-        else:
+
+        def solve(vis, tri_weight=None):
+            if progress is None:
+                return exact_occlusion_sum(triangles, points, normals, limit, falloff_mode,
+                                           vis, tri_weight=tri_weight)
             occlusion = np.empty(len(points))
             for s in range(0, len(points), _EXACT_CHUNK):
                 e = min(s + _EXACT_CHUNK, len(points))
                 occlusion[s:e] = exact_occlusion_sum(triangles, points[s:e], normals[s:e],
-                                                     limit, falloff_mode)
+                                                     limit, falloff_mode, vis,
+                                                     tri_weight=tri_weight)
                 progress(e - s)
-        ao = 1.0 - occlusion
+            return occlusion
+
+        if visibility == "bunnell":
+            first = np.clip(1.0 - solve(VIS_SUM), 0.0, 1.0)
+            ao = 1.0 - solve(VIS_SUM, first[faces].mean(axis=1))
+        else:
+            ao = 1.0 - solve(VIS_CELLS if visibility == "cells" else VIS_SUM)
+    else:
+        solver = HierarchicalAO(vertices, faces, opening_eps=opening_eps,
+                                visibility=visibility, max_distance=max_distance,
+                                falloff=falloff, offset=offset)
+        ao = solver.solve(normals=normals)
+        if progress is not None:
+            progress(len(vertices))
+        return ao
     return np.clip(ao, 0.0, 1.0).astype(np.float32)
+
+
+class HierarchicalAO:
+    """AO of one mesh topology, solved again for each new set of positions.
+
+    The occluder hierarchy is built once in the constructor; each call of
+    :meth:`solve` refits it to the given positions (O(N)) and walks it.
+
+    Parameters
+    ----------
+    vertices : (V, 3) array_like
+        Rest positions (they also serve as the first frame).
+    faces : (F, 3) array_like of int
+    opening_eps, visibility, max_distance, falloff, offset
+        As for :func:`ambient_occlusion`.
+
+    Examples
+    --------
+    >>> solver = HierarchicalAO(rest_vertices, faces)      # doctest: +SKIP
+    >>> for frame in frames:                               # doctest: +SKIP
+    ...     ao = solver.solve(frame)
+    """
+
+    def __init__(self, vertices, faces, *, opening_eps=DEFAULT_OPENING_EPS, visibility="cells",
+                 max_distance=None, falloff="step", offset=None, zone=0.1):
+        self.vertices, self.faces = as_vertices_faces(vertices, faces)
+        if visibility not in VISIBILITY:
+            raise InvalidOptionError(
+                f"unknown visibility {visibility!r}: use one of {', '.join(VISIBILITY)}")
+        self.opening_eps = _check_distance("opening_eps", opening_eps, allow_none=False)
+        self.visibility = visibility
+        self.max_distance = _check_distance("max_distance", max_distance)
+        if falloff not in _FALLOFFS:
+            raise InvalidOptionError(f"unknown falloff {falloff!r}: use 'step' or 'quadratic'")
+        self.falloff_mode = _FALLOFFS[falloff] if self.max_distance is not None else FALLOFF_NONE
+        self.offset = offset
+        self.zone = float(zone)
+        self.hierarchy = build_hierarchy(self.vertices, self.faces)
+        self._data = None
+        self.last_visits = None
+
+    def solve(self, vertices=None, normals=None):
+        """AO for positions ``vertices`` (default: the rest positions).
+
+        Returns
+        -------
+        (V,) float32
+        """
+        if vertices is None:
+            vertices = self.vertices
+        else:
+            vertices = validate_vertices(vertices)
+            if len(vertices) != len(self.vertices):
+                raise _frame_size_error(len(vertices), len(self.vertices))
+        if normals is None:
+            normals = vertex_normals(vertices, self.faces)
+        else:
+            normals = validate_normals(normals, len(vertices))
+        offset = self.offset
+        if offset is None:
+            offset = RECEIVER_OFFSET * bounding_diagonal(vertices)
+        self._data = refit(self.hierarchy, vertices, self._data)
+        points = vertices + offset * normals
+        h, d = self.hierarchy, self._data
+        limit = self.max_distance if self.max_distance is not None else 0.0
+
+        def walk(vis, node_weight=None, tri_weight=None):
+            occ, visits = hierarchy_occlusion(h, d, points, normals, opening_eps=self.opening_eps,
+                                              zone=self.zone, max_distance=limit,
+                                              falloff_mode=self.falloff_mode, visibility=vis,
+                                              node_weight=node_weight, tri_weight=tri_weight)
+            self.last_visits = visits
+            return occ
+
+        if self.visibility == "bunnell":
+            first = np.clip(1.0 - walk(VIS_SUM), 0.0, 1.0)
+            tri_w = first[self.faces[h.tri_order]].mean(axis=1)
+            node_w = node_average(h, d.tri_area, tri_w)
+            ao = 1.0 - walk(VIS_SUM, node_w, tri_w)
+        else:
+            ao = 1.0 - walk(VIS_CELLS if self.visibility == "cells" else VIS_SUM)
+        return np.clip(ao, 0.0, 1.0).astype(np.float32)
+
+
+def _frame_size_error(got, expected):
+    return InvalidMeshError(
+        f"frame has {got} vertices but the mesh has {expected}: a frame must keep the topology")
+
+
+def node_average(hierarchy, tri_area, tri_value):
+    """Area-weighted mean of a per-triangle value (in ``tri_order``) for every node."""
+    h = hierarchy
+    n = h.node_count
+    total = np.zeros(n)
+    weight = np.zeros(n)
+    bottom = np.flatnonzero(h.child_count == 0)
+    cum_v = np.concatenate([[0.0], np.cumsum(tri_area * tri_value)])
+    cum_a = np.concatenate([[0.0], np.cumsum(tri_area)])
+    s, e = h.tri_start[bottom], h.tri_start[bottom] + h.tri_count[bottom]
+    total[bottom] = cum_v[e] - cum_v[s]
+    weight[bottom] = cum_a[e] - cum_a[s]
+    for k in range(n - 1, -1, -1):
+        c = h.child_count[k]
+        if c:
+            sl = slice(h.child_start[k], h.child_start[k] + c)
+            total[k] = total[sl].sum()
+            weight[k] = weight[sl].sum()
+    return np.where(weight > 0, total / np.where(weight > 0, weight, 1), 1.0)

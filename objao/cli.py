@@ -10,7 +10,7 @@ import sys
 import time
 
 from . import __version__
-from .api import DEFAULT_METHOD, METHODS, ambient_occlusion
+from .api import DEFAULT_METHOD, DEFAULT_OPENING_EPS, METHODS, VISIBILITY, ambient_occlusion
 from .errors import ObjaoError
 from .io import AO_FORMATS, load_mesh, save_ao
 
@@ -63,6 +63,12 @@ def _positive_int(text):
 def _add_ao_options(p):
     p.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD,
                    help=f"how AO is computed (default {DEFAULT_METHOD})")
+    p.add_argument("--eps", type=float, default=DEFAULT_OPENING_EPS,
+                   help=f"hierarchy accuracy knob opening_eps (default {DEFAULT_OPENING_EPS:g}; "
+                        "larger is more accurate and slower)")
+    p.add_argument("--visibility", choices=VISIBILITY, default=None,
+                   help="how occluders combine: cells (default for hierarchy), sum (default "
+                        "for exact), bunnell")
     p.add_argument("--rays", type=_positive_int, default=64, help="rays per vertex for raytrace")
     p.add_argument("--seed", type=int, default=0, help="seed of the ray directions")
     p.add_argument("--max-distance", type=float, default=None,
@@ -82,6 +88,7 @@ def _compute(mesh, args, progress):
     try:
         ao = ambient_occlusion(mesh, method=args.method, rays=args.rays, seed=args.seed,
                                max_distance=args.max_distance, falloff=args.falloff,
+                               opening_eps=args.eps, visibility=args.visibility,
                                normals=vertex_normals(v, f, args.normals), progress=update)
     finally:
         if bar is not None:

@@ -19,6 +19,7 @@ __all__ = [
     "point_form_factor",
     "disc_form_factor",
     "falloff_weight",
+    "orthonormal_basis",
 ]
 
 INV_TWO_PI = 0.5 / math.pi
@@ -27,6 +28,19 @@ INV_TWO_PI = 0.5 / math.pi
 FALLOFF_NONE = 0      # no distance limit
 FALLOFF_STEP = 1      # occluders beyond max_distance ignored
 FALLOFF_QUADRATIC = 2  # weight 1 - (d / max_distance)^2 inside max_distance
+
+
+@jit_serial
+def orthonormal_basis(nx, ny, nz):
+    """Two unit tangents completing the unit normal n to a right-handed frame.
+
+    Duff et al. 2017: branch-light and continuous except across nz = 0.
+    """
+    sign = 1.0 if nz >= 0.0 else -1.0
+    a = -1.0 / (sign + nz)
+    b = nx * ny * a
+    return (1.0 + sign * nx * nx * a, sign * b, -sign * nx,
+            b, sign + ny * ny * a, -ny)
 
 
 @jit_serial
@@ -204,3 +218,157 @@ def disc_form_factor(vx, vy, vz, area, ex, ey, ez, nx, ny, nz):
         return 0.0
     a = area / math.pi
     return a * cos_e * cos_r / (d2 + a)
+
+
+# ---------------------------------------------------------------------------
+# Per-receiver visibility: hemisphere cells that saturate.
+#
+# A direction w over the receiver's hemisphere maps to the point (w.t, w.b) of
+# the unit disc under it (Nusselt's analogue): the cosine-weighted measure of a
+# set of directions is the area of its image on the disc divided by pi. The
+# disc is cut into RINGS x SECTORS cells of equal area (ring edges at
+# sqrt(k / RINGS)), so each cell holds exactly 1 / (RINGS * SECTORS) of the
+# cosine-weighted hemisphere. An occluder adds its form factor to the cells
+# that its image covers; a cell's coverage saturates at its own share, so two
+# occluders stacked in the same direction are not counted twice.
+# ---------------------------------------------------------------------------
+
+# spread elements whose image on the disc is wider than this over several cells
+_SPREAD_RADIUS = 0.12
+
+
+@jit_serial
+def disc_cell(x, y, rings, sectors):
+    """Cell index of the disc point (x, y)."""
+    r2 = x * x + y * y
+    ring = int(r2 * rings)
+    if ring >= rings:
+        ring = rings - 1
+    sector = int((math.atan2(y, x) * INV_TWO_PI + 0.5) * sectors)
+    if sector >= sectors:
+        sector = sectors - 1
+    if sector < 0:
+        sector = 0
+    return ring * sectors + sector
+
+
+@jit_serial
+def deposit_direction(cov, value, dx, dy, dz, spread, tx, ty, tz, bx, by, bz,
+                      rings, sectors):
+    """Add ``value`` of form factor in unit direction d, spread over a disc image
+    of radius ``spread`` (an element's angular radius) when that is wide."""
+    x = dx * tx + dy * ty + dz * tz
+    y = dx * bx + dy * by + dz * bz
+    if spread <= _SPREAD_RADIUS:
+        cov[disc_cell(x, y, rings, sectors)] += value
+        return
+    # centre and six points around it at 0.6 of the radius: the mean squared
+    # distance of a uniform disc's points from its centre is r^2 / 2
+    rho = 0.6 * min(spread, 1.0)
+    share = value / 7.0
+    cov[disc_cell(x, y, rings, sectors)] += share
+    for k in range(6):
+        a = k * (math.pi / 3.0)
+        px = x + rho * math.cos(a)
+        py = y + rho * math.sin(a)
+        q = px * px + py * py
+        if q >= 1.0:
+            s = 0.999999 / math.sqrt(q)
+            px *= s
+            py *= s
+        cov[disc_cell(px, py, rings, sectors)] += share
+
+
+@jit_serial
+def _disc_point(px, py, pz, tx, ty, tz, bx, by, bz):
+    inv = 1.0 / math.sqrt(px * px + py * py + pz * pz)
+    return (px * tx + py * ty + pz * tz) * inv, (px * bx + py * by + pz * bz) * inv
+
+
+@jit_serial
+def deposit_polygon(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors):
+    """Spread an exact polygon's form factor ``value`` over the cells its image covers.
+
+    The polygon (relative to the receiver, above its tangent plane) is cut into
+    a fan, each fan triangle into ``m x m`` sub-triangles; each sub-triangle's
+    image on the disc is weighted by its own area there, and the weights are
+    scaled so that they add up to ``value`` exactly.
+    """
+    # the image's extent decides how finely to cut
+    x0, y0 = _disc_point(poly[0, 0], poly[0, 1], poly[0, 2], tx, ty, tz, bx, by, bz)
+    xmin, xmax, ymin, ymax = x0, x0, y0, y0
+    for i in range(1, count):
+        x, y = _disc_point(poly[i, 0], poly[i, 1], poly[i, 2], tx, ty, tz, bx, by, bz)
+        xmin = min(xmin, x)
+        xmax = max(xmax, x)
+        ymin = min(ymin, y)
+        ymax = max(ymax, y)
+    extent = max(xmax - xmin, ymax - ymin)
+    if extent <= 2.0 * _SPREAD_RADIUS:
+        cx = 0.0
+        cy = 0.0
+        cz = 0.0
+        for i in range(count):
+            cx += poly[i, 0]
+            cy += poly[i, 1]
+            cz += poly[i, 2]
+        x, y = _disc_point(cx, cy, cz, tx, ty, tz, bx, by, bz)
+        cov[disc_cell(x, y, rings, sectors)] += value
+        return
+    m = int(math.ceil(extent / 0.1))
+    if m > 8:
+        m = 8
+    # first pass: total image area, second pass: deposits scaled to value
+    total = 0.0
+    for sweep in range(2):
+        scale = 0.0
+        if sweep == 1:
+            if total <= 0.0:
+                x, y = _disc_point(poly[0, 0] + poly[1, 0] + poly[2, 0],
+                                   poly[0, 1] + poly[1, 1] + poly[2, 1],
+                                   poly[0, 2] + poly[1, 2] + poly[2, 2],
+                                   tx, ty, tz, bx, by, bz)
+                cov[disc_cell(x, y, rings, sectors)] += value
+                return
+            scale = value / total
+        for f in range(1, count - 1):
+            ax, ay, az = poly[0, 0], poly[0, 1], poly[0, 2]
+            ux, uy, uz = poly[f, 0] - ax, poly[f, 1] - ay, poly[f, 2] - az
+            vx, vy, vz = poly[f + 1, 0] - ax, poly[f + 1, 1] - ay, poly[f + 1, 2] - az
+            for i in range(m):
+                for j in range(m - i):
+                    for up in range(2):
+                        if up == 1 and j >= m - i - 1:
+                            continue
+                        if up == 0:
+                            i0, j0, i1, j1, i2, j2 = i, j, i + 1, j, i, j + 1
+                        else:
+                            i0, j0, i1, j1, i2, j2 = i + 1, j, i + 1, j + 1, i, j + 1
+                        s0, r0 = i0 / m, j0 / m
+                        s1, r1 = i1 / m, j1 / m
+                        s2, r2 = i2 / m, j2 / m
+                        p0x, p0y = _disc_point(ax + s0 * ux + r0 * vx, ay + s0 * uy + r0 * vy,
+                                               az + s0 * uz + r0 * vz, tx, ty, tz, bx, by, bz)
+                        p1x, p1y = _disc_point(ax + s1 * ux + r1 * vx, ay + s1 * uy + r1 * vy,
+                                               az + s1 * uz + r1 * vz, tx, ty, tz, bx, by, bz)
+                        p2x, p2y = _disc_point(ax + s2 * ux + r2 * vx, ay + s2 * uy + r2 * vy,
+                                               az + s2 * uz + r2 * vz, tx, ty, tz, bx, by, bz)
+                        area = 0.5 * abs((p1x - p0x) * (p2y - p0y) - (p2x - p0x) * (p1y - p0y))
+                        if sweep == 0:
+                            total += area
+                        else:
+                            cx = (p0x + p1x + p2x) / 3.0
+                            cy = (p0y + p1y + p2y) / 3.0
+                            cov[disc_cell(cx, cy, rings, sectors)] += area * scale
+
+
+@jit_serial
+def sh_projected_area(sh, node, x, y, z):
+    """Projected area of a node seen along unit direction (x, y, z) from its SH
+    coefficients (clamped at 0: nine terms ring slightly negative)."""
+    v = (sh[node, 0] * 0.28209479177387814
+         + 0.4886025119029199 * (sh[node, 1] * y + sh[node, 2] * z + sh[node, 3] * x)
+         + 1.0925484305920792 * (sh[node, 4] * x * y + sh[node, 5] * y * z + sh[node, 7] * x * z)
+         + 0.31539156525252005 * sh[node, 6] * (3.0 * z * z - 1.0)
+         + 0.5462742152960396 * sh[node, 8] * (x * x - y * y))
+    return v if v > 0.0 else 0.0

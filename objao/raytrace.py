@@ -19,7 +19,7 @@ import numpy as np
 
 from ._numba import jit_serial
 from .errors import BackendUnavailableError
-from .kernels import FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP
+from .kernels import FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP, orthonormal_basis
 
 try:  # soft import: the ray mode needs Embree, nothing else does
     from embreex import rtcore_scene as _rtcs
@@ -73,17 +73,6 @@ def _radical_inverse_base2(i):
     return result
 
 
-@jit_serial
-def _orthonormal_basis(nx, ny, nz):
-    # Duff et al. 2017: a branch-light basis that is continuous except at nz = 0
-    sign = 1.0 if nz >= 0.0 else -1.0
-    a = -1.0 / (sign + nz)
-    b = nx * ny * a
-    tx, ty, tz = 1.0 + sign * nx * nx * a, sign * b, -sign * nx
-    bx, by, bz = b, sign + ny * ny * a, -ny
-    return tx, ty, tz, bx, by, bz
-
-
 @jit_serial(nogil=True)
 def _fill_rays(points, normals, first, count, rays, seed, offset, org, dirs):
     """Write ``count * rays`` rays for receivers ``first .. first+count-1``."""
@@ -91,7 +80,7 @@ def _fill_rays(points, normals, first, count, rays, seed, offset, org, dirs):
     for r in range(count):
         v = first + r
         nx, ny, nz = normals[v, 0], normals[v, 1], normals[v, 2]
-        tx, ty, tz, bx, by, bz = _orthonormal_basis(nx, ny, nz)
+        tx, ty, tz, bx, by, bz = orthonormal_basis(nx, ny, nz)
         h = _splitmix64(seed64 * np.uint64(0x100000001B3) ^ np.uint64(v))
         shift_u = _unit_from_bits(h)
         shift_v = _unit_from_bits(_splitmix64(h))

@@ -93,9 +93,9 @@ def test_max_distance_agrees_between_methods(falloff):
 
 def test_raytrace_is_deterministic_and_seeded():
     v, f = scenes.sphere_above_plane(cells=10, subdivisions=2)
-    a = objao.ambient_occlusion(v, f, rays=32, seed=7)
-    b = objao.ambient_occlusion(v, f, rays=32, seed=7, workers=1)
-    c = objao.ambient_occlusion(v, f, rays=32, seed=8)
+    a = objao.ambient_occlusion(v, f, method="raytrace", rays=32, seed=7)
+    b = objao.ambient_occlusion(v, f, method="raytrace", rays=32, seed=7, workers=1)
+    c = objao.ambient_occlusion(v, f, method="raytrace", rays=32, seed=8)
     np.testing.assert_array_equal(a, b)
     assert np.any(a != c)
 
@@ -120,7 +120,8 @@ def test_stratified_rays_beat_random_rays():
     rv = np.array([[0.0, 0, 0], [1e-3, 0, 0], [0, 1e-3, 0]])
     v, f = scenes.combine((rv, [[0, 1, 2]]), (dv, df))
     truth = 1 - 0.5
-    errs = [objao.ambient_occlusion(v, f, rays=64, seed=s, offset=1e-6)[0] - truth
+    errs = [objao.ambient_occlusion(v, f, method="raytrace", rays=64, seed=s, offset=1e-6)[0]
+            - truth
             for s in range(40)]
     assert np.sqrt(np.mean(np.square(errs))) < 0.02
 

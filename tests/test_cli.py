@@ -15,14 +15,22 @@ KNIGHT = os.path.join(DATA, "knight.off")
 
 def test_bake_ply_and_picture(tmp_path, capsys):
     out, png = tmp_path / "k.ply", tmp_path / "k.png"
-    assert main(["bake", KNIGHT, "-o", str(out), "--rays", "32", "--picture", str(png)]) == 0
+    assert main(["bake", KNIGHT, "-o", str(out), "--method", "raytrace", "--rays", "32",
+                 "--picture", str(png)]) == 0
     ao = objao.read_ao(out)
     mesh = objao.load_mesh(KNIGHT)
-    np.testing.assert_array_equal(ao, objao.ambient_occlusion(mesh, rays=32))
+    np.testing.assert_array_equal(ao, objao.ambient_occlusion(mesh, method="raytrace", rays=32))
     from matplotlib.image import imread
     img = imread(png)
     assert img.ndim == 3 and img.shape[1] > img.shape[0]
     assert "vertices" in capsys.readouterr().out
+
+
+def test_bake_default_method_equals_api(tmp_path):
+    out = tmp_path / "h.npy"
+    assert main(["bake", KNIGHT, "-o", str(out), "--eps", "8", "-q"]) == 0
+    np.testing.assert_array_equal(objao.read_ao(out),
+                                  objao.ambient_occlusion(objao.load_mesh(KNIGHT), opening_eps=8))
 
 
 @pytest.mark.parametrize("ext", ["glb", "npy"])

@@ -20,7 +20,7 @@ def load(name):
 def test_raytrace_256_rays_within_0006(name):
     # 256 stratified rays: expected MAE about 0.002-0.0035 here (issue 2 bound: 0.006)
     mesh, ref = load(name)
-    mae, p95, bias = error_stats(objao.ambient_occlusion(mesh, rays=256), ref)
+    mae, p95, bias = error_stats(objao.ambient_occlusion(mesh, method="raytrace", rays=256), ref)
     assert mae <= 0.006
     assert abs(bias) < 0.002  # same estimator, same normals: no bias beyond noise
 
