@@ -6,11 +6,12 @@ import numpy as np
 
 from .errors import InvalidMeshError, InvalidOptionError
 from .geometry import (as_vertices_faces, bounding_diagonal, validate_normals, validate_vertices,
-                       vertex_normals)
+                       vertex_normals, vertex_tangents)
 from .kernels import FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP
 from .hierarchy import build_hierarchy, refit
 from .raytrace import raytraced_accessibility, require_embree
-from .solver import VIS_CELLS, VIS_SUM, exact_occlusion_sum, hierarchy_occlusion
+from .solver import (VIS_CELLS, VIS_SUM, exact_occlusion_sum, exact_winding_numbers,
+                     hierarchy_occlusion, inside_factor, winding_numbers)
 
 __all__ = ["ambient_occlusion", "HierarchicalAO", "METHODS", "DEFAULT_METHOD",
            "DEFAULT_OPENING_EPS", "VISIBILITY", "RECEIVER_OFFSET"]
@@ -19,7 +20,7 @@ METHODS = ("hierarchy", "raytrace", "exact")
 DEFAULT_METHOD = "hierarchy"
 # the accuracy knob: a node is used whole when d^2 >= opening_eps * max(A, R^2);
 # larger is more accurate and slower (see the README's accuracy-vs-time table)
-DEFAULT_OPENING_EPS = 4.0
+DEFAULT_OPENING_EPS = 8.0
 # "cells": per-receiver saturating hemisphere cells; "sum": single-pass sum;
 # "bunnell": Bunnell's second pass (occluders weighted by their own first-pass AO)
 VISIBILITY = ("cells", "sum", "bunnell")
@@ -94,8 +95,10 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
     visibility : {"cells", "sum", "bunnell"}, optional
         How occluders combine (``"hierarchy"`` and ``"exact"``). ``"cells"``
         accumulates them per cell of each receiver's hemisphere, saturating,
-        so that occluders behind occluders are not counted twice (default for
-        ``"hierarchy"``). ``"sum"`` is the single-pass sum of form factors,
+        so that occluders behind occluders are not counted twice, and darkens
+        receivers buried inside another closed part (by their generalised
+        winding number), which front-facing occluders alone cannot see
+        (default for ``"hierarchy"``). ``"sum"`` is the single-pass sum of form factors,
         clamped (default for ``"exact"``, which then counts every layer).
         ``"bunnell"`` is Bunnell's two-pass correction, for comparison.
     workers : int, optional
@@ -161,25 +164,29 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
     elif method == "exact":
         points = vertices + offset * normals
         limit = max_distance if max_distance is not None else 0.0
+        tangents = vertex_tangents(vertices, faces, normals)
 
         def solve(vis, tri_weight=None):
             if progress is None:
                 return exact_occlusion_sum(triangles, points, normals, limit, falloff_mode,
-                                           vis, tri_weight=tri_weight)
+                                           vis, tri_weight=tri_weight, tangents=tangents)
             occlusion = np.empty(len(points))
             for s in range(0, len(points), _EXACT_CHUNK):
                 e = min(s + _EXACT_CHUNK, len(points))
                 occlusion[s:e] = exact_occlusion_sum(triangles, points[s:e], normals[s:e],
                                                      limit, falloff_mode, vis,
-                                                     tri_weight=tri_weight)
+                                                     tri_weight=tri_weight,
+                                                     tangents=tangents[s:e])
                 progress(e - s)
             return occlusion
 
         if visibility == "bunnell":
             first = np.clip(1.0 - solve(VIS_SUM), 0.0, 1.0)
             ao = 1.0 - solve(VIS_SUM, first[faces].mean(axis=1))
+        elif visibility == "cells":
+            ao = (1.0 - solve(VIS_CELLS)) * inside_factor(exact_winding_numbers(triangles, points))
         else:
-            ao = 1.0 - solve(VIS_CELLS if visibility == "cells" else VIS_SUM)
+            ao = 1.0 - solve(VIS_SUM)
     else:
         solver = HierarchicalAO(vertices, faces, opening_eps=opening_eps,
                                 visibility=visibility, max_distance=max_distance,
@@ -252,6 +259,7 @@ class HierarchicalAO:
             offset = RECEIVER_OFFSET * bounding_diagonal(vertices)
         self._data = refit(self.hierarchy, vertices, self._data)
         points = vertices + offset * normals
+        tangents = vertex_tangents(vertices, self.faces, normals)
         h, d = self.hierarchy, self._data
         limit = self.max_distance if self.max_distance is not None else 0.0
 
@@ -259,7 +267,8 @@ class HierarchicalAO:
             occ, visits = hierarchy_occlusion(h, d, points, normals, opening_eps=self.opening_eps,
                                               zone=self.zone, max_distance=limit,
                                               falloff_mode=self.falloff_mode, visibility=vis,
-                                              node_weight=node_weight, tri_weight=tri_weight)
+                                              node_weight=node_weight, tri_weight=tri_weight,
+                                              tangents=tangents)
             self.last_visits = visits
             return occ
 
@@ -268,8 +277,11 @@ class HierarchicalAO:
             tri_w = first[self.faces[h.tri_order]].mean(axis=1)
             node_w = node_average(h, d.tri_area, tri_w)
             ao = 1.0 - walk(VIS_SUM, node_w, tri_w)
+        elif self.visibility == "cells":
+            ao = np.clip(1.0 - walk(VIS_CELLS), 0.0, 1.0)
+            ao *= inside_factor(winding_numbers(h, d, points, opening_eps=self.opening_eps))
         else:
-            ao = 1.0 - walk(VIS_CELLS if self.visibility == "cells" else VIS_SUM)
+            ao = 1.0 - walk(VIS_SUM)
         return np.clip(ao, 0.0, 1.0).astype(np.float32)
 
 

@@ -16,6 +16,7 @@ __all__ = [
     "face_normals_areas",
     "vertex_normals",
     "bounding_diagonal",
+    "vertex_tangents",
 ]
 
 
@@ -212,3 +213,43 @@ def bounding_diagonal(vertices):
     extent = np.ptp(vertices, axis=0)
     diag = float(np.linalg.norm(extent))
     return diag if diag > 0 else 1.0
+
+
+def vertex_tangents(vertices, faces, normals):
+    """A unit tangent per vertex that moves with the surface.
+
+    The first edge leaving the vertex in the first face that uses it,
+    projected onto the vertex's tangent plane. A rigid motion of the mesh
+    moves these tangents with it, so anything laid out in the tangent frame
+    (objao's hemisphere cells) is invariant under rigid motion. Vertices with
+    no usable edge get an arbitrary tangent.
+
+    Returns
+    -------
+    (V, 3) float64, orthogonal to ``normals``.
+    """
+    vertices = np.asarray(vertices, dtype=np.float64)
+    normals = np.asarray(normals, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    n_v = len(vertices)
+    flat = faces.ravel()
+    first = np.full(n_v, -1, dtype=np.int64)
+    # the first corner (face-major order) where each vertex appears
+    order = np.arange(len(flat))[::-1]
+    first[flat[order]] = order
+    tangent = np.zeros_like(vertices)
+    used = first >= 0
+    corner = first[used]
+    nxt = faces.ravel()[(corner // 3) * 3 + (corner % 3 + 1) % 3]
+    tangent[used] = vertices[nxt] - vertices[used]
+    tangent -= np.einsum("ij,ij->i", tangent, normals)[:, None] * normals
+    length = np.linalg.norm(tangent, axis=1)
+    scale = np.linalg.norm(vertices[used] - vertices[nxt], axis=1).max(initial=0.0)
+    weak = length <= 1e-9 * max(scale, 1e-300)
+    if weak.any():
+        # any vector not parallel to the normal, made orthogonal
+        helper = np.where(np.abs(normals[weak, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+        t = np.cross(normals[weak], helper)
+        tangent[weak] = t
+        length[weak] = np.linalg.norm(t, axis=1)
+    return tangent / length[:, None]

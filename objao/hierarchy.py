@@ -80,12 +80,16 @@ class Hierarchy:
         Triangles of bottom nodes (``tri_count`` 0 for inner nodes).
     level : (N,) int64
         0 for bottom nodes, increasing upward (spatial-split nodes included).
+    decimation_level : (N,) int64
+        The decimation level a node came from (0 for bottom clusters), -1 for
+        nodes of the spatial split; the nodes of each decimation level
+        partition the triangles.
     faces : (F, 3) int64
         The mesh's faces in the caller's order.
     """
 
     def __init__(self, faces, vertex_count, tri_order, child_start, child_count,
-                 tri_start, tri_count, level, decimated_levels):
+                 tri_start, tri_count, level, decimated_levels, decimation_level):
         self.faces = faces
         self.vertex_count = vertex_count
         self.tri_order = tri_order
@@ -95,6 +99,7 @@ class Hierarchy:
         self.tri_count = tri_count
         self.level = level
         self.decimated_levels = decimated_levels
+        self.decimation_level = decimation_level
 
     @property
     def node_count(self):
@@ -275,7 +280,8 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16):
     tri_start = np.where(child_count == 0, starts, 0).astype(np.int64)
     tri_count = np.where(child_count == 0, counts, 0).astype(np.int64)
     return Hierarchy(faces, len(vertices), tri_order.astype(np.int64), child_start, child_count,
-                     tri_start, tri_count, lvl.astype(np.int64), len(labels))
+                     tri_start, tri_count, lvl.astype(np.int64), len(labels),
+                     level[np.asarray(order)])
 
 
 class NodeData:

@@ -128,7 +128,7 @@ def polygon_form_factor(poly, count, nx, ny, nz):
 
 
 @jit_serial
-def triangle_form_factor(tri, nx, ny, nz, poly):
+def triangle_form_factor(tri, nx, ny, nz, poly, two_sided=False):
     """Exact form factor of one front-facing triangle, clipped to the hemisphere.
 
     Parameters
@@ -139,6 +139,8 @@ def triangle_form_factor(tri, nx, ny, nz, poly):
         Unit receiver normal.
     poly : (4, 3) float64
         Scratch space.
+    two_sided : bool
+        Count the triangle whichever side faces the receiver.
 
     Returns
     -------
@@ -163,6 +165,8 @@ def triangle_form_factor(tri, nx, ny, nz, poly):
         return 0.0, 0.0
     # signed distance of the receiver (the origin) above the triangle's plane
     height = -(tri[0, 0] * gx + tri[0, 1] * gy + tri[0, 2] * gz) / glen
+    if two_sided:
+        height = abs(height)
     scale = (abs(tri[0, 0]) + abs(tri[0, 1]) + abs(tri[0, 2])
              + abs(e1x) + abs(e1y) + abs(e1z) + abs(e2x) + abs(e2y) + abs(e2z))
     if height <= 1e-12 * scale:
@@ -182,7 +186,7 @@ def triangle_form_factor(tri, nx, ny, nz, poly):
 
 
 @jit_serial
-def point_form_factor(vx, vy, vz, area, ex, ey, ez, nx, ny, nz):
+def point_form_factor(vx, vy, vz, area, ex, ey, ez, nx, ny, nz, two_sided=False):
     """Far-field form factor of a small element of ``area`` and unit normal ``e``.
 
     ``v`` is the element centre relative to the receiver:
@@ -195,6 +199,8 @@ def point_form_factor(vx, vy, vz, area, ex, ey, ez, nx, ny, nz):
         return 0.0
     d = math.sqrt(d2)
     cos_e = -(ex * vx + ey * vy + ez * vz) / d
+    if two_sided:
+        cos_e = abs(cos_e)
     cos_r = (nx * vx + ny * vy + nz * vz) / d
     if cos_e <= 0.0 or cos_r <= 0.0:
         return 0.0
@@ -226,10 +232,12 @@ def disc_form_factor(vx, vy, vz, area, ex, ey, ez, nx, ny, nz):
 # A direction w over the receiver's hemisphere maps to the point (w.t, w.b) of
 # the unit disc under it (Nusselt's analogue): the cosine-weighted measure of a
 # set of directions is the area of its image on the disc divided by pi. The
-# disc is cut into RINGS x SECTORS cells of equal area (ring edges at
-# sqrt(k / RINGS)), so each cell holds exactly 1 / (RINGS * SECTORS) of the
-# cosine-weighted hemisphere. An occluder adds its form factor to the cells
-# that its image covers; a cell's coverage saturates at its own share, so two
+# disc is cut into RINGS rings of equal area (edges at sqrt(k / RINGS)) and
+# SECTORS sectors. Sectors are cut by a "diamond angle" (a monotone stand-in
+# for atan2 that costs one division), so they are not of equal width; each
+# cell's own share of the hemisphere (its capacity) is computed exactly by
+# :func:`cell_capacity`. An occluder adds its form factor to the cells that its
+# image covers, and a cell's coverage saturates at its capacity, so two
 # occluders stacked in the same direction are not counted twice.
 # ---------------------------------------------------------------------------
 
@@ -238,17 +246,44 @@ _SPREAD_RADIUS = 0.12
 
 
 @jit_serial
+def diamond_angle(x, y):
+    """A monotone function of the polar angle of (x, y), in [0, 4)."""
+    if y >= 0.0:
+        if x >= 0.0:
+            s = x + y
+            return y / s if s > 0.0 else 0.0
+        return 1.0 - x / (y - x)
+    if x < 0.0:
+        return 2.0 - y / (-x - y)
+    return 3.0 + x / (x - y)
+
+
+def cell_capacity(rings, sectors):
+    """Cosine-weighted share of the hemisphere held by each cell, ``(rings * sectors,)``.
+
+    Sums to 1. The angle at the diamond-angle boundary ``p`` follows from
+    ``tan(theta) = p / (1 - p)`` within each quadrant.
+    """
+    import numpy as np
+
+    p = np.arange(sectors + 1) * 4.0 / sectors
+    quadrant = np.minimum(np.floor(p), 3)
+    frac = p - quadrant
+    theta = quadrant * (np.pi / 2) + np.arctan2(frac, 1.0 - frac)
+    theta[-1] = 2 * np.pi
+    share = np.diff(theta) / (2 * np.pi) / rings
+    return np.tile(share, rings).astype(np.float64)
+
+
+@jit_serial
 def disc_cell(x, y, rings, sectors):
     """Cell index of the disc point (x, y)."""
-    r2 = x * x + y * y
-    ring = int(r2 * rings)
+    ring = int((x * x + y * y) * rings)
     if ring >= rings:
         ring = rings - 1
-    sector = int((math.atan2(y, x) * INV_TWO_PI + 0.5) * sectors)
+    sector = int(diamond_angle(x, y) * (0.25 * sectors))
     if sector >= sectors:
         sector = sectors - 1
-    if sector < 0:
-        sector = 0
     return ring * sectors + sector
 
 
@@ -268,9 +303,11 @@ def deposit_direction(cov, value, dx, dy, dz, spread, tx, ty, tz, bx, by, bz,
     share = value / 7.0
     cov[disc_cell(x, y, rings, sectors)] += share
     for k in range(6):
-        a = k * (math.pi / 3.0)
-        px = x + rho * math.cos(a)
-        py = y + rho * math.sin(a)
+        # unit vectors at 60 degree steps
+        cx = 1.0 if k == 0 else (-1.0 if k == 3 else (0.5 if k == 1 or k == 5 else -0.5))
+        cy = 0.0 if k == 0 or k == 3 else (0.8660254037844386 if k < 3 else -0.8660254037844386)
+        px = x + rho * cx
+        py = y + rho * cy
         q = px * px + py * py
         if q >= 1.0:
             s = 0.999999 / math.sqrt(q)
@@ -285,16 +322,20 @@ def _disc_point(px, py, pz, tx, ty, tz, bx, by, bz):
     return (px * tx + py * ty + pz * tz) * inv, (px * bx + py * by + pz * bz) * inv
 
 
+_MAX_SPLIT = 6
+
+
 @jit_serial
-def deposit_polygon(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors):
+def deposit_polygon(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors,
+                    grid, cells, weights):
     """Spread an exact polygon's form factor ``value`` over the cells its image covers.
 
     The polygon (relative to the receiver, above its tangent plane) is cut into
     a fan, each fan triangle into ``m x m`` sub-triangles; each sub-triangle's
     image on the disc is weighted by its own area there, and the weights are
-    scaled so that they add up to ``value`` exactly.
+    scaled so that they add up to ``value`` exactly. ``grid``, ``cells`` and
+    ``weights`` are scratch arrays (see :func:`polygon_scratch`).
     """
-    # the image's extent decides how finely to cut
     x0, y0 = _disc_point(poly[0, 0], poly[0, 1], poly[0, 2], tx, ty, tz, bx, by, bz)
     xmin, xmax, ymin, ymax = x0, x0, y0, y0
     for i in range(1, count):
@@ -315,60 +356,100 @@ def deposit_polygon(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sect
         x, y = _disc_point(cx, cy, cz, tx, ty, tz, bx, by, bz)
         cov[disc_cell(x, y, rings, sectors)] += value
         return
-    m = int(math.ceil(extent / 0.1))
-    if m > 8:
-        m = 8
-    # first pass: total image area, second pass: deposits scaled to value
+    m = int(math.ceil(extent / 0.15))
+    if m > _MAX_SPLIT:
+        m = _MAX_SPLIT
+    n_out = 0
     total = 0.0
-    for sweep in range(2):
-        scale = 0.0
-        if sweep == 1:
-            if total <= 0.0:
-                x, y = _disc_point(poly[0, 0] + poly[1, 0] + poly[2, 0],
-                                   poly[0, 1] + poly[1, 1] + poly[2, 1],
-                                   poly[0, 2] + poly[1, 2] + poly[2, 2],
-                                   tx, ty, tz, bx, by, bz)
-                cov[disc_cell(x, y, rings, sectors)] += value
-                return
-            scale = value / total
-        for f in range(1, count - 1):
-            ax, ay, az = poly[0, 0], poly[0, 1], poly[0, 2]
-            ux, uy, uz = poly[f, 0] - ax, poly[f, 1] - ay, poly[f, 2] - az
-            vx, vy, vz = poly[f + 1, 0] - ax, poly[f + 1, 1] - ay, poly[f + 1, 2] - az
-            for i in range(m):
-                for j in range(m - i):
-                    for up in range(2):
-                        if up == 1 and j >= m - i - 1:
-                            continue
-                        if up == 0:
-                            i0, j0, i1, j1, i2, j2 = i, j, i + 1, j, i, j + 1
-                        else:
-                            i0, j0, i1, j1, i2, j2 = i + 1, j, i + 1, j + 1, i, j + 1
-                        s0, r0 = i0 / m, j0 / m
-                        s1, r1 = i1 / m, j1 / m
-                        s2, r2 = i2 / m, j2 / m
-                        p0x, p0y = _disc_point(ax + s0 * ux + r0 * vx, ay + s0 * uy + r0 * vy,
-                                               az + s0 * uz + r0 * vz, tx, ty, tz, bx, by, bz)
-                        p1x, p1y = _disc_point(ax + s1 * ux + r1 * vx, ay + s1 * uy + r1 * vy,
-                                               az + s1 * uz + r1 * vz, tx, ty, tz, bx, by, bz)
-                        p2x, p2y = _disc_point(ax + s2 * ux + r2 * vx, ay + s2 * uy + r2 * vy,
-                                               az + s2 * uz + r2 * vz, tx, ty, tz, bx, by, bz)
-                        area = 0.5 * abs((p1x - p0x) * (p2y - p0y) - (p2x - p0x) * (p1y - p0y))
-                        if sweep == 0:
-                            total += area
-                        else:
-                            cx = (p0x + p1x + p2x) / 3.0
-                            cy = (p0y + p1y + p2y) / 3.0
-                            cov[disc_cell(cx, cy, rings, sectors)] += area * scale
+    for f in range(1, count - 1):
+        ax, ay, az = poly[0, 0], poly[0, 1], poly[0, 2]
+        ux, uy, uz = poly[f, 0] - ax, poly[f, 1] - ay, poly[f, 2] - az
+        vx, vy, vz = poly[f + 1, 0] - ax, poly[f + 1, 1] - ay, poly[f + 1, 2] - az
+        # images of the grid points (i, j), i + j <= m, stored row by row
+        for i in range(m + 1):
+            for j in range(m + 1 - i):
+                s = i / m
+                r = j / m
+                gx, gy = _disc_point(ax + s * ux + r * vx, ay + s * uy + r * vy,
+                                     az + s * uz + r * vz, tx, ty, tz, bx, by, bz)
+                grid[i, j, 0] = gx
+                grid[i, j, 1] = gy
+        for i in range(m):
+            for j in range(m - i):
+                for up in range(2):
+                    if up == 1 and j >= m - i - 1:
+                        continue
+                    if up == 0:
+                        i1, j1, i2, j2 = i + 1, j, i, j + 1
+                        p0x, p0y = grid[i, j, 0], grid[i, j, 1]
+                    else:
+                        i1, j1, i2, j2 = i + 1, j + 1, i, j + 1
+                        p0x, p0y = grid[i + 1, j, 0], grid[i + 1, j, 1]
+                    p1x, p1y = grid[i1, j1, 0], grid[i1, j1, 1]
+                    p2x, p2y = grid[i2, j2, 0], grid[i2, j2, 1]
+                    area = 0.5 * abs((p1x - p0x) * (p2y - p0y) - (p2x - p0x) * (p1y - p0y))
+                    cells[n_out] = disc_cell((p0x + p1x + p2x) / 3.0, (p0y + p1y + p2y) / 3.0,
+                                             rings, sectors)
+                    weights[n_out] = area
+                    total += area
+                    n_out += 1
+    if total <= 0.0:
+        cov[cells[0]] += value
+        return
+    scale = value / total
+    for k in range(n_out):
+        cov[cells[k]] += weights[k] * scale
+
+
+def polygon_scratch():
+    """Scratch arrays for :func:`deposit_polygon` (grid images, cells, weights)."""
+    import numpy as np
+
+    n = 2 * _MAX_SPLIT * _MAX_SPLIT * 2
+    return (np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2)), np.empty(n, dtype=np.int64),
+            np.empty(n))
 
 
 @jit_serial
-def sh_projected_area(sh, node, x, y, z):
+def sh_projected_area(sh, node, x, y, z, two_sided=False):
     """Projected area of a node seen along unit direction (x, y, z) from its SH
-    coefficients (clamped at 0: nine terms ring slightly negative)."""
+    coefficients (clamped at 0: nine terms ring slightly negative).
+
+    Two-sided, the area is ``sum A_i |n_i . w|``: twice the even part of the
+    one-sided function, i.e. band 1 dropped and bands 0 and 2 doubled.
+    """
+    if two_sided:
+        v = 2.0 * (sh[node, 0] * 0.28209479177387814
+                   + 1.0925484305920792 * (sh[node, 4] * x * y + sh[node, 5] * y * z
+                                           + sh[node, 7] * x * z)
+                   + 0.31539156525252005 * sh[node, 6] * (3.0 * z * z - 1.0)
+                   + 0.5462742152960396 * sh[node, 8] * (x * x - y * y))
+        return v if v > 0.0 else 0.0
     v = (sh[node, 0] * 0.28209479177387814
          + 0.4886025119029199 * (sh[node, 1] * y + sh[node, 2] * z + sh[node, 3] * x)
          + 1.0925484305920792 * (sh[node, 4] * x * y + sh[node, 5] * y * z + sh[node, 7] * x * z)
          + 0.31539156525252005 * sh[node, 6] * (3.0 * z * z - 1.0)
          + 0.5462742152960396 * sh[node, 8] * (x * x - y * y))
     return v if v > 0.0 else 0.0
+
+
+@jit_serial
+def triangle_solid_angle(tri):
+    """Signed solid angle of a triangle at the origin (Van Oosterom and Strackee).
+
+    Positive when the origin lies behind the triangle (on the side its
+    normal points away from), so that a closed mesh with outward normals
+    has a total of 4 pi at points inside it and 0 outside.
+    """
+    ax, ay, az = tri[0, 0], tri[0, 1], tri[0, 2]
+    bx, by, bz = tri[1, 0], tri[1, 1], tri[1, 2]
+    cx, cy, cz = tri[2, 0], tri[2, 1], tri[2, 2]
+    la = math.sqrt(ax * ax + ay * ay + az * az)
+    lb = math.sqrt(bx * bx + by * by + bz * bz)
+    lc = math.sqrt(cx * cx + cy * cy + cz * cz)
+    det = (ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx))
+    den = (la * lb * lc + (ax * bx + ay * by + az * bz) * lc
+           + (ax * cx + ay * cy + az * cz) * lb + (bx * cx + by * cy + bz * cz) * la)
+    if det == 0.0 and den == 0.0:
+        return 0.0
+    return 2.0 * math.atan2(det, den)

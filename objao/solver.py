@@ -16,27 +16,39 @@ import math
 import numpy as np
 
 from ._numba import jit_parallel, jit_serial, prange
-from .kernels import (deposit_direction, deposit_polygon, falloff_weight, orthonormal_basis,
-                      point_form_factor, sh_projected_area, triangle_form_factor)
+from .kernels import (_MAX_SPLIT, cell_capacity, deposit_direction, deposit_polygon,
+                      falloff_weight, orthonormal_basis, point_form_factor, sh_projected_area,
+                      triangle_form_factor, triangle_solid_angle)
 
-__all__ = ["exact_occlusion_sum", "hierarchy_occlusion", "VIS_SUM", "VIS_CELLS"]
+__all__ = ["exact_occlusion_sum", "hierarchy_occlusion", "winding_numbers", "VIS_SUM",
+           "VIS_CELLS"]
 
 VIS_SUM = 0
 VIS_CELLS = 1
 
 
 @jit_serial
-def _saturated(cov, ncells):
-    share = 1.0 / ncells
+def _frame(normals, tangents, r):
+    """The receiver's tangent frame: its given tangent and normal x tangent."""
+    nx, ny, nz = normals[r, 0], normals[r, 1], normals[r, 2]
+    if tangents.shape[0] == 0:
+        return orthonormal_basis(nx, ny, nz)
+    tx, ty, tz = tangents[r, 0], tangents[r, 1], tangents[r, 2]
+    return tx, ty, tz, ny * tz - nz * ty, nz * tx - nx * tz, nx * ty - ny * tx
+
+
+@jit_serial
+def _saturated(cov, capacity):
     total = 0.0
-    for c in range(ncells):
-        total += cov[c] if cov[c] < share else share
+    for c in range(capacity.shape[0]):
+        total += cov[c] if cov[c] < capacity[c] else capacity[c]
     return total
 
 
 @jit_serial
 def _exact_triangle(tri, f, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by, bz, local, poly,
-                    max_distance, falloff_mode, weight, visibility, cov, rings, sectors):
+                    max_distance, falloff_mode, weight, visibility, cov, rings, sectors,
+                    grid, cells, weights, two_sided):
     """Exact contribution of triangle f (added to cov in cell mode); returns it."""
     above = False
     for c in range(3):
@@ -49,15 +61,15 @@ def _exact_triangle(tri, f, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by, bz, loca
         local[c, 0] = tri[f, c, 0] - px
         local[c, 1] = tri[f, c, 1] - py
         local[c, 2] = tri[f, c, 2] - pz
-    factor, dist = triangle_form_factor(local, nx, ny, nz, poly)
+    factor, dist = triangle_form_factor(local, nx, ny, nz, poly, two_sided)
     if factor <= 0.0:
         return 0.0
     value = factor * weight * falloff_weight(dist, max_distance, falloff_mode)
     if visibility == VIS_CELLS and value > 0.0:
-        count = 3
         # the kernel left the clipped polygon in poly; recount its corners
         count = _clipped_count(local, nx, ny, nz)
-        deposit_polygon(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors)
+        deposit_polygon(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors,
+                        grid, cells, weights)
     return value
 
 
@@ -72,27 +84,39 @@ def _clipped_count(local, nx, ny, nz):
 
 
 @jit_parallel
-def _exact_kernel(tri, points, normals, max_distance, falloff_mode, visibility, rings,
-                  sectors, tri_weight, out):
+def _exact_kernel(tri, points, normals, tangents, max_distance, falloff_mode, visibility, rings,
+                  sectors, capacity, tri_weight, two_sided, out):
     n_faces = tri.shape[0]
     ncells = rings * sectors
+    n_split = 2 * _MAX_SPLIT * _MAX_SPLIT * 2
     for r in prange(points.shape[0]):
         px, py, pz = points[r, 0], points[r, 1], points[r, 2]
         nx, ny, nz = normals[r, 0], normals[r, 1], normals[r, 2]
-        tx, ty, tz, bx, by, bz = orthonormal_basis(nx, ny, nz)
+        tx, ty, tz, bx, by, bz = _frame(normals, tangents, r)
         local = np.empty((3, 3))
         poly = np.empty((4, 3))
         cov = np.zeros(ncells)
+        grid = np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2))
+        cells = np.empty(n_split, dtype=np.int64)
+        weights = np.empty(n_split)
         total = 0.0
         for f in range(n_faces):
             total += _exact_triangle(tri, f, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by, bz,
                                      local, poly, max_distance, falloff_mode, tri_weight[f],
-                                     visibility, cov, rings, sectors)
-        out[r] = _saturated(cov, ncells) if visibility == VIS_CELLS else total
+                                     visibility, cov, rings, sectors, grid, cells, weights,
+                                     two_sided)
+        out[r] = _saturated(cov, capacity) if visibility == VIS_CELLS else total
+
+
+def _tangent_array(tangents):
+    if tangents is None:
+        return np.zeros((0, 3))
+    return np.ascontiguousarray(tangents, dtype=np.float64)
 
 
 def exact_occlusion_sum(triangles, points, normals, max_distance=0.0, falloff_mode=0,
-                        visibility=VIS_SUM, rings=4, sectors=12, tri_weight=None):
+                        visibility=VIS_SUM, rings=4, sectors=12, tri_weight=None,
+                        two_sided=False, tangents=None):
     """Occlusion from the exact clipped form factors of all triangles.
 
     Parameters
@@ -111,6 +135,13 @@ def exact_occlusion_sum(triangles, points, normals, max_distance=0.0, falloff_mo
         Hemisphere cells for ``VIS_CELLS``.
     tri_weight : (F,) float64, optional
         Per-triangle factor on its contribution (for a second pass).
+    two_sided : bool
+        Triangles occlude from both sides (meant for ``VIS_CELLS``, where the
+        back faces of a closed part fall in the cells its front faces fill).
+    tangents : (R, 3) float64, optional
+        Unit tangents that orient each receiver's cells (see
+        :func:`objao.geometry.vertex_tangents`); default: a fixed frame from
+        the normal alone, which does not rotate with the geometry.
 
     Returns
     -------
@@ -124,9 +155,11 @@ def exact_occlusion_sum(triangles, points, normals, max_distance=0.0, falloff_mo
     if tri_weight is None:
         tri_weight = np.ones(len(tri))
     _exact_kernel(tri, np.ascontiguousarray(points, dtype=np.float64),
-                  np.ascontiguousarray(normals, dtype=np.float64), float(max_distance),
+                  np.ascontiguousarray(normals, dtype=np.float64), _tangent_array(tangents),
+                  float(max_distance),
                   int(falloff_mode), int(visibility), int(rings), int(sectors),
-                  np.ascontiguousarray(tri_weight, dtype=np.float64), out)
+                  cell_capacity(rings, sectors),
+                  np.ascontiguousarray(tri_weight, dtype=np.float64), bool(two_sided), out)
     return out
 
 
@@ -145,16 +178,20 @@ def _blend(d2, threshold, zone):
 @jit_parallel
 def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, centre, radius, sh,
                       tri, tri_area, tri_normal, tri_centre, node_weight, tri_weight,
-                      points, normals, opening_eps, zone, max_distance, falloff_mode,
-                      visibility, rings, sectors, stack_size, out, visits):
+                      points, normals, tangents, opening_eps, zone, max_distance, falloff_mode,
+                      visibility, rings, sectors, capacity, two_sided, stack_size, out, visits):
     ncells = rings * sectors
+    n_split = 2 * _MAX_SPLIT * _MAX_SPLIT * 2
     for r in prange(points.shape[0]):
         px, py, pz = points[r, 0], points[r, 1], points[r, 2]
         nx, ny, nz = normals[r, 0], normals[r, 1], normals[r, 2]
-        tx, ty, tz, bx, by, bz = orthonormal_basis(nx, ny, nz)
+        tx, ty, tz, bx, by, bz = _frame(normals, tangents, r)
         local = np.empty((3, 3))
         poly = np.empty((4, 3))
         cov = np.zeros(ncells)
+        grid = np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2))
+        cells = np.empty(n_split, dtype=np.int64)
+        weights = np.empty(n_split)
         stack = np.empty(stack_size, dtype=np.int64)
         stack_w = np.empty(stack_size)
         sp = 0
@@ -185,7 +222,10 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                 ux, uy, uz = vx / d, vy / d, vz / d
                 cos_r = ux * nx + uy * ny + uz * nz
                 if cos_r > 0.0:
-                    value = (sh_projected_area(sh, node, ux, uy, uz) * cos_r / (math.pi * d2)
+                    # nine SH terms of the projected area; a flat-cluster formula
+                    # blended in by flatness was tried and measured worse (README)
+                    value = (sh_projected_area(sh, node, ux, uy, uz, two_sided)
+                             * cos_r / (math.pi * d2)
                              * w * far * node_weight[node]
                              * falloff_weight(d, max_distance, falloff_mode))
                     total += value
@@ -223,7 +263,7 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                 if tfar > 0.0:
                     e = math.sqrt(e2)
                     value = (point_form_factor(wx, wy, wz, a, tri_normal[i, 0], tri_normal[i, 1],
-                                               tri_normal[i, 2], nx, ny, nz)
+                                               tri_normal[i, 2], nx, ny, nz, two_sided)
                              * tw * tfar * falloff_weight(e, max_distance, falloff_mode))
                     total += value
                     if visibility == 1 and value > 0.0:
@@ -232,14 +272,16 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                 if tfar < 1.0:
                     total += _exact_triangle(tri, i, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by,
                                              bz, local, poly, max_distance, falloff_mode,
-                                             tw * (1.0 - tfar), visibility, cov, rings, sectors)
-        out[r] = _saturated(cov, ncells) if visibility == 1 else total
+                                             tw * (1.0 - tfar), visibility, cov, rings, sectors,
+                                             grid, cells, weights, two_sided)
+        out[r] = _saturated(cov, capacity) if visibility == 1 else total
         visits[r] = count
 
 
 def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zone=0.1,
                         max_distance=0.0, falloff_mode=0, visibility=VIS_CELLS, rings=4,
-                        sectors=12, node_weight=None, tri_weight=None):
+                        sectors=12, node_weight=None, tri_weight=None, two_sided=False,
+                        tangents=None):
     """Occlusion at each receiver by a walk of the hierarchy.
 
     A node is used whole when ``d^2 >= opening_eps * max(A, R^2)`` (``d``: receiver
@@ -271,7 +313,99 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
                       np.ascontiguousarray(node_weight, dtype=np.float64),
                       np.ascontiguousarray(tri_weight, dtype=np.float64),
                       np.ascontiguousarray(points, dtype=np.float64),
-                      np.ascontiguousarray(normals, dtype=np.float64), float(opening_eps),
+                      np.ascontiguousarray(normals, dtype=np.float64), _tangent_array(tangents),
+                      float(opening_eps),
                       float(zone), float(max_distance), int(falloff_mode), int(visibility),
-                      int(rings), int(sectors), stack_size, out, visits)
+                      int(rings), int(sectors), cell_capacity(rings, sectors), bool(two_sided),
+                      stack_size, out, visits)
     return out, visits
+
+
+@jit_parallel
+def _winding_kernel(child_start, child_count, tri_start, tri_count, area, centre, radius,
+                    normal_sum, tri, points, opening_eps, stack_size, out):
+    inv_4pi = 0.25 / math.pi
+    for r in prange(points.shape[0]):
+        px, py, pz = points[r, 0], points[r, 1], points[r, 2]
+        local = np.empty((3, 3))
+        stack = np.empty(stack_size, dtype=np.int64)
+        stack[0] = 0
+        sp = 1
+        total = 0.0
+        while sp > 0:
+            sp -= 1
+            node = stack[sp]
+            vx = centre[node, 0] - px
+            vy = centre[node, 1] - py
+            vz = centre[node, 2] - pz
+            d2 = vx * vx + vy * vy + vz * vz
+            rad = radius[node]
+            if d2 > rad * rad and d2 >= opening_eps * max(area[node], rad * rad):
+                # far: the node's dipole, sum A_i n_i, seen from the receiver
+                d3 = d2 * math.sqrt(d2)
+                total += (normal_sum[node, 0] * vx + normal_sum[node, 1] * vy
+                          + normal_sum[node, 2] * vz) / d3
+                continue
+            if child_count[node] > 0:
+                for c in range(child_start[node], child_start[node] + child_count[node]):
+                    stack[sp] = c
+                    sp += 1
+                continue
+            for i in range(tri_start[node], tri_start[node] + tri_count[node]):
+                for c in range(3):
+                    local[c, 0] = tri[i, c, 0] - px
+                    local[c, 1] = tri[i, c, 1] - py
+                    local[c, 2] = tri[i, c, 2] - pz
+                total += triangle_solid_angle(local)
+        out[r] = total * inv_4pi
+
+
+def winding_numbers(hierarchy, data, points, *, opening_eps=4.0):
+    """Generalised winding number of the mesh at each point (1 inside a closed
+    part with outward normals, 0 outside), by the same hierarchy: exact solid
+    angles near, node dipoles far (Barill et al. 2018, fast winding numbers)."""
+    h, d = hierarchy, data
+    out = np.zeros(len(points))
+    if len(points) == 0:
+        return out
+    stack_size = int((h.level.max() + 2) * (h.child_count.max() + 1) + 1)
+    _winding_kernel(h.child_start, h.child_count, h.tri_start, h.tri_count, d.area, d.centre,
+                    d.radius, d.normal_sum, d.tri, np.ascontiguousarray(points, dtype=np.float64),
+                    float(opening_eps), stack_size, out)
+    return out
+
+
+@jit_parallel
+def _exact_winding_kernel(tri, points, out):
+    inv_4pi = 0.25 / math.pi
+    for r in prange(points.shape[0]):
+        local = np.empty((3, 3))
+        total = 0.0
+        for f in range(tri.shape[0]):
+            for c in range(3):
+                local[c, 0] = tri[f, c, 0] - points[r, 0]
+                local[c, 1] = tri[f, c, 1] - points[r, 1]
+                local[c, 2] = tri[f, c, 2] - points[r, 2]
+            total += triangle_solid_angle(local)
+        out[r] = total * inv_4pi
+
+
+def exact_winding_numbers(triangles, points):
+    """Generalised winding number at each point by the sum over all triangles."""
+    out = np.zeros(len(points))
+    if len(points):
+        _exact_winding_kernel(np.ascontiguousarray(triangles, dtype=np.float64),
+                              np.ascontiguousarray(points, dtype=np.float64), out)
+    return out
+
+
+# receivers whose winding number passes through this ramp go from open to
+# buried: inside another closed part every ray is blocked, which occluders
+# counted from their front side alone cannot see
+INSIDE_RAMP = (0.25, 0.75)
+
+
+def inside_factor(winding):
+    """1 outside every closed part, 0 inside one, linear across ``INSIDE_RAMP``."""
+    lo, hi = INSIDE_RAMP
+    return np.clip((hi - np.asarray(winding)) / (hi - lo), 0.0, 1.0)

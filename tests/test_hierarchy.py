@@ -1,0 +1,214 @@
+"""The hierarchy: build, refit against slow references, and the solver's properties."""
+import math
+
+import numpy as np
+import pytest
+import trimesh
+
+import objao
+from objao.hierarchy import build_hierarchy, collapse_map, refit
+from objao.procedural import assembly
+from objao.solver import (VIS_CELLS, VIS_SUM, exact_occlusion_sum, exact_winding_numbers,
+                          hierarchy_occlusion, winding_numbers)
+
+import scenes
+
+
+@pytest.fixture(scope="module")
+def knight():
+    from conftest import DATA
+    import os
+    m = objao.load_mesh(os.path.join(DATA, "knight.off"))
+    return np.asarray(m.vertices), np.asarray(m.faces)
+
+
+def subtree_triangles(h, node):
+    if h.child_count[node] == 0:
+        return list(h.tri_order[h.tri_start[node]:h.tri_start[node] + h.tri_count[node]])
+    out = []
+    for c in range(h.child_start[node], h.child_start[node] + h.child_count[node]):
+        out += subtree_triangles(h, c)
+    return out
+
+
+def test_tree_partitions_the_triangles(knight):
+    v, f = knight
+    h = build_hierarchy(v, f)
+    assert sorted(subtree_triangles(h, 0)) == list(range(len(f)))
+    assert h.decimated_levels >= 2
+    # breadth-first: every child comes after its parent
+    for k in range(h.node_count):
+        if h.child_count[k]:
+            assert h.child_start[k] > k
+
+
+def test_node_areas_sum_to_mesh_area_at_every_level(knight):
+    v, f = knight
+    h = build_hierarchy(v, f)
+    d = refit(h, v)
+    total = trimesh.Trimesh(v, f, process=False).area
+    for lvl in range(h.decimated_levels):
+        sel = h.decimation_level == lvl
+        assert d.area[sel].sum() == pytest.approx(total, rel=1e-12)
+    assert d.area[0] == pytest.approx(total, rel=1e-12)
+
+
+def test_refit_matches_a_slow_reference(knight):
+    # per node: area, area-weighted centre, bounding radius, normal sum and SH
+    # coefficients recomputed by brute force from the node's triangles
+    v, f = knight
+    v = v + np.random.default_rng(3).normal(scale=0.01, size=v.shape)  # a new "frame"
+    h = build_hierarchy(knight[0], f)
+    d = refit(h, v)
+    tri = v[f]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = 0.5 * np.linalg.norm(cross, axis=1)
+    normal = cross / np.linalg.norm(cross, axis=1, keepdims=True)
+    band = np.array([math.pi] + [2 * math.pi / 3] * 3 + [math.pi / 4] * 5)
+
+    def basis(n):
+        x, y, z = n
+        return np.array([0.28209479177387814, 0.4886025119029199 * y, 0.4886025119029199 * z,
+                         0.4886025119029199 * x, 1.0925484305920792 * x * y,
+                         1.0925484305920792 * y * z, 0.31539156525252005 * (3 * z * z - 1),
+                         1.0925484305920792 * x * z, 0.5462742152960396 * (x * x - y * y)])
+    for node in range(0, h.node_count, max(1, h.node_count // 40)):
+        t = np.array(subtree_triangles(h, node))
+        a = area[t].sum()
+        c = (area[t, None] * tri[t].mean(axis=1)).sum(axis=0) / a
+        assert d.area[node] == pytest.approx(a, rel=1e-12)
+        np.testing.assert_allclose(d.centre[node], c, atol=1e-12)
+        assert np.linalg.norm(tri[t] - c, axis=2).max() <= d.radius[node] + 1e-12
+        np.testing.assert_allclose(d.normal_sum[node], (area[t, None] * normal[t]).sum(axis=0),
+                                   atol=1e-12)
+        sh = sum(area[i] * band * basis(-normal[i]) for i in t)
+        np.testing.assert_allclose(d.sh[node], sh, atol=1e-12)
+
+
+def test_build_is_deterministic(knight):
+    a, b = build_hierarchy(*knight), build_hierarchy(*knight)
+    for name in ("tri_order", "child_start", "child_count", "tri_start", "tri_count"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+
+
+def test_collapse_map_agrees_with_replay_simplification(knight):
+    import fast_simplification
+    v, f = knight
+    _, _, collapses = fast_simplification.simplify(v, f, target_reduction=0.75,
+                                                   return_collapses=True)
+    ours = collapse_map(len(v), collapses)
+    _, _, theirs = fast_simplification.replay_simplification(v, f.astype(np.int32), collapses)
+    # the same partition of vertices, up to the names of the clusters
+    pairs = set(zip(ours.tolist(), theirs.tolist()))
+    assert len(pairs) == len(set(ours.tolist())) == len(set(theirs.tolist()))
+
+
+def test_sh_of_a_sphere_is_isotropic():
+    # a closed sphere presents pi r^2 in every direction: 9 SH terms hold it
+    m = trimesh.creation.icosphere(subdivisions=4, radius=0.5)
+    h = build_hierarchy(m.vertices, m.faces)
+    d = refit(h, m.vertices)
+    from objao.kernels import sh_projected_area
+    for w in np.random.default_rng(0).normal(size=(10, 3)):
+        w /= np.linalg.norm(w)
+        assert sh_projected_area(d.sh, 0, *w) == pytest.approx(m.area / 4, rel=2e-3)
+
+
+@pytest.mark.parametrize("vis", [VIS_SUM, VIS_CELLS])
+def test_most_accurate_knob_equals_exact(knight, vis):
+    # with a huge opening_eps every node is opened down to exact triangles:
+    # the result equals the brute-force sum with the same visibility
+    v, f = knight
+    h = build_hierarchy(v, f)
+    d = refit(h, v)
+    n = objao.vertex_normals(v, f)
+    p = v + 1e-4 * n
+    t = objao.geometry.vertex_tangents(v, f, n)
+    hier, _ = hierarchy_occlusion(h, d, p, n, opening_eps=1e12, visibility=vis, tangents=t)
+    exact = exact_occlusion_sum(v[f], p, n, visibility=vis, tangents=t)
+    np.testing.assert_allclose(hier, exact, atol=1e-4)
+    np.testing.assert_allclose(hier, exact, atol=1e-9)  # in fact: to rounding
+
+
+def test_api_at_most_accurate_knob_equals_exact(knight):
+    v, f = knight
+    a = objao.ambient_occlusion(v, f, method="hierarchy", opening_eps=1e12)
+    b = objao.ambient_occlusion(v, f, method="exact", visibility="cells")
+    np.testing.assert_allclose(a, b, atol=1e-4)
+
+
+def test_accuracy_improves_with_the_knob(knight):
+    v, f = knight
+    ref = objao.ambient_occlusion(v, f, method="exact", visibility="cells").astype(float)
+    errs = [np.abs(objao.ambient_occlusion(v, f, opening_eps=e) - ref).mean()
+            for e in (1, 4, 16, 64)]
+    assert errs[-1] < errs[0] / 3
+    assert errs[-1] < 0.002
+
+
+def _walk(receiver_x, zone):
+    # a lit receiver beside a small box; moving it along x carries it through
+    # the opening thresholds of the box's nodes
+    box = trimesh.creation.box(extents=[0.4, 0.4, 0.4])
+    from trimesh.remesh import subdivide_to_size
+    v, f = subdivide_to_size(box.vertices, box.faces, max_edge=0.1)
+    v = v + [0, 0, 0.3]
+    h = build_hierarchy(v, f, top_nodes=2)
+    d = refit(h, v)
+    pts = np.column_stack([receiver_x, np.zeros_like(receiver_x), np.zeros_like(receiver_x)])
+    nrm = np.tile([0.0, 0.0, 1.0], (len(pts), 1))
+    occ, _ = hierarchy_occlusion(h, d, pts, nrm, opening_eps=4.0, zone=zone, visibility=VIS_SUM)
+    return occ
+
+
+def test_moving_receiver_sees_no_jumps():
+    # With blending, every step changes AO by about as much as its neighbours;
+    # without it (zone 0) a switch between levels shows as a jump: the test
+    # can tell the two apart.
+    x = np.linspace(0.35, 3.0, 600)
+
+    def worst_jump(occ):
+        step = np.abs(np.diff(occ))
+        local = np.maximum(np.abs(np.diff(occ, 2)).max(), 1e-12)
+        neighbours = np.convolve(step, np.ones(9) / 9, mode="same")
+        return (step / np.maximum(neighbours, 1e-12)).max()
+    assert worst_jump(_walk(x, 0.1)) < 3.0
+    assert worst_jump(_walk(x, 0.0)) > 3.0
+
+
+def test_winding_numbers_inside_and_outside():
+    m = trimesh.creation.icosphere(subdivisions=3)
+    h = build_hierarchy(m.vertices, m.faces)
+    d = refit(h, m.vertices)
+    pts = np.array([[0, 0, 0], [0.3, 0.2, -0.1], [2.0, 0, 0], [0, 5.0, 1.0]])
+    # dipoles at opening_eps 4 are within a few percent (ample for the inside
+    # test's 0.25-0.75 ramp); a large eps converges to the exact sum
+    np.testing.assert_allclose(winding_numbers(h, d, pts), [1, 1, 0, 0], atol=0.03)
+    np.testing.assert_allclose(winding_numbers(h, d, pts, opening_eps=1e4), [1, 1, 0, 0],
+                               atol=1e-3)
+    np.testing.assert_allclose(exact_winding_numbers(m.vertices[m.faces], pts), [1, 1, 0, 0],
+                               atol=1e-9)
+
+
+def test_stacked_assembly_within_002_and_sum_much_worse():
+    # 50 touching and interpenetrating parts; reference: 512 stratified rays
+    # (noise ~0.005 per vertex, MAE of the noise ~0.004)
+    v, f = assembly(parts=50, seed=4)
+    ref = objao.ambient_occlusion(v, f, method="raytrace", rays=512, seed=11).astype(float)
+    default = np.abs(objao.ambient_occlusion(v, f) - ref).mean()
+    plain = np.abs(objao.ambient_occlusion(v, f, visibility="sum") - ref).mean()
+    assert default <= 0.02
+    assert plain >= 3 * default
+
+
+def test_frames_refit_without_rebuild(knight):
+    v, f = knight
+    solver = objao.HierarchicalAO(v, f, offset=1e-4)
+    rest = solver.solve()
+    q, _ = np.linalg.qr(np.random.default_rng(2).normal(size=(3, 3)))
+    q *= np.sign(np.linalg.det(q))
+    moved = solver.solve(v @ q.T + [3.0, -1.0, 2.0])
+    # the hemisphere cells turn with the surface: invariant to rounding
+    np.testing.assert_allclose(moved, rest, atol=1e-5)
+    with pytest.raises(objao.InvalidMeshError, match="frame has"):
+        solver.solve(v[:-1])
