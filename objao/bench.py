@@ -6,13 +6,25 @@ the first call's seconds (numba compile included), the median of repeated
 calls, the compile time (first minus median), and MAE, 95th percentile and
 bias of the error against a reference AO array.
 
-Methods are written ``NAME[:RAYS]``: ``raytrace:64`` and ``exact`` are objao's;
-``embree-plain:16`` is the baseline that objao's ray mode is compared with, a
-plain embreex call with numpy-made random cosine-weighted rays, one thread.
+Methods are written ``NAME[:N]``: ``raytrace:64`` (N rays), ``hierarchy:8``
+(N = opening_eps, saturating cells), ``hierarchy-sum:8`` and
+``hierarchy-bunnell:8`` (other visibility treatments), ``exact`` and
+``exact-cells``; ``embree-plain:16`` is the baseline that objao's ray mode is
+compared with, a plain embreex call with numpy-made random cosine-weighted
+rays, one thread. Every time covers the whole call, hierarchy build included.
+
+Meshes are shared mesh names, files, or the procedural hard scenes of
+:mod:`objao.procedural` (``assembly-60``, ``nested-shells``, ``stacked-plates``,
+``box-of-balls``), whose reference is 2048 stratified rays, made once and kept
+in ``--cache``.
+
+``--study`` runs the accuracy-vs-time sweep and also writes a PNG plot and the
+time ratio objao / Embree at matched MAE per mesh.
 """
 import argparse
 import csv
 import json
+import math
 import os
 import statistics
 import sys
@@ -90,18 +102,52 @@ def plain_embree_ao(vertices, faces, normals, rays, seed=0):
     return 1.0 - (hit >= 0).reshape(n, rays).mean(axis=1)
 
 
+STUDY_METHODS = ("raytrace:4", "raytrace:16", "raytrace:64", "raytrace:256",
+                 "hierarchy:2", "hierarchy:4", "hierarchy:8", "hierarchy:16",
+                 "hierarchy-sum:4", "hierarchy-sum:8", "hierarchy-bunnell:8")
+STUDY_MESHES = ("fandisk", "rocker-arm", "stanford-bunny", "assembly-60", "nested-shells",
+                "stacked-plates", "box-of-balls")
+
+
 def _parse_method(spec):
-    name, _, rays = spec.partition(":")
-    return name, (int(rays) if rays else 64)
+    name, _, arg = spec.partition(":")
+    return name, (float(arg) if arg else None)
 
 
 def _run_method(spec, mesh, vertices, faces, normals):
-    name, rays = _parse_method(spec)
+    name, arg = _parse_method(spec)
     if name == "embree-plain":
-        return plain_embree_ao(vertices, faces, normals, rays)
+        return plain_embree_ao(vertices, faces, normals, int(arg or 64))
     if name == "raytrace":
-        return ambient_occlusion(mesh, method="raytrace", rays=rays, normals=normals)
+        return ambient_occlusion(mesh, method="raytrace", rays=int(arg or 64), normals=normals)
+    if name.startswith("hierarchy"):
+        vis = {"hierarchy": "cells", "hierarchy-sum": "sum",
+               "hierarchy-bunnell": "bunnell"}[name]
+        return ambient_occlusion(mesh, method="hierarchy", opening_eps=arg or 8.0,
+                                 visibility=vis, normals=normals)
+    if name == "exact-cells":
+        return ambient_occlusion(mesh, method="exact", visibility="cells", normals=normals)
     return ambient_occlusion(mesh, method=name, normals=normals)
+
+
+def _load_case(name, reference, cache):
+    """(label, mesh, reference array or None) for a shared mesh, file or hard scene."""
+    import trimesh
+
+    from .procedural import HARD_SCENES
+
+    if name in HARD_SCENES:
+        v, f = HARD_SCENES[name]()
+        mesh = trimesh.Trimesh(v, f, process=False)
+        ref_path = reference or os.path.join(cache, f"{name}.ref2048.npy")
+        if not os.path.exists(ref_path):
+            os.makedirs(os.path.dirname(os.path.abspath(ref_path)), exist_ok=True)
+            np.save(ref_path, ambient_occlusion(mesh, method="raytrace", rays=2048, seed=2048))
+        return name, mesh, np.load(ref_path)
+    path, ref_path = resolve_mesh(name)
+    if reference is not None:
+        ref_path = reference
+    return os.path.basename(path), load_mesh(path), (np.load(ref_path) if ref_path else None)
 
 
 def error_stats(ao, reference):
@@ -111,17 +157,13 @@ def error_stats(ao, reference):
 
 
 def run_benchmark(meshes=DEFAULT_MESHES, methods=DEFAULT_METHODS, repeats=3, reference=None,
-                  out=sys.stdout):
+                  out=sys.stdout, cache="bench-cache"):
     """Time and score each method on each mesh; returns a list of row dicts."""
     rows = []
     for mesh_name in meshes:
-        path, ref_path = resolve_mesh(mesh_name)
-        if reference is not None:
-            ref_path = reference
-        mesh = load_mesh(path)
+        label, mesh, ref = _load_case(mesh_name, reference, cache)
         vertices, faces = as_vertices_faces(mesh)
         normals = vertex_normals(vertices, faces)
-        ref = np.load(ref_path) if ref_path else None
         for spec in methods:
             t0 = time.perf_counter()
             ao = _run_method(spec, mesh, vertices, faces, normals)
@@ -132,7 +174,7 @@ def run_benchmark(meshes=DEFAULT_MESHES, methods=DEFAULT_METHODS, repeats=3, ref
                 ao = _run_method(spec, mesh, vertices, faces, normals)
                 times.append(time.perf_counter() - t0)
             median = statistics.median(times) if times else first
-            row = {"method": spec, "mesh": os.path.basename(path), "vertices": len(vertices),
+            row = {"method": spec, "mesh": label, "vertices": len(vertices),
                    "faces": len(faces), "seconds": median, "first_call_s": first,
                    "compile_s": max(0.0, first - median), "repeats": repeats,
                    "us_per_vertex": 1e6 * median / len(vertices)}
@@ -175,6 +217,80 @@ def write_rows(rows, csv_path=None, json_path=None):
             json.dump(rows, fh, indent=1)
 
 
+def matched_ratios(rows):
+    """Per mesh: seconds of objao's hierarchy / seconds of Embree at matched MAE.
+
+    For each hierarchy setting, the Embree time at the same MAE is read off the
+    log-log line through the ray counts that bracket it; a ratio below 1
+    means objao is faster at that accuracy.
+    """
+    out = []
+    for mesh in dict.fromkeys(r["mesh"] for r in rows):
+        rt = sorted((r for r in rows if r["mesh"] == mesh and r["method"].startswith("raytrace")
+                     and "mae" in r), key=lambda r: r["mae"])
+        if len(rt) < 2:
+            continue
+        maes = np.log([r["mae"] for r in rt])
+        secs = np.log([r["seconds"] for r in rt])
+        for r in rows:
+            if r["mesh"] != mesh or not r["method"].startswith("hierarchy") or "mae" not in r:
+                continue
+            x = math.log(r["mae"])
+            inside = maes[0] <= x <= maes[-1]
+            embree_s = float(np.exp(np.interp(x, maes, secs)))
+            out.append({"mesh": mesh, "method": r["method"], "mae": r["mae"],
+                        "seconds": r["seconds"], "embree_seconds_at_mae": embree_s,
+                        "ratio": r["seconds"] / embree_s, "interpolated": bool(inside)})
+    return out
+
+
+def plot_study(rows, path):
+    """Error against seconds (log scale), one panel per mesh."""
+    import matplotlib
+    matplotlib.use("Agg", force=False)
+    from matplotlib import pyplot as plt
+
+    meshes = list(dict.fromkeys(r["mesh"] for r in rows if "mae" in r))
+    cols = min(4, len(meshes))
+    nrows = math.ceil(len(meshes) / cols)
+    fig, axes = plt.subplots(nrows, cols, figsize=(4.2 * cols, 3.4 * nrows), squeeze=False)
+    styles = {"raytrace": ("o-", "Embree rays (objao raytrace)"),
+              "hierarchy": ("s-", "objao hierarchy, cells"),
+              "hierarchy-sum": ("^--", "hierarchy, plain sum"),
+              "hierarchy-bunnell": ("x", "hierarchy, Bunnell 2 passes"),
+              "exact": ("D", "exact sum"), "exact-cells": ("P", "exact, cells"),
+              "embree-plain": ("v", "plain embreex loop")}
+    for ax, mesh in zip(axes.ravel(), meshes):
+        for family, (style, label) in styles.items():
+            pts = [r for r in rows if r["mesh"] == mesh and "mae" in r
+                   and _parse_method(r["method"])[0] == family]
+            if not pts:
+                continue
+            pts.sort(key=lambda r: r["seconds"])
+            ax.plot([r["seconds"] for r in pts], [r["mae"] for r in pts], style, label=label,
+                    ms=5)
+            for r in pts:
+                arg = _parse_method(r["method"])[1]
+                if arg is not None:
+                    ax.annotate(f"{arg:g}", (r["seconds"], r["mae"]), fontsize=7,
+                                xytext=(3, 3), textcoords="offset points")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        from matplotlib.ticker import NullFormatter
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        nv = next(r["vertices"] for r in rows if r["mesh"] == mesh)
+        ax.set_title(f"{mesh} ({nv} vertices)", fontsize=10)
+        ax.set_xlabel("seconds per call (2 cores)")
+        ax.set_ylabel("MAE vs reference")
+        ax.grid(True, which="both", alpha=0.3)
+    for ax in axes.ravel()[len(meshes):]:
+        ax.set_axis_off()
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def add_arguments(parser):
     parser.add_argument("--mesh", nargs="+", default=list(DEFAULT_MESHES),
                         help="shared mesh names (e.g. fandisk) or mesh files")
@@ -184,13 +300,38 @@ def add_arguments(parser):
     parser.add_argument("--reference", help="reference AO .npy (default: the shared gt array)")
     parser.add_argument("--csv", default="bench.csv", help="CSV output (default bench.csv)")
     parser.add_argument("--json", help="JSON output, optional")
+    parser.add_argument("--cache", default="bench-cache",
+                        help="folder for the hard scenes' reference arrays")
+    parser.add_argument("--study", action="store_true",
+                        help="the accuracy-vs-time sweep: hierarchy knob and visibility "
+                             "options against Embree at 4-256 rays, on the shared meshes and "
+                             "the hard scenes; writes CSV, a PNG plot and matched-MAE ratios")
+    parser.add_argument("--plot", default="accuracy_vs_time.png", help="PNG of the study")
 
 
 def run_from_args(args):
+    meshes, methods = args.mesh, args.method
+    if args.study:
+        if meshes == list(DEFAULT_MESHES):
+            meshes = list(STUDY_MESHES)
+        if methods == list(DEFAULT_METHODS):
+            methods = list(STUDY_METHODS)
     print(header())
-    rows = run_benchmark(args.mesh, args.method, args.repeats, args.reference)
+    rows = run_benchmark(meshes, methods, args.repeats, args.reference, cache=args.cache)
     write_rows(rows, args.csv, args.json)
     print(f"wrote {args.csv}" + (f" and {args.json}" if args.json else ""))
+    if args.study:
+        plot_study(rows, args.plot)
+        ratios = matched_ratios(rows)
+        ratio_csv = os.path.splitext(args.csv)[0] + "_matched.csv"
+        write_rows(ratios, ratio_csv)
+        print("\nobjao hierarchy / Embree seconds at matched MAE (< 1: objao faster)")
+        for r in ratios:
+            flag = "" if r["interpolated"] else "  (outside the ray range: extrapolated)"
+            print(f"  {r['mesh']:>20} {r['method']:>20}  MAE {r['mae']:.4f}  "
+                  f"{r['seconds']:.3f} s vs {r['embree_seconds_at_mae']:.3f} s  "
+                  f"ratio {r['ratio']:.2f}{flag}")
+        print(f"wrote {args.plot} and {ratio_csv}")
     return 0
 
 
