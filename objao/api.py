@@ -28,6 +28,9 @@ VISIBILITY = ("cells", "sum", "bunnell")
 # their normal, as the shared references were made; it keeps a receiver at a
 # concave crease from seeing its own neighbouring faces edge-on
 RECEIVER_OFFSET = 1e-4
+# the inside test's ramp (0.25 to 0.75) tolerates the few percent that node
+# dipoles at this opening criterion (d > 1.4 R) leave in the winding number
+WINDING_EPS = 2.0
 _FALLOFFS = {"step": FALLOFF_STEP, "quadratic": FALLOFF_QUADRATIC}
 # receivers per chunk when a progress callback wants updates from the exact sum
 _EXACT_CHUNK = 2048
@@ -279,7 +282,7 @@ class HierarchicalAO:
             ao = 1.0 - walk(VIS_SUM, node_w, tri_w)
         elif self.visibility == "cells":
             ao = np.clip(1.0 - walk(VIS_CELLS), 0.0, 1.0)
-            ao *= inside_factor(winding_numbers(h, d, points, opening_eps=self.opening_eps))
+            ao *= inside_factor(winding_numbers(h, d, points, opening_eps=WINDING_EPS))
         else:
             ao = 1.0 - walk(VIS_SUM)
         return np.clip(ao, 0.0, 1.0).astype(np.float32)

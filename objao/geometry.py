@@ -192,8 +192,11 @@ def vertex_normals(vertices, faces, weighting="angle"):
     else:
         raise InvalidMeshError(f"unknown normal weighting {weighting!r}: use 'angle' or 'area'")
     summed = np.zeros_like(vertices)
-    for k in range(3):
-        np.add.at(summed, faces[:, k], fn * weights[:, k, None])
+    idx = faces.ravel()
+    contrib = (fn[:, None, :] * weights[:, :, None]).reshape(-1, 3)
+    for axis in range(3):
+        # bincount sums repeated indices, many times faster than np.add.at
+        summed[:, axis] = np.bincount(idx, weights=contrib[:, axis], minlength=len(vertices))
     length = np.linalg.norm(summed, axis=1)
     weak = length <= 1e-12 * max(1.0, float(length.max(initial=0.0)))
     if weak.any() and weighting == "angle":
