@@ -8,13 +8,14 @@ from .api import DEFAULT_METHOD, DEFAULT_OPENING_EPS, METHODS, HierarchicalAO, a
 from .errors import (BackendUnavailableError, InvalidMeshError, InvalidOptionError,
                      MeshFileError, ObjaoError)
 from .geometry import vertex_normals
-from .io import load_mesh, read_ao, save_ao
+from .io import bundled_file, load_mesh, read_ao, save_ao
+from .skinning import skin
 
 __version__ = "0.1.0"
 
 __all__ = [
     "ambient_occlusion", "HierarchicalAO", "METHODS", "DEFAULT_METHOD", "DEFAULT_OPENING_EPS", "vertex_normals",
-    "load_mesh", "save_ao", "read_ao",
+    "load_mesh", "save_ao", "read_ao", "bundled_file", "skin",
     "ObjaoError", "InvalidMeshError", "InvalidOptionError", "MeshFileError",
     "BackendUnavailableError", "__version__",
 ]

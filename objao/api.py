@@ -6,7 +6,7 @@ import numpy as np
 
 from .errors import InvalidMeshError, InvalidOptionError
 from .geometry import (as_vertices_faces, bounding_diagonal, validate_normals, validate_vertices,
-                       vertex_normals, vertex_tangents)
+                       closed_triangle_mask, vertex_normals, vertex_tangents)
 from .kernels import FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP
 from .hierarchy import build_hierarchy, refit
 from .raytrace import raytraced_accessibility, require_embree
@@ -187,7 +187,9 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
             first = np.clip(1.0 - solve(VIS_SUM), 0.0, 1.0)
             ao = 1.0 - solve(VIS_SUM, first[faces].mean(axis=1))
         elif visibility == "cells":
-            ao = (1.0 - solve(VIS_CELLS)) * inside_factor(exact_winding_numbers(triangles, points))
+            closed = closed_triangle_mask(vertices, faces)
+            ao = (1.0 - solve(VIS_CELLS)) * inside_factor(
+                exact_winding_numbers(triangles[closed], points))
         else:
             ao = 1.0 - solve(VIS_SUM)
     else:

@@ -12,7 +12,7 @@ import time
 from . import __version__
 from .api import DEFAULT_METHOD, DEFAULT_OPENING_EPS, METHODS, VISIBILITY, ambient_occlusion
 from .errors import ObjaoError
-from .io import AO_FORMATS, load_mesh, save_ao
+from .io import AO_FORMATS, bundled_file, load_mesh, save_ao
 
 __all__ = ["main"]
 
@@ -24,20 +24,7 @@ class _CliError(Exception):
 
 
 def _default_scene_path():
-    # the project's data/ folder is installed as the package objao.data
-    try:
-        from importlib.resources import files
-
-        p = files("objao.data") / DEFAULT_SCENE
-        if p.is_file():
-            return str(p)
-    except (ImportError, ModuleNotFoundError, TypeError):
-        pass
-    p = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data",
-                                      DEFAULT_SCENE))
-    if os.path.exists(p):
-        return p
-    raise _CliError(f"the bundled scene {DEFAULT_SCENE} is missing from the installation")
+    return bundled_file(DEFAULT_SCENE)
 
 
 def _progress_bar(total, enabled, desc):

@@ -256,3 +256,42 @@ def vertex_tangents(vertices, faces, normals):
         tangent[weak] = t
         length[weak] = np.linalg.norm(t, axis=1)
     return tangent / length[:, None]
+
+
+def closed_triangle_mask(vertices, faces, tolerance=0.01):
+    """Which triangles belong to a closed part.
+
+    Parts are the connected components after welding coincident vertices
+    (for this analysis only; the caller's vertices are untouched). A part is
+    closed when its surface closes up, ``|sum A_i n_i| <= tolerance * sum A_i``:
+    exactly 0 for any closed surface, T-junctions and seams included, and
+    large for open ones (1 for a plane, 0.5 for a hemisphere). A nearly closed
+    part (a small hole) counts as closed, and its winding number inside is
+    then nearly 1.
+
+    Returns
+    -------
+    (F,) bool
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces, dtype=np.int64)
+    _, weld = np.unique(vertices, axis=0, return_inverse=True)
+    weld = weld.reshape(-1)
+    f = weld[faces]
+    n = int(weld.max()) + 1
+    edges = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    count, label = connected_components(graph, directed=False)
+    face_label = label[f[:, 0]]
+    tri = vertices[faces]
+    cross = 0.5 * np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = np.linalg.norm(cross, axis=1)
+    total = np.bincount(face_label, weights=area, minlength=count)
+    vec = np.column_stack([np.bincount(face_label, weights=cross[:, k], minlength=count)
+                           for k in range(3)])
+    closed = np.linalg.norm(vec, axis=1) <= tolerance * np.maximum(total, 1e-300)
+    closed &= total > 0
+    return closed[face_label]

@@ -39,6 +39,7 @@ import math
 import numpy as np
 
 from ._numba import jit_serial
+from .geometry import closed_triangle_mask
 
 __all__ = ["Hierarchy", "NodeData", "build_hierarchy", "refit", "collapse_map",
            "SH_CLAMPED_COSINE"]
@@ -84,12 +85,16 @@ class Hierarchy:
         The decimation level a node came from (0 for bottom clusters), -1 for
         nodes of the spatial split; the nodes of each decimation level
         partition the triangles.
+    tri_closed : (F,) float64
+        1 for triangles of closed parts, 0 otherwise, in ``tri_order``; the
+        inside test counts closed parts only, since an open surface has no
+        inside.
     faces : (F, 3) int64
         The mesh's faces in the caller's order.
     """
 
     def __init__(self, faces, vertex_count, tri_order, child_start, child_count,
-                 tri_start, tri_count, level, decimated_levels, decimation_level):
+                 tri_start, tri_count, level, decimated_levels, decimation_level, tri_closed):
         self.faces = faces
         self.vertex_count = vertex_count
         self.tri_order = tri_order
@@ -100,6 +105,7 @@ class Hierarchy:
         self.level = level
         self.decimated_levels = decimated_levels
         self.decimation_level = decimation_level
+        self.tri_closed = tri_closed
 
     @property
     def node_count(self):
@@ -281,14 +287,15 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16):
     tri_count = np.where(child_count == 0, counts, 0).astype(np.int64)
     return Hierarchy(faces, len(vertices), tri_order.astype(np.int64), child_start, child_count,
                      tri_start, tri_count, lvl.astype(np.int64), len(labels),
-                     level[np.asarray(order)])
+                     level[np.asarray(order)],
+                     closed_triangle_mask(vertices, faces)[tri_order].astype(np.float64))
 
 
 class NodeData:
     """Per-frame geometry of a hierarchy (from :func:`refit`)."""
 
     def __init__(self, tri, tri_area, tri_normal, tri_centre, area, centre, radius,
-                 normal_sum, sh):
+                 normal_sum, sh, closed_area, closed_normal_sum):
         self.tri = tri                # (F, 3, 3) corners, in tri_order
         self.tri_area = tri_area      # (F,)
         self.tri_normal = tri_normal  # (F, 3) unit (0 for degenerate)
@@ -298,6 +305,8 @@ class NodeData:
         self.radius = radius          # (N,) bound of all corners around centre
         self.normal_sum = normal_sum  # (N, 3) sum of A_i n_i
         self.sh = sh                  # (N, 9) projected-area SH coefficients
+        self.closed_area = closed_area              # (N,) area of closed parts' triangles
+        self.closed_normal_sum = closed_normal_sum  # (N, 3) their sum of A_i n_i
 
 
 @jit_serial
@@ -316,7 +325,8 @@ def sh_basis(x, y, z, out):
 
 @jit_serial
 def _refit_kernel(vertices, faces, tri_order, child_start, child_count, tri_start, tri_count,
-                  tri, tri_area, tri_normal, tri_centre, area, centre, radius, normal_sum, sh):
+                  tri_closed, tri, tri_area, tri_normal, tri_centre, area, centre, radius,
+                  normal_sum, sh, closed_area, closed_normal_sum):
     n_tri = tri_order.shape[0]
     basis = np.empty(9)
     a0 = math.pi
@@ -366,6 +376,10 @@ def _refit_kernel(vertices, faces, tri_order, child_start, child_count, tri_star
         uz = 0.0
         for j in range(9):
             sh[node, j] = 0.0
+        ca = 0.0
+        qx = 0.0
+        qy = 0.0
+        qz = 0.0
         if child_count[node] == 0:
             s = tri_start[node]
             e = s + tri_count[node]
@@ -381,6 +395,11 @@ def _refit_kernel(vertices, faces, tri_order, child_start, child_count, tri_star
                 mx += w * tri_normal[i, 0]
                 my += w * tri_normal[i, 1]
                 mz += w * tri_normal[i, 2]
+                wc = w * tri_closed[i]
+                ca += wc
+                qx += wc * tri_normal[i, 0]
+                qy += wc * tri_normal[i, 1]
+                qz += wc * tri_normal[i, 2]
                 if w > 0.0:
                     # projected area seen along w: the facing side has normal -w
                     sh_basis(-tri_normal[i, 0], -tri_normal[i, 1], -tri_normal[i, 2], basis)
@@ -402,6 +421,10 @@ def _refit_kernel(vertices, faces, tri_order, child_start, child_count, tri_star
                 mx += normal_sum[c, 0]
                 my += normal_sum[c, 1]
                 mz += normal_sum[c, 2]
+                ca += closed_area[c]
+                qx += closed_normal_sum[c, 0]
+                qy += closed_normal_sum[c, 1]
+                qz += closed_normal_sum[c, 2]
                 for j in range(9):
                     sh[node, j] += sh[c, j]
             count = e - s
@@ -417,6 +440,10 @@ def _refit_kernel(vertices, faces, tri_order, child_start, child_count, tri_star
         normal_sum[node, 0] = mx
         normal_sum[node, 1] = my
         normal_sum[node, 2] = mz
+        closed_area[node] = ca
+        closed_normal_sum[node, 0] = qx
+        closed_normal_sum[node, 1] = qy
+        closed_normal_sum[node, 2] = qz
         r = 0.0
         if child_count[node] == 0:
             for i in range(tri_start[node], tri_start[node] + tri_count[node]):
@@ -455,8 +482,10 @@ def refit(hierarchy, vertices, out=None):
     if out is None:
         out = NodeData(np.empty((n_tri, 3, 3)), np.empty(n_tri), np.empty((n_tri, 3)),
                        np.empty((n_tri, 3)), np.empty(n_nodes), np.empty((n_nodes, 3)),
-                       np.empty(n_nodes), np.empty((n_nodes, 3)), np.empty((n_nodes, 9)))
+                       np.empty(n_nodes), np.empty((n_nodes, 3)), np.empty((n_nodes, 9)),
+                       np.empty(n_nodes), np.empty((n_nodes, 3)))
     _refit_kernel(vertices, h.faces, h.tri_order, h.child_start, h.child_count, h.tri_start,
-                  h.tri_count, out.tri, out.tri_area, out.tri_normal, out.tri_centre, out.area,
-                  out.centre, out.radius, out.normal_sum, out.sh)
+                  h.tri_count, h.tri_closed, out.tri, out.tri_area, out.tri_normal,
+                  out.tri_centre, out.area, out.centre, out.radius, out.normal_sum, out.sh,
+                  out.closed_area, out.closed_normal_sum)
     return out

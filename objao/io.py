@@ -12,7 +12,28 @@ import numpy as np
 from .errors import InvalidMeshError, MeshFileError
 from .geometry import as_vertices_faces
 
-__all__ = ["load_mesh", "save_ao", "read_ao", "AO_FORMATS", "ao_to_grey"]
+__all__ = ["load_mesh", "save_ao", "read_ao", "AO_FORMATS", "ao_to_grey", "bundled_file"]
+
+
+def bundled_file(name):
+    """Path of a file shipped in objao's ``data/`` folder (e.g. ``"default_scene.ply"``).
+
+    The project's top-level ``data/`` is installed as the package ``objao.data``;
+    a source checkout (or an editable install) reads it in place.
+    """
+    try:
+        from importlib.resources import files
+
+        p = files("objao.data") / name
+        if p.is_file():
+            return str(p)
+    except (ImportError, TypeError):
+        pass
+    p = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "data",
+                                      name))
+    if os.path.exists(p):
+        return p
+    raise FileNotFoundError(f"bundled file {name!r} is missing from this installation")
 
 AO_FORMATS = (".ply", ".glb", ".npy")
 

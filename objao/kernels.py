@@ -10,6 +10,8 @@ of heap allocation.
 """
 import math
 
+import numpy as np
+
 from ._numba import jit_serial
 
 __all__ = [
@@ -264,8 +266,6 @@ def cell_capacity(rings, sectors):
     Sums to 1. The angle at the diamond-angle boundary ``p`` follows from
     ``tan(theta) = p / (1 - p)`` within each quadrant.
     """
-    import numpy as np
-
     p = np.arange(sectors + 1) * 4.0 / sectors
     quadrant = np.minimum(np.floor(p), 3)
     frac = p - quadrant
@@ -323,6 +323,118 @@ def _disc_point(px, py, pz, tx, ty, tz, bx, by, bz):
 
 
 _MAX_SPLIT = 6
+# polygons whose disc image is wider than this are laid into the cells by
+# testing sample directions of every cell against the polygon's cone
+_WIDE_IMAGE = 0.6
+_CELL_SAMPLES = 4  # per cell, on a 2 x 2 pattern within the cell
+
+
+RINGS = 4
+SECTORS = 12
+
+
+def _cell_sample_directions(rings, sectors):
+    """Local directions (z along the normal) of 4 samples per cell, cell-major."""
+    out = np.empty((rings * sectors * _CELL_SAMPLES, 3))
+    k = 0
+    for c in range(rings * sectors):
+        ring, sector = divmod(c, sectors)
+        for s in range(_CELL_SAMPLES):
+            fr = (ring + (0.25 if s < 2 else 0.75)) / rings
+            p4 = 4.0 * (sector + (0.25 if s % 2 == 0 else 0.75)) / sectors
+            q = min(int(p4), 3)
+            f = p4 - q
+            ang = q * 0.5 * math.pi + math.atan2(f, 1.0 - f)
+            r = math.sqrt(fr)
+            x, y = r * math.cos(ang), r * math.sin(ang)
+            out[k] = (x, y, math.sqrt(max(0.0, 1.0 - x * x - y * y)))
+            k += 1
+    return out
+
+
+# a constant for the compiled kernels (numba freezes global arrays)
+_SAMPLES = _cell_sample_directions(RINGS, SECTORS)
+
+
+@jit_serial
+def _cone_deposit(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors, hits):
+    """Spread ``value`` over the cells in proportion to how much of each cell the
+    polygon covers, found by testing 4 directions per cell against its cone.
+
+    Splitting the polygon in 3D fails for a large polygon close to the
+    receiver: its outer pieces each project onto many cells but land in one,
+    which then saturates. Returns False when no sample hit (a sliver) or the
+    cell layout is not the default one, so that the caller splits instead.
+    """
+    if rings != RINGS or sectors != SECTORS:
+        return False
+    nx = ty * bz - tz * by
+    ny = tz * bx - tx * bz
+    nz = tx * by - ty * bx
+    # the cone's side planes, in the receiver's frame (t, b, n)
+    ex = np.empty(4)
+    ey = np.empty(4)
+    ez = np.empty(4)
+    lx0 = poly[0, 0] * tx + poly[0, 1] * ty + poly[0, 2] * tz
+    ly0 = poly[0, 0] * bx + poly[0, 1] * by + poly[0, 2] * bz
+    lz0 = poly[0, 0] * nx + poly[0, 1] * ny + poly[0, 2] * nz
+    ax, ay, az = lx0, ly0, lz0
+    for i in range(count):
+        if i + 1 < count:
+            j = i + 1
+            cx = poly[j, 0] * tx + poly[j, 1] * ty + poly[j, 2] * tz
+            cy = poly[j, 0] * bx + poly[j, 1] * by + poly[j, 2] * bz
+            cz = poly[j, 0] * nx + poly[j, 1] * ny + poly[j, 2] * nz
+        else:
+            cx, cy, cz = lx0, ly0, lz0
+        ex[i] = ay * cz - az * cy
+        ey[i] = az * cx - ax * cz
+        ez[i] = ax * cy - ay * cx
+        ax, ay, az = cx, cy, cz
+    ncell = rings * sectors
+    weight_sum = 0.0
+    k = 0
+    for c in range(ncell):
+        h = 0.0
+        for s in range(_CELL_SAMPLES):
+            dx, dy, dz = _SAMPLES[k, 0], _SAMPLES[k, 1], _SAMPLES[k, 2]
+            k += 1
+            first = ex[0] * dx + ey[0] * dy + ez[0] * dz
+            inside = True
+            for i in range(1, count):
+                if (ex[i] * dx + ey[i] * dy + ez[i] * dz) * first < 0.0:
+                    inside = False
+                    break
+            if inside:
+                h += 1.0
+        # cells differ in share only by their sector's width
+        hits[c] = h * _sector_share(c % sectors, sectors)
+        weight_sum += hits[c]
+    if weight_sum <= 0.0:
+        return False
+    scale = value / weight_sum
+    for c in range(ncell):
+        if hits[c] > 0.0:
+            cov[c] += hits[c] * scale
+    return True
+
+
+@jit_serial
+def _sector_share(sector, sectors):
+    lo = 4.0 * sector / sectors
+    hi = 4.0 * (sector + 1) / sectors
+    a0 = _diamond_to_angle(lo)
+    a1 = _diamond_to_angle(hi)
+    return a1 - a0
+
+
+@jit_serial
+def _diamond_to_angle(p):
+    q = int(p)
+    if q > 3:
+        q = 3
+    f = p - q
+    return q * (0.5 * math.pi) + math.atan2(f, 1.0 - f)
 
 
 @jit_serial
@@ -355,6 +467,9 @@ def deposit_polygon(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sect
             cz += poly[i, 2]
         x, y = _disc_point(cx, cy, cz, tx, ty, tz, bx, by, bz)
         cov[disc_cell(x, y, rings, sectors)] += value
+        return
+    if extent > _WIDE_IMAGE and _cone_deposit(cov, value, poly, count, tx, ty, tz, bx, by, bz,
+                                              rings, sectors, weights):
         return
     m = int(math.ceil(extent / 0.15))
     if m > _MAX_SPLIT:
@@ -403,8 +518,6 @@ def deposit_polygon(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sect
 
 def polygon_scratch():
     """Scratch arrays for :func:`deposit_polygon` (grid images, cells, weights)."""
-    import numpy as np
-
     n = 2 * _MAX_SPLIT * _MAX_SPLIT * 2
     return (np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2)), np.empty(n, dtype=np.int64),
             np.empty(n))

@@ -323,7 +323,7 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
 
 @jit_parallel
 def _winding_kernel(child_start, child_count, tri_start, tri_count, area, centre, radius,
-                    normal_sum, tri, points, opening_eps, stack_size, out):
+                    normal_sum, tri_closed, tri, points, opening_eps, stack_size, out):
     inv_4pi = 0.25 / math.pi
     for r in prange(points.shape[0]):
         px, py, pz = points[r, 0], points[r, 1], points[r, 2]
@@ -340,6 +340,8 @@ def _winding_kernel(child_start, child_count, tri_start, tri_count, area, centre
             vz = centre[node, 2] - pz
             d2 = vx * vx + vy * vy + vz * vz
             rad = radius[node]
+            if area[node] <= 0.0:
+                continue  # no closed part below this node
             if d2 > rad * rad and d2 >= opening_eps * max(area[node], rad * rad):
                 # far: the node's dipole, sum A_i n_i, seen from the receiver
                 d3 = d2 * math.sqrt(d2)
@@ -352,6 +354,8 @@ def _winding_kernel(child_start, child_count, tri_start, tri_count, area, centre
                     sp += 1
                 continue
             for i in range(tri_start[node], tri_start[node] + tri_count[node]):
+                if tri_closed[i] == 0.0:
+                    continue
                 for c in range(3):
                     local[c, 0] = tri[i, c, 0] - px
                     local[c, 1] = tri[i, c, 1] - py
@@ -361,16 +365,18 @@ def _winding_kernel(child_start, child_count, tri_start, tri_count, area, centre
 
 
 def winding_numbers(hierarchy, data, points, *, opening_eps=4.0):
-    """Generalised winding number of the mesh at each point (1 inside a closed
+    """Winding number of the mesh's closed parts at each point (1 inside a closed
     part with outward normals, 0 outside), by the same hierarchy: exact solid
-    angles near, node dipoles far (Barill et al. 2018, fast winding numbers)."""
+    angles near, node dipoles far (Barill et al. 2018, fast winding numbers).
+    Open parts are left out: they have no inside."""
     h, d = hierarchy, data
     out = np.zeros(len(points))
     if len(points) == 0:
         return out
     stack_size = int((h.level.max() + 2) * (h.child_count.max() + 1) + 1)
-    _winding_kernel(h.child_start, h.child_count, h.tri_start, h.tri_count, d.area, d.centre,
-                    d.radius, d.normal_sum, d.tri, np.ascontiguousarray(points, dtype=np.float64),
+    _winding_kernel(h.child_start, h.child_count, h.tri_start, h.tri_count, d.closed_area,
+                    d.centre, d.radius, d.closed_normal_sum, h.tri_closed, d.tri,
+                    np.ascontiguousarray(points, dtype=np.float64),
                     float(opening_eps), stack_size, out)
     return out
 
@@ -391,7 +397,8 @@ def _exact_winding_kernel(tri, points, out):
 
 
 def exact_winding_numbers(triangles, points):
-    """Generalised winding number at each point by the sum over all triangles."""
+    """Generalised winding number at each point by the sum over the given triangles
+    (pass the closed parts' triangles for the inside test)."""
     out = np.zeros(len(points))
     if len(points):
         _exact_winding_kernel(np.ascontiguousarray(triangles, dtype=np.float64),

@@ -212,3 +212,25 @@ def test_frames_refit_without_rebuild(knight):
     np.testing.assert_allclose(moved, rest, atol=1e-5)
     with pytest.raises(objao.InvalidMeshError, match="frame has"):
         solver.solve(v[:-1])
+
+
+def test_bundled_scene_with_touching_objects():
+    # objects resting on an open ground plane, boxes stacked face to face: the
+    # inside test must ignore the open plane, and close wide polygons (the
+    # ground under a downward-facing vertex) must fill the cells they cover.
+    # 512 rays: noise MAE about 0.004.
+    mesh = objao.load_mesh(objao.bundled_file("default_scene.ply"))
+    ref = objao.ambient_occlusion(mesh, method="raytrace", rays=512, seed=5).astype(float)
+    assert np.abs(objao.ambient_occlusion(mesh) - ref).mean() < 0.025
+    assert np.abs(objao.ambient_occlusion(mesh, visibility="sum") - ref).mean() > 0.06
+
+
+def test_closed_parts_are_told_from_open_ones():
+    from objao.geometry import closed_triangle_mask
+    from trimesh.remesh import subdivide_to_size
+    box = trimesh.creation.box()
+    bv, bf = subdivide_to_size(box.vertices, box.faces, max_edge=0.3)  # T-junctions
+    gv, gf = scenes.grid(cells=4)
+    v, f = scenes.combine((bv, bf), (gv + [0, 0, -2.0], gf))
+    mask = closed_triangle_mask(v, f)
+    assert mask[:len(bf)].all() and not mask[len(bf):].any()
