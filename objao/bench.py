@@ -307,9 +307,19 @@ def add_arguments(parser):
                              "options against Embree at 4-256 rays, on the shared meshes and "
                              "the hard scenes; writes CSV, a PNG plot and matched-MAE ratios")
     parser.add_argument("--plot", default="accuracy_vs_time.png", help="PNG of the study")
+    parser.add_argument("--hbao", action="store_true",
+                        help="screen space against object space and rays on the same pictures "
+                             "(640x480): table, CSV (--csv) and a PNG of images and error maps "
+                             "(--plot)")
 
 
 def run_from_args(args):
+    if args.hbao:
+        plot = args.plot if args.plot != "accuracy_vs_time.png" else "hbao_comparison.png"
+        rows = hbao_study(repeats=max(1, args.repeats), picture=plot)
+        write_rows(rows, args.csv, args.json)
+        print(f"wrote {args.csv} and {plot}")
+        return 0
     meshes, methods = args.mesh, args.method
     if args.study:
         if meshes == list(DEFAULT_MESHES):
@@ -339,6 +349,136 @@ def main(argv=None):
     parser = argparse.ArgumentParser(prog="python -m objao.bench", description=__doc__.split("\n")[0])
     add_arguments(parser)
     return run_from_args(parser.parse_args(argv))
+
+
+
+# ---------------------------------------------------------------------------
+# Screen space against object space and rays, on the same pictures
+# ---------------------------------------------------------------------------
+
+HBAO_CONFIGS = ((4, 4, True, False), (8, 8, False, False), (8, 8, True, False),
+                (8, 8, True, True), (16, 16, True, False), (16, 16, True, True))
+
+
+def hbao_scenes():
+    """(name, vertices, faces) of the comparison scenes that exist here."""
+    import trimesh
+
+    from .procedural import box_of_balls
+    from .skinning import skin
+
+    out = []
+    m = load_mesh(_bundled("default_scene.ply"))
+    out.append(("mesh on a ground plane", np.asarray(m.vertices), np.asarray(m.faces)))
+    folder = shared_meshes_dir()
+    clip = os.path.join(folder, "elephant-anim.npz") if folder else None
+    if clip and os.path.exists(clip):
+        c = np.load(clip)
+        v = skin(c["rest_vertices"], c["weights"], c["bone_matrices"][200])
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        size = 1.6 * (hi - lo).max()
+        g = trimesh.creation.box(extents=[size, size, 0.01 * size])
+        from trimesh.remesh import subdivide_to_size
+        gv, gf = subdivide_to_size(g.vertices, g.faces, max_edge=size / 30)
+        # the clip is y-up: lay the slab flat (swapping two axes mirrors it,
+        # so the winding is reversed to keep its normals outward)
+        gv = gv[:, [0, 2, 1]] + [0.5 * (lo[0] + hi[0]), lo[1] - 0.005 * size, 0.5 * (lo[2] + hi[2])]
+        out.append(("elephant on a ground plane", *_join(v, c["faces"], gv, gf[:, ::-1])))
+    v, f = box_of_balls()
+    out.append(("box of balls", v[:, [0, 2, 1]], f[:, ::-1]))
+    return out
+
+
+def _bundled(name):
+    from .io import bundled_file
+    return bundled_file(name)
+
+
+def _join(v1, f1, v2, f2):
+    return np.vstack([v1, v2]), np.vstack([np.asarray(f1), np.asarray(f2) + len(v1)])
+
+
+def _scene_camera(vertices, width, height):
+    from .screenspace import PinholeCamera
+
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    size = np.linalg.norm(hi - lo)
+    eye = centre + size * np.array([0.55, 0.45, 0.75])
+    return PinholeCamera(eye, centre, up=(0, 1, 0), fov=40, width=width, height=height)
+
+
+def hbao_study(width=640, height=480, repeats=3, rays=256, radius_fraction=0.08, out=sys.stdout,
+               picture=None):
+    """Per scene: HBAO settings timed and scored against per-pixel rays with the
+    same radius and falloff, and objao's object-space AO interpolated."""
+    from .render import save_picture
+    from .screenspace import hbao, object_space_pixel_ao, raytraced_pixel_ao, render_buffers
+
+    rows, panels, titles = [], [], []
+    for name, v, f in hbao_scenes():
+        cam = _scene_camera(v, width, height)
+        buf = render_buffers(v, f, cam)
+        r = radius_fraction * float(np.linalg.norm(np.ptp(v, axis=0)))
+        t0 = time.perf_counter()
+        ref = raytraced_pixel_ao(buf, v, f, radius=r, rays=rays)
+        ref_s = time.perf_counter() - t0
+        mask = buf.mask
+        t0 = time.perf_counter()
+        vao = ambient_occlusion(v, f, max_distance=r, falloff="quadratic")
+        obj_s = time.perf_counter() - t0
+        obj = object_space_pixel_ao(buf, f, vao)
+        base = {"scene": name, "width": width, "height": height, "radius": r,
+                "pixels": int(mask.sum())}
+        rows.append({**base, "method": "object space (hierarchy, per vertex)",
+                     "ms": 1e3 * obj_s, "mae": float(np.abs(obj - ref)[mask].mean())})
+        rows.append({**base, "method": f"ray traced reference ({rays} rays)", "ms": 1e3 * ref_s,
+                     "mae": 0.0})
+        best = None
+        for dirs, steps, blur, half in HBAO_CONFIGS:
+            hbao(buf.depth, cam, buf.normal, radius=r, directions=dirs, steps=steps, blur=blur,
+                 half_resolution=half)
+            times = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                img = hbao(buf.depth, cam, buf.normal, radius=r, directions=dirs, steps=steps,
+                           blur=blur, half_resolution=half)
+                times.append(time.perf_counter() - t0)
+            label = f"HBAO {dirs} dirs x {steps} steps" + (", blur" if blur else "") + \
+                (", half res" if half else "")
+            err = np.abs(img - ref)[mask]
+            rows.append({**base, "method": label, "ms": 1e3 * statistics.median(times),
+                         "mae": float(err.mean())})
+            if (dirs, steps, blur, half) == (8, 8, True, False):
+                best = img
+        if out is not None:
+            for r_ in rows[-(2 + len(HBAO_CONFIGS)):]:
+                print(f"{r_['scene']:>28}  {r_['method']:>42}  {r_['ms']:9.1f} ms  "
+                      f"MAE {r_['mae']:.4f}", file=out, flush=True)
+        if picture is not None:
+            from matplotlib import colormaps
+            grey = lambda a: np.repeat(np.where(mask, a, 1.0)[..., None], 3, axis=2)
+            errmap = lambda a: colormaps["magma"](np.clip(np.abs(a - ref) / 0.3, 0, 1))[..., :3] * \
+                mask[..., None] + (~mask[..., None]) * 1.0
+            panels.append([grey(ref), grey(best), grey(obj), errmap(best), errmap(obj)])
+            titles.append(name)
+    if picture is not None and panels:
+        import matplotlib
+        matplotlib.use("Agg", force=False)
+        from matplotlib import pyplot as plt
+        cols = ["rays (reference)", "HBAO 8x8 + blur", "object space", "|HBAO - rays|",
+                "|object - rays|"]
+        fig, axes = plt.subplots(len(panels), 5, figsize=(20, 3.2 * len(panels)), squeeze=False)
+        for r_i, row in enumerate(panels):
+            for c_i, img in enumerate(row):
+                ax = axes[r_i, c_i]
+                ax.imshow(img)
+                ax.set_axis_off()
+                ax.set_title(f"{titles[r_i]}: {cols[c_i]}" if c_i == 0 else cols[c_i], fontsize=9)
+        fig.tight_layout()
+        fig.savefig(picture, dpi=80)
+        plt.close(fig)
+    return rows
 
 
 if __name__ == "__main__":

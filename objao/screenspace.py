@@ -1,0 +1,570 @@
+"""Screen-space horizon-based ambient occlusion (HBAO) on depth and normal buffers.
+
+What renderers do per pixel as a post-process, next to objao's object-space AO:
+
+* :class:`PinholeCamera` and :func:`render_buffers`: a depth buffer (distance
+  along the view axis), a normal buffer and per-pixel positions, from one
+  Embree primary ray per pixel; no OpenGL needed. Users may pass their own
+  depth (and normal) buffers from any renderer instead;
+  :func:`normals_from_depth` derives normals when none are given.
+* :func:`hbao`: per pixel, a world-space radius projected to a screen-space
+  radius; ``directions`` directions, randomly rotated per pixel, each marched
+  in ``steps`` jittered steps through the height field; in each direction the
+  horizon rises from the tangent angle, and every rise adds
+  ``f_a(d) (sin(h_new) - sin(h_old))`` with ``f_a(d) = 1 - (d / r)^2``. Angles
+  are measured in the slice through the view ray and the marching direction,
+  so that a plane gives a horizon equal to its tangent everywhere on screen.
+  Optional half resolution with depth-aware upsampling and a depth-aware
+  (cross-bilateral) separable Gaussian blur.
+* References on the same buffers: :func:`raytraced_pixel_ao` (cosine-weighted
+  rays from each pixel's surface point, same radius and falloff) and
+  :func:`object_space_pixel_ao` (objao's per-vertex AO interpolated).
+
+AO is 1 for open and 0 for occluded, 1 on background pixels.
+"""
+import math
+
+import numpy as np
+
+from ._numba import jit_parallel, jit_serial, prange
+from .errors import InvalidMeshError, InvalidOptionError
+
+__all__ = ["PinholeCamera", "Buffers", "render_buffers", "normals_from_depth", "hbao",
+           "raytraced_pixel_ao", "object_space_pixel_ao"]
+
+
+class PinholeCamera:
+    """A pinhole camera.
+
+    Parameters
+    ----------
+    position, target, up : (3,) array_like
+        Eye, the point looked at, and the approximate up direction.
+    fov : float
+        Vertical field of view in degrees.
+    width, height : int
+        Image size in pixels.
+
+    View space: x right, y down, z forward (depth = view-space z > 0).
+    """
+
+    def __init__(self, position, target, up=(0.0, 1.0, 0.0), fov=45.0, width=640, height=480):
+        self.position = np.asarray(position, dtype=np.float64)
+        self.target = np.asarray(target, dtype=np.float64)
+        up = np.asarray(up, dtype=np.float64)
+        if self.position.shape != (3,) or self.target.shape != (3,) or up.shape != (3,):
+            raise InvalidOptionError("position, target and up must be 3-vectors")
+        if not (0.0 < float(fov) < 180.0):
+            raise InvalidOptionError(f"fov must be between 0 and 180 degrees, got {fov!r}")
+        if int(width) < 2 or int(height) < 2:
+            raise InvalidOptionError(f"image size must be at least 2 x 2, got {width} x {height}")
+        forward = self.target - self.position
+        if np.linalg.norm(forward) == 0:
+            raise InvalidOptionError("camera position and target coincide")
+        forward /= np.linalg.norm(forward)
+        right = np.cross(forward, up)
+        if np.linalg.norm(right) < 1e-12:
+            raise InvalidOptionError("camera up is parallel to the viewing direction")
+        right /= np.linalg.norm(right)
+        down = np.cross(forward, right)
+        self.forward, self.right, self.down = forward, right, down
+        self.fov = float(fov)
+        self.width, self.height = int(width), int(height)
+        self.focal = 0.5 * self.height / math.tan(math.radians(self.fov) / 2)
+
+    @property
+    def rotation(self):
+        """World-to-view rotation (rows: right, down, forward)."""
+        return np.stack([self.right, self.down, self.forward])
+
+    def scaled(self, factor):
+        """The same view at another resolution."""
+        return PinholeCamera(self.position, self.target, -self.down, self.fov,
+                             max(2, int(round(self.width * factor))),
+                             max(2, int(round(self.height * factor))))
+
+    def pixel_rays(self):
+        """Unit world-space directions of the rays through pixel centres, (H*W, 3)."""
+        j, i = np.meshgrid(np.arange(self.width) + 0.5, np.arange(self.height) + 0.5)
+        x = (j - 0.5 * self.width) / self.focal
+        y = (i - 0.5 * self.height) / self.focal
+        d = (x[..., None] * self.right + y[..., None] * self.down + self.forward)
+        d /= np.linalg.norm(d, axis=-1, keepdims=True)
+        return d.reshape(-1, 3)
+
+
+class Buffers:
+    """Per-pixel buffers of one view (``mask`` False on background pixels).
+
+    Attributes: ``depth`` (H, W) view-space z (inf on background), ``normal``
+    (H, W, 3) world-space unit normals facing the camera, ``position``
+    (H, W, 3) world-space surface points, ``prim`` (H, W) triangle index (-1),
+    ``bary`` (H, W, 2) barycentric weights of the triangle's 2nd and 3rd
+    corners, ``camera``.
+    """
+
+    def __init__(self, depth, normal, position, prim, bary, camera):
+        self.depth, self.normal, self.position = depth, normal, position
+        self.prim, self.bary, self.camera = prim, bary, camera
+
+    @property
+    def mask(self):
+        return np.isfinite(self.depth)
+
+
+def render_buffers(mesh, faces=None, camera=None, *, normals=None, smooth=True):
+    """Depth, normal and position buffers by one Embree primary ray per pixel.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh or (V, 3) array_like
+    faces : (F, 3) array_like, optional
+    camera : PinholeCamera
+    normals : (V, 3) array_like, optional
+        Vertex normals to interpolate (default: angle-weighted normals).
+    smooth : bool
+        Interpolate vertex normals (True) or use face normals.
+    """
+    from .geometry import as_vertices_faces, face_normals_areas, vertex_normals
+    from .raytrace import EmbreeOccluder
+
+    if camera is None:
+        raise InvalidOptionError("render_buffers needs a camera")
+    vertices, faces = as_vertices_faces(mesh, faces)
+    occ = EmbreeOccluder(vertices[faces])
+    dirs = camera.pixel_rays()
+    orig = np.broadcast_to(camera.position, dirs.shape)
+    hit = occ._scene.run(np.ascontiguousarray(orig, dtype=np.float32),
+                         np.ascontiguousarray(dirs, dtype=np.float32), output=1)
+    prim = hit["primID"].astype(np.int64)
+    ok = prim >= 0
+    t = hit["tfar"].astype(np.float64)
+    position = camera.position + dirs * t[:, None]
+    depth = np.where(ok, (position - camera.position) @ camera.forward, np.inf)
+    bary = np.column_stack([hit["u"], hit["v"]]).astype(np.float64)
+    if smooth:
+        vn = vertex_normals(vertices, faces) if normals is None else np.asarray(normals, float)
+        f = faces[np.where(ok, prim, 0)]
+        w1, w2 = bary[:, :1], bary[:, 1:]
+        n = (1 - w1 - w2) * vn[f[:, 0]] + w1 * vn[f[:, 1]] + w2 * vn[f[:, 2]]
+    else:
+        fn, _ = face_normals_areas(vertices, faces)
+        n = fn[np.where(ok, prim, 0)]
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.where(length > 0, n / np.where(length > 0, length, 1), 0.0)
+    # face the camera: a buffer shows the side that is seen
+    flip = np.einsum("ij,ij->i", n, dirs) > 0
+    n[flip] *= -1
+    n[~ok] = 0.0
+    position[~ok] = np.nan
+    shape = (camera.height, camera.width)
+    return Buffers(depth.reshape(shape), n.reshape(shape + (3,)), position.reshape(shape + (3,)),
+                   np.where(ok, prim, -1).reshape(shape), bary.reshape(shape + (2,)), camera)
+
+
+@jit_serial
+def _view_position(i, j, z, cx, cy, focal):
+    return (j + 0.5 - cx) / focal * z, (i + 0.5 - cy) / focal * z, z
+
+
+@jit_parallel
+def _normals_from_depth_kernel(depth, cx, cy, focal, out):
+    h, w = depth.shape
+    for i in prange(h):
+        for j in range(w):
+            z = depth[i, j]
+            out[i, j, 0] = 0.0
+            out[i, j, 1] = 0.0
+            out[i, j, 2] = 0.0
+            if not math.isfinite(z):
+                continue
+            px, py, pz = _view_position(i, j, z, cx, cy, focal)
+            # the smaller of the two one-sided differences, so that edges stay sharp
+            dxs = (0.0, 0.0, 0.0)
+            dys = (0.0, 0.0, 0.0)
+            found_x = False
+            found_y = False
+            bx = 1e300
+            for s in (-1, 1):
+                jj = j + s
+                if 0 <= jj < w and math.isfinite(depth[i, jj]):
+                    qx, qy, qz = _view_position(i, jj, depth[i, jj], cx, cy, focal)
+                    if abs(depth[i, jj] - z) < bx:
+                        bx = abs(depth[i, jj] - z)
+                        dxs = ((qx - px) * s, (qy - py) * s, (qz - pz) * s)
+                        found_x = True
+            by = 1e300
+            for s in (-1, 1):
+                ii = i + s
+                if 0 <= ii < h and math.isfinite(depth[ii, j]):
+                    qx, qy, qz = _view_position(ii, j, depth[ii, j], cx, cy, focal)
+                    if abs(depth[ii, j] - z) < by:
+                        by = abs(depth[ii, j] - z)
+                        dys = ((qx - px) * s, (qy - py) * s, (qz - pz) * s)
+                        found_y = True
+            if not (found_x and found_y):
+                continue
+            nx = dys[1] * dxs[2] - dys[2] * dxs[1]
+            ny = dys[2] * dxs[0] - dys[0] * dxs[2]
+            nz = dys[0] * dxs[1] - dys[1] * dxs[0]
+            ln = math.sqrt(nx * nx + ny * ny + nz * nz)
+            if ln <= 0.0:
+                continue
+            nx, ny, nz = nx / ln, ny / ln, nz / ln
+            if nx * px + ny * py + nz * pz > 0.0:
+                nx, ny, nz = -nx, -ny, -nz
+            out[i, j, 0] = nx
+            out[i, j, 1] = ny
+            out[i, j, 2] = nz
+
+
+def normals_from_depth(depth, camera):
+    """View-space unit normals (facing the camera) from a depth buffer.
+
+    Finite differences of the reconstructed positions, taking on each axis the
+    neighbour nearer in depth, so that silhouettes do not smear the normals.
+    """
+    depth = _check_depth(depth, camera)
+    out = np.zeros(depth.shape + (3,))
+    _normals_from_depth_kernel(depth, 0.5 * camera.width, 0.5 * camera.height, camera.focal, out)
+    return out
+
+
+def _check_depth(depth, camera):
+    d = np.asarray(depth, dtype=np.float64)
+    if d.shape != (camera.height, camera.width):
+        raise InvalidMeshError(
+            f"depth must have the camera's shape ({camera.height}, {camera.width}), got {d.shape}")
+    if np.isnan(d).any():
+        raise InvalidMeshError("depth holds NaN: mark background pixels with inf")
+    if (d <= 0).any():
+        raise InvalidMeshError("depth must be positive (distance along the view axis)")
+    return np.ascontiguousarray(d)
+
+
+@jit_serial
+def _hash01(i, j, k):
+    h = (i * 73856093) ^ (j * 19349663) ^ (k * 83492791)
+    h = (h ^ (h >> 13)) * 1274126177
+    h = h ^ (h >> 16)
+    return (h & 0xFFFFFF) / 16777216.0
+
+
+@jit_serial
+def _sample_depth(inv_depth, depth, fi, fj, h, w):
+    """Depth at a fractional pixel position (pixel centres at +0.5).
+
+    1/z is linear in screen space on a plane, so it is interpolated
+    bilinearly (from a buffer of 1/z, 0 on background): exact on planes, and
+    the sample then lies on the marching line, i.e. in the slice. Across a
+    depth edge (neighbours differing by more than 5 %) or next to background
+    the nearest pixel is taken, so silhouettes are not bridged. Returns the
+    depth and the pixel position it belongs to (the nearest pixel's centre in
+    the fallback), inf for background.
+    """
+    u = fj - 0.5
+    v = fi - 0.5
+    j0 = int(u) if u > 0.0 else 0
+    i0 = int(v) if v > 0.0 else 0
+    j1 = j0 + 1 if j0 + 1 < w else j0
+    i1 = i0 + 1 if i0 + 1 < h else i0
+    q00 = inv_depth[i0, j0]
+    q01 = inv_depth[i0, j1]
+    q10 = inv_depth[i1, j0]
+    q11 = inv_depth[i1, j1]
+    lo = min(min(q00, q01), min(q10, q11))
+    hi = max(max(q00, q01), max(q10, q11))
+    if lo > 0.0 and hi <= 1.05 * lo:
+        a = u - j0
+        b = v - i0
+        if a < 0.0:
+            a = 0.0
+        if b < 0.0:
+            b = 0.0
+        top = q00 + a * (q01 - q00)
+        bottom = q10 + a * (q11 - q10)
+        return 1.0 / (top + b * (bottom - top)), fi, fj
+    ni = int(fi)
+    nj = int(fj)
+    return depth[ni, nj], ni + 0.5, nj + 0.5
+
+
+@jit_parallel
+def _hbao_kernel(depth, inv_depth, normal, cx, cy, focal, radius, directions, steps, seed,
+                 angle_bias, out):
+    h, w = depth.shape
+    hf = float(h)
+    wf = float(w)
+    inv_f = 1.0 / focal
+    r2 = radius * radius
+    inv_r2 = 1.0 / r2
+    # rotating by a fixed step replaces the trigonometry of each direction
+    cstep = math.cos(2.0 * math.pi / directions)
+    sstep = math.sin(2.0 * math.pi / directions)
+    cos_bias = math.cos(angle_bias)
+    sin_bias = math.sin(angle_bias)
+    for i in prange(h):
+        for j in range(w):
+            z = depth[i, j]
+            if not (z < 1e300):
+                out[i, j] = 1.0
+                continue
+            px = (j + 0.5 - cx) * inv_f * z
+            py = (i + 0.5 - cy) * inv_f * z
+            pz = z
+            nx, ny, nz = normal[i, j, 0], normal[i, j, 1], normal[i, j, 2]
+            pl = math.sqrt(px * px + py * py + pz * pz)
+            vx, vy, vz = -px / pl, -py / pl, -pz / pl  # towards the eye
+            nv = nx * vx + ny * vy + nz * vz
+            if nv < 0.0:
+                nx, ny, nz, nv = -nx, -ny, -nz, -nv
+            r_px = radius * focal / z
+            if r_px < 1.0 or (nx == 0.0 and ny == 0.0 and nz == 0.0):
+                out[i, j] = 1.0
+                continue
+            step = r_px / (steps + 1)
+            # a 4 x 4 tile of random rotations and jitters, repeated over the
+            # image as in renderers; the blur's 15 x 15 window removes the tiling
+            rot = _hash01(i & 3, j & 3, seed) * (2.0 * math.pi / directions)
+            jitter = _hash01(j & 3, i & 3, seed + 7)
+            sx = math.cos(rot)
+            sy = math.sin(rot)
+            occlusion = 0.0
+            for k in range(directions):
+                if k > 0:
+                    sx, sy = sx * cstep - sy * sstep, sx * sstep + sy * cstep
+                # the slice: the plane through the eye that holds this pixel's
+                # ray and the marching direction. D: the direction in it
+                # orthogonal to V. Angles are elevations from D towards V.
+                wd = sx * vx + sy * vy
+                dx, dy, dz = sx - wd * vx, sy - wd * vy, -wd * vz
+                dl = math.sqrt(dx * dx + dy * dy + dz * dz)
+                if dl <= 0.0:
+                    continue
+                dx, dy, dz = dx / dl, dy / dl, dz / dl
+                # tangent angle t: the surface's line in the slice (signed)
+                nd = nx * dx + ny * dy + nz * dz
+                tl = math.sqrt(nv * nv + nd * nd)
+                if tl <= 0.0:
+                    continue
+                sin_t = -nd / tl
+                cos_t = nv / tl
+                # the horizon starts at t plus the bias
+                sin_h = sin_t * cos_bias + cos_t * sin_bias
+                acc = 0.0
+                fi = i + 0.5 + sy * (jitter + 1.0) * step
+                fj = j + 0.5 + sx * (jitter + 1.0) * step
+                di = sy * step
+                dj = sx * step
+                for s in range(steps):
+                    if fi < 0.0 or fj < 0.0 or fi >= hf or fj >= wf:
+                        break  # off screen: what lies there is unknown
+                    zs, ui, uj = _sample_depth(inv_depth, depth, fi, fj, h, w)
+                    qx = (uj - cx) * inv_f * zs
+                    qy = (ui - cy) * inv_f * zs
+                    fi += di
+                    fj += dj
+                    if not (zs < 1e300):
+                        continue  # background
+                    hx, hy, hz = qx - px, qy - py, zs - pz
+                    d2 = hx * hx + hy * hy + hz * hz
+                    if d2 >= r2 or d2 <= 0.0:
+                        continue
+                    dist = math.sqrt(d2)
+                    # only what rises above the pixel's own tangent plane (by
+                    # the bias angle) occludes: a plane never does, whatever
+                    # the rounding of samples near depth edges
+                    if hx * nx + hy * ny + hz * nz <= sin_bias * dist:
+                        continue
+                    hv = hx * vx + hy * vy + hz * vz
+                    # sin of the sample's elevation in the slice
+                    if hv <= sin_h * dist:
+                        continue
+                    hd = hx * dx + hy * dy + hz * dz
+                    sin_s = hv / math.sqrt(hv * hv + hd * hd)
+                    if sin_s > sin_h:
+                        acc += (1.0 - d2 * inv_r2) * (sin_s - sin_h)
+                        sin_h = sin_s
+                occlusion += acc
+            ao = 1.0 - occlusion / directions
+            out[i, j] = 0.0 if ao < 0.0 else (1.0 if ao > 1.0 else ao)
+
+
+@jit_parallel
+def _bilateral_pass(src, depth, out, taps, depth_sigma, di, dj):
+    h, w = src.shape
+    half = (taps.shape[0] - 1) // 2
+    for i in prange(h):
+        for j in range(w):
+            z = depth[i, j]
+            if not math.isfinite(z):
+                out[i, j] = src[i, j]
+                continue
+            total = 0.0
+            weight = 0.0
+            for o in range(-half, half + 1):
+                ii = i + o * di
+                jj = j + o * dj
+                if ii < 0 or ii >= h or jj < 0 or jj >= w:
+                    continue
+                zz = depth[ii, jj]
+                if not math.isfinite(zz):
+                    continue
+                rel = (zz - z) / (depth_sigma * z)
+                # a Cauchy-like range weight: as edge-preserving as a Gaussian
+                # of depth and far cheaper than exp per tap
+                wt = taps[o + half] / (1.0 + rel * rel * rel * rel)
+                total += wt * src[ii, jj]
+                weight += wt
+            out[i, j] = total / weight if weight > 0.0 else src[i, j]
+
+
+@jit_parallel
+def _upsample(low, low_depth, depth, out):
+    h, w = depth.shape
+    lh, lw = low.shape
+    for i in prange(h):
+        for j in range(w):
+            z = depth[i, j]
+            if not math.isfinite(z):
+                out[i, j] = 1.0
+                continue
+            # the four low-resolution neighbours, bilinear weights times depth likeness
+            fy = (i + 0.5) * lh / h - 0.5
+            fx = (j + 0.5) * lw / w - 0.5
+            y0 = int(math.floor(fy))
+            x0 = int(math.floor(fx))
+            total = 0.0
+            weight = 0.0
+            for a in range(2):
+                for b in range(2):
+                    yy = min(max(y0 + a, 0), lh - 1)
+                    xx = min(max(x0 + b, 0), lw - 1)
+                    zz = low_depth[yy, xx]
+                    if not math.isfinite(zz):
+                        continue
+                    wy = 1.0 - abs(fy - (y0 + a))
+                    wx = 1.0 - abs(fx - (x0 + b))
+                    rel = (zz - z) / (0.02 * z)
+                    wt = max(wy, 0.0) * max(wx, 0.0) * math.exp(-0.5 * rel * rel) + 1e-12
+                    total += wt * low[yy, xx]
+                    weight += wt
+            out[i, j] = total / weight if weight > 0.0 else 1.0
+
+
+def hbao(depth, camera, normals=None, *, radius, directions=8, steps=8, seed=0, blur=True,
+         blur_size=15, half_resolution=False, angle_bias=0.1, view_space_normals=None):
+    """Horizon-based AO of a depth buffer.
+
+    Parameters
+    ----------
+    depth : (H, W) float
+        Distance along the camera's view axis (view-space z), inf on background.
+    camera : PinholeCamera
+    normals : (H, W, 3) float, optional
+        World-space unit normals (as :func:`render_buffers` gives them);
+        derived from the depth when not given.
+    radius : float
+        World-space radius of the occlusion search; ``f_a(d) = 1 - (d / r)^2``.
+    directions, steps : int
+        Marching directions per pixel (randomly rotated) and jittered steps in each.
+    seed : int
+        Seed of the per-pixel rotations and jitter.
+    blur : bool
+        Apply a depth-aware separable Gaussian of ``blur_size`` x ``blur_size`` taps.
+    half_resolution : bool
+        March at half resolution and upsample with depth-aware weights.
+    angle_bias : float
+        Radians above the tangent plane below which nothing counts; hides the
+        facets of tessellated surfaces.
+    view_space_normals : bool, optional
+        Whether ``normals`` are in view space already (default: world space).
+
+    Returns
+    -------
+    (H, W) float32
+        AO in [0, 1], 1 = open (and on background pixels).
+    """
+    depth = _check_depth(depth, camera)
+    for name, value in (("directions", directions), ("steps", steps), ("blur_size", blur_size)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise InvalidOptionError(f"{name} must be a positive integer, got {value!r}")
+    if not (isinstance(radius, (int, float, np.floating)) and math.isfinite(radius)
+            and radius > 0):
+        raise InvalidOptionError(f"radius must be a positive number, got {radius!r}")
+    if normals is None:
+        vn = normals_from_depth(depth, camera)
+    else:
+        n = np.asarray(normals, dtype=np.float64)
+        if n.shape != depth.shape + (3,):
+            raise InvalidMeshError(
+                f"normals must have shape {depth.shape + (3,)} to match depth, got {n.shape}")
+        vn = n if view_space_normals else n @ camera.rotation.T
+        vn = np.nan_to_num(vn)
+    vn = np.ascontiguousarray(vn)
+
+    def march(d, nrm, cam):
+        out = np.empty(d.shape)
+        _hbao_kernel(d, np.ascontiguousarray(1.0 / d), nrm, 0.5 * cam.width, 0.5 * cam.height, cam.focal, float(radius),
+                     int(directions), int(steps), int(seed), float(angle_bias), out)
+        return out
+
+    if half_resolution:
+        low_cam = camera.scaled(0.5)
+        # nearest sample of each 2 x 2 block: depths are not averaged across edges
+        low_depth = np.ascontiguousarray(depth[::2, ::2][:low_cam.height, :low_cam.width])
+        low_n = np.ascontiguousarray(vn[::2, ::2][:low_cam.height, :low_cam.width])
+        if low_depth.shape != (low_cam.height, low_cam.width):
+            low_depth = np.pad(low_depth, ((0, low_cam.height - low_depth.shape[0]),
+                                           (0, low_cam.width - low_depth.shape[1])), mode="edge")
+            low_n = np.pad(low_n, ((0, low_cam.height - low_n.shape[0]),
+                                   (0, low_cam.width - low_n.shape[1]), (0, 0)), mode="edge")
+        low = march(low_depth, low_n, low_cam)
+        ao = np.empty(depth.shape)
+        _upsample(low, low_depth, depth, ao)
+    else:
+        ao = march(depth, vn, camera)
+    if blur:
+        half = int(blur_size) // 2
+        tmp = np.empty_like(ao)
+        out = np.empty_like(ao)
+        sigma = max(half / 2.0, 0.5)
+        taps = np.exp(-0.5 * (np.arange(-half, half + 1) / sigma) ** 2)
+        _bilateral_pass(ao, depth, tmp, taps, 0.02, 0, 1)
+        _bilateral_pass(tmp, depth, out, taps, 0.02, 1, 0)
+        ao = out
+    return np.clip(ao, 0.0, 1.0).astype(np.float32)
+
+
+def raytraced_pixel_ao(buffers, mesh, faces=None, *, radius, rays=256, seed=0, offset=None):
+    """Cosine-weighted ray-traced AO at every pixel's surface point, same radius
+    and the same quadratic falloff as HBAO (the per-pixel reference)."""
+    from .geometry import as_vertices_faces, bounding_diagonal
+    from .kernels import FALLOFF_QUADRATIC
+    from .raytrace import raytraced_accessibility
+
+    vertices, faces = as_vertices_faces(mesh, faces)
+    mask = buffers.mask
+    out = np.ones(mask.shape, dtype=np.float32)
+    if not mask.any():
+        return out
+    if offset is None:
+        offset = 1e-4 * bounding_diagonal(vertices)
+    pts = buffers.position[mask]
+    nrm = buffers.normal[mask]
+    ao = raytraced_accessibility(vertices[faces], pts, nrm, rays=rays, seed=seed, offset=offset,
+                                 max_distance=radius, falloff_mode=FALLOFF_QUADRATIC)
+    out[mask] = ao
+    return out
+
+
+def object_space_pixel_ao(buffers, faces, vertex_ao):
+    """Per-vertex AO interpolated to the pixels with the hit barycentrics."""
+    faces = np.asarray(faces)
+    vertex_ao = np.asarray(vertex_ao, dtype=np.float64)
+    mask = buffers.mask
+    out = np.ones(mask.shape, dtype=np.float32)
+    f = faces[buffers.prim[mask]]
+    w1, w2 = buffers.bary[mask][:, 0], buffers.bary[mask][:, 1]
+    out[mask] = (1 - w1 - w2) * vertex_ao[f[:, 0]] + w1 * vertex_ao[f[:, 1]] + w2 * vertex_ao[f[:, 2]]
+    return out

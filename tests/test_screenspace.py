@@ -1,0 +1,135 @@
+"""HBAO on buffers made by Embree primary rays, against analytic cases and references."""
+import numpy as np
+import pytest
+
+import objao
+from objao.screenspace import (PinholeCamera, hbao, normals_from_depth, object_space_pixel_ao,
+                               raytraced_pixel_ao, render_buffers)
+
+import scenes
+
+
+def corner(size=4.0, cells=40):
+    floor = scenes.grid(size=size, cells=cells)                     # z = 0, normal +z
+    wv, wf = scenes.grid(size=size, cells=cells)
+    wall = (np.column_stack([np.zeros(len(wv)), wv[:, 0], wv[:, 1] + size / 2]), wf)
+    # the wall stands in the plane x = 0 facing +x; floor at x > 0
+    wall_v = wall[0]
+    fv = floor[0] + [size / 2, 0, 0]
+    v, f = scenes.combine((fv, floor[1]), (wall_v, wall[1]))
+    # orient the wall towards +x
+    tri = v[f[len(floor[1]):]]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    if n[:, 0].mean() < 0:
+        f[len(floor[1]):] = f[len(floor[1]):, ::-1]
+    return v, f
+
+
+def test_plane_alone_is_open_everywhere():
+    v, f = scenes.grid(size=20, cells=20)
+    cam = PinholeCamera([0, -6, 4], [0, 0, 0], up=[0, 0, 1], fov=50, width=160, height=120)
+    b = render_buffers(v, f, cam)
+    assert b.mask.mean() > 0.5
+    for kw in ({}, {"blur": False}, {"half_resolution": True}):
+        ao = hbao(b.depth, cam, b.normal, radius=1.0, **kw)
+        assert np.all(ao == 1.0), kw
+    # normals derived from depth give the same on a plane
+    assert np.all(hbao(b.depth, cam, radius=1.0, blur=False) == 1.0)
+
+
+def test_right_angle_corner():
+    # At the foot of a wall half the hemisphere is covered: AO -> 1/2 as the
+    # distance x to the wall goes to 0 (every weighting agrees there, and the
+    # falloff 1 - (d/r)^2 tends to 1). Beyond x = r nothing is within reach:
+    # AO = 1 exactly. Checked on the floor pixels without blur.
+    v, f = corner()
+    r = 0.5
+    cam = PinholeCamera([3.0, -2.5, 2.5], [0.6, 0.0, 0.2], up=[0, 0, 1], fov=45, width=320,
+                        height=240)
+    b = render_buffers(v, f, cam)
+    ao = hbao(b.depth, cam, b.normal, radius=r, blur=False, directions=16, steps=16)
+    x = b.position[..., 0]
+    floor = b.mask & (np.abs(b.position[..., 2]) < 1e-6) & (np.abs(b.position[..., 1]) < 1.0)
+    near = floor & (x < 0.03 * r)
+    far = floor & (x > 1.05 * r)
+    assert near.sum() > 20 and far.sum() > 100
+    assert np.median(ao[near]) == pytest.approx(0.5, abs=0.06)
+    assert np.all(ao[far] == 1.0)
+    # and AO rises with the distance from the wall
+    bands = [np.median(ao[floor & (x > a * r) & (x < (a + 0.2) * r)]) for a in (0.1, 0.4, 0.7)]
+    assert bands[0] < bands[1] < bands[2]
+
+
+def wall_occlusion(x, r, n=600):
+    """Cosine-weighted occlusion, falloff 1 - (d/r)^2, of an infinite wall at
+    distance x from a point on the floor: a plain quadrature over the disc."""
+    u = (np.arange(n) + 0.5) / n
+    u1, u2 = np.meshgrid(u, u)
+    rad, phi = np.sqrt(u1), 2 * np.pi * u2
+    wx = rad * np.cos(phi)             # cosine-weighted directions (Malley)
+    with np.errstate(divide="ignore"):
+        d = np.where(wx < 0, x / -wx, np.inf)
+    return float(np.mean(np.where(d < r, 1 - (d / r) ** 2, 0.0)))
+
+
+def test_reference_matches_the_wall_integral():
+    # the per-pixel ray-traced reference (512 rays: noise about 0.02) against
+    # the quadrature of the same quantity, for floor pixels in front of the wall
+    v, f = corner()
+    r = 0.5
+    cam = PinholeCamera([3.0, -2.5, 2.5], [0.6, 0.0, 0.2], up=[0, 0, 1], fov=45, width=80,
+                        height=60)
+    b = render_buffers(v, f, cam)
+    ref = raytraced_pixel_ao(b, v, f, radius=r, rays=512)
+    x = b.position[..., 0]
+    floor = b.mask & (np.abs(b.position[..., 2]) < 1e-6) & (x < 0.6) & (np.abs(b.position[..., 1]) < 1)
+    assert floor.sum() > 10
+    assert np.all(ref[~b.mask] == 1.0)
+    expected = np.array([1 - wall_occlusion(xx, r) for xx in x[floor]])
+    assert np.abs(ref[floor] - expected).mean() < 0.02
+    assert wall_occlusion(1e-6, r) == pytest.approx(0.5, abs=2e-3)
+
+
+def test_background_and_bounds(rng):
+    m = objao.load_mesh(objao.bundled_file("knight.off"))
+    cam = PinholeCamera([2.0, 1.0, 2.0], [0.5, 0.5, 0.5], fov=40, width=120, height=90)
+    b = render_buffers(m, camera=cam)
+    assert 0.05 < b.mask.mean() < 0.9
+    for kw in ({}, {"half_resolution": True}, {"blur": False, "directions": 3, "steps": 2}):
+        ao = hbao(b.depth, cam, b.normal, radius=0.2, **kw)
+        assert ao.dtype == np.float32 and np.isfinite(ao).all()
+        assert ao.min() >= 0 and ao.max() <= 1
+        assert np.all(ao[~b.mask] == 1.0)
+    obj = object_space_pixel_ao(b, m.faces, np.linspace(0, 1, len(m.vertices)))
+    assert np.all(obj[~b.mask] == 1) and obj[b.mask].min() >= 0
+
+
+def test_normals_from_depth_match_rendered_normals():
+    m = objao.load_mesh(objao.bundled_file("default_scene.ply"))
+    cam = PinholeCamera([2.0, 1.5, 2.0], [0.0, 0.2, 0.0], fov=45, width=160, height=120)
+    b = render_buffers(m, camera=cam, smooth=False)
+    derived = normals_from_depth(b.depth, cam)
+    view = b.normal @ cam.rotation.T
+    ok = b.mask & (np.linalg.norm(derived, axis=-1) > 0)
+    cos = np.einsum("ijk,ijk->ij", derived, view)[ok]
+    assert np.median(cos) > 0.999  # flat facets: finite differences are exact inside them
+
+
+@pytest.mark.parametrize("kw,words", [
+    (dict(radius=-1.0), "radius"), (dict(radius=1.0, directions=0), "directions"),
+    (dict(radius=1.0, steps=2.5), "steps"),
+])
+def test_bad_options(kw, words):
+    cam = PinholeCamera([0, 0, -5], [0, 0, 0], width=8, height=6)
+    with pytest.raises(ValueError, match=words):
+        hbao(np.full((6, 8), 5.0), cam, **kw)
+
+
+def test_bad_buffers():
+    cam = PinholeCamera([0, 0, -5], [0, 0, 0], width=8, height=6)
+    with pytest.raises(ValueError, match="shape"):
+        hbao(np.ones((5, 8)), cam, radius=1.0)
+    with pytest.raises(ValueError, match="NaN"):
+        hbao(np.full((6, 8), np.nan), cam, radius=1.0)
+    with pytest.raises(ValueError, match="up"):
+        PinholeCamera([0, 0, -5], [0, 0, 0], up=[0, 0, 1])
