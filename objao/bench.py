@@ -307,6 +307,12 @@ def add_arguments(parser):
                              "options against Embree at 4-256 rays, on the shared meshes and "
                              "the hard scenes; writes CSV, a PNG plot and matched-MAE ratios")
     parser.add_argument("--plot", default="accuracy_vs_time.png", help="PNG of the study")
+    parser.add_argument("--scene", action="store_true",
+                        help="30 rigid objects, 3 moving per frame: cached frame against a "
+                             "full recompute")
+    parser.add_argument("--animation", action="store_true",
+                        help="the elephant clip: per-frame time and MAE, Embree rebuild + 64 "
+                             "rays beside it, flicker on consecutive frames")
     parser.add_argument("--hbao", action="store_true",
                         help="screen space against object space and rays on the same pictures "
                              "(640x480): table, CSV (--csv) and a PNG of images and error maps "
@@ -314,6 +320,16 @@ def add_arguments(parser):
 
 
 def run_from_args(args):
+    if args.scene:
+        rows = rigid_scene_study()
+        write_rows(rows, args.csv, args.json)
+        print(f"wrote {args.csv}")
+        return 0
+    if args.animation:
+        rows = animation_study()
+        write_rows(rows, args.csv, args.json)
+        print(f"wrote {args.csv}")
+        return 0
     if args.hbao:
         plot = args.plot if args.plot != "accuracy_vs_time.png" else "hbao_comparison.png"
         rows = hbao_study(repeats=max(1, args.repeats), picture=plot)
@@ -479,6 +495,121 @@ def hbao_study(width=640, height=480, repeats=3, rays=256, radius_fraction=0.08,
         fig.savefig(picture, dpi=80)
         plt.close(fig)
     return rows
+
+
+def animation_study(first=100, count=20, repeats=1, eps=None, out=sys.stdout):
+    """The elephant clip: per-frame time and MAE on the reference frames, Embree
+    rebuild + 64 rays per frame beside it, and flicker on consecutive frames."""
+    from .api import DEFAULT_OPENING_EPS, HierarchicalAO
+    from .skinning import skin
+
+    folder = shared_meshes_dir()
+    if folder is None or not os.path.exists(os.path.join(folder, "elephant-anim.npz")):
+        raise FileNotFoundError("the animation study needs ../shared/meshes/elephant-anim.npz")
+    clip = np.load(os.path.join(folder, "elephant-anim.npz"))
+    gt = np.load(os.path.join(folder, "gt", "elephant-anim.cos.npz"))
+    rest, faces, weights, bones = (clip["rest_vertices"], clip["faces"], clip["weights"],
+                                   clip["bone_matrices"])
+    eps = DEFAULT_OPENING_EPS if eps is None else eps
+    t0 = time.perf_counter()
+    solver = HierarchicalAO(rest, faces, opening_eps=eps)
+    build = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    solver.solve(skin(rest, weights, bones[0]))
+    first_call = time.perf_counter() - t0
+    rows = []
+    objao_t, embree_t, maes, maes64 = [], [], [], []
+    for key in sorted(gt.files):
+        f = int(key.split("_")[1])
+        v = skin(rest, weights, bones[f])
+        t0 = time.perf_counter()
+        ao = solver.solve(v)
+        objao_t.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        rt = ambient_occlusion(v, faces, method="raytrace", rays=64, seed=f)
+        embree_t.append(time.perf_counter() - t0)
+        maes.append(float(np.abs(ao - gt[key]).mean()))
+        maes64.append(float(np.abs(rt - gt[key]).mean()))
+    summary = {"frames_timed": len(objao_t), "build_s": build, "first_call_s": first_call,
+               "objao_ms_median": 1e3 * statistics.median(objao_t),
+               "embree64_ms_median": 1e3 * statistics.median(embree_t),
+               "ratio": statistics.median(objao_t) / statistics.median(embree_t),
+               "objao_mae_mean": float(np.mean(maes)), "objao_mae_max": float(np.max(maes)),
+               "embree64_mae_mean": float(np.mean(maes64))}
+    # flicker on consecutive frames against a 1024-ray reference (fixed seed)
+    seqs = {"objao": [], "rays16-fixed": [], "rays16-per-frame": [], "rays64-fixed": [],
+            "rays64-per-frame": [], "reference": []}
+    for k, f in enumerate(range(first, first + count)):
+        v = skin(rest, weights, bones[f])
+        seqs["objao"].append(solver.solve(v))
+        seqs["reference"].append(ambient_occlusion(v, faces, method="raytrace", rays=1024, seed=1))
+        for rays in (16, 64):
+            seqs[f"rays{rays}-fixed"].append(ambient_occlusion(v, faces, method="raytrace",
+                                                               rays=rays, seed=7))
+            seqs[f"rays{rays}-per-frame"].append(ambient_occlusion(
+                v, faces, method="raytrace", rays=rays, seed=1000 + k))
+    ref = seqs.pop("reference")
+    for name, seq in seqs.items():
+        fl = [float(np.abs((seq[k] - seq[k - 1]) - (ref[k] - ref[k - 1])).mean())
+              for k in range(1, len(seq))]
+        summary[f"flicker_{name}"] = float(np.mean(fl))
+    rows.append(summary)
+    if out is not None:
+        for k, v in summary.items():
+            print(f"{k:>28}: {v:.5g}" if isinstance(v, float) else f"{k:>28}: {v}", file=out)
+    return rows
+
+
+def rigid_scene_study(objects=30, moving=3, frames=8, out=sys.stdout):
+    """30 rigid objects on a ground slab, 3 of them moving per frame: a cached frame
+    against a full recompute of the same frame (time and largest difference)."""
+    import trimesh
+    from trimesh.remesh import subdivide_to_size
+
+    from .scene import Scene
+
+    rng = np.random.default_rng(0)
+    scene = Scene()
+    slab = trimesh.creation.box(extents=[12, 12, 0.1])
+    gv, gf = subdivide_to_size(slab.vertices, slab.faces, max_edge=0.5)
+    scene.add(gv - [0, 0, 0.05], gf, name="ground")
+    objs = []
+    for k in range(objects):
+        m = trimesh.creation.icosphere(subdivisions=2, radius=0.3) if k % 2 else \
+            trimesh.creation.box(extents=[0.5, 0.5, 0.5])
+        t = np.eye(4)
+        t[:3, 3] = [rng.uniform(-5, 5), rng.uniform(-5, 5), 0.35]
+        objs.append(scene.add(m, motion="rigid", transform=t))
+    t0 = time.perf_counter()
+    scene.solve()
+    first = time.perf_counter() - t0
+    cached_t, full_t, worst, computed = [], [], 0.0, []
+    for f in range(frames):
+        for k in range(moving):
+            o = objs[(f * moving + k) % objects]
+            t = o.transform.copy()
+            t[:3, 3] += [0.1, 0.05, 0.0]
+            scene.update(o, transform=t)
+        t0 = time.perf_counter()
+        cached = scene.solve()
+        cached_t.append(time.perf_counter() - t0)
+        computed.append(scene.stats["computed"])
+        pairs = scene.stats["pairs"]
+        t0 = time.perf_counter()
+        full = scene.solve(cache=False)
+        full_t.append(time.perf_counter() - t0)
+        worst = max(worst, max(float(np.abs(cached[o] - full[o]).max()) for o in scene.objects))
+        scene.solve()  # the cache again holds this frame
+    row = {"objects": objects + 1, "moving": moving, "first_solve_s": first,
+           "cached_ms_median": 1e3 * statistics.median(cached_t),
+           "full_ms_median": 1e3 * statistics.median(full_t),
+           "ratio": statistics.median(cached_t) / statistics.median(full_t),
+           "pairs": pairs, "pairs_computed_median": statistics.median(computed),
+           "max_abs_difference": worst}
+    if out is not None:
+        for k, v in row.items():
+            print(f"{k:>24}: {v:.5g}" if isinstance(v, float) else f"{k:>24}: {v}", file=out)
+    return [row]
 
 
 if __name__ == "__main__":

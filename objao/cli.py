@@ -131,6 +131,66 @@ def _cmd_demo(args):
     return 0
 
 
+def _frames_for(mesh, source, every, limit):
+    """Frames from a point cache, an npz of frames, a pattern of meshes, or skinning data."""
+    import numpy as np
+
+    from .io import load_frames
+    from .skinning import skin
+
+    n = len(mesh.vertices)
+    if str(source).lower().endswith(".npz") and os.path.exists(source):
+        with np.load(source, allow_pickle=False) as data:
+            if {"weights", "bone_matrices"} <= set(data.files):
+                rest = data["rest_vertices"] if "rest_vertices" in data.files else mesh.vertices
+                weights = data["weights"]
+                bones = data["bone_matrices"][::every]
+                if limit:
+                    bones = bones[:limit]
+                if len(rest) != n:
+                    raise _CliError(f"{source}: skinning data has {len(rest)} vertices, the "
+                                    f"mesh {n}")
+                return (skin(rest, weights, b) for b in bones), len(bones)
+    frames = load_frames(source, vertex_count=n)[::every]
+    if limit:
+        frames = frames[:limit]
+    return iter(frames), len(frames)
+
+
+def _cmd_animate(args):
+    import numpy as np
+
+    from .api import HierarchicalAO
+    from .io import save_frames_ao
+
+    if not args.output.lower().endswith(".npz"):
+        raise _CliError(f"output {args.output!r} must end in .npz")
+    if args.every < 1 or (args.limit is not None and args.limit < 1):
+        raise _CliError("--every and --limit must be positive")
+    mesh = load_mesh(args.mesh)
+    frames, count = _frames_for(mesh, args.frames, args.every, args.limit)
+    t0 = time.perf_counter()
+    solver = HierarchicalAO(mesh.vertices, mesh.faces, opening_eps=args.eps)
+    build = time.perf_counter() - t0
+    from tqdm import tqdm
+
+    out, times = [], []
+    for frame in tqdm(frames, total=count, desc="frames", unit="frame", leave=False,
+                      disable=None if not args.quiet else True):
+        t0 = time.perf_counter()
+        out.append(solver.solve(frame))
+        times.append(time.perf_counter() - t0)
+    save_frames_ao(args.output, np.stack(out), np.arange(count) * args.every)
+    if not args.quiet:
+        rest = times[1:] or times
+        print(f"{count} frames of {len(mesh.vertices)} vertices -> {args.output}; build "
+              f"{build:.2f} s once; first frame {times[0] * 1e3:.0f} ms (numba compilation "
+              f"included); then median {np.median(rest) * 1e3:.1f} ms, min "
+              f"{np.min(rest) * 1e3:.1f} ms, max {np.max(rest) * 1e3:.1f} ms per frame "
+              "(refit + walk)")
+    return 0
+
+
 def _cmd_bench(args):
     from .bench import run_from_args
 
@@ -158,6 +218,19 @@ def build_parser():
     demo.add_argument("-o", "--output-dir", default="objao-demo", help="folder for the results")
     _add_ao_options(demo)
     demo.set_defaults(run=_cmd_demo)
+
+    animate = sub.add_parser("animate", help="per-frame AO of an animated mesh, (F, V) npz")
+    animate.add_argument("mesh", help="the mesh (its faces are every frame's)")
+    animate.add_argument("frames", help="frames: .pc2, .mdd, .npz of (F, V, 3) 'frames', a "
+                                        "quoted pattern of mesh files, or an .npz of skinning "
+                                        "data (rest_vertices, weights, bone_matrices)")
+    animate.add_argument("-o", "--output", required=True, help="output .npz (arrays ao, frame)")
+    animate.add_argument("--eps", type=float, default=DEFAULT_OPENING_EPS,
+                         help="hierarchy accuracy knob opening_eps")
+    animate.add_argument("--every", type=int, default=1, help="take every N-th frame")
+    animate.add_argument("--limit", type=int, default=None, help="at most this many frames")
+    animate.add_argument("-q", "--quiet", action="store_true", help="no progress or summary")
+    animate.set_defaults(run=_cmd_animate)
 
     from .bench import add_arguments
 

@@ -12,7 +12,8 @@ import numpy as np
 from .errors import InvalidMeshError, MeshFileError
 from .geometry import as_vertices_faces
 
-__all__ = ["load_mesh", "save_ao", "read_ao", "AO_FORMATS", "ao_to_grey", "bundled_file"]
+__all__ = ["load_mesh", "save_ao", "read_ao", "AO_FORMATS", "ao_to_grey", "bundled_file",
+           "read_pc2", "write_pc2", "read_mdd", "write_mdd", "load_frames", "save_frames_ao"]
 
 
 def bundled_file(name):
@@ -199,3 +200,199 @@ def read_ao(path):
         if key in attrs:
             return np.asarray(attrs[key], dtype=np.float32).reshape(-1)
     raise MeshFileError(f"{path} has no AO vertex attribute ('ao', 'quality' or '_AO')")
+
+
+# ---------------------------------------------------------------------------
+# Vertex animation: point caches and frame sequences
+# ---------------------------------------------------------------------------
+
+_PC2_MAGIC = b"POINTCACHE2\0"
+
+
+def _check_frames(frames, name="frames"):
+    arr = np.asarray(frames, dtype=np.float64)
+    if arr.ndim != 3 or arr.shape[2] != 3:
+        raise InvalidMeshError(f"{name} must have shape (F, V, 3), got {arr.shape}")
+    if arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise InvalidMeshError(f"{name} are empty: {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise InvalidMeshError(f"{name} hold NaN or inf coordinates")
+    return arr
+
+
+def write_pc2(path, frames, start=0.0, sample_rate=1.0):
+    """Write an ``(F, V, 3)`` array as a PC2 point cache (little-endian float32)."""
+    frames = _check_frames(frames)
+    f, v, _ = frames.shape
+    header = _PC2_MAGIC + np.array([1, v], "<i4").tobytes() + \
+        np.array([start, sample_rate], "<f4").tobytes() + np.array([f], "<i4").tobytes()
+
+    def write(tmp):
+        with open(tmp, "wb") as fh:
+            fh.write(header)
+            fh.write(frames.astype("<f4").tobytes())
+    _atomic_write(path, write)
+
+
+def read_pc2(path):
+    """Read a PC2 point cache as ``(F, V, 3)`` float64.
+
+    Raises
+    ------
+    MeshFileError
+        When the magic, the version or the sizes that the header states do
+        not match the file.
+    """
+    data = _read_bytes(path)
+    if len(data) < 32 or data[:12] != _PC2_MAGIC:
+        raise MeshFileError(f"{path}: not a PC2 point cache (no POINTCACHE2 header)")
+    version, points = np.frombuffer(data[12:20], "<i4")
+    samples = int(np.frombuffer(data[28:32], "<i4")[0])
+    if version != 1:
+        raise MeshFileError(f"{path}: PC2 version {version} is not supported (only 1)")
+    if points <= 0 or samples <= 0:
+        raise MeshFileError(f"{path}: PC2 header states {points} points and {samples} samples")
+    expected = 32 + 12 * int(points) * samples
+    if len(data) != expected:
+        raise MeshFileError(
+            f"{path}: PC2 header states {samples} frames of {points} points ({expected} bytes) "
+            f"but the file has {len(data)} bytes")
+    return _finite_frames(np.frombuffer(data[32:], "<f4").reshape(samples, points, 3), path)
+
+
+def write_mdd(path, frames, fps=24.0):
+    """Write an ``(F, V, 3)`` array as an MDD point cache (big-endian)."""
+    frames = _check_frames(frames)
+    f, v, _ = frames.shape
+    times = np.arange(f, dtype=np.float64) / fps
+
+    def write(tmp):
+        with open(tmp, "wb") as fh:
+            fh.write(np.array([f, v], ">i4").tobytes())
+            fh.write(times.astype(">f4").tobytes())
+            fh.write(frames.astype(">f4").tobytes())
+    _atomic_write(path, write)
+
+
+def read_mdd(path):
+    """Read an MDD point cache as ``(F, V, 3)`` float64 (checks the stated sizes)."""
+    data = _read_bytes(path)
+    if len(data) < 8:
+        raise MeshFileError(f"{path}: too short for an MDD header")
+    frames, points = (int(x) for x in np.frombuffer(data[:8], ">i4"))
+    if frames <= 0 or points <= 0:
+        raise MeshFileError(f"{path}: MDD header states {frames} frames of {points} points")
+    expected = 8 + 4 * frames + 12 * frames * points
+    if len(data) != expected:
+        raise MeshFileError(
+            f"{path}: MDD header states {frames} frames of {points} points ({expected} bytes) "
+            f"but the file has {len(data)} bytes")
+    body = np.frombuffer(data[8 + 4 * frames:], ">f4").reshape(frames, points, 3)
+    return _finite_frames(body, path)
+
+
+def _read_bytes(path):
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"file not found: {path}")
+    with open(path, "rb") as fh:
+        return fh.read()
+
+
+def _finite_frames(frames, path):
+    out = frames.astype(np.float64)
+    if not np.isfinite(out).all():
+        raise MeshFileError(f"{path}: frames hold NaN or inf coordinates")
+    return out
+
+
+def load_frames(source, vertex_count=None):
+    """Frames of vertex positions, ``(F, V, 3)`` float64, from a file or a sequence.
+
+    Parameters
+    ----------
+    source : str, os.PathLike or list of paths
+        ``.npz`` (an array ``frames`` or ``vertices`` of shape (F, V, 3), or
+        the only array in it), ``.pc2``, ``.mdd``, ``.npy``, or mesh files of
+        one topology: a list, or a glob pattern such as ``"anim/frame_*.obj"``
+        (sorted by the numbers in the names).
+    vertex_count : int, optional
+        When given, every frame must have this many vertices.
+    """
+    import glob
+    import re
+
+    if isinstance(source, (list, tuple)):
+        paths = [os.fspath(p) for p in source]
+    else:
+        source = os.fspath(source)
+        paths = None
+        if any(c in source for c in "*?["):
+            paths = glob.glob(source)
+            if not paths:
+                raise FileNotFoundError(f"no files match {source}")
+    if paths is not None:
+        def key(p):
+            nums = re.findall(r"\d+", os.path.basename(p))
+            return (int(nums[-1]) if nums else -1, p)
+        paths = sorted(paths, key=key)
+        frames = []
+        faces = None
+        for p in paths:
+            m = load_mesh(p)
+            if faces is not None and (m.faces.shape != faces.shape or (m.faces != faces).any()):
+                raise MeshFileError(f"{p}: its faces differ from the first frame's")
+            faces = m.faces
+            frames.append(np.asarray(m.vertices))
+        sizes = {len(f) for f in frames}
+        if len(sizes) > 1:
+            raise MeshFileError(f"frames of {source!r} have different vertex counts {sorted(sizes)}")
+        out = np.stack(frames)
+    else:
+        ext = os.path.splitext(source)[1].lower()
+        if ext == ".pc2":
+            out = read_pc2(source)
+        elif ext == ".mdd":
+            out = read_mdd(source)
+        elif ext in (".npz", ".npy"):
+            if not os.path.exists(source):
+                raise FileNotFoundError(f"file not found: {source}")
+            try:
+                loaded = np.load(source, allow_pickle=False)
+            except Exception as exc:
+                raise MeshFileError(f"could not read {source}: {exc}") from None
+            if ext == ".npy":
+                out = loaded
+            else:
+                keys = [k for k in ("frames", "vertices") if k in loaded.files]
+                if keys:
+                    out = loaded[keys[0]]
+                elif len(loaded.files) == 1:
+                    out = loaded[loaded.files[0]]
+                else:
+                    raise MeshFileError(
+                        f"{source}: no 'frames' array among {sorted(loaded.files)}")
+        else:
+            raise MeshFileError(f"cannot read frames from {source!r}: use .npz, .npy, .pc2, "
+                                ".mdd or a pattern of mesh files")
+        try:
+            out = _check_frames(out)
+        except InvalidMeshError as exc:
+            raise MeshFileError(f"{source}: {exc}") from None
+    if vertex_count is not None and out.shape[1] != vertex_count:
+        raise InvalidMeshError(
+            f"frames have {out.shape[1]} vertices but the mesh has {vertex_count}")
+    return out
+
+
+def save_frames_ao(path, ao, frame_index=None):
+    """Per-frame AO ``(F, V)`` as an ``.npz`` with arrays ``ao`` and ``frame``."""
+    ao = np.asarray(ao, dtype=np.float32)
+    if ao.ndim != 2:
+        raise InvalidMeshError(f"ao must have shape (F, V), got {ao.shape}")
+    frame_index = np.arange(len(ao)) if frame_index is None else np.asarray(frame_index)
+
+    def write(tmp):
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, ao=ao, frame=frame_index)
+    _atomic_write(path, write)

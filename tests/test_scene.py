@@ -1,0 +1,144 @@
+"""Scenes: static, rigid and deforming objects; caching equals recomputing."""
+import numpy as np
+import pytest
+import trimesh
+
+import objao
+from objao.errors import InvalidMeshError, InvalidOptionError
+
+
+def translation(x, y=0.0, z=0.0):
+    t = np.eye(4)
+    t[:3, 3] = (x, y, z)
+    return t
+
+
+def rotation_z(angle, x=0.0, y=0.0, z=0.0):
+    t = trimesh.transformations.rotation_matrix(angle, [0, 0, 1])
+    t[:3, 3] = (x, y, z)
+    return t
+
+
+@pytest.fixture
+def mixed_scene():
+    scene = objao.Scene()
+    floor = trimesh.creation.box(extents=[4, 4, 0.1])
+    s = scene.add(floor.vertices - [0, 0, 0.05], floor.faces, name="floor")
+    ball = trimesh.creation.icosphere(subdivisions=2, radius=0.3)
+    r = scene.add(ball, motion="rigid", transform=translation(0.5, 0, 0.32), name="ball")
+    tube = trimesh.creation.cylinder(radius=0.2, height=1.0, sections=16)
+    d = scene.add(tube.vertices + [-0.6, 0, 0.5], tube.faces, motion="deforming", name="tube")
+    return scene, s, r, d, np.asarray(tube.vertices) + [-0.6, 0, 0.5]
+
+
+def test_cached_frames_equal_full_recompute(mixed_scene):
+    scene, s, r, d, rest = mixed_scene
+    scene.solve()
+    for k in range(4):
+        scene.update(r, transform=rotation_z(0.3 * k, 0.5 + 0.05 * k, 0, 0.32))
+        bend = rest.copy()
+        bend[:, 0] += 0.1 * np.sin(k) * (bend[:, 2] - 0.5)
+        scene.update(d, vertices=bend)
+        cached = scene.solve()
+        stats = dict(scene.stats)
+        full = scene.solve(cache=False)
+        for o in (s, r, d):
+            np.testing.assert_allclose(cached[o], full[o], atol=1e-6)
+        assert stats["reused"] >= 2  # floor and ball self terms at least
+    assert cached["ball"] is cached[r]
+
+
+def test_rigid_self_occlusion_is_computed_once(mixed_scene):
+    scene, s, r, d, rest = mixed_scene
+    scene.solve()
+    assert scene.stats["self_computed"] == 3
+    scene.update(r, transform=translation(0.7, 0.1, 0.32))
+    scene.solve()
+    # the ball moved: its self term is kept, floor<->ball and tube<->ball are redone
+    assert scene.stats["self_computed"] == 0
+    assert scene.stats["self_reused"] == 3
+    scene.update(d, vertices=rest * [1.0, 1.0, 0.9])
+    scene.solve()
+    assert scene.stats["self_computed"] == 1  # the tube, whose shape changed
+
+
+def test_objects_moving_together_reuse_their_pair():
+    scene = objao.Scene()
+    a = scene.add(trimesh.creation.box(), motion="rigid", transform=translation(0, 0, 0))
+    b = scene.add(trimesh.creation.icosphere(radius=0.4), motion="rigid",
+                  transform=translation(1.0, 0, 0))
+    scene.solve()
+    first = scene.solve()
+    for k in range(1, 3):
+        scene.update(a, transform=rotation_z(0.4 * k, 2.0 * k, 1.0, 0))
+        scene.update(b, transform=rotation_z(0.4 * k, 2.0 * k, 1.0, 0) @ translation(1.0, 0, 0))
+        res = scene.solve()
+        assert scene.stats["computed"] == 0
+        np.testing.assert_allclose(res[a], first[a], atol=1e-5)
+        np.testing.assert_allclose(res[b], first[b], atol=1e-5)
+
+
+def test_single_object_scene_equals_the_api():
+    m = trimesh.creation.torus(major_radius=1.0, minor_radius=0.3) \
+        if hasattr(trimesh.creation, "torus") else trimesh.creation.icosphere()
+    scene = objao.Scene(offset=1e-3)
+    o = scene.add(m)
+    np.testing.assert_allclose(scene.solve()[o], objao.ambient_occlusion(m, offset=1e-3),
+                               atol=1e-6)
+
+
+def fine_slab():
+    from trimesh.remesh import subdivide_to_size
+    box = trimesh.creation.box(extents=[2, 2, 0.1])
+    return subdivide_to_size(box.vertices, box.faces, max_edge=0.15)
+
+
+def test_far_objects_are_culled_and_near_ones_occlude():
+    scene = objao.Scene()
+    a = scene.add(*fine_slab())
+    near = scene.add(trimesh.creation.icosphere(radius=0.3), motion="rigid",
+                     transform=translation(0, 0, 0.4))
+    assert near.index == 1
+    far = scene.add(trimesh.creation.icosphere(radius=0.3), motion="rigid",
+                    transform=translation(100, 0, 0))
+    res = scene.solve()
+    assert scene.stats["culled"] >= 4  # far <-> a, far <-> near, both ways
+    assert res[a].min() < 0.8
+    assert np.all(res[far] >= 1 - 1e-6)
+
+
+def test_adding_an_occluder_never_raises_ao():
+    scene = objao.Scene()
+    a = scene.add(*fine_slab())
+    before = scene.solve()[a].copy()
+    scene.add(trimesh.creation.box(extents=[0.5, 0.5, 0.5]), transform=translation(0.3, 0, 0.5))
+    after = scene.solve()[a]
+    assert np.all(after <= before + 1e-6)
+    assert (before - after).max() > 0.05
+
+
+@pytest.mark.parametrize("call,exc,words", [
+    (lambda s, o: s.add(trimesh.creation.box(), motion="wobbly"), InvalidOptionError, "motion"),
+    (lambda s, o: s.update(o, transform=np.eye(3)), InvalidOptionError, "4 x 4"),
+    (lambda s, o: s.update(o, transform=np.diag([2.0, 1, 1, 1])), InvalidOptionError, "rigid"),
+    (lambda s, o: s.update(o, transform=np.zeros((4, 4))), InvalidOptionError, "last row"),
+    (lambda s, o: s.update(o, transform=np.full((4, 4), np.nan)), InvalidOptionError, "NaN"),
+    (lambda s, o: s.update(o, vertices=np.zeros((8, 3))), InvalidOptionError, "only deforming"),
+    (lambda s, o: s.update(o), InvalidOptionError, "exactly one"),
+    (lambda s, o: s.update("ball", transform=np.eye(4)), InvalidOptionError, "not an object"),
+])
+def test_bad_scene_input(call, exc, words):
+    s = objao.Scene()
+    o = s.add(trimesh.creation.box(), motion="rigid")
+    with pytest.raises(exc, match=words):
+        call(s, o)
+
+
+def test_deforming_frame_with_another_vertex_count():
+    s = objao.Scene()
+    box = trimesh.creation.box()
+    o = s.add(box, motion="deforming")
+    with pytest.raises(InvalidMeshError, match="frame has 7 vertices"):
+        s.update(o, vertices=np.zeros((7, 3)))
+    with pytest.raises(InvalidMeshError, match="NaN"):
+        s.update(o, vertices=np.full((8, 3), np.nan))
