@@ -9,7 +9,7 @@ from .geometry import (as_vertices_faces, bounding_diagonal, validate_normals, v
                        closed_triangle_mask, vertex_normals, vertex_tangents)
 from .kernels import FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP
 from .hierarchy import build_hierarchy, refit
-from .raytrace import raytraced_accessibility, require_embree
+from .raytrace import clamped_offsets, raytraced_accessibility, require_embree
 from .solver import (VIS_CELLS, VIS_SUM, exact_occlusion_sum, exact_winding_numbers,
                      hierarchy_occlusion, inside_factor, winding_numbers)
 
@@ -158,14 +158,18 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
         raise InvalidOptionError(f"seed must be an integer >= 0, got {seed!r}")
 
+    require_embree()
+    if method != "hierarchy":
+        # never push a receiver through a surface just above it (plates closer than the
+        # offset); the hierarchy's solver does the same for each frame
+        offset_arr = clamped_offsets(triangles, vertices, normals, offset)
     if method == "raytrace":
-        require_embree()
         ao = raytraced_accessibility(triangles, vertices, normals, rays=rays, seed=int(seed),
-                                     offset=offset, max_distance=max_distance,
+                                     offset=offset_arr, max_distance=max_distance,
                                      falloff_mode=falloff_mode, workers=workers,
                                      progress=progress)
     elif method == "exact":
-        points = vertices + offset * normals
+        points = vertices + offset_arr[:, None] * normals
         limit = max_distance if max_distance is not None else 0.0
         tangents = vertex_tangents(vertices, faces, normals)
 
@@ -262,8 +266,9 @@ class HierarchicalAO:
         offset = self.offset
         if offset is None:
             offset = RECEIVER_OFFSET * bounding_diagonal(vertices)
+        offset = clamped_offsets(vertices[self.faces], vertices, normals, offset)
         self._data = refit(self.hierarchy, vertices, self._data)
-        points = vertices + offset * normals
+        points = vertices + offset[:, None] * normals
         tangents = vertex_tangents(vertices, self.faces, normals)
         h, d = self.hierarchy, self._data
         limit = self.max_distance if self.max_distance is not None else 0.0

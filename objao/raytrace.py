@@ -32,7 +32,7 @@ except Exception as _exc:  # pragma: no cover - depends on the install
     _EMBREE_ERROR = str(_exc)
 
 __all__ = ["HAS_EMBREE", "EmbreeOccluder", "raytraced_accessibility",
-           "hemisphere_directions", "require_embree"]
+           "hemisphere_directions", "require_embree", "clamped_offsets"]
 
 # rays per batch handed to one Embree call (bounded memory, good throughput)
 _RAYS_PER_BATCH = 1 << 17
@@ -74,7 +74,7 @@ def _radical_inverse_base2(i):
 
 
 @jit_serial(nogil=True)
-def _fill_rays(points, normals, first, count, rays, seed, offset, org, dirs):
+def _fill_rays(points, normals, first, count, rays, seed, offsets, org, dirs):
     """Write ``count * rays`` rays for receivers ``first .. first+count-1``."""
     seed64 = np.uint64(seed)
     for r in range(count):
@@ -84,6 +84,7 @@ def _fill_rays(points, normals, first, count, rays, seed, offset, org, dirs):
         h = _splitmix64(seed64 * np.uint64(0x100000001B3) ^ np.uint64(v))
         shift_u = _unit_from_bits(h)
         shift_v = _unit_from_bits(_splitmix64(h))
+        offset = offsets[v]
         ox = points[v, 0] + offset * nx
         oy = points[v, 1] + offset * ny
         oz = points[v, 2] + offset * nz
@@ -133,7 +134,7 @@ def hemisphere_directions(normals, rays, seed=0):
     n = len(normals)
     org = np.empty((n * rays, 3), np.float32)
     dirs = np.empty((n * rays, 3), np.float32)
-    _fill_rays(np.zeros_like(normals), normals, 0, n, rays, seed, 0.0, org, dirs)
+    _fill_rays(np.zeros_like(normals), normals, 0, n, rays, seed, np.zeros(n), org, dirs)
     return dirs.reshape(n, rays, 3)
 
 
@@ -148,19 +149,33 @@ class EmbreeOccluder:
 
     def __init__(self, triangles):
         require_embree()
-        self._triangles = np.ascontiguousarray(triangles, dtype=np.float32)
+        triangles = np.asarray(triangles, dtype=np.float64)
+        # Embree works in float32: relative to the centre of the occluders' box,
+        # a scene translated by 1e6 keeps its precision
+        flat = triangles.reshape(-1, 3)
+        self.centre = 0.5 * (flat.min(axis=0) + flat.max(axis=0))
+        self._triangles = np.ascontiguousarray(triangles - self.centre, dtype=np.float32)
         self._scene = _rtcs.EmbreeScene()
         self._mesh = _EmbreeTriangleMesh(self._scene, self._triangles)
 
+    def local(self, points):
+        """Points as float32 relative to the occluders' centre, as the rays need them."""
+        return np.ascontiguousarray(np.asarray(points, dtype=np.float64) - self.centre,
+                                    dtype=np.float32)
+
     def occluded(self, origins, directions, max_distance=None):
-        """0 where a ray hits something (within ``max_distance``), -1 where it escapes."""
+        """0 where a ray hits something (within ``max_distance``), -1 where it escapes.
+
+        ``origins`` are relative to :attr:`centre` (see :meth:`local`).
+        """
         if max_distance is None:
             return self._scene.run(origins, directions, query="OCCLUDED")
         dists = np.full(len(origins), max_distance, dtype=np.float32)
         return self._scene.run(origins, directions, dists=dists, query="OCCLUDED")
 
     def hit_distance(self, origins, directions):
-        """Distance to the first hit along each ray (about 1e37 when it escapes)."""
+        """Distance to the first hit along each ray (about 1e37 when it escapes);
+        ``origins`` relative to :attr:`centre`."""
         return self._scene.run(origins, directions, query="DISTANCE")
 
 
@@ -179,7 +194,7 @@ def raytraced_accessibility(triangles, points, normals, *, rays=64, seed=0, offs
         Rays per receiver.
     seed : int
         Seed of the per-receiver rotations; the result is a pure function of it.
-    offset : float
+    offset : float or (V,) array
         Receivers are pushed out by this distance along their normal.
     max_distance : float or None
         Hits beyond it do not count.
@@ -196,12 +211,13 @@ def raytraced_accessibility(triangles, points, normals, *, rays=64, seed=0, offs
         Fraction of the cosine-weighted rays that escape (1 = open).
     """
     occ = EmbreeOccluder(triangles)
-    points = np.ascontiguousarray(points, dtype=np.float64)
+    points = np.ascontiguousarray(np.asarray(points, dtype=np.float64) - occ.centre)
     normals = np.ascontiguousarray(normals, dtype=np.float64)
     n = len(points)
     out = np.empty(n, dtype=np.float64)
     if n == 0:
         return out
+    offsets = np.broadcast_to(np.asarray(offset, dtype=np.float64), (n,)).copy()
     if max_distance is None:
         falloff_mode = FALLOFF_NONE
     by_distance = falloff_mode == FALLOFF_QUADRATIC
@@ -214,7 +230,7 @@ def raytraced_accessibility(triangles, points, normals, *, rays=64, seed=0, offs
         count = min(per_batch, n - first)
         org = np.empty((count * rays, 3), np.float32)
         dirs = np.empty((count * rays, 3), np.float32)
-        _fill_rays(points, normals, first, count, rays, seed, offset, org, dirs)
+        _fill_rays(points, normals, first, count, rays, seed, offsets, org, dirs)
         if by_distance:
             hits = occ.hit_distance(org, dirs).astype(np.float64)
         elif falloff_mode == FALLOFF_STEP:
@@ -235,3 +251,35 @@ def raytraced_accessibility(triangles, points, normals, *, rays=64, seed=0, offs
                 if progress is not None:
                     progress(done)
     return out
+
+
+def clamped_offsets(triangles, points, normals, offset, start=None):
+    """Receiver offsets that never cross the nearest surface above a receiver.
+
+    One ray per receiver along its normal (from ``start``, a hair above the
+    surface, so that its own faces are not hit) finds the nearest surface above
+    it; the offset is at most half that distance. Two plates closer than the
+    default offset then still see each other.
+
+    Returns
+    -------
+    (V,) float64
+    """
+    points = np.asarray(points, dtype=np.float64)
+    normals = np.asarray(normals, dtype=np.float64)
+    n = len(points)
+    offsets = np.broadcast_to(np.asarray(offset, dtype=np.float64), (n,)).copy()
+    if n == 0 or offsets.max() <= 0:
+        return offsets
+    occ = EmbreeOccluder(triangles)
+    # a few float32 steps at the scene's extent: closer than this, Embree
+    # cannot tell a surface from the receiver's own
+    extent = float(np.abs(occ.local(points)).max()) + float(np.abs(occ._triangles).max())
+    floor = 8 * float(np.finfo(np.float32).eps) * extent
+    if start is None:
+        start = max(float(offsets.max()) * 1e-3, floor)
+    org = occ.local(points + start * normals)
+    hit = occ.hit_distance(org, normals.astype(np.float32)).astype(np.float64) + start
+    near = hit < 2.0 * offsets
+    offsets[near] = np.maximum(0.5 * hit[near], np.minimum(floor, offsets[near]))
+    return offsets

@@ -134,8 +134,7 @@ def render_buffers(mesh, faces=None, camera=None, *, normals=None, smooth=True):
     occ = EmbreeOccluder(vertices[faces])
     dirs = camera.pixel_rays()
     orig = np.broadcast_to(camera.position, dirs.shape)
-    hit = occ._scene.run(np.ascontiguousarray(orig, dtype=np.float32),
-                         np.ascontiguousarray(dirs, dtype=np.float32), output=1)
+    hit = occ._scene.run(occ.local(orig), np.ascontiguousarray(dirs, dtype=np.float32), output=1)
     prim = hit["primID"].astype(np.int64)
     ok = prim >= 0
     t = hit["tfar"].astype(np.float64)
