@@ -200,9 +200,15 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16):
     """
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
+    # decimate in a frame centred on the mesh and of unit size, so that the tree
+    # does not depend on where the mesh is or how large (quadric errors lose
+    # their precision at large offsets)
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    size = float(np.linalg.norm(hi - lo)) or 1.0
+    unit = (vertices - 0.5 * (lo + hi)) / size
     n_tri = len(faces)
-    tri_centre = vertices[faces].mean(axis=1)
-    labels = _decimation_levels(vertices, faces, reduction, top_nodes)
+    tri_centre = unit[faces].mean(axis=1)
+    labels = _decimation_levels(unit, faces, reduction, top_nodes)
 
     # nodes: bottom clusters first (level 0), then each decimated level
     parent = []

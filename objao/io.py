@@ -358,23 +358,25 @@ def load_frames(source, vertex_count=None):
             if not os.path.exists(source):
                 raise FileNotFoundError(f"file not found: {source}")
             try:
-                loaded = np.load(source, allow_pickle=False)
-            except Exception as exc:
-                raise MeshFileError(f"could not read {source}: {exc}") from None
-            if ext == ".npy":
-                out = loaded
-            else:
-                keys = [k for k in ("frames", "vertices") if k in loaded.files]
-                if keys:
-                    out = loaded[keys[0]]
-                elif len(loaded.files) == 1:
-                    out = loaded[loaded.files[0]]
+                # an .npz is read lazily: decompress inside the try, where its
+                # broken members (bad CRC, truncation, encryption) are caught
+                if ext == ".npy":
+                    out = np.load(source, allow_pickle=False)
                 else:
-                    raise MeshFileError(
-                        f"{source}: no 'frames' array among {sorted(loaded.files)}")
-        else:
-            raise MeshFileError(f"cannot read frames from {source!r}: use .npz, .npy, .pc2, "
-                                ".mdd or a pattern of mesh files")
+                    with np.load(source, allow_pickle=False) as loaded:
+                        keys = [k for k in ("frames", "vertices") if k in loaded.files]
+                        if keys:
+                            out = loaded[keys[0]]
+                        elif len(loaded.files) == 1:
+                            out = loaded[loaded.files[0]]
+                        else:
+                            raise MeshFileError(
+                                f"{source}: no 'frames' array among {sorted(loaded.files)}")
+            except MeshFileError:
+                raise
+            except Exception as exc:
+                raise MeshFileError(f"could not read {source}: {type(exc).__name__}: {exc}") \
+                    from None
         try:
             out = _check_frames(out)
         except InvalidMeshError as exc:

@@ -20,3 +20,17 @@ def shared_mesh(name):
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+# Property tests: a fixed, derandomised budget in CI (HYPOTHESIS_PROFILE=ci is the
+# default), a larger random one on request (HYPOTHESIS_PROFILE=long).
+try:
+    from hypothesis import HealthCheck, settings
+
+    settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True,
+                              suppress_health_check=[HealthCheck.too_slow])
+    settings.register_profile("long", max_examples=500, deadline=None,
+                              suppress_health_check=[HealthCheck.too_slow])
+    settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+except ImportError:  # pragma: no cover
+    pass

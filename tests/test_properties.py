@@ -1,0 +1,118 @@
+"""Property-based tests over random small scenes (hypothesis).
+
+Each property runs 40 derandomised examples in CI (profile "ci"); run with
+HYPOTHESIS_PROFILE=long for 500 random ones.
+"""
+import numpy as np
+import trimesh
+from hypothesis import given, strategies as st
+
+import objao
+from objao.solver import VIS_CELLS, exact_occlusion_sum, hierarchy_occlusion
+from objao.hierarchy import build_hierarchy, refit
+
+
+def part(kind, size, centre, angle):
+    if kind == 0:
+        m = trimesh.creation.box(extents=[size, size * 0.7, size * 1.3])
+    elif kind == 1:
+        m = trimesh.creation.icosphere(subdivisions=1, radius=size / 2)
+    else:
+        m = trimesh.creation.cylinder(radius=size / 3, height=size, sections=8)
+    m.apply_transform(trimesh.transformations.rotation_matrix(angle, [0.3, 0.5, 0.8]))
+    return np.asarray(m.vertices) + centre, np.asarray(m.faces)
+
+
+parts = st.tuples(st.integers(0, 2), st.floats(0.2, 1.0),
+                  st.tuples(*[st.floats(-1.0, 1.0)] * 3), st.floats(0, 6.3))
+scenes_st = st.lists(parts, min_size=1, max_size=4)
+
+
+def build(spec):
+    vs, fs, base = [], [], 0
+    for kind, size, centre, angle in spec:
+        v, f = part(kind, size, np.asarray(centre), angle)
+        vs.append(v)
+        fs.append(f + base)
+        base += len(v)
+    return np.vstack(vs), np.vstack(fs)
+
+
+def rigid(seed):
+    rng = np.random.default_rng(seed)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    return q * np.sign(np.linalg.det(q)), rng.uniform(-50, 50, 3)
+
+
+@given(scenes_st)
+def test_outputs_are_finite_and_bounded(spec):
+    v, f = build(spec)
+    for kw in (dict(), dict(method="exact"), dict(method="raytrace", rays=16)):
+        ao = objao.ambient_occlusion(v, f, **kw)
+        assert np.isfinite(ao).all() and ao.min() >= 0 and ao.max() <= 1
+
+
+@given(scenes_st, st.integers(0, 10**6), st.floats(0.01, 100.0))
+def test_rigid_motion_and_uniform_scale(spec, seed, scale):
+    # the hierarchy's tree is built in a normalised frame and the cells turn
+    # with the surface; what remains is rounding at cell boundaries (1e-3 max)
+    # and at most a few vertices whose offset clamp flips
+    v, f = build(spec)
+    q, t = rigid(seed)
+    base = objao.ambient_occlusion(v, f).astype(float)
+    moved = objao.ambient_occlusion((v @ q.T) * scale + t, f).astype(float)
+    err = np.abs(moved - base)
+    assert err.mean() < 1e-3 and np.mean(err > 1e-2) < 0.01
+
+
+@given(scenes_st)
+def test_most_accurate_hierarchy_equals_exact(spec):
+    v, f = build(spec)
+    n = objao.vertex_normals(v, f)
+    t = objao.geometry.vertex_tangents(v, f, n)
+    p = v + 1e-4 * n
+    h = build_hierarchy(v, f)
+    d = refit(h, v)
+    hier, _ = hierarchy_occlusion(h, d, p, n, opening_eps=1e12, visibility=VIS_CELLS, tangents=t)
+    exact = exact_occlusion_sum(v[f], p, n, visibility=VIS_CELLS, tangents=t)
+    np.testing.assert_allclose(hier, exact, atol=1e-4)
+
+
+@given(scenes_st, parts)
+def test_adding_an_occluder_never_raises_exact_ao(spec, extra):
+    v, f = build(spec)
+    n = objao.vertex_normals(v, f)
+    before = objao.ambient_occlusion(v, f, method="exact", normals=n, offset=1e-3)
+    ev, ef = part(*extra[:2], np.asarray(extra[2]), extra[3])
+    vv = np.vstack([v, ev])
+    ff = np.vstack([f, ef + len(v)])
+    nn = np.vstack([n, objao.vertex_normals(ev, ef)])
+    after = objao.ambient_occlusion(vv, ff, method="exact", normals=nn, offset=1e-3)[:len(v)]
+    assert np.all(after <= before + 1e-6)
+
+
+@given(scenes_st, st.integers(0, 10**6))
+def test_cached_scene_frame_equals_full_recompute(spec, seed):
+    scene = objao.Scene()
+    objs = []
+    for k, (kind, size, centre, angle) in enumerate(spec):
+        v, f = part(kind, size, np.zeros(3), angle)
+        t = np.eye(4)
+        t[:3, 3] = centre
+        motion = ("static", "rigid", "deforming")[k % 3]
+        objs.append((scene.add(v, f, motion=motion, transform=None if motion == "deforming"
+                               else t), v))
+    scene.solve()
+    q, tr = rigid(seed)
+    for o, v in objs:
+        if o.motion == "rigid":
+            t = np.eye(4)
+            t[:3, :3] = q
+            t[:3, 3] = tr * 0.01
+            scene.update(o, transform=t)
+        elif o.motion == "deforming":
+            scene.update(o, vertices=v * 1.1)
+    cached = scene.solve()
+    full = scene.solve(cache=False)
+    for o, _ in objs:
+        np.testing.assert_allclose(cached[o], full[o], atol=1e-6)
