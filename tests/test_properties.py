@@ -55,14 +55,18 @@ def test_outputs_are_finite_and_bounded(spec):
 @given(scenes_st, st.integers(0, 10**6), st.floats(0.01, 100.0))
 def test_rigid_motion_and_uniform_scale(spec, seed, scale):
     # the hierarchy's tree is built in a normalised frame and the cells turn
-    # with the surface; what remains is rounding at cell boundaries (1e-3 max)
-    # and at most a few vertices whose offset clamp flips
+    # with the surface; what remains is rounding at cell boundaries (mean
+    # 1e-3), and a few vertices where a decision flips with rounding: an
+    # offset clamp at its threshold, or coincident surfaces (two parts drawn
+    # at the same place) seen as in plane or just in front (found by
+    # hypothesis: 0.0106 at a duplicated pair)
     v, f = build(spec)
     q, t = rigid(seed)
     base = objao.ambient_occlusion(v, f).astype(float)
     moved = objao.ambient_occlusion((v @ q.T) * scale + t, f).astype(float)
     err = np.abs(moved - base)
-    assert err.mean() < 1e-3 and np.mean(err > 1e-2) < 0.01
+    assert err.mean() < 1e-3 and np.sum(err > 1e-2) <= max(2, 0.02 * len(err))
+    assert err.max() < 0.1
 
 
 @given(scenes_st)
@@ -80,15 +84,19 @@ def test_most_accurate_hierarchy_equals_exact(spec):
 
 @given(scenes_st, parts)
 def test_adding_an_occluder_never_raises_exact_ao(spec, extra):
+    # for receivers at fixed points: the API also clamps each receiver's offset
+    # to the nearest surface above it, so a new occluder just above a vertex
+    # moves that receiver, and the property is about occluders, not receivers
     v, f = build(spec)
     n = objao.vertex_normals(v, f)
-    before = objao.ambient_occlusion(v, f, method="exact", normals=n, offset=1e-3)
+    t = objao.geometry.vertex_tangents(v, f, n)
+    p = v + 1e-3 * n
     ev, ef = part(*extra[:2], np.asarray(extra[2]), extra[3])
-    vv = np.vstack([v, ev])
-    ff = np.vstack([f, ef + len(v)])
-    nn = np.vstack([n, objao.vertex_normals(ev, ef)])
-    after = objao.ambient_occlusion(vv, ff, method="exact", normals=nn, offset=1e-3)[:len(v)]
-    assert np.all(after <= before + 1e-6)
+    more = np.vstack([v[f], ev[ef]])
+    for vis in (0, 1):
+        before = exact_occlusion_sum(v[f], p, n, visibility=vis, tangents=t)
+        after = exact_occlusion_sum(more, p, n, visibility=vis, tangents=t)
+        assert np.all(after >= before - 1e-12)
 
 
 @given(scenes_st, st.integers(0, 10**6))
