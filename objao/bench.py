@@ -440,6 +440,7 @@ def hbao_study(width=640, height=480, repeats=3, rays=256, radius_fraction=0.08,
         ref = raytraced_pixel_ao(buf, v, f, radius=r, rays=rays)
         ref_s = time.perf_counter() - t0
         mask = buf.mask
+        ambient_occlusion(v[:3], np.array([[0, 1, 2]]), max_distance=r)  # compile first
         t0 = time.perf_counter()
         vao = ambient_occlusion(v, f, max_distance=r, falloff="quadratic")
         obj_s = time.perf_counter() - t0

@@ -12,8 +12,11 @@ What renderers do per pixel as a post-process, next to objao's object-space AO:
   in ``steps`` jittered steps through the height field; in each direction the
   horizon rises from the tangent angle, and every rise adds
   ``f_a(d) (sin(h_new) - sin(h_old))`` with ``f_a(d) = 1 - (d / r)^2``. Angles
-  are measured in the slice through the view ray and the marching direction,
-  so that a plane gives a horizon equal to its tangent everywhere on screen.
+  are measured exactly in the slice through the view ray and the marching
+  direction (in the limit of many directions this estimates the solid-angle
+  occlusion without depending on the view), and a sample counts only if it
+  rises above the pixel's own tangent plane, so that a plane is open
+  wherever it is seen, whatever the rounding of samples to pixels.
   Optional half resolution with depth-aware upsampling and a depth-aware
   (cross-bilateral) separable Gaussian blur.
 * References on the same buffers: :func:`raytraced_pixel_ao` (cosine-weighted
@@ -249,48 +252,9 @@ def _hash01(i, j, k):
     return (h & 0xFFFFFF) / 16777216.0
 
 
-@jit_serial
-def _sample_depth(inv_depth, depth, fi, fj, h, w):
-    """Depth at a fractional pixel position (pixel centres at +0.5).
-
-    1/z is linear in screen space on a plane, so it is interpolated
-    bilinearly (from a buffer of 1/z, 0 on background): exact on planes, and
-    the sample then lies on the marching line, i.e. in the slice. Across a
-    depth edge (neighbours differing by more than 5 %) or next to background
-    the nearest pixel is taken, so silhouettes are not bridged. Returns the
-    depth and the pixel position it belongs to (the nearest pixel's centre in
-    the fallback), inf for background.
-    """
-    u = fj - 0.5
-    v = fi - 0.5
-    j0 = int(u) if u > 0.0 else 0
-    i0 = int(v) if v > 0.0 else 0
-    j1 = j0 + 1 if j0 + 1 < w else j0
-    i1 = i0 + 1 if i0 + 1 < h else i0
-    q00 = inv_depth[i0, j0]
-    q01 = inv_depth[i0, j1]
-    q10 = inv_depth[i1, j0]
-    q11 = inv_depth[i1, j1]
-    lo = min(min(q00, q01), min(q10, q11))
-    hi = max(max(q00, q01), max(q10, q11))
-    if lo > 0.0 and hi <= 1.05 * lo:
-        a = u - j0
-        b = v - i0
-        if a < 0.0:
-            a = 0.0
-        if b < 0.0:
-            b = 0.0
-        top = q00 + a * (q01 - q00)
-        bottom = q10 + a * (q11 - q10)
-        return 1.0 / (top + b * (bottom - top)), fi, fj
-    ni = int(fi)
-    nj = int(fj)
-    return depth[ni, nj], ni + 0.5, nj + 0.5
-
-
 @jit_parallel
-def _hbao_kernel(depth, inv_depth, normal, cx, cy, focal, radius, directions, steps, seed,
-                 angle_bias, out):
+def _hbao_kernel(depth, normal, cx, cy, focal, radius, directions, steps, seed, angle_bias,
+                 out):
     h, w = depth.shape
     hf = float(h)
     wf = float(w)
@@ -358,9 +322,12 @@ def _hbao_kernel(depth, inv_depth, normal, cx, cy, focal, radius, directions, st
                 for s in range(steps):
                     if fi < 0.0 or fj < 0.0 or fi >= hf or fj >= wf:
                         break  # off screen: what lies there is unknown
-                    zs, ui, uj = _sample_depth(inv_depth, depth, fi, fj, h, w)
-                    qx = (uj - cx) * inv_f * zs
-                    qy = (ui - cy) * inv_f * zs
+                    # the nearest pixel, at its own centre: a true surface point
+                    ni = int(fi)
+                    nj = int(fj)
+                    zs = depth[ni, nj]
+                    qx = (nj + 0.5 - cx) * inv_f * zs
+                    qy = (ni + 0.5 - cy) * inv_f * zs
                     fi += di
                     fj += dj
                     if not (zs < 1e300):
@@ -372,7 +339,7 @@ def _hbao_kernel(depth, inv_depth, normal, cx, cy, focal, radius, directions, st
                     dist = math.sqrt(d2)
                     # only what rises above the pixel's own tangent plane (by
                     # the bias angle) occludes: a plane never does, whatever
-                    # the rounding of samples near depth edges
+                    # a sample's offset from the marching line
                     if hx * nx + hy * ny + hz * nz <= sin_bias * dist:
                         continue
                     hv = hx * vx + hy * vy + hz * vz
@@ -504,7 +471,7 @@ def hbao(depth, camera, normals=None, *, radius, directions=8, steps=8, seed=0, 
 
     def march(d, nrm, cam):
         out = np.empty(d.shape)
-        _hbao_kernel(d, np.ascontiguousarray(1.0 / d), nrm, 0.5 * cam.width, 0.5 * cam.height, cam.focal, float(radius),
+        _hbao_kernel(d, nrm, 0.5 * cam.width, 0.5 * cam.height, cam.focal, float(radius),
                      int(directions), int(steps), int(seed), float(angle_bias), out)
         return out
 
