@@ -210,7 +210,7 @@ def point_form_factor(vx, vy, vz, area, ex, ey, ez, nx, ny, nz, two_sided=False)
 
 
 @jit_serial
-def disc_form_factor(vx, vy, vz, area, ex, ey, ez, nx, ny, nz):
+def disc_form_factor(vx, vy, vz, area, ex, ey, ez, nx, ny, nz, two_sided=False):
     """Regularised disc form factor ``(A/pi) cos_E cos_R / (d^2 + A/pi)``.
 
     Exact on the axis of a facing disc and never above 1, so it is the kernel
@@ -221,6 +221,8 @@ def disc_form_factor(vx, vy, vz, area, ex, ey, ez, nx, ny, nz):
         return 0.0
     d = math.sqrt(d2)
     cos_e = -(ex * vx + ey * vy + ez * vz) / d
+    if two_sided:
+        cos_e = abs(cos_e)
     cos_r = (nx * vx + ny * vy + nz * vz) / d
     if cos_e <= 0.0 or cos_r <= 0.0:
         return 0.0

@@ -17,7 +17,7 @@ import numpy as np
 
 from ._numba import jit_parallel, jit_serial, prange
 from .kernels import (_MAX_SPLIT, cell_capacity, deposit_direction, deposit_polygon,
-                      falloff_weight, orthonormal_basis, point_form_factor, sh_projected_area,
+                      disc_form_factor, falloff_weight, orthonormal_basis, sh_projected_area,
                       triangle_form_factor, triangle_solid_angle)
 
 __all__ = ["exact_occlusion_sum", "hierarchy_occlusion", "winding_numbers", "VIS_SUM",
@@ -224,8 +224,10 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                 if cos_r > 0.0:
                     # nine SH terms of the projected area; a flat-cluster formula
                     # blended in by flatness was tried and measured worse (README)
+                    # regularised like the disc kernel: d^2 + A/pi, exact on the
+                    # axis of a facing disc, where the point kernel over-counts
                     value = (sh_projected_area(sh, node, ux, uy, uz, two_sided)
-                             * cos_r / (math.pi * d2)
+                             * cos_r / (math.pi * d2 + area[node])
                              * w * far * node_weight[node]
                              * falloff_weight(d, max_distance, falloff_mode))
                     total += value
@@ -262,8 +264,8 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                 tw = near * tri_weight[i]
                 if tfar > 0.0:
                     e = math.sqrt(e2)
-                    value = (point_form_factor(wx, wy, wz, a, tri_normal[i, 0], tri_normal[i, 1],
-                                               tri_normal[i, 2], nx, ny, nz, two_sided)
+                    value = (disc_form_factor(wx, wy, wz, a, tri_normal[i, 0], tri_normal[i, 1],
+                                              tri_normal[i, 2], nx, ny, nz, two_sided)
                              * tw * tfar * falloff_weight(e, max_distance, falloff_mode))
                     total += value
                     if visibility == 1 and value > 0.0:
