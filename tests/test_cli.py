@@ -46,8 +46,8 @@ def test_bake_other_formats_exact(tmp_path, ext):
     (["bake", KNIGHT, "-o", "x.stl"], "must end in"),
     (["bake", KNIGHT, "-o", "x.ply", "--max-distance", "-2"], "max_distance"),
 ])
-def test_bake_errors_are_one_line(tmp_path, capsys, argv, words):
-    os.chdir(tmp_path)
+def test_bake_errors_are_one_line(tmp_path, capsys, monkeypatch, argv, words):
+    monkeypatch.chdir(tmp_path)
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("objao: error:") and words in err and "\n" not in err

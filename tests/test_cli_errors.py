@@ -44,7 +44,7 @@ CASES = [
     (["animate", KNIGHT, "{t}/ok.pc2", "-o", "{t}/out.ply"], "must end in .npz"),
     (["animate", KNIGHT, "{t}/ok.pc2", "-o", "{t}/out.npz", "--every", "0"], "positive"),
     (["animate", KNIGHT, "{t}/none_*.obj", "-o", "{t}/out.npz"], "no files match"),
-    (["bench", "--mesh", "{t}/missing.obj", "--csv", "{t}/b.csv"], "no shared mesh called"),
+    (["bench", "--mesh", "{t}/missing.obj", "--csv", "{t}/b.csv"], "missing.obj"),
 ]
 
 
