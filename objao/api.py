@@ -9,7 +9,8 @@ from .geometry import (as_vertices_faces, bounding_diagonal, validate_normals, v
                        closed_triangle_mask, vertex_normals, vertex_tangents)
 from .kernels import FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP
 from .hierarchy import build_hierarchy, refit
-from .raytrace import clamped_offsets, raytraced_accessibility, require_embree
+from .raytrace import (EmbreeOccluder, clamped_offsets, raytraced_accessibility,
+                       require_embree)
 from .solver import (VIS_CELLS, VIS_SUM, exact_occlusion_sum, exact_winding_numbers,
                      hierarchy_occlusion, inside_factor, winding_numbers)
 
@@ -162,12 +163,13 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
     if method != "hierarchy":
         # never push a receiver through a surface just above it (plates closer than the
         # offset); the hierarchy's solver does the same for each frame
-        offset_arr = clamped_offsets(triangles, vertices, normals, offset)
+        occluder = EmbreeOccluder(triangles)
+        offset_arr = clamped_offsets(triangles, vertices, normals, offset, occluder=occluder)
     if method == "raytrace":
         ao = raytraced_accessibility(triangles, vertices, normals, rays=rays, seed=int(seed),
                                      offset=offset_arr, max_distance=max_distance,
                                      falloff_mode=falloff_mode, workers=workers,
-                                     progress=progress)
+                                     progress=progress, occluder=occluder)
     elif method == "exact":
         points = vertices + offset_arr[:, None] * normals
         limit = max_distance if max_distance is not None else 0.0

@@ -448,7 +448,8 @@ def deposit_polygon(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sect
     a fan, each fan triangle into ``m x m`` sub-triangles; each sub-triangle's
     image on the disc is weighted by its own area there, and the weights are
     scaled so that they add up to ``value`` exactly. ``grid``, ``cells`` and
-    ``weights`` are scratch arrays (see :func:`polygon_scratch`).
+    ``weights`` are scratch arrays of ``2 * 2 * _MAX_SPLIT**2`` entries and
+    ``grid`` one of ``(_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2)``.
     """
     x0, y0 = _disc_point(poly[0, 0], poly[0, 1], poly[0, 2], tx, ty, tz, bx, by, bz)
     xmin, xmax, ymin, ymax = x0, x0, y0, y0
@@ -516,13 +517,6 @@ def deposit_polygon(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sect
     scale = value / total
     for k in range(n_out):
         cov[cells[k]] += weights[k] * scale
-
-
-def polygon_scratch():
-    """Scratch arrays for :func:`deposit_polygon` (grid images, cells, weights)."""
-    n = 2 * _MAX_SPLIT * _MAX_SPLIT * 2
-    return (np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2)), np.empty(n, dtype=np.int64),
-            np.empty(n))
 
 
 @jit_serial

@@ -181,7 +181,7 @@ class EmbreeOccluder:
 
 def raytraced_accessibility(triangles, points, normals, *, rays=64, seed=0, offset=0.0,
                             max_distance=None, falloff_mode=FALLOFF_NONE, workers=None,
-                            progress=None):
+                            progress=None, occluder=None):
     """Cosine-weighted Monte Carlo accessibility per receiver.
 
     Parameters
@@ -204,13 +204,15 @@ def raytraced_accessibility(triangles, points, normals, *, rays=64, seed=0, offs
         Threads tracing at once (default: the number of CPUs).
     progress : callable, optional
         Called with the number of receivers finished after each batch.
+    occluder : EmbreeOccluder, optional
+        An Embree scene of ``triangles`` already built (saves building it again).
 
     Returns
     -------
     (V,) float64
         Fraction of the cosine-weighted rays that escape (1 = open).
     """
-    occ = EmbreeOccluder(triangles)
+    occ = occluder if occluder is not None else EmbreeOccluder(triangles)
     points = np.ascontiguousarray(np.asarray(points, dtype=np.float64) - occ.centre)
     normals = np.ascontiguousarray(normals, dtype=np.float64)
     n = len(points)
@@ -253,13 +255,14 @@ def raytraced_accessibility(triangles, points, normals, *, rays=64, seed=0, offs
     return out
 
 
-def clamped_offsets(triangles, points, normals, offset, start=None):
+def clamped_offsets(triangles, points, normals, offset, start=None, occluder=None):
     """Receiver offsets that never cross the nearest surface above a receiver.
 
     One ray per receiver along its normal (from ``start``, a hair above the
     surface, so that its own faces are not hit) finds the nearest surface above
     it; the offset is at most half that distance. Two plates closer than the
-    default offset then still see each other.
+    default offset then still see each other. ``occluder``: an Embree scene of
+    ``triangles`` already built.
 
     Returns
     -------
@@ -271,7 +274,7 @@ def clamped_offsets(triangles, points, normals, offset, start=None):
     offsets = np.broadcast_to(np.asarray(offset, dtype=np.float64), (n,)).copy()
     if n == 0 or offsets.max() <= 0:
         return offsets
-    occ = EmbreeOccluder(triangles)
+    occ = occluder if occluder is not None else EmbreeOccluder(triangles)
     # a few float32 steps at the scene's extent: closer than this, Embree
     # cannot tell a surface from the receiver's own
     extent = float(np.abs(occ.local(points)).max()) + float(np.abs(occ._triangles).max())

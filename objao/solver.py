@@ -100,12 +100,33 @@ def _exact_kernel(tri, points, normals, tangents, max_distance, falloff_mode, vi
         cells = np.empty(n_split, dtype=np.int64)
         weights = np.empty(n_split)
         total = 0.0
+        if visibility == VIS_CELLS:
+            for f in range(n_faces):
+                total += _exact_triangle(tri, f, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by,
+                                         bz, local, poly, max_distance, falloff_mode,
+                                         tri_weight[f], visibility, cov, rings, sectors, grid,
+                                         cells, weights, two_sided)
+            out[r] = _saturated(cov, capacity)
+            continue
+        # the plain sum: a lean loop (the cell machinery in the loop body costs
+        # the compiler's inlining and made this path six times slower)
         for f in range(n_faces):
-            total += _exact_triangle(tri, f, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by, bz,
-                                     local, poly, max_distance, falloff_mode, tri_weight[f],
-                                     visibility, cov, rings, sectors, grid, cells, weights,
-                                     two_sided)
-        out[r] = _saturated(cov, capacity) if visibility == VIS_CELLS else total
+            above = False
+            for c in range(3):
+                if ((tri[f, c, 0] - px) * nx + (tri[f, c, 1] - py) * ny
+                        + (tri[f, c, 2] - pz) * nz) > 0.0:
+                    above = True
+            if not above:
+                continue
+            for c in range(3):
+                local[c, 0] = tri[f, c, 0] - px
+                local[c, 1] = tri[f, c, 1] - py
+                local[c, 2] = tri[f, c, 2] - pz
+            factor, dist = triangle_form_factor(local, nx, ny, nz, poly, two_sided)
+            if factor > 0.0:
+                total += factor * tri_weight[f] * falloff_weight(dist, max_distance,
+                                                                 falloff_mode)
+        out[r] = total
 
 
 def _tangent_array(tangents):
