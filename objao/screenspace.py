@@ -266,7 +266,12 @@ def _hbao_kernel(depth, normal, cx, cy, focal, radius, directions, steps, seed, 
     sstep = math.sin(2.0 * math.pi / directions)
     cos_bias = math.cos(angle_bias)
     sin_bias = math.sin(angle_bias)
-    for i in prange(h):
+    half_rows = (h + 1) // 2
+    for row in prange(h):
+        # prange hands each thread a contiguous range; taking even rows in the
+        # first half and odd rows in the second gives each thread the same
+        # mix of sky and ground
+        i = 2 * row if row < half_rows else 2 * (row - half_rows) + 1
         for j in range(w):
             z = depth[i, j]
             if not (z < 1e300):
