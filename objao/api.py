@@ -55,6 +55,33 @@ def _check_distance(name, value, allow_none=True):
     return x
 
 
+def _falloff_mode(falloff, max_distance):
+    """The falloff code for a checked ``max_distance`` (no limit: no falloff)."""
+    if falloff not in _FALLOFFS:
+        raise InvalidOptionError(f"unknown falloff {falloff!r}: use 'step' or 'quadratic'")
+    return _FALLOFFS[falloff] if max_distance is not None else FALLOFF_NONE
+
+
+def _check_visibility(visibility):
+    if visibility not in VISIBILITY:
+        raise InvalidOptionError(
+            f"unknown visibility {visibility!r}: use one of {', '.join(VISIBILITY)}")
+    return visibility
+
+
+def _check_offset(offset):
+    """None (the default offset) or a finite number >= 0."""
+    if offset is None:
+        return None
+    try:
+        x = float(offset)
+    except (TypeError, ValueError):
+        raise InvalidOptionError(f"offset must be a number >= 0, got {offset!r}") from None
+    if not math.isfinite(x) or x < 0:
+        raise InvalidOptionError(f"offset must be a finite number >= 0, got {offset!r}")
+    return x
+
+
 def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, rays=64,
                       seed=0, max_distance=None, falloff="step", offset=None,
                       opening_eps=DEFAULT_OPENING_EPS, visibility=None,
@@ -132,25 +159,15 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
     else:
         normals = validate_normals(normals, len(vertices))
     max_distance = _check_distance("max_distance", max_distance)
-    if falloff not in _FALLOFFS:
-        raise InvalidOptionError(f"unknown falloff {falloff!r}: use 'step' or 'quadratic'")
-    falloff_mode = _FALLOFFS[falloff] if max_distance is not None else FALLOFF_NONE
+    falloff_mode = _falloff_mode(falloff, max_distance)
+    offset = _check_offset(offset)
     if offset is None:
         offset = RECEIVER_OFFSET * bounding_diagonal(vertices)
-    else:
-        try:
-            offset = float(offset)
-        except (TypeError, ValueError):
-            raise InvalidOptionError(f"offset must be a number >= 0, got {offset!r}") from None
-        if not math.isfinite(offset) or offset < 0:
-            raise InvalidOptionError(f"offset must be a finite number >= 0, got {offset!r}")
     if workers is not None:
         workers = _check_positive_int("workers", workers)
     if visibility is None:
         visibility = "sum" if method == "exact" else "cells"
-    if visibility not in VISIBILITY:
-        raise InvalidOptionError(
-            f"unknown visibility {visibility!r}: use one of {', '.join(VISIBILITY)}")
+    _check_visibility(visibility)
     opening_eps = _check_distance("opening_eps", opening_eps, allow_none=False)
     triangles = vertices[faces]
 
@@ -233,16 +250,11 @@ class HierarchicalAO:
     def __init__(self, vertices, faces, *, opening_eps=DEFAULT_OPENING_EPS, visibility="cells",
                  max_distance=None, falloff="step", offset=None, zone=0.1):
         self.vertices, self.faces = as_vertices_faces(vertices, faces)
-        if visibility not in VISIBILITY:
-            raise InvalidOptionError(
-                f"unknown visibility {visibility!r}: use one of {', '.join(VISIBILITY)}")
+        self.visibility = _check_visibility(visibility)
         self.opening_eps = _check_distance("opening_eps", opening_eps, allow_none=False)
-        self.visibility = visibility
         self.max_distance = _check_distance("max_distance", max_distance)
-        if falloff not in _FALLOFFS:
-            raise InvalidOptionError(f"unknown falloff {falloff!r}: use 'step' or 'quadratic'")
-        self.falloff_mode = _FALLOFFS[falloff] if self.max_distance is not None else FALLOFF_NONE
-        self.offset = offset
+        self.falloff_mode = _falloff_mode(falloff, self.max_distance)
+        self.offset = _check_offset(offset)
         self.zone = float(zone)
         self.hierarchy = build_hierarchy(self.vertices, self.faces)
         self._data = None

@@ -428,7 +428,6 @@ def hbao_study(width=640, height=480, repeats=3, rays=256, radius_fraction=0.08,
                picture=None):
     """Per scene: HBAO settings timed and scored against per-pixel rays with the
     same radius and falloff, and objao's object-space AO interpolated."""
-    from .render import save_picture
     from .screenspace import hbao, object_space_pixel_ao, raytraced_pixel_ao, render_buffers
 
     rows, panels, titles = [], [], []

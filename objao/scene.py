@@ -25,16 +25,15 @@ separable, so a frame recomputes only the terms whose inputs changed:
 and culled. A cached frame equals a full recompute (``solve(cache=False)``)
 to float rounding.
 """
-import itertools
 
 import numpy as np
 
-from .api import DEFAULT_OPENING_EPS, RECEIVER_OFFSET, WINDING_EPS, _FALLOFFS, _check_distance
+from .api import (DEFAULT_OPENING_EPS, RECEIVER_OFFSET, WINDING_EPS, _check_distance,
+                  _falloff_mode)
 from .errors import InvalidMeshError, InvalidOptionError
 from .geometry import (as_vertices_faces, bounding_diagonal, validate_vertices, vertex_normals,
                        vertex_tangents)
 from .hierarchy import build_hierarchy, refit
-from .kernels import FALLOFF_NONE
 from .solver import VIS_CELLS, hierarchy_occlusion, inside_factor, winding_numbers
 
 __all__ = ["Scene", "SceneObject", "MOTIONS"]
@@ -142,9 +141,7 @@ class Scene:
                  cull_factor=1e-3, offset=None):
         self.opening_eps = _check_distance("opening_eps", opening_eps, allow_none=False)
         self.max_distance = _check_distance("max_distance", max_distance)
-        if falloff not in _FALLOFFS:
-            raise InvalidOptionError(f"unknown falloff {falloff!r}: use 'step' or 'quadratic'")
-        self.falloff_mode = _FALLOFFS[falloff] if self.max_distance is not None else FALLOFF_NONE
+        self.falloff_mode = _falloff_mode(falloff, self.max_distance)
         self.cull_factor = float(cull_factor)
         if not (self.cull_factor >= 0):
             raise InvalidOptionError(f"cull_factor must be >= 0, got {cull_factor!r}")

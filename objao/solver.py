@@ -108,8 +108,9 @@ def _exact_kernel(tri, points, normals, tangents, max_distance, falloff_mode, vi
                                          cells, weights, two_sided)
             out[r] = _saturated(cov, capacity)
             continue
-        # the plain sum: a lean loop (the cell machinery in the loop body costs
-        # the compiler's inlining and made this path six times slower)
+        # the plain sum: the front half of _exact_triangle, written out on
+        # purpose. Calling it (or a shared helper) here costs the compiler's
+        # inlining of the cheap rejection: measured 3.5-6x slower.
         for f in range(n_faces):
             above = False
             for c in range(3):
