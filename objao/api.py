@@ -169,8 +169,6 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
         visibility = "sum" if method == "exact" else "cells"
     _check_visibility(visibility)
     opening_eps = _check_distance("opening_eps", opening_eps, allow_none=False)
-    triangles = vertices[faces]
-
     # checked for every method: a bad value is a mistake whichever method runs
     rays = _check_positive_int("rays", rays)
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
@@ -180,6 +178,7 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
     if method != "hierarchy":
         # never push a receiver through a surface just above it (plates closer than the
         # offset); the hierarchy's solver does the same for each frame
+        triangles = vertices[faces]
         occluder = EmbreeOccluder(triangles)
         offset_arr = clamped_offsets(triangles, vertices, normals, offset, occluder=occluder)
     if method == "raytrace":
