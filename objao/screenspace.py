@@ -252,9 +252,9 @@ def _hash01(i, j, k):
     return (h & 0xFFFFFF) / 16777216.0
 
 
-@jit_parallel
-def _hbao_kernel(depth, normal, cx, cy, focal, radius, directions, steps, seed, angle_bias,
-                 out):
+@jit_parallel(image=True)
+def _hbao_kernel(depth, normal, rotation, cx, cy, focal, radius, directions, steps, seed,
+                 angle_bias, out):
     h, w = depth.shape
     hf = float(h)
     wf = float(w)
@@ -267,6 +267,18 @@ def _hbao_kernel(depth, normal, cx, cy, focal, radius, directions, steps, seed, 
     cos_bias = math.cos(angle_bias)
     sin_bias = math.sin(angle_bias)
     half_rows = (h + 1) // 2
+    # a 4 x 4 tile of random rotations and jitters, repeated over the image as
+    # in renderers (the blur's 15 x 15 window removes the tiling); tabulated,
+    # as a sine and cosine per pixel cost a tenth of the march
+    tile_cos = np.empty((4, 4))
+    tile_sin = np.empty((4, 4))
+    tile_jitter = np.empty((4, 4))
+    for a in range(4):
+        for b in range(4):
+            rot = _hash01(a, b, seed) * (2.0 * math.pi / directions)
+            tile_cos[a, b] = math.cos(rot)
+            tile_sin[a, b] = math.sin(rot)
+            tile_jitter[a, b] = _hash01(b, a, seed + 7)
     for row in prange(h):
         # prange hands each thread a contiguous range; taking even rows in the
         # first half and odd rows in the second gives each thread the same
@@ -280,9 +292,17 @@ def _hbao_kernel(depth, normal, cx, cy, focal, radius, directions, steps, seed, 
             px = (j + 0.5 - cx) * inv_f * z
             py = (i + 0.5 - cy) * inv_f * z
             pz = z
-            nx, ny, nz = normal[i, j, 0], normal[i, j, 1], normal[i, j, 2]
-            pl = math.sqrt(px * px + py * py + pz * pz)
-            vx, vy, vz = -px / pl, -py / pl, -pz / pl  # towards the eye
+            # world-space normals are turned into view space here, not by a
+            # separate pass over the whole buffer
+            wx, wy, wz = normal[i, j, 0], normal[i, j, 1], normal[i, j, 2]
+            if not (abs(wx) + abs(wy) + abs(wz) < 1e300):
+                out[i, j] = 1.0  # no usable normal (NaN or inf)
+                continue
+            nx = rotation[0, 0] * wx + rotation[0, 1] * wy + rotation[0, 2] * wz
+            ny = rotation[1, 0] * wx + rotation[1, 1] * wy + rotation[1, 2] * wz
+            nz = rotation[2, 0] * wx + rotation[2, 1] * wy + rotation[2, 2] * wz
+            inv_pl = 1.0 / math.sqrt(px * px + py * py + pz * pz)
+            vx, vy, vz = -px * inv_pl, -py * inv_pl, -pz * inv_pl  # towards the eye
             nv = nx * vx + ny * vy + nz * vz
             if nv < 0.0:
                 nx, ny, nz, nv = -nx, -ny, -nz, -nv
@@ -291,34 +311,31 @@ def _hbao_kernel(depth, normal, cx, cy, focal, radius, directions, steps, seed, 
                 out[i, j] = 1.0
                 continue
             step = r_px / (steps + 1)
-            # a 4 x 4 tile of random rotations and jitters, repeated over the
-            # image as in renderers; the blur's 15 x 15 window removes the tiling
-            rot = _hash01(i & 3, j & 3, seed) * (2.0 * math.pi / directions)
-            jitter = _hash01(j & 3, i & 3, seed + 7)
-            sx = math.cos(rot)
-            sy = math.sin(rot)
+            jitter = tile_jitter[i & 3, j & 3]
+            sx = tile_cos[i & 3, j & 3]
+            sy = tile_sin[i & 3, j & 3]
             occlusion = 0.0
             for k in range(directions):
                 if k > 0:
                     sx, sy = sx * cstep - sy * sstep, sx * sstep + sy * cstep
                 # the slice: the plane through the eye that holds this pixel's
                 # ray and the marching direction. D: the direction in it
-                # orthogonal to V. Angles are elevations from D towards V.
+                # orthogonal to V (|S - (S.V) V|^2 = 1 - (S.V)^2 for unit S, V).
+                # Angles are elevations from D towards V.
                 wd = sx * vx + sy * vy
-                dx, dy, dz = sx - wd * vx, sy - wd * vy, -wd * vz
-                dl = math.sqrt(dx * dx + dy * dy + dz * dz)
-                if dl <= 0.0:
+                dl2 = 1.0 - wd * wd
+                if dl2 <= 1e-24:
                     continue
-                dx, dy, dz = dx / dl, dy / dl, dz / dl
+                inv_dl = 1.0 / math.sqrt(dl2)
+                dx, dy, dz = (sx - wd * vx) * inv_dl, (sy - wd * vy) * inv_dl, -wd * vz * inv_dl
                 # tangent angle t: the surface's line in the slice (signed)
                 nd = nx * dx + ny * dy + nz * dz
-                tl = math.sqrt(nv * nv + nd * nd)
-                if tl <= 0.0:
+                tl2 = nv * nv + nd * nd
+                if tl2 <= 0.0:
                     continue
-                sin_t = -nd / tl
-                cos_t = nv / tl
+                inv_tl = 1.0 / math.sqrt(tl2)
                 # the horizon starts at t plus the bias
-                sin_h = sin_t * cos_bias + cos_t * sin_bias
+                sin_h = (nv * sin_bias - nd * cos_bias) * inv_tl
                 acc = 0.0
                 fi = i + 0.5 + sy * (jitter + 1.0) * step
                 fj = j + 0.5 + sx * (jitter + 1.0) * step
@@ -337,6 +354,11 @@ def _hbao_kernel(depth, normal, cx, cy, focal, radius, directions, steps, seed, 
                     fj += dj
                     if not (zs < 1e300):
                         continue  # background
+                    if ni == i and nj == j:
+                        # a step shorter than a pixel lands on the pixel itself:
+                        # its rebuilt offset is rounding noise, and the angle
+                        # of noise is anything (found at half resolution)
+                        continue
                     hx, hy, hz = qx - px, qy - py, zs - pz
                     d2 = hx * hx + hy * hy + hz * hz
                     if d2 >= r2 or d2 <= 0.0:
@@ -361,33 +383,44 @@ def _hbao_kernel(depth, normal, cx, cy, focal, radius, directions, steps, seed, 
             out[i, j] = 0.0 if ao < 0.0 else (1.0 if ao > 1.0 else ao)
 
 
-@jit_parallel
-def _bilateral_pass(src, depth, out, taps, depth_sigma, di, dj):
+@jit_parallel(image=True)
+def _bilateral_pass(src, depth, out, taps, depth_sigma, vertical):
     h, w = src.shape
     half = (taps.shape[0] - 1) // 2
     for i in prange(h):
+        # the tap loop is outside the loop over the row, so that the inner
+        # loop runs over contiguous pixels and vectorises
+        total = np.zeros(w)
+        weight = np.zeros(w)
+        inv_scale = np.empty(w)
         for j in range(w):
-            z = depth[i, j]
-            if not math.isfinite(z):
-                out[i, j] = src[i, j]
-                continue
-            total = 0.0
-            weight = 0.0
-            for o in range(-half, half + 1):
-                ii = i + o * di
-                jj = j + o * dj
-                if ii < 0 or ii >= h or jj < 0 or jj >= w:
+            inv_scale[j] = 0.5 / (depth_sigma * depth[i, j])
+        for o in range(-half, half + 1):
+            t = taps[o + half]
+            if vertical:
+                ii = i + o
+                if ii < 0 or ii >= h:
                     continue
-                zz = depth[ii, jj]
-                if not math.isfinite(zz):
-                    continue
-                rel = (zz - z) / (depth_sigma * z)
-                # a Cauchy-like range weight: as edge-preserving as a Gaussian
-                # of depth and far cheaper than exp per tap
-                wt = taps[o + half] / (1.0 + rel * rel * rel * rel)
-                total += wt * src[ii, jj]
-                weight += wt
-            out[i, j] = total / weight if weight > 0.0 else src[i, j]
+                for j in range(w):
+                    rel = (depth[ii, j] - depth[i, j]) * inv_scale[j]
+                    # a biweight in relative depth: zero beyond two depth_sigma,
+                    # so edges are kept, and no exp or division per tap;
+                    # background (inf) gives weight 0
+                    q = max(1.0 - rel * rel, 0.0)
+                    total[j] += t * q * q * src[ii, j]
+                    weight[j] += t * q * q
+            else:
+                for j in range(max(0, -o), min(w, w - o)):
+                    rel = (depth[i, j + o] - depth[i, j]) * inv_scale[j]
+                    q = max(1.0 - rel * rel, 0.0)
+                    total[j] += t * q * q * src[i, j + o]
+                    weight[j] += t * q * q
+        for j in range(w):
+            v = src[i, j]
+            # background receivers keep their value (their sums may be NaN)
+            if depth[i, j] < 1e300 and weight[j] > 0.0:
+                v = total[j] / weight[j]
+            out[i, j] = 0.0 if v < 0.0 else (1.0 if v > 1.0 else v)
 
 
 @jit_parallel
@@ -401,8 +434,9 @@ def _upsample(low, low_depth, depth, out):
                 out[i, j] = 1.0
                 continue
             # the four low-resolution neighbours, bilinear weights times depth likeness
-            fy = (i + 0.5) * lh / h - 0.5
-            fx = (j + 0.5) * lw / w - 0.5
+            # low-resolution pixel (a, b) is full-resolution pixel (2a, 2b)
+            fy = 0.5 * i
+            fx = 0.5 * j
             y0 = int(math.floor(fy))
             x0 = int(math.floor(fx))
             total = 0.0
@@ -463,47 +497,46 @@ def hbao(depth, camera, normals=None, *, radius, directions=8, steps=8, seed=0, 
     if not (isinstance(radius, (int, float, np.floating)) and math.isfinite(radius)
             and radius > 0):
         raise InvalidOptionError(f"radius must be a positive number, got {radius!r}")
+    rotation = np.eye(3)
     if normals is None:
         vn = normals_from_depth(depth, camera)
     else:
-        n = np.asarray(normals, dtype=np.float64)
-        if n.shape != depth.shape + (3,):
+        vn = np.asarray(normals, dtype=np.float64)
+        if vn.shape != depth.shape + (3,):
             raise InvalidMeshError(
-                f"normals must have shape {depth.shape + (3,)} to match depth, got {n.shape}")
-        vn = n if view_space_normals else n @ camera.rotation.T
-        vn = np.nan_to_num(vn)
+                f"normals must have shape {depth.shape + (3,)} to match depth, got {vn.shape}")
+        if not view_space_normals:
+            rotation = np.ascontiguousarray(camera.rotation, dtype=np.float64)
     vn = np.ascontiguousarray(vn)
 
-    def march(d, nrm, cam):
+    def march(d, nrm, cx, cy, focal):
         out = np.empty(d.shape)
-        _hbao_kernel(d, nrm, 0.5 * cam.width, 0.5 * cam.height, cam.focal, float(radius),
-                     int(directions), int(steps), int(seed), float(angle_bias), out)
+        _hbao_kernel(d, nrm, rotation, cx, cy, focal, float(radius), int(directions),
+                     int(steps), int(seed), float(angle_bias), out)
         return out
 
     if half_resolution:
-        low_cam = camera.scaled(0.5)
-        # nearest sample of each 2 x 2 block: depths are not averaged across edges
-        low_depth = np.ascontiguousarray(depth[::2, ::2][:low_cam.height, :low_cam.width])
-        low_n = np.ascontiguousarray(vn[::2, ::2][:low_cam.height, :low_cam.width])
-        if low_depth.shape != (low_cam.height, low_cam.width):
-            low_depth = np.pad(low_depth, ((0, low_cam.height - low_depth.shape[0]),
-                                           (0, low_cam.width - low_depth.shape[1])), mode="edge")
-            low_n = np.pad(low_n, ((0, low_cam.height - low_n.shape[0]),
-                                   (0, low_cam.width - low_n.shape[1]), (0, 0)), mode="edge")
-        low = march(low_depth, low_n, low_cam)
+        # every other pixel of every other row, at its own ray: positions
+        # rebuilt from the low-resolution depth are then true surface points
+        # (a coarser camera's pixel centres would sit half a pixel off, and
+        # tilt a plane against its own normals)
+        low_depth = np.ascontiguousarray(depth[::2, ::2])
+        low_n = np.ascontiguousarray(vn[::2, ::2])
+        low = march(low_depth, low_n, 0.5 * (0.5 * camera.width) + 0.25,
+                    0.5 * (0.5 * camera.height) + 0.25, 0.5 * camera.focal)
         ao = np.empty(depth.shape)
         _upsample(low, low_depth, depth, ao)
     else:
-        ao = march(depth, vn, camera)
+        ao = march(depth, vn, 0.5 * camera.width, 0.5 * camera.height, camera.focal)
     if blur:
         half = int(blur_size) // 2
         tmp = np.empty_like(ao)
-        out = np.empty_like(ao)
+        out = np.empty(ao.shape, dtype=np.float32)
         sigma = max(half / 2.0, 0.5)
         taps = np.exp(-0.5 * (np.arange(-half, half + 1) / sigma) ** 2)
-        _bilateral_pass(ao, depth, tmp, taps, 0.02, 0, 1)
-        _bilateral_pass(tmp, depth, out, taps, 0.02, 1, 0)
-        ao = out
+        _bilateral_pass(ao, depth, tmp, taps, 0.02, False)
+        _bilateral_pass(tmp, depth, out, taps, 0.02, True)  # clamps to [0, 1] as it writes
+        return out
     return np.clip(ao, 0.0, 1.0).astype(np.float32)
 
 

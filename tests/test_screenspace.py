@@ -30,9 +30,13 @@ def test_plane_alone_is_open_everywhere():
     cam = PinholeCamera([0, -6, 4], [0, 0, 0], up=[0, 0, 1], fov=50, width=160, height=120)
     b = render_buffers(v, f, cam)
     assert b.mask.mean() > 0.5
-    for kw in ({}, {"blur": False}, {"half_resolution": True}):
-        ao = hbao(b.depth, cam, b.normal, radius=1.0, **kw)
-        assert np.all(ao == 1.0), kw
+    # radius 0.15 makes the steps shorter than a pixel (r is 1-3 pixels), so
+    # samples land on the pixel itself: that must not occlude it
+    for radius in (1.0, 0.15):
+        for kw in ({}, {"blur": False}, {"half_resolution": True},
+                   {"half_resolution": True, "blur": False}):
+            ao = hbao(b.depth, cam, b.normal, radius=radius, **kw)
+            assert np.all(ao == 1.0), (radius, kw)
     # normals derived from depth give the same on a plane
     assert np.all(hbao(b.depth, cam, radius=1.0, blur=False) == 1.0)
 
