@@ -161,10 +161,17 @@ def _cmd_animate(args):
     import numpy as np
 
     from .api import HierarchicalAO
-    from .io import save_frames_ao
+    from .io import USD_FORMATS, save_frames_ao, write_usd_animation
 
-    if not args.output.lower().endswith(".npz"):
-        raise _CliError(f"output {args.output!r} must end in .npz")
+    ext = os.path.splitext(args.output)[1].lower()
+    if ext != ".npz" and ext not in USD_FORMATS:
+        raise _CliError(f"output {args.output!r} must end in .npz or one of "
+                        f"{', '.join(USD_FORMATS)}")
+    if ext in USD_FORMATS:
+        try:
+            import pxr  # noqa: F401  (checked before hours of frames, not after)
+        except ImportError:
+            raise _CliError("USD output needs usd-core: pip install 'objao[usd]'") from None
     if args.every < 1 or (args.limit is not None and args.limit < 1):
         raise _CliError("--every and --limit must be positive")
     mesh = load_mesh(args.mesh)
@@ -174,13 +181,20 @@ def _cmd_animate(args):
     build = time.perf_counter() - t0
     from tqdm import tqdm
 
-    out, times = [], []
+    out, times, positions = [], [], []
     for frame in tqdm(frames, total=count, desc="frames", unit="frame", leave=False,
                       disable=None if not args.quiet else True):
         t0 = time.perf_counter()
         out.append(solver.solve(frame))
         times.append(time.perf_counter() - t0)
-    save_frames_ao(args.output, np.stack(out), np.arange(count) * args.every)
+        if ext != ".npz":
+            positions.append(np.asarray(frame, dtype=np.float32))
+    index = np.arange(count) * args.every
+    if ext == ".npz":
+        save_frames_ao(args.output, np.stack(out), index)
+    else:
+        write_usd_animation(args.output, mesh.faces, np.stack(positions), np.stack(out),
+                            fps=args.fps, frame_index=index)
     if not args.quiet:
         rest = times[1:] or times
         print(f"{count} frames of {len(mesh.vertices)} vertices -> {args.output}; build "
@@ -224,7 +238,11 @@ def build_parser():
     animate.add_argument("frames", help="frames: .pc2, .mdd, .npz of (F, V, 3) 'frames', a "
                                         "quoted pattern of mesh files, or an .npz of skinning "
                                         "data (rest_vertices, weights, bone_matrices)")
-    animate.add_argument("-o", "--output", required=True, help="output .npz (arrays ao, frame)")
+    animate.add_argument("-o", "--output", required=True,
+                         help="output .npz (arrays ao, frame) or .usda/.usdc/.usd (time-sampled "
+                              "points and primvars:ao; needs usd-core)")
+    animate.add_argument("--fps", type=float, default=24.0,
+                         help="frames per second written to USD (default 24)")
     animate.add_argument("--eps", type=float, default=DEFAULT_OPENING_EPS,
                          help="hierarchy accuracy knob opening_eps")
     animate.add_argument("--every", type=int, default=1, help="take every N-th frame")

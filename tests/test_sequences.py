@@ -124,3 +124,74 @@ def test_animate_skinning_clip(tmp_path):
     assert ao.shape[0] == 3
     for row, key in zip(ao, ("frame_000", "frame_228", "frame_456")):
         assert np.abs(row - ref[key]).mean() < 0.015
+
+
+# USD: written for real with usd-core and read back both through objao and
+# through pxr directly (skipped where usd-core is not installed)
+
+def test_usd_animation_roundtrip(tmp_path, frames, rng):
+    pxr = pytest.importorskip("pxr")
+    from pxr import Usd, UsdGeom
+    faces = rng.integers(0, 40, size=(30, 3))
+    ao = rng.random((5, 40)).astype(np.float32)
+    bent = rng.normal(size=(5, 40, 3)).astype(np.float32)
+    for ext in (".usda", ".usdc"):
+        path = tmp_path / f"anim{ext}"
+        objao.write_usd_animation(path, faces, frames, ao, fps=30, frame_index=[0, 2, 4, 6, 8],
+                                  bent_normals=bent)
+        back = objao.read_usd_animation(path)
+        np.testing.assert_array_equal(back["faces"], faces)
+        np.testing.assert_array_equal(back["frames"], frames.astype(np.float32))
+        np.testing.assert_array_equal(back["ao"], ao)
+        np.testing.assert_array_equal(back["bent_normals"], bent)
+        assert back["time"].tolist() == [0, 2, 4, 6, 8] and back["fps"] == 30
+        # what another USD reader sees: time samples of points and primvars:ao
+        stage = Usd.Stage.Open(str(path))
+        mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/objao/mesh"))
+        assert mesh.GetPointsAttr().GetTimeSamples() == [0, 2, 4, 6, 8]
+        primvar = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("ao")
+        assert primvar.GetInterpolation() == UsdGeom.Tokens.vertex
+        np.testing.assert_array_equal(np.asarray(primvar.Get(Usd.TimeCode(4))), ao[2])
+        # the extent holds the frame's points (checked by USD's own bound)
+        lo, hi = np.asarray(mesh.GetExtentAttr().Get(Usd.TimeCode(6)))
+        np.testing.assert_allclose(lo, frames[3].min(axis=0), rtol=1e-6)
+        np.testing.assert_allclose(hi, frames[3].max(axis=0), rtol=1e-6)
+    assert pxr is not None
+
+
+def test_usd_bad_input(tmp_path, frames):
+    pytest.importorskip("pxr")
+    faces = np.array([[0, 1, 2]])
+    with pytest.raises(objao.InvalidMeshError, match="must end in"):
+        objao.write_usd_animation(tmp_path / "a.ply", faces, frames, np.zeros((5, 40)))
+    with pytest.raises(objao.InvalidMeshError, match=r"ao must have shape \(5, 40\)"):
+        objao.write_usd_animation(tmp_path / "a.usda", faces, frames, np.zeros((4, 40)))
+    with pytest.raises(objao.InvalidMeshError, match="outside"):
+        objao.write_usd_animation(tmp_path / "a.usda", [[0, 1, 40]], frames, np.zeros((5, 40)))
+    bad = np.zeros((5, 40))
+    bad[1, 3] = np.nan
+    with pytest.raises(objao.InvalidMeshError, match="NaN"):
+        objao.write_usd_animation(tmp_path / "a.usda", faces, frames, bad)
+    assert not list(tmp_path.iterdir())  # nothing half-written
+    (tmp_path / "junk.usda").write_text("this is not USD")
+    with pytest.raises(MeshFileError):
+        objao.read_usd_animation(tmp_path / "junk.usda")
+
+
+def test_animate_cli_writes_usd(tmp_path):
+    pytest.importorskip("pxr")
+    knight = objao.load_mesh(os.path.join(DATA, "knight.off"))
+    v = np.asarray(knight.vertices)
+    frames = np.stack([v + [0.05 * k, 0, 0] for k in range(3)])
+    objao.write_pc2(tmp_path / "k.pc2", frames)
+    out = tmp_path / "k.usda"
+    assert main(["animate", os.path.join(DATA, "knight.off"), str(tmp_path / "k.pc2"), "-o",
+                 str(out), "--fps", "12", "-q"]) == 0
+    back = objao.read_usd_animation(out)
+    np.testing.assert_array_equal(back["faces"], knight.faces)
+    np.testing.assert_allclose(back["frames"], frames.astype(np.float32))
+    solver = objao.HierarchicalAO(v, knight.faces)
+    for k in range(3):
+        np.testing.assert_allclose(back["ao"][k], solver.solve(frames[k].astype(np.float32)),
+                                   atol=1e-6)
+    assert back["fps"] == 12
