@@ -13,6 +13,7 @@ from .raytrace import (EmbreeOccluder, clamped_offsets, raytraced_accessibility,
                        require_embree)
 from .solver import (VIS_CELLS, VIS_SUM, exact_occlusion_sum, exact_winding_numbers,
                      hierarchy_occlusion, inside_factor, winding_numbers)
+from .solver import bent_normals as solver_bent_normals  # the argument's name is taken
 
 __all__ = ["ambient_occlusion", "HierarchicalAO", "METHODS", "DEFAULT_METHOD",
            "DEFAULT_OPENING_EPS", "VISIBILITY", "RECEIVER_OFFSET"]
@@ -85,7 +86,7 @@ def _check_offset(offset):
 def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, rays=64,
                       seed=0, max_distance=None, falloff="step", offset=None,
                       opening_eps=DEFAULT_OPENING_EPS, visibility=None,
-                      workers=None, progress=None):
+                      workers=None, progress=None, bent_normals=False):
     """Per-vertex ambient occlusion (accessibility) of a triangle mesh.
 
     Parameters
@@ -136,11 +137,18 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
         Threads for the ray tracer (default: all CPUs).
     progress : callable, optional
         Called with a count of vertices finished, as work proceeds.
+    bent_normals : bool
+        Also return each vertex's bent normal: the unit cosine-weighted mean
+        of the open directions (the normal itself where nothing is open).
+        From the hemisphere cells (``visibility="cells"``) or from the rays
+        that escape (``"raytrace"``); off by default, and then it costs nothing.
 
     Returns
     -------
     (V,) float32
         AO in [0, 1], 1 = fully open, in the caller's vertex order.
+    (V, 3) float32
+        Unit bent normals, only with ``bent_normals=True`` (then a tuple).
 
     Raises
     ------
@@ -166,8 +174,10 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
     if workers is not None:
         workers = _check_positive_int("workers", workers)
     if visibility is None:
-        visibility = "sum" if method == "exact" else "cells"
+        visibility = "sum" if method == "exact" and not bent_normals else "cells"
     _check_visibility(visibility)
+    bent_normals = _check_bent(bent_normals, method, visibility)
+    bent = np.empty((len(vertices), 3)) if bent_normals else None
     opening_eps = _check_distance("opening_eps", opening_eps, allow_none=False)
     # checked for every method: a bad value is a mistake whichever method runs
     rays = _check_positive_int("rays", rays)
@@ -185,7 +195,7 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
         ao = raytraced_accessibility(triangles, vertices, normals, rays=rays, seed=int(seed),
                                      offset=offset_arr, max_distance=max_distance,
                                      falloff_mode=falloff_mode, workers=workers,
-                                     progress=progress, occluder=occluder)
+                                     progress=progress, occluder=occluder, bent=bent)
     elif method == "exact":
         points = vertices + offset_arr[:, None] * normals
         limit = max_distance if max_distance is not None else 0.0
@@ -194,14 +204,16 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
         def solve(vis, tri_weight=None):
             if progress is None:
                 return exact_occlusion_sum(triangles, points, normals, limit, falloff_mode,
-                                           vis, tri_weight=tri_weight, tangents=tangents)
+                                           vis, tri_weight=tri_weight, tangents=tangents,
+                                           bent=bent)
             occlusion = np.empty(len(points))
             for s in range(0, len(points), _EXACT_CHUNK):
                 e = min(s + _EXACT_CHUNK, len(points))
                 occlusion[s:e] = exact_occlusion_sum(triangles, points[s:e], normals[s:e],
                                                      limit, falloff_mode, vis,
                                                      tri_weight=tri_weight,
-                                                     tangents=tangents[s:e])
+                                                     tangents=tangents[s:e],
+                                                     bent=None if bent is None else bent[s:e])
                 progress(e - s)
             return occlusion
 
@@ -218,11 +230,26 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
         solver = HierarchicalAO(vertices, faces, opening_eps=opening_eps,
                                 visibility=visibility, max_distance=max_distance,
                                 falloff=falloff, offset=offset)
-        ao = solver.solve(normals=normals)
+        result = solver.solve(normals=normals, bent_normals=bent_normals)
         if progress is not None:
             progress(len(vertices))
+        return result
+    ao = np.clip(ao, 0.0, 1.0).astype(np.float32)
+    if not bent_normals:
         return ao
-    return np.clip(ao, 0.0, 1.0).astype(np.float32)
+    if method == "exact":  # open moments in the cell frames, not yet directions
+        bent = solver_bent_normals(bent, normals, tangents)
+    return ao, bent.astype(np.float32)
+
+
+def _check_bent(bent_normals, method, visibility):
+    if not isinstance(bent_normals, (bool, np.bool_)):
+        raise InvalidOptionError(f"bent_normals must be True or False, got {bent_normals!r}")
+    if bent_normals and method != "raytrace" and visibility != "cells":
+        raise InvalidOptionError(
+            f"bent normals come from the hemisphere cells or from rays: use visibility='cells' "
+            f"or method='raytrace', not visibility={visibility!r}")
+    return bool(bent_normals)
 
 
 class HierarchicalAO:
@@ -259,13 +286,17 @@ class HierarchicalAO:
         self._data = None
         self.last_visits = None
 
-    def solve(self, vertices=None, normals=None):
+    def solve(self, vertices=None, normals=None, bent_normals=False):
         """AO for positions ``vertices`` (default: the rest positions).
+
+        With ``bent_normals=True`` (visibility ``"cells"`` only) the unit bent
+        normals come too, as for :func:`ambient_occlusion`.
 
         Returns
         -------
-        (V,) float32
+        (V,) float32, or a tuple with the (V, 3) float32 bent normals
         """
+        bent_normals = _check_bent(bent_normals, "hierarchy", self.visibility)
         if vertices is None:
             vertices = self.vertices
         else:
@@ -286,12 +317,15 @@ class HierarchicalAO:
         h, d = self.hierarchy, self._data
         limit = self.max_distance if self.max_distance is not None else 0.0
 
+        bent = np.empty((len(vertices), 3)) if bent_normals else None
+
         def walk(vis, node_weight=None, tri_weight=None):
             occ, visits = hierarchy_occlusion(h, d, points, normals, opening_eps=self.opening_eps,
                                               zone=self.zone, max_distance=limit,
                                               falloff_mode=self.falloff_mode, visibility=vis,
                                               node_weight=node_weight, tri_weight=tri_weight,
-                                              tangents=tangents)
+                                              tangents=tangents,
+                                              bent=bent if vis == VIS_CELLS else None)
             self.last_visits = visits
             return occ
 
@@ -305,7 +339,10 @@ class HierarchicalAO:
             ao *= inside_factor(winding_numbers(h, d, points, opening_eps=WINDING_EPS))
         else:
             ao = 1.0 - walk(VIS_SUM)
-        return np.clip(ao, 0.0, 1.0).astype(np.float32)
+        ao = np.clip(ao, 0.0, 1.0).astype(np.float32)
+        if not bent_normals:
+            return ao
+        return ao, solver_bent_normals(bent, normals, tangents).astype(np.float32)
 
 
 def _frame_size_error(got, expected):

@@ -5,6 +5,7 @@ never a traceback; outputs are written atomically, so a failed run leaves no
 half-written file.
 """
 import argparse
+import importlib.util
 import os
 import sys
 import time
@@ -167,11 +168,9 @@ def _cmd_animate(args):
     if ext != ".npz" and ext not in USD_FORMATS:
         raise _CliError(f"output {args.output!r} must end in .npz or one of "
                         f"{', '.join(USD_FORMATS)}")
-    if ext in USD_FORMATS:
-        try:
-            import pxr  # noqa: F401  (checked before hours of frames, not after)
-        except ImportError:
-            raise _CliError("USD output needs usd-core: pip install 'objao[usd]'") from None
+    # checked before hours of frames, not after them
+    if ext in USD_FORMATS and importlib.util.find_spec("pxr") is None:
+        raise _CliError("USD output needs usd-core: pip install 'objao[usd]'")
     if args.every < 1 or (args.limit is not None and args.limit < 1):
         raise _CliError("--every and --limit must be positive")
     mesh = load_mesh(args.mesh)

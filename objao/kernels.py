@@ -277,6 +277,52 @@ def cell_capacity(rings, sectors):
     return np.tile(share, rings).astype(np.float64)
 
 
+def cell_directions(rings, sectors, samples=512):
+    """Directional moment of each hemisphere cell, ``(rings * sectors, 3)`` in
+    the receiver's frame (tangent, bitangent, normal).
+
+    The cosine-weighted integral of the unit direction over the cell, over
+    ``pi``: its share of the hemisphere times its mean direction, i.e. the mean
+    over the whole Nusselt disc of ``(x, y, sqrt(1 - x^2 - y^2))`` restricted to
+    the cell. The moments add up to ``(0, 0, 2/3)``, the open hemisphere's;
+    by the symmetric sampling the sideways parts cancel to rounding. Computed
+    by the midpoint rule, ``samples`` steps in ``rho^2`` and ``8 * samples`` in
+    angle.
+    """
+    u = (np.arange(samples) + 0.5) / samples               # rho^2: equal areas
+    phi = (np.arange(8 * samples) + 0.5) * (2 * np.pi / (8 * samples))
+    rho = np.sqrt(u)[:, None]
+    x = (rho * np.cos(phi)[None, :]).ravel()
+    y = (rho * np.sin(phi)[None, :]).ravel()
+    z = np.sqrt(np.maximum(1.0 - x * x - y * y, 0.0))
+    ring = np.minimum((x * x + y * y) * rings, rings - 1).astype(np.int64)
+    # the diamond angle of disc_cell, vectorised
+    p = np.where(y >= 0, np.where(x >= 0, y / np.maximum(x + y, 1e-300), 1.0 - x / (y - x)),
+                 np.where(x < 0, 2.0 - y / (-x - y), 3.0 + x / (x - y)))
+    sector = np.minimum((p * (0.25 * sectors)).astype(np.int64), sectors - 1)
+    cell = ring * sectors + sector
+    n = rings * sectors
+    out = np.stack([np.bincount(cell, weights=c, minlength=n) for c in (x, y, z)], axis=1)
+    return out / len(x)
+
+
+@jit_serial
+def open_moment(cov, capacity, directions):
+    """The cosine-weighted moment of the open directions, in the receiver's
+    cell frame (tangent, bitangent, normal): each cell's open fraction times its
+    moment (``directions``, :func:`cell_directions`). ``(0, 0, 2/3)`` when
+    nothing occludes, ``0`` when everything does; normalised, the bent normal."""
+    lx = 0.0
+    ly = 0.0
+    lz = 0.0
+    for c in range(capacity.shape[0]):
+        open_share = 1.0 - (cov[c] / capacity[c] if cov[c] < capacity[c] else 1.0)
+        lx += open_share * directions[c, 0]
+        ly += open_share * directions[c, 1]
+        lz += open_share * directions[c, 2]
+    return lx, ly, lz
+
+
 @jit_serial
 def disc_cell(x, y, rings, sectors):
     """Cell index of the disc point (x, y)."""

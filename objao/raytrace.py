@@ -124,6 +124,34 @@ def _accumulate_hits(hit_value, count, rays, max_distance, falloff_mode, by_dist
         out[first + r] = 1.0 - occluded / rays
 
 
+@jit_serial(nogil=True)
+def _accumulate_bent(hit_value, dirs, count, rays, max_distance, falloff_mode, by_distance,
+                     normals, bent, first):
+    for r in range(count):
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        for k in range(rays):
+            x = hit_value[r * rays + k]
+            # the share of this ray that is open (falloff: partly open)
+            open_share = 1.0
+            if by_distance:
+                if x < max_distance:
+                    q = x / max_distance
+                    open_share = q * q if falloff_mode == 2 else 0.0
+            elif x >= 0:
+                open_share = 0.0
+            sx += open_share * dirs[r * rays + k, 0]
+            sy += open_share * dirs[r * rays + k, 1]
+            sz += open_share * dirs[r * rays + k, 2]
+        length = math.sqrt(sx * sx + sy * sy + sz * sz)
+        i = first + r
+        if length > 1e-9:
+            bent[i, 0], bent[i, 1], bent[i, 2] = sx / length, sy / length, sz / length
+        else:  # nothing open: the normal itself
+            bent[i, 0], bent[i, 1], bent[i, 2] = normals[i, 0], normals[i, 1], normals[i, 2]
+
+
 def hemisphere_directions(normals, rays, seed=0):
     """The ray directions the ray mode uses, as a ``(V, rays, 3)`` array.
 
@@ -181,7 +209,7 @@ class EmbreeOccluder:
 
 def raytraced_accessibility(triangles, points, normals, *, rays=64, seed=0, offset=0.0,
                             max_distance=None, falloff_mode=FALLOFF_NONE, workers=None,
-                            progress=None, occluder=None):
+                            progress=None, occluder=None, bent=None):
     """Cosine-weighted Monte Carlo accessibility per receiver.
 
     Parameters
@@ -206,6 +234,10 @@ def raytraced_accessibility(triangles, points, normals, *, rays=64, seed=0, offs
         Called with the number of receivers finished after each batch.
     occluder : EmbreeOccluder, optional
         An Embree scene of ``triangles`` already built (saves building it again).
+    bent : (V, 3) float64 array, optional
+        Filled with unit bent normals: the mean direction of the rays that
+        escape (each weighted by its open share under a falloff); the normal
+        where none escapes.
 
     Returns
     -------
@@ -240,6 +272,9 @@ def raytraced_accessibility(triangles, points, normals, *, rays=64, seed=0, offs
         else:
             hits = occ.occluded(org, dirs)
         _accumulate_hits(hits, count, rays, limit, falloff_mode, by_distance, out, first)
+        if bent is not None:
+            _accumulate_bent(hits, dirs, count, rays, limit, falloff_mode, by_distance, normals,
+                             bent, first)
         return count
 
     if workers == 1 or len(starts) == 1:

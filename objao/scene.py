@@ -24,6 +24,14 @@ separable, so a frame recomputes only the terms whose inputs changed:
 :attr:`Scene.stats` counts what the last :meth:`Scene.solve` computed, reused
 and culled. A cached frame equals a full recompute (``solve(cache=False)``)
 to float rounding.
+
+Bent normals are opt-in (``solve(bent_normals=True)``). Each pair term then
+also keeps the open moment of the receiver's hemisphere cells, in the cells'
+own frame (which moves with the surface, so a cached term stays valid under
+the same rigid motions as its AO); the occluded moments of the pairs add up,
+as independent blockers' covers do for small occluders, and the sum turned
+into world space and normalised is the bent normal. Without the option no
+moment is computed or kept.
 """
 
 import numpy as np
@@ -34,7 +42,9 @@ from .errors import InvalidMeshError, InvalidOptionError
 from .geometry import (as_vertices_faces, bounding_diagonal, validate_vertices, vertex_normals,
                        vertex_tangents)
 from .hierarchy import build_hierarchy, refit
+from .kernels import cell_directions
 from .solver import VIS_CELLS, hierarchy_occlusion, inside_factor, winding_numbers
+from .solver import bent_normals as bent_normals_from_moments  # the option's name is taken
 
 __all__ = ["Scene", "SceneObject", "MOTIONS"]
 
@@ -64,6 +74,15 @@ def _pose_bytes(t):
     # rounded so that poses equal up to float noise compare equal; + 0.0
     # turns -0.0 into 0.0, whose bytes differ
     return (np.round(t, 10) + 0.0).tobytes()
+
+
+class SceneResult(dict):
+    """What :meth:`Scene.solve` returns: ``result[obj]`` -> AO, and, when asked
+    for, ``result.bent_normals[obj]`` -> (V, 3) float32 unit bent normals."""
+
+    def __init__(self):
+        super().__init__()
+        self.bent_normals = {}
 
 
 class SceneObject:
@@ -234,30 +253,36 @@ class Scene:
         # the largest form factor a sphere of radius R can have at distance d
         return (b.radius / (gap + b.radius)) ** 2 < self.cull_factor
 
-    def _pair(self, a, b, offset):
+    def _pair(self, a, b, offset, with_moment=False):
         points = a.vertices + offset * a.normals
         limit = self.max_distance if self.max_distance is not None else 0.0
+        moment = np.empty((len(points), 3)) if with_moment else None
         occ, _ = hierarchy_occlusion(b.hierarchy, b.data, points, a.normals,
                                      opening_eps=self.opening_eps, max_distance=limit,
                                      falloff_mode=self.falloff_mode, visibility=VIS_CELLS,
-                                     tangents=a.tangents)
+                                     tangents=a.tangents, bent=moment)
         acc = np.clip(1.0 - occ, 0.0, 1.0)
         acc *= inside_factor(winding_numbers(b.hierarchy, b.data, points, opening_eps=WINDING_EPS))
-        return acc
+        return acc, moment
 
-    def solve(self, cache=True):
+    def solve(self, cache=True, bent_normals=False):
         """AO of every object for the current frame.
 
         Parameters
         ----------
         cache : bool
             Reuse the pair terms whose inputs did not change (False: recompute all).
+        bent_normals : bool
+            Also give each object's unit bent normals, ``result.bent_normals[obj]``
+            -> (V, 3) float32 (see the module's notes); off: nothing is spent on them.
 
         Returns
         -------
-        dict
+        SceneResult (a dict)
             ``result[obj]`` -> (V,) float32 for each object (also by name).
         """
+        if not isinstance(bent_normals, (bool, np.bool_)):
+            raise InvalidOptionError(f"bent_normals must be True or False, got {bent_normals!r}")
         if not self.objects:
             return {}
         if self.offset is None:
@@ -266,9 +291,11 @@ class Scene:
         stats = {"pairs": 0, "computed": 0, "reused": 0, "culled": 0, "self_computed": 0,
                  "self_reused": 0}
         fresh = {}
-        result = {}
+        result = SceneResult()
+        full = cell_directions(4, 12).sum(axis=0)  # the open hemisphere's moment
         for a in self.objects:
             ao = np.ones(len(a.vertices))
+            moment = np.tile(full, (len(a.vertices), 1)) if bent_normals else None
             for b in self.objects:
                 stats["pairs"] += 1
                 if self._culled(a, b):
@@ -276,21 +303,30 @@ class Scene:
                     continue
                 key = self._key(a.index, b.index)
                 cached = self._cache.get((a.index, b.index)) if cache else None
-                if key is not None and cached is not None and cached[0] == key:
-                    term = cached[1]
+                # a term kept without its moment is computed again when one is asked
+                if key is not None and cached is not None and cached[0] == key and \
+                        (cached[2] is not None or not bent_normals):
+                    term, term_moment = cached[1], cached[2]
                     stats["reused"] += 1
                     if a is b:
                         stats["self_reused"] += 1
                 else:
-                    term = self._pair(a, b, self.offset)
+                    term, term_moment = self._pair(a, b, self.offset, bent_normals)
                     stats["computed"] += 1
                     if a is b:
                         stats["self_computed"] += 1
-                fresh[(a.index, b.index)] = (key, term)
+                fresh[(a.index, b.index)] = (key, term, term_moment)
                 ao *= term
+                if bent_normals:
+                    moment -= full - term_moment
             out = np.clip(ao, 0.0, 1.0).astype(np.float32)
             result[a] = out
             result[a.name] = out
+            if bent_normals:
+                # covers that add up to more than the hemisphere leave nothing open
+                moment[moment[:, 2] <= 0.0] = 0.0
+                bent = bent_normals_from_moments(moment, a.normals, a.tangents)
+                result.bent_normals[a] = result.bent_normals[a.name] = bent.astype(np.float32)
         if cache:
             self._cache = fresh
         self.stats = stats

@@ -16,11 +16,13 @@ import math
 import numpy as np
 
 from ._numba import jit_parallel, jit_serial, prange
-from .kernels import (_MAX_SPLIT, cell_capacity, deposit_direction, deposit_polygon,
+from .kernels import (_MAX_SPLIT, cell_capacity, cell_directions, open_moment,
+                      deposit_direction, deposit_polygon,
                       disc_form_factor, falloff_weight, orthonormal_basis, sh_projected_area,
                       triangle_form_factor, triangle_solid_angle)
 
-__all__ = ["exact_occlusion_sum", "hierarchy_occlusion", "winding_numbers", "VIS_SUM",
+__all__ = ["exact_occlusion_sum", "hierarchy_occlusion", "winding_numbers", "bent_normals",
+           "VIS_SUM",
            "VIS_CELLS"]
 
 VIS_SUM = 0
@@ -85,7 +87,7 @@ def _clipped_count(local, nx, ny, nz):
 
 @jit_parallel
 def _exact_kernel(tri, points, normals, tangents, max_distance, falloff_mode, visibility, rings,
-                  sectors, capacity, tri_weight, two_sided, out):
+                  sectors, capacity, tri_weight, two_sided, out, directions, bent):
     n_faces = tri.shape[0]
     ncells = rings * sectors
     n_split = 2 * _MAX_SPLIT * _MAX_SPLIT * 2
@@ -107,6 +109,8 @@ def _exact_kernel(tri, points, normals, tangents, max_distance, falloff_mode, vi
                                          tri_weight[f], visibility, cov, rings, sectors, grid,
                                          cells, weights, two_sided)
             out[r] = _saturated(cov, capacity)
+            if bent.shape[0] > 0:
+                bent[r, 0], bent[r, 1], bent[r, 2] = open_moment(cov, capacity, directions)
             continue
         # the plain sum: the front half of _exact_triangle, written out on
         # purpose. Calling it (or a shared helper) here costs the compiler's
@@ -138,7 +142,7 @@ def _tangent_array(tangents):
 
 def exact_occlusion_sum(triangles, points, normals, max_distance=0.0, falloff_mode=0,
                         visibility=VIS_SUM, rings=4, sectors=12, tri_weight=None,
-                        two_sided=False, tangents=None):
+                        two_sided=False, tangents=None, bent=None):
     """Occlusion from the exact clipped form factors of all triangles.
 
     Parameters
@@ -164,6 +168,10 @@ def exact_occlusion_sum(triangles, points, normals, max_distance=0.0, falloff_mo
         Unit tangents that orient each receiver's cells (see
         :func:`objao.geometry.vertex_tangents`); default: a fixed frame from
         the normal alone, which does not rotate with the geometry.
+    bent : (R, 3) float64 array, optional
+        Filled, for ``VIS_CELLS``, with each receiver's open moment in its cell
+        frame (see :func:`objao.kernels.open_moment`); :func:`bent_normals`
+        turns it into unit world vectors. Nothing is computed when absent.
 
     Returns
     -------
@@ -181,8 +189,51 @@ def exact_occlusion_sum(triangles, points, normals, max_distance=0.0, falloff_mo
                   float(max_distance),
                   int(falloff_mode), int(visibility), int(rings), int(sectors),
                   cell_capacity(rings, sectors),
-                  np.ascontiguousarray(tri_weight, dtype=np.float64), bool(two_sided), out)
+                  np.ascontiguousarray(tri_weight, dtype=np.float64), bool(two_sided), out,
+                  *_bent_arguments(bent, len(points), visibility, rings, sectors))
     return out
+
+
+def _bent_arguments(bent, n, visibility, rings, sectors):
+    """The kernels' (directions, bent) pair: empty arrays when no bent normals are asked."""
+    if bent is None:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    if visibility != VIS_CELLS:
+        raise ValueError("bent normals come from the hemisphere cells: use VIS_CELLS")
+    if bent.shape != (n, 3) or bent.dtype != np.float64 or not bent.flags.c_contiguous:
+        raise ValueError(f"bent must be a C-contiguous ({n}, 3) float64 array")
+    return _cell_directions(rings, sectors), bent
+
+
+_DIRECTIONS = {}
+
+
+def bent_normals(moments, normals, tangents=None):
+    """Unit world-space bent normals from open moments in the cell frames.
+
+    Where nothing is open (a zero moment) the normal itself is returned.
+    ``tangents`` must be those the moments were computed with.
+    """
+    moments = np.asarray(moments, dtype=np.float64)
+    normals = np.asarray(normals, dtype=np.float64)
+    if tangents is None:
+        frames = np.array([orthonormal_basis(*n) for n in normals]).reshape(-1, 6)
+        t, b = frames[:, :3], frames[:, 3:]
+    else:
+        t = np.asarray(tangents, dtype=np.float64)
+        b = np.cross(normals, t)
+    world = moments[:, :1] * t + moments[:, 1:2] * b + moments[:, 2:3] * normals
+    length = np.linalg.norm(world, axis=1)
+    closed = ~(length > 1e-9)
+    world[closed] = normals[closed]
+    length[closed] = 1.0
+    return world / length[:, None]
+
+
+def _cell_directions(rings, sectors):
+    if (rings, sectors) not in _DIRECTIONS:
+        _DIRECTIONS[rings, sectors] = cell_directions(rings, sectors)
+    return _DIRECTIONS[rings, sectors]
 
 
 @jit_serial
@@ -201,7 +252,8 @@ def _blend(d2, threshold, zone):
 def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, centre, radius, sh,
                       tri, tri_area, tri_normal, tri_centre, node_weight, tri_weight,
                       points, normals, tangents, opening_eps, zone, max_distance, falloff_mode,
-                      visibility, rings, sectors, capacity, two_sided, stack_size, out, visits):
+                      visibility, rings, sectors, capacity, two_sided, stack_size, out, visits,
+                      directions, bent):
     ncells = rings * sectors
     n_split = 2 * _MAX_SPLIT * _MAX_SPLIT * 2
     for r in prange(points.shape[0]):
@@ -300,12 +352,14 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                                              grid, cells, weights, two_sided)
         out[r] = _saturated(cov, capacity) if visibility == 1 else total
         visits[r] = count
+        if visibility == 1 and bent.shape[0] > 0:
+            bent[r, 0], bent[r, 1], bent[r, 2] = open_moment(cov, capacity, directions)
 
 
 def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zone=0.1,
                         max_distance=0.0, falloff_mode=0, visibility=VIS_CELLS, rings=4,
                         sectors=12, node_weight=None, tri_weight=None, two_sided=False,
-                        tangents=None):
+                        tangents=None, bent=None):
     """Occlusion at each receiver by a walk of the hierarchy.
 
     A node is used whole when ``d^2 >= opening_eps * max(A, R^2)`` (``d``: receiver
@@ -314,6 +368,8 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
     that AO changes continuously as geometry moves. Bottom clusters are opened
     into their triangles, each taken by the point kernel or exactly by the same
     rule.
+
+    ``bent``: as for :func:`exact_occlusion_sum`.
 
     Returns
     -------
@@ -341,7 +397,8 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
                       float(opening_eps),
                       float(zone), float(max_distance), int(falloff_mode), int(visibility),
                       int(rings), int(sectors), cell_capacity(rings, sectors), bool(two_sided),
-                      stack_size, out, visits)
+                      stack_size, out, visits,
+                      *_bent_arguments(bent, n, visibility, rings, sectors))
     return out, visits
 
 

@@ -1,5 +1,4 @@
 """ambient_occlusion(): methods against analytic values, each other, and properties."""
-import math
 
 import numpy as np
 import pytest

@@ -169,7 +169,6 @@ def test_moving_receiver_sees_no_jumps():
 
     def worst_jump(occ):
         step = np.abs(np.diff(occ))
-        local = np.maximum(np.abs(np.diff(occ, 2)).max(), 1e-12)
         neighbours = np.convolve(step, np.ones(9) / 9, mode="same")
         return (step / np.maximum(neighbours, 1e-12)).max()
     assert worst_jump(_walk(x, 0.1)) < 3.0

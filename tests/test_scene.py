@@ -142,3 +142,68 @@ def test_deforming_frame_with_another_vertex_count():
         s.update(o, vertices=np.zeros((7, 3)))
     with pytest.raises(InvalidMeshError, match="NaN"):
         s.update(o, vertices=np.full((8, 3), np.nan))
+
+
+def test_scene_bent_normals(mixed_scene):
+    scene, s, r, d, rest = mixed_scene
+    plain = scene.solve()
+    assert plain.bent_normals == {}  # not asked: none computed or kept
+    res = scene.solve(bent_normals=True)
+    # asked after a frame without them, every term was computed again with moments
+    assert scene.stats["reused"] == 0
+    for o in (s, r, d):
+        np.testing.assert_array_equal(res[o], plain[o])  # the same AO
+        b = res.bent_normals[o]
+        assert b.shape == (len(o.vertices), 3) and b.dtype == np.float32
+        np.testing.assert_allclose(np.linalg.norm(b, axis=1), 1.0, atol=1e-5)
+        # never below the surface
+        assert np.all((b * o.normals).sum(axis=1) > -1e-6)
+    assert res.bent_normals["ball"] is res.bent_normals[r]
+    # a single object equals the API's bent normals
+    m = trimesh.creation.icosphere(subdivisions=2)
+    one = objao.Scene(offset=1e-3)
+    o = one.add(m.vertices * [1, 1, 0.3], m.faces)
+    _, api_bent = objao.ambient_occlusion(m.vertices * [1, 1, 0.3], m.faces, offset=1e-3,
+                                          bent_normals=True)
+    np.testing.assert_allclose(one.solve(bent_normals=True).bent_normals[o], api_bent,
+                               atol=1e-6)
+
+
+def test_scene_bent_normals_cached_equal_recomputed(mixed_scene):
+    scene, s, r, d, rest = mixed_scene
+    scene.solve(bent_normals=True)
+    for k in range(3):
+        scene.update(r, transform=rotation_z(0.4 * k, 0.5 + 0.05 * k, 0, 0.32))
+        bend = rest.copy()
+        bend[:, 0] += 0.1 * np.sin(k) * (bend[:, 2] - 0.5)
+        scene.update(d, vertices=bend)
+        cached = scene.solve(bent_normals=True)
+        assert scene.stats["reused"] >= 2
+        full = scene.solve(cache=False, bent_normals=True)
+        for o in (s, r, d):
+            np.testing.assert_allclose(cached.bent_normals[o], full.bent_normals[o], atol=1e-6)
+    with pytest.raises(InvalidOptionError, match="True or False"):
+        scene.solve(bent_normals=1)
+
+
+def test_scene_bent_normals_near_a_wall():
+    # a wide floor and a tall wall as two objects: floor receivers at the wall's
+    # foot lean away from it, as the single-mesh analytic case says (32.5 degrees
+    # for a half-space; this wall is finite, so a little less), within 5 degrees
+    # (the cell-frame discretisation, see test_bent_normals)
+    from trimesh.remesh import subdivide_to_size
+    floor = trimesh.creation.box(extents=[6, 6, 0.02])
+    fv, ff = subdivide_to_size(floor.vertices - [0, 0, 0.01], floor.faces, max_edge=0.25)
+    wall = trimesh.creation.box(extents=[0.02, 6, 6])
+    wv, wf = subdivide_to_size(wall.vertices + [-0.01, 0, 3.0], wall.faces, max_edge=0.25)
+    scene = objao.Scene()
+    a = scene.add(fv, ff)
+    scene.add(wv, wf)
+    res = scene.solve(bent_normals=True)
+    pick = (np.abs(fv[:, 2]) < 1e-9) & (fv[:, 0] > 0.1) & (fv[:, 0] < 0.3) & \
+        (np.abs(fv[:, 1]) < 1.0)
+    assert pick.sum() >= 3
+    b = res.bent_normals[a][pick]
+    tilt = np.degrees(np.arctan2(b[:, 0], b[:, 2]))  # measured 27.6-29.8 degrees
+    assert np.all(tilt > 22.0) and np.all(tilt < 33.0), tilt
+    assert np.all(np.abs(b[:, 1]) < 0.1)
