@@ -180,20 +180,26 @@ def _cmd_animate(args):
     build = time.perf_counter() - t0
     from tqdm import tqdm
 
-    out, times, positions = [], [], []
+    out, times, positions, bent = [], [], [], []
     for frame in tqdm(frames, total=count, desc="frames", unit="frame", leave=False,
                       disable=None if not args.quiet else True):
         t0 = time.perf_counter()
-        out.append(solver.solve(frame))
+        result = solver.solve(frame, bent_normals=args.bent_normals)
         times.append(time.perf_counter() - t0)
+        if args.bent_normals:
+            result, b = result
+            bent.append(b)
+        out.append(result)
         if ext != ".npz":
             positions.append(np.asarray(frame, dtype=np.float32))
     index = np.arange(count) * args.every
     if ext == ".npz":
-        save_frames_ao(args.output, np.stack(out), index)
+        save_frames_ao(args.output, np.stack(out), index,
+                       bent_normals=np.stack(bent) if bent else None)
     else:
         write_usd_animation(args.output, mesh.faces, np.stack(positions), np.stack(out),
-                            fps=args.fps, frame_index=index)
+                            fps=args.fps, frame_index=index,
+                            bent_normals=np.stack(bent) if bent else None)
     if not args.quiet:
         rest = times[1:] or times
         print(f"{count} frames of {len(mesh.vertices)} vertices -> {args.output}; build "
@@ -240,6 +246,9 @@ def build_parser():
     animate.add_argument("-o", "--output", required=True,
                          help="output .npz (arrays ao, frame) or .usda/.usdc/.usd (time-sampled "
                               "points and primvars:ao; needs usd-core)")
+    animate.add_argument("--bent-normals", action="store_true",
+                         help="also write per-frame bent normals (npz array 'bent_normals', "
+                              "USD primvars:bentNormal)")
     animate.add_argument("--fps", type=float, default=24.0,
                          help="frames per second written to USD (default 24)")
     animate.add_argument("--eps", type=float, default=DEFAULT_OPENING_EPS,

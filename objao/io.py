@@ -388,16 +388,24 @@ def load_frames(source, vertex_count=None):
     return out
 
 
-def save_frames_ao(path, ao, frame_index=None):
-    """Per-frame AO ``(F, V)`` as an ``.npz`` with arrays ``ao`` and ``frame``."""
+def save_frames_ao(path, ao, frame_index=None, bent_normals=None):
+    """Per-frame AO ``(F, V)`` as an ``.npz`` with arrays ``ao`` and ``frame``
+    (and ``bent_normals``, ``(F, V, 3)``, when given)."""
     ao = np.asarray(ao, dtype=np.float32)
     if ao.ndim != 2:
         raise InvalidMeshError(f"ao must have shape (F, V), got {ao.shape}")
     frame_index = np.arange(len(ao)) if frame_index is None else np.asarray(frame_index)
+    arrays = {"ao": ao, "frame": frame_index}
+    if bent_normals is not None:
+        bent_normals = np.asarray(bent_normals, dtype=np.float32)
+        if bent_normals.shape != ao.shape + (3,):
+            raise InvalidMeshError(f"bent_normals must have shape {ao.shape + (3,)}, got "
+                                   f"{bent_normals.shape}")
+        arrays["bent_normals"] = bent_normals
 
     def write(tmp):
         with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, ao=ao, frame=frame_index)
+            np.savez_compressed(fh, **arrays)
     _atomic_write(path, write)
 
 

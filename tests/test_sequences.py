@@ -99,6 +99,7 @@ def test_animate_cli_matches_the_solver(tmp_path, capsys):
     assert "median" in capsys.readouterr().out
     data = np.load(out)
     assert data["ao"].shape == (3, len(v))
+    assert "bent_normals" not in data.files  # not asked, not written
     solver = objao.HierarchicalAO(v, knight.faces)
     for k in range(3):
         np.testing.assert_allclose(data["ao"][k], solver.solve(frames[k].astype(np.float32)),
@@ -186,8 +187,11 @@ def test_animate_cli_writes_usd(tmp_path):
     objao.write_pc2(tmp_path / "k.pc2", frames)
     out = tmp_path / "k.usda"
     assert main(["animate", os.path.join(DATA, "knight.off"), str(tmp_path / "k.pc2"), "-o",
-                 str(out), "--fps", "12", "-q"]) == 0
+                 str(out), "--fps", "12", "-q", "--bent-normals"]) == 0
     back = objao.read_usd_animation(out)
+    solver = objao.HierarchicalAO(v, knight.faces)
+    _, bent = solver.solve(frames[1].astype(np.float32), bent_normals=True)
+    np.testing.assert_allclose(back["bent_normals"][1], bent, atol=1e-6)
     np.testing.assert_array_equal(back["faces"], knight.faces)
     np.testing.assert_allclose(back["frames"], frames.astype(np.float32))
     solver = objao.HierarchicalAO(v, knight.faces)
