@@ -5,14 +5,15 @@ import numbers
 import numpy as np
 
 from .errors import InvalidMeshError, InvalidOptionError
-from .geometry import (as_vertices_faces, bounding_diagonal, validate_normals, validate_vertices,
-                       closed_triangle_mask, vertex_normals, vertex_tangents)
+from .geometry import (as_vertices_faces, bounding_diagonal, clamp_offsets, closed_triangle_mask,
+                       offset_floor, validate_normals, validate_vertices, vertex_normals,
+                       vertex_tangents)
 from .kernels import FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP
 from .hierarchy import build_hierarchy, refit
 from .raytrace import (EmbreeOccluder, clamped_offsets, raytraced_accessibility,
                        require_embree)
 from .solver import (VIS_CELLS, VIS_SUM, exact_occlusion_sum, exact_winding_numbers,
-                     hierarchy_occlusion, inside_factor, winding_numbers)
+                     hierarchy_occlusion, inside_factor, surface_above, winding_numbers)
 from .solver import bent_normals as solver_bent_normals  # the argument's name is taken
 
 __all__ = ["ambient_occlusion", "HierarchicalAO", "METHODS", "DEFAULT_METHOD",
@@ -310,8 +311,16 @@ class HierarchicalAO:
         offset = self.offset
         if offset is None:
             offset = RECEIVER_OFFSET * bounding_diagonal(vertices)
-        offset = clamped_offsets(vertices[self.faces], vertices, normals, offset)
         self._data = refit(self.hierarchy, vertices, self._data)
+        # as the ray methods clamp it (raytrace.clamped_offsets), found on the
+        # refitted tree: a short segment per vertex, no BVH built per frame
+        offset = np.broadcast_to(np.asarray(offset, dtype=np.float64), (len(vertices),))
+        if offset.max() > 0:
+            floor = offset_floor(vertices, vertices[self.faces])
+            start = max(float(offset.max()) * 1e-3, floor)
+            hit = surface_above(self.hierarchy, self._data, vertices, normals, start,
+                                2.0 * offset)
+            offset = clamp_offsets(offset, hit, floor)
         points = vertices + offset[:, None] * normals
         tangents = vertex_tangents(vertices, self.faces, normals)
         h, d = self.hierarchy, self._data

@@ -295,3 +295,26 @@ def closed_triangle_mask(vertices, faces, tolerance=0.01):
     closed = np.linalg.norm(vec, axis=1) <= tolerance * np.maximum(total, 1e-300)
     closed &= total > 0
     return closed[face_label]
+
+
+def offset_floor(points, corners):
+    """The smallest receiver offset that ray tracing in float32 can honour:
+    a few float32 steps at the scene's extent, measured from the centre of the
+    occluders' box (``corners``: their vertices), as the tracer works."""
+    corners = np.asarray(corners, dtype=np.float64).reshape(-1, 3)
+    points = np.asarray(points, dtype=np.float64)
+    if len(corners) == 0 or len(points) == 0:
+        return 0.0
+    centre = 0.5 * (corners.min(axis=0) + corners.max(axis=0))
+    extent = float(np.abs(points - centre).max()) + float(np.abs(corners - centre).max())
+    return 8 * float(np.finfo(np.float32).eps) * extent
+
+
+def clamp_offsets(offsets, hit, floor):
+    """Offsets no larger than half the distance ``hit`` to the surface above
+    (and, there, not below ``floor`` unless asked smaller): a receiver is
+    never pushed through a plate lying closer than twice its offset."""
+    offsets = np.array(offsets, dtype=np.float64)
+    near = hit < 2.0 * offsets
+    offsets[near] = np.maximum(0.5 * hit[near], np.minimum(floor, offsets[near]))
+    return offsets

@@ -19,6 +19,7 @@ import numpy as np
 
 from ._numba import jit_serial
 from .errors import BackendUnavailableError
+from .geometry import clamp_offsets, offset_floor
 from .kernels import FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP, orthonormal_basis
 
 try:  # soft import: the ray mode needs Embree, nothing else does
@@ -310,14 +311,11 @@ def clamped_offsets(triangles, points, normals, offset, start=None, occluder=Non
     if n == 0 or offsets.max() <= 0:
         return offsets
     occ = occluder if occluder is not None else EmbreeOccluder(triangles)
-    # a few float32 steps at the scene's extent: closer than this, Embree
-    # cannot tell a surface from the receiver's own
-    extent = float(np.abs(occ.local(points)).max()) + float(np.abs(occ._triangles).max())
-    floor = 8 * float(np.finfo(np.float32).eps) * extent
+    # closer than the floor, Embree cannot tell a surface from the receiver's own
+    floor = offset_floor(points, triangles)
     if start is None:
         start = max(float(offsets.max()) * 1e-3, floor)
     org = occ.local(points + start * normals)
     hit = occ.hit_distance(org, normals.astype(np.float32)).astype(np.float64) + start
-    near = hit < 2.0 * offsets
-    offsets[near] = np.maximum(0.5 * hit[near], np.minimum(floor, offsets[near]))
+    offsets = clamp_offsets(offsets, hit, floor)
     return offsets

@@ -6,6 +6,7 @@ import pytest
 import trimesh
 
 import objao
+from objao.geometry import vertex_normals
 from objao.hierarchy import build_hierarchy, collapse_map, refit
 from objao.procedural import assembly
 from objao.solver import (VIS_CELLS, VIS_SUM, exact_occlusion_sum, exact_winding_numbers,
@@ -233,3 +234,55 @@ def test_closed_parts_are_told_from_open_ones():
     v, f = scenes.combine((bv, bf), (gv + [0, 0, -2.0], gf))
     mask = closed_triangle_mask(v, f)
     assert mask[:len(bf)].all() and not mask[len(bf):].any()
+
+
+def _segment_hits_brute(tri, points, normals, start, length):
+    """Plain numpy: every triangle against every segment (both sides)."""
+    out = np.full(len(points), np.inf)
+    for r, (p, n) in enumerate(zip(points, normals)):
+        o = p + start * n
+        e1 = tri[:, 1] - tri[:, 0]
+        e2 = tri[:, 2] - tri[:, 0]
+        h = np.cross(n, e2)
+        det = (e1 * h).sum(1)
+        ok = det != 0
+        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+        t0 = o - tri[:, 0]
+        u = (t0 * h).sum(1) * inv
+        k = np.cross(t0, e1)
+        v = (k * n).sum(1) * inv
+        t = (e2 * k).sum(1) * inv
+        hit = ok & (u >= 0) & (u <= 1) & (v >= 0) & (u + v <= 1) & (t >= 0) & \
+            (t <= length - start)
+        if hit.any():
+            out[r] = t[hit].min() + start
+    return out
+
+
+def test_surface_above_matches_brute_force_and_embree(rng):
+    from objao.geometry import clamp_offsets, offset_floor
+    from objao.raytrace import clamped_offsets
+    from objao.solver import surface_above
+    # two plates 1e-4 apart plus a sphere lying on them: receivers whose
+    # short segments do and do not meet a surface
+    a, fa = scenes.grid(size=1.0, cells=8)
+    b, fb = scenes.grid(size=1.0, cells=8, height=1e-4, up=False)
+    s, fs = scenes.sphere(radius=0.2, centre=(0.1, 0.0, 0.2), subdivisions=2)
+    v, f = scenes.combine((a, fa), (b, fb), (s, fs))
+    n = vertex_normals(v, f)
+    h = build_hierarchy(v, f)
+    d = refit(h, v)
+    for length in (3e-4, 0.05, 0.5):
+        got = surface_above(h, d, v, n, 1e-7, length)
+        want = _segment_hits_brute(v[f], v, n, 1e-7, length)
+        assert np.array_equal(np.isinf(got), np.isinf(want))
+        fin = np.isfinite(got)
+        np.testing.assert_allclose(got[fin], want[fin], rtol=1e-12, atol=1e-15)
+    # the clamp on the tree equals the one by Embree rays, to Embree's float32
+    # rounding of the hit distance (a few steps at the scene's extent: the floor)
+    offset = 2e-4
+    floor = offset_floor(v, v[f])
+    hit = surface_above(h, d, v, n, max(offset * 1e-3, floor), 2 * offset)
+    ours = clamp_offsets(np.full(len(v), offset), hit, floor)
+    np.testing.assert_allclose(ours, clamped_offsets(v[f], v, n, offset), rtol=0, atol=floor)
+    assert (ours < offset).sum() >= 100  # the plates' receivers were clamped
