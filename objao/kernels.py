@@ -8,6 +8,7 @@ These functions hold no objects and allocate nothing; callers pass small
 scratch arrays (``poly`` of shape ``(4, 3)``) so that the hot loops stay free
 of heap allocation.
 """
+import functools
 import math
 
 import numpy as np
@@ -277,6 +278,7 @@ def cell_capacity(rings, sectors):
     return np.tile(share, rings).astype(np.float64)
 
 
+@functools.lru_cache(maxsize=8)
 def cell_directions(rings, sectors, samples=512):
     """Directional moment of each hemisphere cell, ``(rings * sectors, 3)`` in
     the receiver's frame (tangent, bitangent, normal).
@@ -287,7 +289,7 @@ def cell_directions(rings, sectors, samples=512):
     the cell. The moments add up to ``(0, 0, 2/3)``, the open hemisphere's;
     by the symmetric sampling the sideways parts cancel to rounding. Computed
     by the midpoint rule, ``samples`` steps in ``rho^2`` and ``8 * samples`` in
-    angle.
+    angle. Memoised (a read-only array).
     """
     u = (np.arange(samples) + 0.5) / samples               # rho^2: equal areas
     phi = (np.arange(8 * samples) + 0.5) * (2 * np.pi / (8 * samples))
@@ -303,7 +305,9 @@ def cell_directions(rings, sectors, samples=512):
     cell = ring * sectors + sector
     n = rings * sectors
     out = np.stack([np.bincount(cell, weights=c, minlength=n) for c in (x, y, z)], axis=1)
-    return out / len(x)
+    out /= len(x)
+    out.flags.writeable = False  # memoised: shared by every caller
+    return out
 
 
 @jit_serial

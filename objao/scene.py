@@ -39,11 +39,11 @@ import numpy as np
 from .api import (DEFAULT_OPENING_EPS, RECEIVER_OFFSET, WINDING_EPS, _check_distance,
                   _falloff_mode)
 from .errors import InvalidMeshError, InvalidOptionError
-from .geometry import (as_vertices_faces, bounding_diagonal, validate_vertices, vertex_normals,
-                       vertex_tangents)
+from .geometry import (as_vertices_faces, bounding_diagonal, clamp_offsets, offset_floor,
+                       validate_vertices, vertex_normals, vertex_tangents)
 from .hierarchy import build_hierarchy, refit
 from .kernels import cell_directions
-from .solver import VIS_CELLS, hierarchy_occlusion, inside_factor, winding_numbers
+from .solver import VIS_CELLS, hierarchy_occlusion, inside_factor, surface_above, winding_numbers
 from .solver import bent_normals as bent_normals_from_moments  # the option's name is taken
 
 __all__ = ["Scene", "SceneObject", "MOTIONS"]
@@ -167,6 +167,7 @@ class Scene:
         self.offset = None if offset is None else _check_distance("offset", offset)
         self.objects = []
         self._cache = {}
+        self._hit_cache = {}
         self.stats = {}
 
     def add(self, mesh, faces=None, *, motion="static", transform=None, name=None):
@@ -253,8 +254,46 @@ class Scene:
         # the largest form factor a sphere of radius R can have at distance d
         return (b.radius / (gap + b.radius)) ** 2 < self.cull_factor
 
+    def _offsets(self, cache, stats):
+        """Each object's receiver offsets, clamped to half the distance to any
+        surface just above a vertex (its own or another object's), as
+        :func:`objao.ambient_occlusion` does within one mesh. The distances per
+        pair of objects are cached under the same keys as the pair terms."""
+        objs = self.objects
+        corners = np.vstack([o.vertices[o.faces].reshape(-1, 3) for o in objs])
+        floor = offset_floor(np.vstack([o.vertices for o in objs]), corners)
+        reach = 2.0 * self.offset
+        start = max(self.offset * 1e-3, floor)
+        fresh = {}
+        out = {}
+        for a in objs:
+            hit = np.full(len(a.vertices), np.inf)
+            for b in objs:
+                gap = float(np.linalg.norm(a.centre - b.centre)) - a.radius - b.radius
+                if a is not b and gap > reach:
+                    continue
+                key = self._key(a.index, b.index)
+                cached = self._hit_cache.get((a.index, b.index)) if cache else None
+                if cached is not None and cached[0] == key:
+                    h = cached[1]
+                else:
+                    # only receivers within reach of b's bounding sphere can meet it
+                    h = np.full(len(a.vertices), np.inf)
+                    near = np.flatnonzero(((a.vertices - b.centre) ** 2).sum(axis=1)
+                                          <= (b.radius + reach) ** 2)
+                    if len(near):
+                        h[near] = surface_above(b.hierarchy, b.data, a.vertices[near],
+                                                a.normals[near], start, reach)
+                    stats["hits_computed"] += 1
+                fresh[(a.index, b.index)] = (key, h)
+                np.minimum(hit, h, out=hit)
+            out[a.index] = clamp_offsets(np.full(len(a.vertices), self.offset), hit, floor)
+        if cache:
+            self._hit_cache = fresh
+        return out
+
     def _pair(self, a, b, offset, with_moment=False):
-        points = a.vertices + offset * a.normals
+        points = a.vertices + offset[:, None] * a.normals
         limit = self.max_distance if self.max_distance is not None else 0.0
         moment = np.empty((len(points), 3)) if with_moment else None
         occ, _ = hierarchy_occlusion(b.hierarchy, b.data, points, a.normals,
@@ -289,10 +328,12 @@ class Scene:
             allv = np.vstack([o.vertices for o in self.objects])
             self.offset = RECEIVER_OFFSET * bounding_diagonal(allv)
         stats = {"pairs": 0, "computed": 0, "reused": 0, "culled": 0, "self_computed": 0,
-                 "self_reused": 0}
+                 "self_reused": 0, "hits_computed": 0}
+        offsets = self._offsets(cache, stats)
         fresh = {}
         result = SceneResult()
-        full = cell_directions(4, 12).sum(axis=0)  # the open hemisphere's moment
+        # the open hemisphere's moment (only when bent normals are asked)
+        full = cell_directions(4, 12).sum(axis=0) if bent_normals else None
         for a in self.objects:
             ao = np.ones(len(a.vertices))
             moment = np.tile(full, (len(a.vertices), 1)) if bent_normals else None
@@ -301,7 +342,9 @@ class Scene:
                 if self._culled(a, b):
                     stats["culled"] += 1
                     continue
-                key = self._key(a.index, b.index)
+                # a term also depends on the receivers' offsets, which another
+                # object coming close enough to touch can clamp
+                key = (self._key(a.index, b.index), offsets[a.index].tobytes())
                 cached = self._cache.get((a.index, b.index)) if cache else None
                 # a term kept without its moment is computed again when one is asked
                 if key is not None and cached is not None and cached[0] == key and \
@@ -311,7 +354,7 @@ class Scene:
                     if a is b:
                         stats["self_reused"] += 1
                 else:
-                    term, term_moment = self._pair(a, b, self.offset, bent_normals)
+                    term, term_moment = self._pair(a, b, offsets[a.index], bent_normals)
                     stats["computed"] += 1
                     if a is b:
                         stats["self_computed"] += 1

@@ -203,10 +203,7 @@ def _bent_arguments(bent, n, visibility, rings, sectors):
         raise ValueError("bent normals come from the hemisphere cells: use VIS_CELLS")
     if bent.shape != (n, 3) or bent.dtype != np.float64 or not bent.flags.c_contiguous:
         raise ValueError(f"bent must be a C-contiguous ({n}, 3) float64 array")
-    return _cell_directions(rings, sectors), bent
-
-
-_DIRECTIONS = {}
+    return cell_directions(rings, sectors), bent
 
 
 def bent_normals(moments, normals, tangents=None):
@@ -229,12 +226,6 @@ def bent_normals(moments, normals, tangents=None):
     world[closed] = normals[closed]
     length[closed] = 1.0
     return world / length[:, None]
-
-
-def _cell_directions(rings, sectors):
-    if (rings, sectors) not in _DIRECTIONS:
-        _DIRECTIONS[rings, sectors] = cell_directions(rings, sectors)
-    return _DIRECTIONS[rings, sectors]
 
 
 @jit_serial

@@ -207,3 +207,30 @@ def test_scene_bent_normals_near_a_wall():
     tilt = np.degrees(np.arctan2(b[:, 0], b[:, 2]))  # measured 27.6-29.8 degrees
     assert np.all(tilt > 22.0) and np.all(tilt < 33.0), tilt
     assert np.all(np.abs(b[:, 1]) < 0.1)
+
+
+def test_objects_closer_than_the_offset_still_see_each_other():
+    # two plates 1e-5 apart as separate objects, the default offset (1.4e-4)
+    # far larger: unclamped, every receiver would be pushed through the other
+    # plate and see the open sky (AO 1). Clamped as within one mesh, the scene
+    # equals the API on the joined mesh (float32 rounding).
+    import scenes
+    a, fa = scenes.grid(size=1, cells=10)
+    b, fb = scenes.grid(size=1, cells=10, height=1e-5, up=False)
+    scene = objao.Scene()
+    oa, ob = scene.add(a, fa), scene.add(b, fb, motion="rigid", transform=np.eye(4))
+    res = scene.solve()
+    v, f = scenes.combine((a, fa), (b, fb))
+    joined = objao.ambient_occlusion(v, f)
+    np.testing.assert_allclose(res[oa], joined[:len(a)], atol=1e-6)
+    np.testing.assert_allclose(res[ob], joined[len(a):], atol=1e-6)
+    assert res[oa].mean() < 0.3
+    # lifting the top plate away makes the offsets unclamped again; the terms
+    # that depended on them are recomputed, and cached equals full
+    scene.update(ob, transform=translation(0, 0, 0.5))
+    lifted = scene.solve()
+    assert scene.stats["hits_computed"] >= 1
+    full = scene.solve(cache=False)
+    for o in (oa, ob):
+        np.testing.assert_allclose(lifted[o], full[o], atol=1e-6)
+    assert lifted[oa].mean() > 0.5
