@@ -124,3 +124,26 @@ def test_cached_scene_frame_equals_full_recompute(spec, seed):
     full = scene.solve(cache=False)
     for o, _ in objs:
         np.testing.assert_allclose(cached[o], full[o], atol=1e-6)
+
+
+@given(scenes_st, st.integers(0, 10**6))
+def test_bent_normals_are_unit_above_the_surface_and_turn_with_it(spec, seed):
+    # interpenetrating random parts: bent normals stay finite unit vectors on
+    # the open side of each vertex's tangent plane (a moment of open cells,
+    # all of them above it), and a rigid motion turns them with the mesh (a
+    # fixed offset, since the default follows the axis-aligned box; the same
+    # rounding at cell boundaries as for AO, so most within 1e-3, all but a
+    # few flipped decisions within 0.1 radians)
+    v, f = build(spec)
+    n = objao.vertex_normals(v, f)
+    for method in ("hierarchy", "raytrace"):
+        ao, bent = objao.ambient_occlusion(v, f, method=method, rays=16, bent_normals=True,
+                                           offset=1e-4)
+        assert np.isfinite(bent).all()
+        np.testing.assert_allclose(np.linalg.norm(bent, axis=1), 1.0, atol=1e-5)
+        assert np.all((bent * n).sum(axis=1) >= -1e-5)
+    q, t = rigid(seed)
+    _, b0 = objao.ambient_occlusion(v, f, bent_normals=True, offset=1e-4)
+    _, b1 = objao.ambient_occlusion(v @ q.T + t, f, bent_normals=True, offset=1e-4)
+    err = np.linalg.norm(b1 - b0 @ q.T, axis=1)
+    assert np.median(err) < 1e-3 and np.sum(err > 0.1) <= max(2, 0.02 * len(err))
