@@ -301,7 +301,7 @@ class NodeData:
     """Per-frame geometry of a hierarchy (from :func:`refit`)."""
 
     def __init__(self, tri, tri_area, tri_normal, tri_centre, area, centre, radius,
-                 normal_sum, sh, closed_area, closed_normal_sum):
+                 normal_sum, sh, closed_area, closed_normal_sum, tri_radius2):
         self.tri = tri                # (F, 3, 3) corners, in tri_order
         self.tri_area = tri_area      # (F,)
         self.tri_normal = tri_normal  # (F, 3) unit (0 for degenerate)
@@ -313,6 +313,7 @@ class NodeData:
         self.sh = sh                  # (N, 9) projected-area SH coefficients
         self.closed_area = closed_area              # (N,) area of closed parts' triangles
         self.closed_normal_sum = closed_normal_sum  # (N, 3) their sum of A_i n_i
+        self.tri_radius2 = tri_radius2  # (F,) squared distance of the farthest corner from the centre
 
 
 @jit_serial
@@ -332,7 +333,7 @@ def sh_basis(x, y, z, out):
 @jit_serial
 def _refit_kernel(vertices, faces, tri_order, child_start, child_count, tri_start, tri_count,
                   tri_closed, tri, tri_area, tri_normal, tri_centre, area, centre, radius,
-                  normal_sum, sh, closed_area, closed_normal_sum):
+                  normal_sum, sh, closed_area, closed_normal_sum, tri_radius2):
     n_tri = tri_order.shape[0]
     basis = np.empty(9)
     a0 = math.pi
@@ -365,6 +366,15 @@ def _refit_kernel(vertices, faces, tri_order, child_start, child_count, tri_star
             tri_normal[i, 2] = 0.0
         for k in range(3):
             tri_centre[i, k] = (tri[i, 0, k] + tri[i, 1, k] + tri[i, 2, k]) / 3.0
+        # the solver's bound of the triangle, once per frame rather than once
+        # per receiver that looks at it
+        r2 = 0.0
+        for c in range(3):
+            qx = tri[i, c, 0] - tri_centre[i, 0]
+            qy = tri[i, c, 1] - tri_centre[i, 1]
+            qz = tri[i, c, 2] - tri_centre[i, 2]
+            r2 = max(r2, qx * qx + qy * qy + qz * qz)
+        tri_radius2[i] = r2
 
     n_nodes = child_start.shape[0]
     # children follow parents in breadth-first order: walk backwards
@@ -489,9 +499,9 @@ def refit(hierarchy, vertices, out=None):
         out = NodeData(np.empty((n_tri, 3, 3)), np.empty(n_tri), np.empty((n_tri, 3)),
                        np.empty((n_tri, 3)), np.empty(n_nodes), np.empty((n_nodes, 3)),
                        np.empty(n_nodes), np.empty((n_nodes, 3)), np.empty((n_nodes, 9)),
-                       np.empty(n_nodes), np.empty((n_nodes, 3)))
+                       np.empty(n_nodes), np.empty((n_nodes, 3)), np.empty(n_tri))
     _refit_kernel(vertices, h.faces, h.tri_order, h.child_start, h.child_count, h.tri_start,
                   h.tri_count, h.tri_closed, out.tri, out.tri_area, out.tri_normal,
                   out.tri_centre, out.area, out.centre, out.radius, out.normal_sum, out.sh,
-                  out.closed_area, out.closed_normal_sum)
+                  out.closed_area, out.closed_normal_sum, out.tri_radius2)
     return out

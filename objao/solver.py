@@ -242,7 +242,7 @@ def _blend(d2, threshold, zone):
 
 @jit_parallel
 def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, centre, radius, sh,
-                      tri, tri_area, tri_normal, tri_centre, node_weight, tri_weight,
+                      tri, tri_area, tri_normal, tri_centre, tri_radius2, node_weight, tri_weight,
                       points, normals, tangents, opening_eps, zone, max_distance, falloff_mode,
                       visibility, rings, sectors, capacity, two_sided, stack_size, out, visits,
                       directions, bent):
@@ -320,12 +320,7 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                 wz = tri_centre[i, 2] - pz
                 e2 = wx * wx + wy * wy + wz * wz
                 # the triangle's own bound: its farthest corner from its centre
-                t2 = 0.0
-                for c in range(3):
-                    qx = tri[i, c, 0] - tri_centre[i, 0]
-                    qy = tri[i, c, 1] - tri_centre[i, 1]
-                    qz = tri[i, c, 2] - tri_centre[i, 2]
-                    t2 = max(t2, qx * qx + qy * qy + qz * qz)
+                t2 = tri_radius2[i]
                 tfar = _blend(e2, opening_eps * max(a, t2), zone) if e2 > t2 else 0.0
                 tw = near * tri_weight[i]
                 if tfar > 0.0:
@@ -381,7 +376,7 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
         tri_weight = np.ones(len(h.tri_order))
     stack_size = int((h.level.max() + 2) * (h.child_count.max() + 1) + 1)
     _hierarchy_kernel(h.child_start, h.child_count, h.tri_start, h.tri_count, d.area, d.centre,
-                      d.radius, d.sh, d.tri, d.tri_area, d.tri_normal, d.tri_centre,
+                      d.radius, d.sh, d.tri, d.tri_area, d.tri_normal, d.tri_centre, d.tri_radius2,
                       np.ascontiguousarray(node_weight, dtype=np.float64),
                       np.ascontiguousarray(tri_weight, dtype=np.float64),
                       np.ascontiguousarray(points, dtype=np.float64),
