@@ -8,8 +8,9 @@ from .api import DEFAULT_METHOD, DEFAULT_OPENING_EPS, METHODS, HierarchicalAO, a
 from .errors import (BackendUnavailableError, InvalidMeshError, InvalidOptionError,
                      MeshFileError, ObjaoError)
 from .geometry import vertex_normals
-from .io import (bundled_file, load_frames, load_mesh, read_ao, read_mdd, read_pc2, save_ao,
-                 read_usd_animation, save_frames_ao, write_mdd, write_pc2, write_usd_animation)
+from .io import (bundled_file, load_frames, load_mesh, read_ao, read_bent_normals, read_mdd,
+                 read_pc2, read_usd_animation, save_ao, save_frames_ao, write_mdd, write_pc2,
+                 write_usd_animation)
 from .scene import Scene
 from .skinning import skin
 
@@ -17,7 +18,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "ambient_occlusion", "HierarchicalAO", "METHODS", "DEFAULT_METHOD", "DEFAULT_OPENING_EPS", "vertex_normals",
-    "load_mesh", "save_ao", "read_ao", "bundled_file", "skin", "Scene",
+    "load_mesh", "save_ao", "read_ao", "read_bent_normals", "bundled_file", "skin", "Scene",
     "load_frames", "save_frames_ao", "read_pc2", "write_pc2", "read_mdd", "write_mdd",
     "write_usd_animation", "read_usd_animation",
     "ObjaoError", "InvalidMeshError", "InvalidOptionError", "MeshFileError",

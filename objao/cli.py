@@ -67,7 +67,8 @@ def _add_ao_options(p):
                    help="vertex normal weighting")
 
 
-def _compute(mesh, args, progress):
+def _compute(mesh, args, progress, bent_normals=False):
+    """AO (and, when asked, bent normals: then a tuple) and the seconds it took."""
     from .geometry import as_vertices_faces, vertex_normals
 
     v, f = as_vertices_faces(mesh)
@@ -77,7 +78,8 @@ def _compute(mesh, args, progress):
         ao = ambient_occlusion(mesh, method=args.method, rays=args.rays, seed=args.seed,
                                max_distance=args.max_distance, falloff=args.falloff,
                                opening_eps=args.eps, visibility=args.visibility,
-                               normals=vertex_normals(v, f, args.normals), progress=update)
+                               normals=vertex_normals(v, f, args.normals), progress=update,
+                               bent_normals=bent_normals)
     finally:
         if bar is not None:
             bar.close()
@@ -104,9 +106,13 @@ def _cmd_bake(args):
     ext = os.path.splitext(args.output)[1].lower()
     if ext not in AO_FORMATS:
         raise _CliError(f"output {args.output!r} must end in one of {', '.join(AO_FORMATS)}")
+    if args.bent_normals and ext == ".npy":
+        raise _CliError("--bent-normals needs a .ply or .glb output (.npy holds the AO alone)")
     mesh = load_mesh(args.input)
-    ao, seconds = _compute(mesh, args, "auto" if not args.quiet else False)
-    save_ao(args.output, mesh, ao, colors=not args.no_colors)
+    result, seconds = _compute(mesh, args, "auto" if not args.quiet else False,
+                               bent_normals=args.bent_normals)
+    ao, bent = result if args.bent_normals else (result, None)
+    save_ao(args.output, mesh, ao, colors=not args.no_colors, bent_normals=bent)
     if args.picture:
         _picture(args.picture, mesh, ao)
     if not args.quiet:
@@ -230,6 +236,8 @@ def build_parser():
     _add_ao_options(bake)
     bake.add_argument("--picture", help="also write a PNG of the mesh shaded by AO")
     bake.add_argument("--no-colors", action="store_true", help="do not write grey vertex colours")
+    bake.add_argument("--bent-normals", action="store_true",
+                      help="also write bent normals (PLY bent_x/y/z, glTF _BENT_NORMAL)")
     bake.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
     bake.set_defaults(run=_cmd_bake)
 

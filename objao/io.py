@@ -12,7 +12,7 @@ import numpy as np
 from .errors import InvalidMeshError, MeshFileError
 from .geometry import as_vertices_faces
 
-__all__ = ["load_mesh", "save_ao", "read_ao", "AO_FORMATS", "ao_to_grey", "bundled_file",
+__all__ = ["load_mesh", "save_ao", "read_ao", "read_bent_normals", "AO_FORMATS", "ao_to_grey", "bundled_file",
            "read_pc2", "write_pc2", "read_mdd", "write_mdd", "load_frames", "save_frames_ao", "USD_FORMATS", "write_usd_animation",
            "read_usd_animation"]
 
@@ -111,7 +111,7 @@ def _atomic_write(path, write):
         raise
 
 
-def save_ao(path, mesh, ao, faces=None, *, colors=True):
+def save_ao(path, mesh, ao, faces=None, *, colors=True, bent_normals=None):
     """Write per-vertex AO to ``.ply``, ``.glb`` or ``.npy``.
 
     Parameters
@@ -131,6 +131,10 @@ def save_ao(path, mesh, ao, faces=None, *, colors=True):
         Triangles, when ``mesh`` is a vertex array.
     colors : bool
         Also write AO as grey vertex colours.
+    bent_normals : (V, 3) array_like, optional
+        Also write them: PLY float properties ``bent_x``, ``bent_y``, ``bent_z``;
+        glTF a float ``_BENT_NORMAL`` VEC3 attribute (not for ``.npy``). Read
+        back with :func:`read_bent_normals`.
     """
     import trimesh
 
@@ -146,6 +150,16 @@ def save_ao(path, mesh, ao, faces=None, *, colors=True):
     if ext not in AO_FORMATS:
         raise MeshFileError(
             f"cannot write AO to {os.fspath(path)!r}: use one of {', '.join(AO_FORMATS)}")
+    if bent_normals is not None:
+        bent_normals = np.asarray(bent_normals, dtype=np.float32)
+        if bent_normals.shape != (len(vertices), 3):
+            raise InvalidMeshError(f"bent_normals must have shape ({len(vertices)}, 3), got "
+                                   f"{bent_normals.shape}")
+        if not np.isfinite(bent_normals).all():
+            raise InvalidMeshError("bent_normals hold NaN or inf values")
+        if ext == ".npy":
+            raise MeshFileError(".npy holds the AO array alone: write bent normals to .ply "
+                                "or .glb")
 
     if ext == ".npy":
         def write(tmp):
@@ -158,36 +172,29 @@ def save_ao(path, mesh, ao, faces=None, *, colors=True):
         if ext == ".ply":
             out.vertex_attributes["quality"] = ao
             out.vertex_attributes["ao"] = ao
+            if bent_normals is not None:
+                for k, axis in enumerate("xyz"):
+                    out.vertex_attributes[f"bent_{axis}"] = np.ascontiguousarray(
+                        bent_normals[:, k])
 
             def write(tmp):
                 out.export(tmp, file_type="ply", encoding="binary", include_attributes=True)
         else:
             out.vertex_attributes["_AO"] = ao
+            if bent_normals is not None:
+                out.vertex_attributes["_BENT_NORMAL"] = bent_normals
 
             def write(tmp):
                 out.export(tmp, file_type="glb")
     _atomic_write(path, write)
 
 
-def read_ao(path):
-    """Read per-vertex AO back from a file that :func:`save_ao` wrote.
-
-    Returns
-    -------
-    (V,) float32
-    """
+def _vertex_attributes(path):
     import trimesh
 
     path = os.fspath(path)
     if not os.path.exists(path):
         raise FileNotFoundError(f"AO file not found: {path}")
-    ext = os.path.splitext(path)[1].lower()
-    if ext == ".npy":
-        try:
-            arr = np.load(path, allow_pickle=False)
-        except Exception as exc:
-            raise MeshFileError(f"could not read {path} as a .npy array: {exc}") from None
-        return np.asarray(arr, dtype=np.float32)
     try:
         mesh = trimesh.load(path, process=False, force="mesh")
     except Exception as exc:
@@ -197,10 +204,47 @@ def read_ao(path):
     if raw is not None and raw.dtype.names:
         # trimesh keeps extra PLY vertex properties in the raw element table
         attrs.update({name: raw[name] for name in raw.dtype.names})
+    return attrs
+
+
+def read_ao(path):
+    """Read per-vertex AO back from a file that :func:`save_ao` wrote.
+
+    Returns
+    -------
+    (V,) float32
+    """
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"AO file not found: {path}")
+    if os.path.splitext(path)[1].lower() == ".npy":
+        try:
+            arr = np.load(path, allow_pickle=False)
+        except Exception as exc:
+            raise MeshFileError(f"could not read {path} as a .npy array: {exc}") from None
+        return np.asarray(arr, dtype=np.float32)
+    attrs = _vertex_attributes(path)
     for key in ("ao", "_AO", "quality"):
         if key in attrs:
             return np.asarray(attrs[key], dtype=np.float32).reshape(-1)
     raise MeshFileError(f"{path} has no AO vertex attribute ('ao', 'quality' or '_AO')")
+
+
+def read_bent_normals(path):
+    """Bent normals from a ``.ply`` or ``.glb`` that :func:`save_ao` wrote them to.
+
+    Returns
+    -------
+    (V, 3) float32
+    """
+    attrs = _vertex_attributes(path)
+    if all(f"bent_{a}" in attrs for a in "xyz"):
+        return np.stack([np.asarray(attrs[f"bent_{a}"], dtype=np.float32).reshape(-1)
+                         for a in "xyz"], axis=1)
+    if "_BENT_NORMAL" in attrs:
+        return np.asarray(attrs["_BENT_NORMAL"], dtype=np.float32).reshape(-1, 3)
+    raise MeshFileError(f"{os.fspath(path)} has no bent normals ('bent_x/y/z' or "
+                        "'_BENT_NORMAL')")
 
 
 # ---------------------------------------------------------------------------

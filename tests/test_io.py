@@ -68,3 +68,40 @@ def test_failed_write_leaves_no_file(tmp_path, knight, monkeypatch):
     with pytest.raises(OSError):
         objao.save_ao(path, knight, np.zeros(len(knight.vertices)))
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("ext", ["ply", "glb"])
+def test_bent_normals_roundtrip(tmp_path, knight, ext):
+    rng = np.random.default_rng(2)
+    ao = rng.random(len(knight.vertices)).astype(np.float32)
+    bent = rng.normal(size=(len(knight.vertices), 3))
+    bent = (bent / np.linalg.norm(bent, axis=1, keepdims=True)).astype(np.float32)
+    path = tmp_path / f"b.{ext}"
+    objao.save_ao(path, knight, ao, bent_normals=bent)
+    np.testing.assert_array_equal(objao.read_ao(path), ao)
+    np.testing.assert_array_equal(objao.read_bent_normals(path), bent)
+    if ext == "ply":
+        header = path.read_bytes().split(b"end_header")[0].decode()
+        assert all(f"property float bent_{a}" in header for a in "xyz")
+    # a file without them says so; .npy cannot hold them
+    objao.save_ao(tmp_path / f"plain.{ext}", knight, ao)
+    with pytest.raises(objao.MeshFileError, match="no bent normals"):
+        objao.read_bent_normals(tmp_path / f"plain.{ext}")
+    with pytest.raises(objao.MeshFileError, match=".npy holds the AO array alone"):
+        objao.save_ao(tmp_path / "x.npy", knight, ao, bent_normals=bent)
+    with pytest.raises(objao.InvalidMeshError, match="bent_normals must have shape"):
+        objao.save_ao(tmp_path / "y.ply", knight, ao, bent_normals=bent[:-1])
+    assert not (tmp_path / "x.npy").exists() and not (tmp_path / "y.ply").exists()
+
+
+def test_bake_cli_writes_bent_normals(tmp_path):
+    from objao.cli import main
+    out = tmp_path / "k.ply"
+    assert main(["bake", os.path.join(DATA, "knight.off"), "-o", str(out), "--bent-normals",
+                 "-q"]) == 0
+    knight = objao.load_mesh(os.path.join(DATA, "knight.off"))
+    ao, bent = objao.ambient_occlusion(knight, bent_normals=True)
+    np.testing.assert_allclose(objao.read_ao(out), ao, atol=1e-6)
+    np.testing.assert_allclose(objao.read_bent_normals(out), bent, atol=1e-6)
+    assert main(["bake", os.path.join(DATA, "knight.off"), "-o", str(tmp_path / "k.npy"),
+                 "--bent-normals", "-q"]) == 2
