@@ -263,11 +263,12 @@ def diamond_angle(x, y):
     return 3.0 + x / (x - y)
 
 
+@functools.lru_cache(maxsize=8)
 def cell_capacity(rings, sectors):
     """Cosine-weighted share of the hemisphere held by each cell, ``(rings * sectors,)``.
 
     Sums to 1. The angle at the diamond-angle boundary ``p`` follows from
-    ``tan(theta) = p / (1 - p)`` within each quadrant.
+    ``tan(theta) = p / (1 - p)`` within each quadrant. Memoised (a read-only array).
     """
     p = np.arange(sectors + 1) * 4.0 / sectors
     quadrant = np.minimum(np.floor(p), 3)
@@ -275,7 +276,9 @@ def cell_capacity(rings, sectors):
     theta = quadrant * (np.pi / 2) + np.arctan2(frac, 1.0 - frac)
     theta[-1] = 2 * np.pi
     share = np.diff(theta) / (2 * np.pi) / rings
-    return np.tile(share, rings).astype(np.float64)
+    out = np.tile(share, rings).astype(np.float64)
+    out.flags.writeable = False  # memoised: shared by every caller
+    return out
 
 
 @functools.lru_cache(maxsize=8)

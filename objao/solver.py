@@ -245,7 +245,7 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                       tri, tri_area, tri_normal, tri_centre, tri_radius2, node_weight, tri_weight,
                       points, normals, tangents, opening_eps, zone, max_distance, falloff_mode,
                       visibility, rings, sectors, capacity, two_sided, stack_size, out, visits,
-                      directions, bent):
+                      directions, bent, cells_out):
     ncells = rings * sectors
     n_split = 2 * _MAX_SPLIT * _MAX_SPLIT * 2
     for r in prange(points.shape[0]):
@@ -341,12 +341,15 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
         visits[r] = count
         if visibility == 1 and bent.shape[0] > 0:
             bent[r, 0], bent[r, 1], bent[r, 2] = open_moment(cov, capacity, directions)
+        if cells_out.shape[0] > 0:
+            for c in range(ncells):
+                cells_out[r, c] = cov[c]
 
 
 def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zone=0.1,
                         max_distance=0.0, falloff_mode=0, visibility=VIS_CELLS, rings=4,
                         sectors=12, node_weight=None, tri_weight=None, two_sided=False,
-                        tangents=None, bent=None):
+                        tangents=None, bent=None, cells_out=None):
     """Occlusion at each receiver by a walk of the hierarchy.
 
     A node is used whole when ``d^2 >= opening_eps * max(A, R^2)`` (``d``: receiver
@@ -356,7 +359,10 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
     into their triangles, each taken by the point kernel or exactly by the same
     rule.
 
-    ``bent``: as for :func:`exact_occlusion_sum`.
+    ``bent``: as for :func:`exact_occlusion_sum`. ``cells_out``: an optional
+    ``(R, rings * sectors)`` array filled with each receiver's unsaturated cell
+    coverage (``VIS_CELLS``), so that covers from several walks can be added
+    before they saturate.
 
     Returns
     -------
@@ -385,8 +391,21 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
                       float(zone), float(max_distance), int(falloff_mode), int(visibility),
                       int(rings), int(sectors), cell_capacity(rings, sectors), bool(two_sided),
                       stack_size, out, visits,
-                      *_bent_arguments(bent, n, visibility, rings, sectors))
+                      *_bent_arguments(bent, n, visibility, rings, sectors),
+                      _cells_argument(cells_out, n, visibility, rings, sectors))
     return out, visits
+
+
+def _cells_argument(cells_out, n, visibility, rings, sectors):
+    if cells_out is None:
+        return np.zeros((0, rings * sectors), dtype=np.float32)
+    if visibility != VIS_CELLS:
+        raise ValueError("cell coverage exists for VIS_CELLS only")
+    if cells_out.shape != (n, rings * sectors) or cells_out.dtype != np.float32 or \
+            not cells_out.flags.c_contiguous:
+        raise ValueError(f"cells_out must be a C-contiguous ({n}, {rings * sectors}) float32 "
+                         "array")
+    return cells_out
 
 
 @jit_parallel

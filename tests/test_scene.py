@@ -43,7 +43,9 @@ def test_cached_frames_equal_full_recompute(mixed_scene):
         stats = dict(scene.stats)
         full = scene.solve(cache=False)
         for o in (s, r, d):
-            np.testing.assert_allclose(cached[o], full[o], atol=1e-6)
+            # bit for bit: reused terms were computed in their objects' own
+            # frames, from the same inputs as the recomputed ones
+            np.testing.assert_array_equal(cached[o], full[o])
         assert stats["reused"] >= 2  # floor and ball self terms at least
     assert cached["ball"] is cached[r]
 
@@ -149,8 +151,8 @@ def test_scene_bent_normals(mixed_scene):
     plain = scene.solve()
     assert plain.bent_normals == {}  # not asked: none computed or kept
     res = scene.solve(bent_normals=True)
-    # asked after a frame without them, every term was computed again with moments
-    assert scene.stats["reused"] == 0
+    # they come from the same kept cell covers: nothing computed again
+    assert scene.stats["computed"] == 0
     for o in (s, r, d):
         np.testing.assert_array_equal(res[o], plain[o])  # the same AO
         b = res.bent_normals[o]
@@ -159,7 +161,7 @@ def test_scene_bent_normals(mixed_scene):
         # never below the surface
         assert np.all((b * o.normals).sum(axis=1) > -1e-6)
     assert res.bent_normals["ball"] is res.bent_normals[r]
-    # a single object equals the API's bent normals
+    # a single object equals the API's bent normals (covers kept as float32)
     m = trimesh.creation.icosphere(subdivisions=2)
     one = objao.Scene(offset=1e-3)
     o = one.add(m.vertices * [1, 1, 0.3], m.faces)
@@ -234,3 +236,66 @@ def test_objects_closer_than_the_offset_still_see_each_other():
     for o in (oa, ob):
         np.testing.assert_allclose(lifted[o], full[o], atol=1e-6)
     assert lifted[oa].mean() > 0.5
+
+
+def test_stacked_objects_count_once():
+    # four plates stacked as four objects: each cell of a vertex's hemisphere is
+    # covered by several plates, and must count once, as in the joined mesh.
+    # The objects' trees differ from the joined mesh's, so results differ a
+    # little (measured: mean 2e-4, max 0.004). The product of per-object
+    # accessibilities (the first release) counted each plate again: on the
+    # 60-part assembly as 60 objects MAE 0.051 against 0.011 for the joined
+    # mesh; now 0.0108.
+    from trimesh.remesh import subdivide_to_size
+    import scenes
+    parts = []
+    for k in range(4):
+        b = trimesh.creation.box(extents=[2.0, 2.0, 0.05])
+        parts.append(subdivide_to_size(b.vertices + [0.1 * k, 0, 0.3 * k], b.faces,
+                                       max_edge=0.25))
+    scene = objao.Scene(offset=1e-4)
+    objs = [scene.add(v, f) for v, f in parts]
+    res = scene.solve()
+    got = np.concatenate([res[o] for o in objs])
+    v, f = scenes.combine(*parts)
+    joined = objao.ambient_occlusion(v, f, offset=1e-4)
+    assert np.abs(got - joined).mean() < 1e-3 and np.abs(got - joined).max() < 0.02
+    # and against rays (1024 per vertex: sampling error about 0.01 per vertex,
+    # far less in the mean) the scene is as good as the joined mesh
+    rays = objao.ambient_occlusion(v, f, method="raytrace", rays=1024, offset=1e-4)
+    assert np.abs(got - rays).mean() < np.abs(joined - rays).mean() + 0.002
+
+
+def test_objects_on_one_plane_cached_equals_full_bit_for_bit():
+    # boxes and balls at one height on a floor, three moving per frame: a term
+    # reused for a pair that moved together, had it been computed in world
+    # space, differs from the term computed again by rounding, and covers at
+    # exact cell boundaries (directions between objects at one height) then
+    # land in the other cell: 0.0017 here, found by the scene benchmark. Terms
+    # are computed in the receiver's own frame from the rounded relative pose:
+    # bit for bit.
+    from trimesh.remesh import subdivide_to_size
+    rng = np.random.default_rng(0)
+    scene = objao.Scene()
+    slab = trimesh.creation.box(extents=[12, 12, 0.1])
+    gv, gf = subdivide_to_size(slab.vertices, slab.faces, max_edge=0.5)
+    scene.add(gv - [0, 0, 0.05], gf)
+    objs = []
+    for k in range(6):
+        m = trimesh.creation.icosphere(subdivisions=2, radius=0.3) if k % 2 else \
+            trimesh.creation.box(extents=[0.5, 0.5, 0.5])
+        objs.append(scene.add(m, motion="rigid", transform=translation(
+            rng.uniform(-5, 5), rng.uniform(-5, 5), 0.35)))
+    scene.solve()
+    for f in range(4):
+        for k in range(3):
+            o = objs[(f * 3 + k) % len(objs)]
+            t = o.transform.copy()
+            t[:3, 3] += [0.1, 0.05, 0.0]
+            scene.update(o, transform=t)
+        cached = scene.solve()
+        assert scene.stats["reused"] > 0
+        full = scene.solve(cache=False)
+        for o in scene.objects:
+            np.testing.assert_array_equal(cached[o], full[o])
+        scene.solve()
