@@ -345,7 +345,9 @@ def _read_bytes(path):
 
 
 def _finite_frames(frames, path):
-    out = frames.astype(np.float64)
+    # a corrupt cache's NaN payloads make numpy warn as it casts; the error below says it
+    with np.errstate(invalid="ignore"):
+        out = frames.astype(np.float64)
     if not np.isfinite(out).all():
         raise MeshFileError(f"{path}: frames hold NaN or inf coordinates")
     return out
