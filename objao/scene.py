@@ -28,7 +28,9 @@ term (a 1000-vertex object near 30 others: 5.8 MB).
 
 :attr:`Scene.stats` counts what the last :meth:`Scene.solve` computed, reused
 and culled. A cached frame equals a full recompute (``solve(cache=False)``)
-to float rounding.
+bit for bit: terms of static and rigid pairs are computed in the receiving
+object's own frame, from the rounded relative pose that is also their key, so
+a reused term is made from the same numbers as a recomputed one.
 
 Bent normals are opt-in (``solve(bent_normals=True)``): the open moment of
 the summed, saturated cells, turned into world space. The pair terms are the
