@@ -123,7 +123,8 @@ def test_cached_scene_frame_equals_full_recompute(spec, seed):
     cached = scene.solve()
     full = scene.solve(cache=False)
     for o, _ in objs:
-        np.testing.assert_allclose(cached[o], full[o], atol=1e-6)
+        # reused terms are made from the same numbers as recomputed ones
+        np.testing.assert_array_equal(cached[o], full[o])
 
 
 @given(scenes_st, st.integers(0, 10**6))
