@@ -313,6 +313,11 @@ def add_arguments(parser):
     parser.add_argument("--animation", action="store_true",
                         help="the elephant clip: per-frame time and MAE, Embree rebuild + 64 "
                              "rays beside it, flicker on consecutive frames")
+    parser.add_argument("--hierarchy-error", action="store_true",
+                        help="the hierarchy's own error: the default walk against 'exact' with "
+                             "the same visibility (cells, inside test, offsets) at every vertex, "
+                             "or 12000 random ones on larger meshes (--mesh; default the four "
+                             "shared meshes)")
     parser.add_argument("--hbao", action="store_true",
                         help="screen space against object space and rays on the same pictures "
                              "(640x480): table, CSV (--csv) and a PNG of images and error maps "
@@ -320,6 +325,13 @@ def add_arguments(parser):
 
 
 def run_from_args(args):
+    if args.hierarchy_error:
+        meshes = args.mesh if args.mesh != list(DEFAULT_MESHES) else \
+            ["fandisk", "rocker-arm", "stanford-bunny", "igea"]
+        rows = hierarchy_error_study(meshes)
+        write_rows(rows, args.csv, args.json)
+        print(f"wrote {args.csv}")
+        return 0
     if args.scene:
         rows = rigid_scene_study()
         write_rows(rows, args.csv, args.json)
@@ -374,6 +386,49 @@ def main(argv=None):
 
 HBAO_CONFIGS = ((4, 4, True, False), (8, 8, False, False), (8, 8, True, False),
                 (8, 8, True, True), (16, 16, True, False), (16, 16, True, True))
+
+
+def hierarchy_error_study(meshes, receivers=12000, seed=0, out=sys.stdout):
+    """The default walk against ``"exact"`` with the same visibility treatment:
+    hemisphere cells, the inside test over closed parts and the same clamped
+    receiver offsets, at ``receivers`` random vertices per mesh (exact is
+    O(V F), too slow for every vertex of the larger meshes)."""
+    from .api import HierarchicalAO
+    from .geometry import closed_triangle_mask, vertex_tangents
+    from .raytrace import clamped_offsets
+    from .solver import VIS_CELLS, exact_occlusion_sum, exact_winding_numbers, inside_factor
+
+    rows = []
+    for name in meshes:
+        label, mesh, _ = _load_case(name, None, "bench-cache")
+        v, f = as_vertices_faces(mesh)
+        n = vertex_normals(v, f)
+        t0 = time.perf_counter()
+        hier = HierarchicalAO(v, f).solve(normals=n)
+        hier_s = time.perf_counter() - t0
+        pick = np.sort(np.random.default_rng(seed).choice(len(v), min(receivers, len(v)),
+                                                          replace=False))
+        tri = v[f]
+        offset = clamped_offsets(tri, v, n, RECEIVER_OFFSET * bounding_diagonal(v))
+        points = v[pick] + offset[pick, None] * n[pick]
+        tangents = vertex_tangents(v, f, n)[pick]
+        t0 = time.perf_counter()
+        occ = exact_occlusion_sum(tri, points, n[pick], visibility=VIS_CELLS, tangents=tangents)
+        closed = closed_triangle_mask(v, f)
+        exact = np.clip((1.0 - occ) * inside_factor(exact_winding_numbers(tri[closed], points)),
+                        0.0, 1.0)
+        exact_s = time.perf_counter() - t0
+        err = np.abs(hier[pick].astype(np.float64) - exact)
+        row = {"mesh": label, "vertices": len(v), "receivers": len(pick),
+               "mae": float(err.mean()), "p95": float(np.percentile(err, 95)),
+               "max": float(err.max()), "bias": float((hier[pick] - exact).mean()),
+               "hierarchy_s": hier_s, "exact_s": exact_s}
+        rows.append(row)
+        if out is not None:
+            print(f"{label:>22}  hierarchy vs exact (cells) at {len(pick)} vertices: MAE "
+                  f"{row['mae']:.4f}  p95 {row['p95']:.4f}  max {row['max']:.4f}  bias "
+                  f"{row['bias']:+.4f}", file=out)
+    return rows
 
 
 def hbao_scenes():

@@ -41,3 +41,13 @@ def test_exact_single_pass_bias_floor(name, mae_max):
     mae, p95, bias = error_stats(objao.ambient_occlusion(mesh, method="exact"), ref)
     assert mae <= mae_max
     assert bias < 0
+
+
+def test_hierarchy_alone_against_exact_with_the_same_visibility():
+    # the hierarchy's own error (issue 3: <= 0.004), every vertex of fandisk:
+    # measured 0.0026; `objao bench --hierarchy-error` gives all four meshes
+    # (rocker-arm 0.0040, bunny 0.0033, igea 0.0039)
+    shared_mesh("fandisk.obj")
+    from objao.bench import hierarchy_error_study
+    row, = hierarchy_error_study(["fandisk"], out=None)
+    assert row["receivers"] == 2877 and row["mae"] <= 0.004
