@@ -121,10 +121,20 @@ def _run_method(spec, mesh, vertices, faces, normals):
     if name == "raytrace":
         return ambient_occlusion(mesh, method="raytrace", rays=int(arg or 64), normals=normals)
     if name.startswith("hierarchy"):
+        from .api import HierarchicalAO
         vis = {"hierarchy": "cells", "hierarchy-sum": "sum",
                "hierarchy-bunnell": "bunnell"}[name]
-        return ambient_occlusion(mesh, method="hierarchy", opening_eps=arg or 8.0,
-                                 visibility=vis, normals=normals)
+        # what ambient_occlusion does, split so that the walk's visits can be counted
+        t0 = time.perf_counter()
+        solver = HierarchicalAO(vertices, faces, opening_eps=arg or 8.0, visibility=vis)
+        t1 = time.perf_counter()
+        ao = solver.solve(normals=normals)
+        t2 = time.perf_counter()
+        visits = float(solver.last_visits.sum())
+        return ao, {"build_s": t1 - t0, "solve_s": t2 - t1,
+                    "visits_per_receiver": visits / max(len(vertices), 1),
+                    # node and triangle visits of the last walk (Bunnell walks twice)
+                    "visits_per_s": visits / max(t2 - t1, 1e-12)}
     if name == "exact-cells":
         return ambient_occlusion(mesh, method="exact", visibility="cells", normals=normals)
     return ambient_occlusion(mesh, method=name, normals=normals)
@@ -156,6 +166,11 @@ def error_stats(ao, reference):
     return float(np.abs(err).mean()), float(np.percentile(np.abs(err), 95)), float(err.mean())
 
 
+def _with_extra(result):
+    """(ao, extra columns) from a method that may report more than its AO."""
+    return result if isinstance(result, tuple) else (result, {})
+
+
 def run_benchmark(meshes=DEFAULT_MESHES, methods=DEFAULT_METHODS, repeats=3, reference=None,
                   out=sys.stdout, cache="bench-cache"):
     """Time and score each method on each mesh; returns a list of row dicts."""
@@ -166,18 +181,21 @@ def run_benchmark(meshes=DEFAULT_MESHES, methods=DEFAULT_METHODS, repeats=3, ref
         normals = vertex_normals(vertices, faces)
         for spec in methods:
             t0 = time.perf_counter()
-            ao = _run_method(spec, mesh, vertices, faces, normals)
+            ao, extra = _with_extra(_run_method(spec, mesh, vertices, faces, normals))
             first = time.perf_counter() - t0
-            times = []
+            times, extras = [], []
             for _ in range(repeats):
                 t0 = time.perf_counter()
-                ao = _run_method(spec, mesh, vertices, faces, normals)
+                ao, extra = _with_extra(_run_method(spec, mesh, vertices, faces, normals))
                 times.append(time.perf_counter() - t0)
+                extras.append(extra)
             median = statistics.median(times) if times else first
             row = {"method": spec, "mesh": label, "vertices": len(vertices),
                    "faces": len(faces), "seconds": median, "first_call_s": first,
                    "compile_s": max(0.0, first - median), "repeats": repeats,
                    "us_per_vertex": 1e6 * median / len(vertices)}
+            for key in (extras[0] if extras else extra):
+                row[key] = statistics.median(e[key] for e in (extras or [extra]))
             if ref is not None:
                 row["mae"], row["p95"], row["bias"] = error_stats(ao, ref)
             rows.append(row)
