@@ -14,7 +14,7 @@ from .io import (bundled_file, load_frames, load_mesh, read_ao, read_bent_normal
 from .scene import Scene
 from .skinning import skin
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = [
     "ambient_occlusion", "HierarchicalAO", "METHODS", "DEFAULT_METHOD", "DEFAULT_OPENING_EPS", "vertex_normals",
