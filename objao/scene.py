@@ -37,6 +37,8 @@ the summed, saturated cells, turned into world space. The pair terms are the
 same with or without them.
 """
 
+import math
+
 import numpy as np
 
 from .api import (DEFAULT_OPENING_EPS, RECEIVER_OFFSET, WINDING_EPS, _check_distance,
@@ -137,6 +139,8 @@ class SceneObject:
         lo, hi = v.min(axis=0), v.max(axis=0)
         self.centre = 0.5 * (lo + hi)
         self.radius = float(np.linalg.norm(v - self.centre, axis=1).max())
+        self._centre = tuple(float(c) for c in self.centre)
+        self.moves = getattr(self, "moves", -1) + 1  # bumped by every placement
 
     def __repr__(self):
         return f"SceneObject({self.name!r}, {self.motion}, {len(self.rest)} vertices)"
@@ -184,6 +188,7 @@ class Scene:
         self.objects = []
         self._cache = {}
         self._hit_cache = {}
+        self._rel_cache = {}
         self._floor = None
         self.stats = {}
 
@@ -258,10 +263,20 @@ class Scene:
             return ("t", _pose_bytes(t))
         return ("world", state(a), state(b))
 
-    @staticmethod
-    def _relative(a, b):
+    def _pair_key(self, a, b, memo):
+        """:meth:`_key`, made once per pair and frame (offsets and terms both ask)."""
+        k = ("key", a.index, b.index)
+        if k not in memo:
+            memo[k] = self._key(a.index, b.index)
+        return memo[k]
+
+    def _relative(self, a, b):
         """b's pose in a's frame, rounded so that poses equal up to float noise
-        are equal (the key), and the geometry is made from the rounded pose."""
+        are equal (the key), and the geometry is made from the rounded pose.
+        Kept until either object is placed again."""
+        kept = self._rel_cache.get((a.index, b.index))
+        if kept is not None and kept[0] == a.moves and kept[1] == b.moves:
+            return kept[2]
         if a.transform is None:
             rel = np.eye(4) if b.transform is None else b.transform
         else:
@@ -271,7 +286,9 @@ class Scene:
             inv[:3, :3] = r.T
             inv[:3, 3] = -(r.T @ t)
             rel = inv if b.transform is None else inv @ b.transform
-        return np.round(rel, 10) + 0.0
+        rel = np.round(rel, 10) + 0.0
+        self._rel_cache[a.index, b.index] = (a.moves, b.moves, rel)
+        return rel
 
     def _geometry(self, a, b, memo):
         """Receivers (vertices, normals, tangents), occluder data and the
@@ -297,10 +314,16 @@ class Scene:
         memo[a.index, b.index] = out = (receivers, data, centre, radius)
         return out
 
+    @staticmethod
+    def _gap(a, b):
+        """Distance between the objects' bounding spheres (negative: they overlap)."""
+        (ax, ay, az), (bx, by, bz) = a._centre, b._centre
+        return math.sqrt((ax - bx) ** 2 + (ay - by) ** 2 + (az - bz) ** 2) - a.radius - b.radius
+
     def _culled(self, a, b):
         if a is b:
             return False
-        gap = float(np.linalg.norm(a.centre - b.centre)) - a.radius - b.radius
+        gap = self._gap(a, b)
         if self.max_distance is not None and gap >= self.max_distance:
             return True
         if gap <= 0:
@@ -327,10 +350,9 @@ class Scene:
         for a in objs:
             hit = np.full(len(a.vertices), np.inf)
             for b in objs:
-                gap = float(np.linalg.norm(a.centre - b.centre)) - a.radius - b.radius
-                if a is not b and gap > reach:
+                if a is not b and self._gap(a, b) > reach:
                     continue
-                key = self._key(a.index, b.index)
+                key = self._pair_key(a, b, memo)
                 cached = self._hit_cache.get((a.index, b.index)) if cache else None
                 if cached is not None and cached[0] == key:
                     h = cached[1]
@@ -403,7 +425,7 @@ class Scene:
                     continue
                 # a term also depends on the receivers' offsets, which another
                 # object coming close enough to touch can clamp
-                key = (self._key(a.index, b.index), offsets[a.index].tobytes())
+                key = (self._pair_key(a, b, memo), offsets[a.index].tobytes())
                 cached = self._cache.get((a.index, b.index)) if cache else None
                 if cached is not None and cached[0] == key:
                     cells, term_winding = cached[1], cached[2]
