@@ -6,8 +6,8 @@ import numpy as np
 
 from .errors import InvalidMeshError, InvalidOptionError
 from .geometry import (as_vertices_faces, bounding_diagonal, clamp_offsets, closed_triangle_mask,
-                       offset_floor, validate_normals, validate_vertices, vertex_normals,
-                       vertex_tangents)
+                       offset_floor, offset_search_start, validate_normals, validate_vertices,
+                       vertex_normals, vertex_tangents)
 from .kernels import FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP
 from .hierarchy import build_hierarchy, refit
 from .raytrace import (EmbreeOccluder, clamped_offsets, raytraced_accessibility,
@@ -284,6 +284,7 @@ class HierarchicalAO:
         self.offset = _check_offset(offset)
         self.zone = float(zone)
         self.hierarchy = build_hierarchy(self.vertices, self.faces)
+        self._corner_vertices = np.unique(self.faces)
         self._data = None
         self.last_visits = None
 
@@ -316,8 +317,10 @@ class HierarchicalAO:
         # refitted tree: a short segment per vertex, no BVH built per frame
         offset = np.broadcast_to(np.asarray(offset, dtype=np.float64), (len(vertices),))
         if offset.max() > 0:
-            floor = offset_floor(vertices, vertices[self.faces])
-            start = max(float(offset.max()) * 1e-3, floor)
+            # the referenced vertices are the triangles' corners, without
+            # gathering all 3F of them each frame (200 ms on igea)
+            floor = offset_floor(vertices, vertices[self._corner_vertices])
+            start = offset_search_start(offset.max(), floor)
             hit = surface_above(self.hierarchy, self._data, vertices, normals, start,
                                 2.0 * offset)
             offset = clamp_offsets(offset, hit, floor)

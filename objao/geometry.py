@@ -310,6 +310,13 @@ def offset_floor(points, corners):
     return 8 * float(np.finfo(np.float32).eps) * extent
 
 
+def offset_search_start(largest_offset, floor):
+    """Where the search for a surface above a receiver starts: a thousandth of
+    the largest offset above it, so that its own faces are not found, and never
+    closer than ``floor``."""
+    return max(float(largest_offset) * 1e-3, floor)
+
+
 def clamp_offsets(offsets, hit, floor):
     """Offsets no larger than half the distance ``hit`` to the surface above
     (and, there, not below ``floor`` unless asked smaller): a receiver is

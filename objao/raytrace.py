@@ -19,7 +19,7 @@ import numpy as np
 
 from ._numba import jit_serial
 from .errors import BackendUnavailableError
-from .geometry import clamp_offsets, offset_floor
+from .geometry import clamp_offsets, offset_floor, offset_search_start
 from .kernels import FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP, orthonormal_basis
 
 try:  # soft import: the ray mode needs Embree, nothing else does
@@ -314,7 +314,7 @@ def clamped_offsets(triangles, points, normals, offset, start=None, occluder=Non
     # closer than the floor, Embree cannot tell a surface from the receiver's own
     floor = offset_floor(points, triangles)
     if start is None:
-        start = max(float(offsets.max()) * 1e-3, floor)
+        start = offset_search_start(offsets.max(), floor)
     org = occ.local(points + start * normals)
     hit = occ.hit_distance(org, normals.astype(np.float32)).astype(np.float64) + start
     offsets = clamp_offsets(offsets, hit, floor)

@@ -45,7 +45,7 @@ from .api import (DEFAULT_OPENING_EPS, RECEIVER_OFFSET, WINDING_EPS, _check_dist
                   _falloff_mode)
 from .errors import InvalidMeshError, InvalidOptionError
 from .geometry import (as_vertices_faces, bounding_diagonal, clamp_offsets, offset_floor,
-                       validate_vertices, vertex_normals, vertex_tangents)
+                       offset_search_start, validate_vertices, vertex_normals, vertex_tangents)
 from .hierarchy import build_hierarchy, refit
 from .kernels import cell_capacity, cell_directions
 from .solver import VIS_CELLS, hierarchy_occlusion, inside_factor, surface_above, winding_numbers
@@ -344,7 +344,7 @@ class Scene:
             self._floor = offset_floor(np.vstack([o.vertices for o in objs]), corners)
         floor = self._floor
         reach = 2.0 * self.offset
-        start = max(self.offset * 1e-3, floor)
+        start = offset_search_start(self.offset, floor)
         fresh = {}
         out = {}
         for a in objs:
