@@ -110,47 +110,39 @@ def _fill_rays(points, normals, first, count, rays, seed, offsets, org, dirs):
 
 
 @jit_serial(nogil=True)
-def _accumulate_hits(hit_value, count, rays, max_distance, falloff_mode, by_distance, out, first):
+def _accumulate_hits(hit_value, dirs, count, rays, max_distance, falloff_mode, by_distance,
+                     normals, out, bent, first):
+    """Accessibility per receiver from its rays' hits; with a non-empty ``bent``
+    also the bent normal, the mean direction of what each ray leaves open."""
+    want_bent = bent.shape[0] > 0
     for r in range(count):
         occluded = 0.0
-        for k in range(rays):
-            x = hit_value[r * rays + k]
-            if by_distance:
-                if x < max_distance:
-                    q = x / max_distance
-                    occluded += 1.0 - q * q if falloff_mode == 2 else 1.0
-            elif x >= 0:
-                # embreex's occlusion query: 0 for a hit, -1 for a miss
-                occluded += 1.0
-        out[first + r] = 1.0 - occluded / rays
-
-
-@jit_serial(nogil=True)
-def _accumulate_bent(hit_value, dirs, count, rays, max_distance, falloff_mode, by_distance,
-                     normals, bent, first):
-    for r in range(count):
         sx = 0.0
         sy = 0.0
         sz = 0.0
         for k in range(rays):
             x = hit_value[r * rays + k]
-            # the share of this ray that is open (falloff: partly open)
-            open_share = 1.0
+            share = 0.0  # of this ray that is blocked (falloff: partly)
             if by_distance:
                 if x < max_distance:
                     q = x / max_distance
-                    open_share = q * q if falloff_mode == 2 else 0.0
+                    share = 1.0 - q * q if falloff_mode == 2 else 1.0
             elif x >= 0:
-                open_share = 0.0
-            sx += open_share * dirs[r * rays + k, 0]
-            sy += open_share * dirs[r * rays + k, 1]
-            sz += open_share * dirs[r * rays + k, 2]
-        length = math.sqrt(sx * sx + sy * sy + sz * sz)
+                # embreex's occlusion query: 0 for a hit, -1 for a miss
+                share = 1.0
+            occluded += share
+            if want_bent:
+                sx += (1.0 - share) * dirs[r * rays + k, 0]
+                sy += (1.0 - share) * dirs[r * rays + k, 1]
+                sz += (1.0 - share) * dirs[r * rays + k, 2]
         i = first + r
-        if length > 1e-9:
-            bent[i, 0], bent[i, 1], bent[i, 2] = sx / length, sy / length, sz / length
-        else:  # nothing open: the normal itself
-            bent[i, 0], bent[i, 1], bent[i, 2] = normals[i, 0], normals[i, 1], normals[i, 2]
+        out[i] = 1.0 - occluded / rays
+        if want_bent:
+            length = math.sqrt(sx * sx + sy * sy + sz * sz)
+            if length > 1e-9:
+                bent[i, 0], bent[i, 1], bent[i, 2] = sx / length, sy / length, sz / length
+            else:  # nothing open: the normal itself
+                bent[i, 0], bent[i, 1], bent[i, 2] = normals[i, 0], normals[i, 1], normals[i, 2]
 
 
 def hemisphere_directions(normals, rays, seed=0):
@@ -258,6 +250,7 @@ def raytraced_accessibility(triangles, points, normals, *, rays=64, seed=0, offs
     by_distance = falloff_mode == FALLOFF_QUADRATIC
     limit = float(max_distance) if max_distance is not None else math.inf
     per_batch = max(1, _RAYS_PER_BATCH // rays)
+    no_bent = np.zeros((0, 3))
     starts = list(range(0, n, per_batch))
     workers = workers or os.cpu_count() or 1
 
@@ -272,10 +265,8 @@ def raytraced_accessibility(triangles, points, normals, *, rays=64, seed=0, offs
             hits = occ.occluded(org, dirs, max_distance=limit)
         else:
             hits = occ.occluded(org, dirs)
-        _accumulate_hits(hits, count, rays, limit, falloff_mode, by_distance, out, first)
-        if bent is not None:
-            _accumulate_bent(hits, dirs, count, rays, limit, falloff_mode, by_distance, normals,
-                             bent, first)
+        _accumulate_hits(hits, dirs, count, rays, limit, falloff_mode, by_distance, normals,
+                         out, no_bent if bent is None else bent, first)
         return count
 
     if workers == 1 or len(starts) == 1:
