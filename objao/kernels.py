@@ -300,12 +300,10 @@ def cell_directions(rings, sectors, samples=512):
     x = (rho * np.cos(phi)[None, :]).ravel()
     y = (rho * np.sin(phi)[None, :]).ravel()
     z = np.sqrt(np.maximum(1.0 - x * x - y * y, 0.0))
-    ring = np.minimum((x * x + y * y) * rings, rings - 1).astype(np.int64)
-    # the diamond angle of disc_cell, vectorised
-    p = np.where(y >= 0, np.where(x >= 0, y / np.maximum(x + y, 1e-300), 1.0 - x / (y - x)),
-                 np.where(x < 0, 2.0 - y / (-x - y), 3.0 + x / (x - y)))
-    sector = np.minimum((p * (0.25 * sectors)).astype(np.int64), sectors - 1)
-    cell = ring * sectors + sector
+    # classified by the solver's own disc_cell, so that the moments belong to
+    # exactly the cells that deposits fill
+    cell = np.empty(len(x), dtype=np.int64)
+    _disc_cells(x, y, rings, sectors, cell)
     n = rings * sectors
     out = np.stack([np.bincount(cell, weights=c, minlength=n) for c in (x, y, z)], axis=1)
     out /= len(x)
@@ -340,6 +338,12 @@ def disc_cell(x, y, rings, sectors):
     if sector >= sectors:
         sector = sectors - 1
     return ring * sectors + sector
+
+
+@jit_serial
+def _disc_cells(x, y, rings, sectors, out):
+    for i in range(x.shape[0]):
+        out[i] = disc_cell(x[i], y[i], rings, sectors)
 
 
 @jit_serial
