@@ -442,8 +442,9 @@ class Scene:
                 winding += term_winding
             # every object's cover in a cell counts once, up to the cell's share
             saturated = np.minimum(cover, capacity)
+            # both factors lie in [0, 1]
             ao = np.clip(1.0 - saturated.sum(axis=1), 0.0, 1.0) * inside_factor(winding)
-            out = np.clip(ao, 0.0, 1.0).astype(np.float32)
+            out = ao.astype(np.float32)
             result[a] = out
             result[a.name] = out
             if bent_normals:
