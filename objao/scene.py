@@ -75,10 +75,14 @@ def _check_transform(transform):
     return t
 
 
-def _pose_bytes(t):
+def _rounded_pose(t):
     # rounded so that poses equal up to float noise compare equal; + 0.0
     # turns -0.0 into 0.0, whose bytes differ
-    return (np.round(t, 10) + 0.0).tobytes()
+    return np.round(t, 10) + 0.0
+
+
+def _pose_bytes(t):
+    return _rounded_pose(t).tobytes()
 
 
 # the hemisphere cells of every pair term (the solver's default layout)
@@ -286,7 +290,7 @@ class Scene:
             inv[:3, :3] = r.T
             inv[:3, 3] = -(r.T @ t)
             rel = inv if b.transform is None else inv @ b.transform
-        rel = np.round(rel, 10) + 0.0
+        rel = _rounded_pose(rel)
         self._rel_cache[a.index, b.index] = (a.moves, b.moves, rel)
         return rel
 
