@@ -336,6 +336,11 @@ def add_arguments(parser):
                              "the same visibility (cells, inside test, offsets) at every vertex, "
                              "or 12000 random ones on larger meshes (--mesh; default the four "
                              "shared meshes)")
+    parser.add_argument("--cost-floor", action="store_true",
+                        help="what each part of the walk costs: the walk timed with parts "
+                             "switched off (far nodes, exact triangles, point-kernel "
+                             "triangles, cell deposits) at opening_eps 1-8 (--mesh; default "
+                             "elephant and stanford-bunny)")
     parser.add_argument("--hbao", action="store_true",
                         help="screen space against object space and rays on the same pictures "
                              "(640x480): table, CSV (--csv) and a PNG of images and error maps "
@@ -347,6 +352,13 @@ def run_from_args(args):
         meshes = args.mesh if args.mesh != list(DEFAULT_MESHES) else \
             ["fandisk", "rocker-arm", "stanford-bunny", "igea"]
         rows = hierarchy_error_study(meshes)
+        write_rows(rows, args.csv, args.json)
+        print(f"wrote {args.csv}")
+        return 0
+    if args.cost_floor:
+        meshes = args.mesh if args.mesh != list(DEFAULT_MESHES) else \
+            ["elephant", "stanford-bunny"]
+        rows = cost_floor_study(meshes, repeats=max(1, args.repeats))
         write_rows(rows, args.csv, args.json)
         print(f"wrote {args.csv}")
         return 0
@@ -447,6 +459,80 @@ def hierarchy_error_study(meshes, receivers=12000, seed=0, out=sys.stdout):
                   f"{row['mae']:.4f}  p95 {row['p95']:.4f}  max {row['max']:.4f}  bias "
                   f"{row['bias']:+.4f}", file=out)
     return rows
+
+
+# the walk's parts that cost_floor_study switches off, cumulatively from the top
+COST_PARTS = (("whole walk", 0),
+              ("without far-field deposits", "SKIP_DEPOSITS"),
+              ("without far-field node evaluations", "SKIP_NODES"),
+              ("without exact triangles", "SKIP_EXACT_TRIANGLES"),
+              ("exact triangles and traversal only", "SKIP_NODES SKIP_POINT_TRIANGLES"),
+              ("traversal only", "SKIP_NODES SKIP_POINT_TRIANGLES SKIP_EXACT_TRIANGLES"))
+
+
+def cost_floor_study(meshes, eps_values=(1.0, 2.0, 4.0, 8.0), repeats=3, out=sys.stdout):
+    """What the parts of the walk cost, and so the least a walk can cost.
+
+    For each mesh and ``opening_eps`` the walk (visibility ``"cells"``) is timed
+    whole and with parts switched off: far-field node evaluations, exact
+    triangles, point-kernel triangles, cell deposits. "Traversal only" keeps
+    the opening decisions and nothing else: no walk that makes those
+    decisions per receiver can be cheaper. The whole ``HierarchicalAO.solve``
+    (refit, normals, offsets, inside test and walk) is timed beside it.
+    Medians of ``repeats`` after a first call; 2 us per vertex is the
+    hierarchy issue's target.
+    """
+    from . import solver as _solver
+    from .api import HierarchicalAO
+    from .geometry import vertex_tangents
+    from .raytrace import clamped_offsets
+
+    rows = []
+    for name in meshes:
+        label, mesh, _ = _load_case(name, None, "bench-cache")
+        v, f = as_vertices_faces(mesh)
+        n = vertex_normals(v, f)
+        offset = clamped_offsets(v[f], v, n, RECEIVER_OFFSET * bounding_diagonal(v))
+        points = v + offset[:, None] * n
+        tangents = vertex_tangents(v, f, n)
+        for eps in eps_values:
+            solver = HierarchicalAO(v, f, opening_eps=eps)
+            solver.solve(normals=n)
+            solve_s = _median_time(lambda: solver.solve(normals=n), repeats)
+            h, d = solver.hierarchy, solver._data
+            for part, names in COST_PARTS:
+                mask = 0
+                for flag in (names.split() if names else ()):
+                    mask |= getattr(_solver, flag)
+
+                def walk(mask=mask):
+                    return _solver.hierarchy_occlusion(h, d, points, n, opening_eps=eps,
+                                                       tangents=tangents, _skip=mask)
+
+                _, visits = walk()
+                seconds = _median_time(walk, repeats)
+                row = {"mesh": label, "vertices": len(v), "opening_eps": eps, "part": part,
+                       "skip_mask": mask, "seconds": seconds,
+                       "us_per_vertex": seconds / len(v) * 1e6,
+                       "visits_per_receiver": float(visits.mean()), "solve_s": solve_s}
+                rows.append(row)
+                if out is not None:
+                    print(f"{label:>20} eps {eps:>4g}  {part:<36} {seconds * 1e3:8.1f} ms "
+                          f"{row['us_per_vertex']:6.1f} us/vertex", file=out, flush=True)
+            if out is not None:
+                print(f"{label:>20} eps {eps:>4g}  {'whole solve (refit, offsets, inside)':<36} "
+                      f"{solve_s * 1e3:8.1f} ms {solve_s / len(v) * 1e6:6.1f} us/vertex",
+                      file=out, flush=True)
+    return rows
+
+
+def _median_time(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
 
 
 def hbao_scenes():

@@ -29,6 +29,13 @@ __all__ = ["exact_occlusion_sum", "hierarchy_occlusion", "winding_numbers", "ben
 VIS_SUM = 0
 VIS_CELLS = 1
 
+# parts of the walk that a cost measurement (``objao bench --cost-floor``) can
+# switch off, to see what each costs; the solver always runs with none skipped
+SKIP_NODES = 1             # far-field node evaluations (and their deposits)
+SKIP_EXACT_TRIANGLES = 2   # exact clipped triangles near the receiver
+SKIP_POINT_TRIANGLES = 4   # triangles of opened clusters taken by the point kernel
+SKIP_DEPOSITS = 8          # far-field cell deposits (the cover then goes nowhere)
+
 
 @jit_serial
 def _frame(normals, tangents, r):
@@ -245,7 +252,7 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                       tri, tri_area, tri_normal, tri_centre, tri_radius2, node_weight, tri_weight,
                       points, normals, tangents, opening_eps, zone, max_distance, falloff_mode,
                       visibility, rings, sectors, capacity, two_sided, stack_size, out, visits,
-                      directions, bent, cells_out):
+                      directions, bent, cells_out, skip):
     ncells = rings * sectors
     n_split = 2 * _MAX_SPLIT * _MAX_SPLIT * 2
     for r in prange(points.shape[0]):
@@ -283,7 +290,7 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                 continue
             threshold = opening_eps * max(area[node], rad * rad)
             far = _blend(d2, threshold, zone) if d2 > rad * rad else 0.0
-            if far > 0.0:
+            if far > 0.0 and (skip & SKIP_NODES) == 0:
                 d = math.sqrt(d2)
                 ux, uy, uz = vx / d, vy / d, vz / d
                 cos_r = ux * nx + uy * ny + uz * nz
@@ -297,7 +304,7 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                              * w * far * node_weight[node]
                              * falloff_weight(d, max_distance, falloff_mode))
                     total += value
-                    if visibility == 1 and value > 0.0:
+                    if visibility == 1 and value > 0.0 and (skip & SKIP_DEPOSITS) == 0:
                         deposit_direction(cov, value, ux, uy, uz, rad / d, tx, ty, tz,
                                           bx, by, bz, rings, sectors)
             near = w * (1.0 - far)
@@ -323,16 +330,16 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                 t2 = tri_radius2[i]
                 tfar = _blend(e2, opening_eps * max(a, t2), zone) if e2 > t2 else 0.0
                 tw = near * tri_weight[i]
-                if tfar > 0.0:
+                if tfar > 0.0 and (skip & SKIP_POINT_TRIANGLES) == 0:
                     e = math.sqrt(e2)
                     value = (disc_form_factor(wx, wy, wz, a, tri_normal[i, 0], tri_normal[i, 1],
                                               tri_normal[i, 2], nx, ny, nz, two_sided)
                              * tw * tfar * falloff_weight(e, max_distance, falloff_mode))
                     total += value
-                    if visibility == 1 and value > 0.0:
+                    if visibility == 1 and value > 0.0 and (skip & SKIP_DEPOSITS) == 0:
                         deposit_direction(cov, value, wx / e, wy / e, wz / e, math.sqrt(t2) / e,
                                           tx, ty, tz, bx, by, bz, rings, sectors)
-                if tfar < 1.0:
+                if tfar < 1.0 and (skip & SKIP_EXACT_TRIANGLES) == 0:
                     total += _exact_triangle(tri, i, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by,
                                              bz, local, poly, max_distance, falloff_mode,
                                              tw * (1.0 - tfar), visibility, cov, rings, sectors,
@@ -349,7 +356,7 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
 def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zone=0.1,
                         max_distance=0.0, falloff_mode=0, visibility=VIS_CELLS, rings=4,
                         sectors=12, node_weight=None, tri_weight=None, two_sided=False,
-                        tangents=None, bent=None, cells_out=None):
+                        tangents=None, bent=None, cells_out=None, _skip=0):
     """Occlusion at each receiver by a walk of the hierarchy.
 
     A node is used whole when ``d^2 >= opening_eps * max(A, R^2)`` (``d``: receiver
@@ -362,7 +369,8 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
     ``bent``: as for :func:`exact_occlusion_sum`. ``cells_out``: an optional
     ``(R, rings * sectors)`` array filled with each receiver's unsaturated cell
     coverage (``VIS_CELLS``), so that covers from several walks can be added
-    before they saturate.
+    before they saturate. ``_skip``: a mask of ``SKIP_*`` parts left out, for
+    cost measurements only (the result is then not AO).
 
     Returns
     -------
@@ -392,7 +400,7 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
                       int(rings), int(sectors), cell_capacity(rings, sectors), bool(two_sided),
                       stack_size, out, visits,
                       *_bent_arguments(bent, n, visibility, rings, sectors),
-                      _cells_argument(cells_out, n, visibility, rings, sectors))
+                      _cells_argument(cells_out, n, visibility, rings, sectors), int(_skip))
     return out, visits
 
 

@@ -23,3 +23,37 @@ def test_bench_rows_and_csv(tmp_path):
         back = list(csv.DictReader(fh))
     assert [r["method"] for r in back] == [r["method"] for r in rows]
     assert float(back[0]["mae"]) == rows[0]["mae"]
+
+
+def test_cost_floor_parts_switch_off():
+    """The cost study's masks really leave parts out, and leave the walk's
+    decisions alone: the same visits, less occlusion, none when all are off."""
+    from objao.bench import cost_floor_study
+    from objao.hierarchy import build_hierarchy, refit
+    from objao.solver import (SKIP_DEPOSITS, SKIP_EXACT_TRIANGLES, SKIP_NODES,
+                              SKIP_POINT_TRIANGLES, VIS_SUM, hierarchy_occlusion)
+    mesh = objao.load_mesh(os.path.join(DATA, "knight.off"))
+    v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    n = objao.geometry.vertex_normals(v, f)
+    h = build_hierarchy(v, f)
+    d = refit(h, v)
+    points = v + 1e-3 * n
+    full, visits = hierarchy_occlusion(h, d, points, n, opening_eps=4.0)
+    everything = SKIP_NODES | SKIP_EXACT_TRIANGLES | SKIP_POINT_TRIANGLES
+    none, visits_none = hierarchy_occlusion(h, d, points, n, opening_eps=4.0, _skip=everything)
+    assert np.array_equal(visits, visits_none)
+    assert np.all(none == 0.0) and full.max() > 0.1
+    # without exact triangles the sum loses exactly the exact part: the rest adds up
+    plain, _ = hierarchy_occlusion(h, d, points, n, opening_eps=4.0, visibility=VIS_SUM)
+    parts = [hierarchy_occlusion(h, d, points, n, opening_eps=4.0, visibility=VIS_SUM,
+                                 _skip=everything & ~keep)[0]
+             for keep in (SKIP_NODES, SKIP_EXACT_TRIANGLES, SKIP_POINT_TRIANGLES)]
+    np.testing.assert_allclose(sum(parts), plain, rtol=1e-12, atol=1e-12)
+    # deposits off: cells get nothing from far nodes, so less cover, never more
+    fewer, _ = hierarchy_occlusion(h, d, points, n, opening_eps=4.0, _skip=SKIP_DEPOSITS)
+    assert np.all(fewer <= full + 1e-12) and fewer.mean() < full.mean()
+    rows = cost_floor_study([os.path.join(DATA, "knight.off")], eps_values=(2.0,), repeats=1,
+                            out=None)
+    assert [r["part"] for r in rows][0] == "whole walk" and len(rows) == 6
+    assert all(r["seconds"] > 0 and r["visits_per_receiver"] == rows[0]["visits_per_receiver"]
+               for r in rows)
