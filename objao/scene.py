@@ -226,7 +226,11 @@ class Scene:
         return obj
 
     def update(self, obj, *, transform=None, vertices=None):
-        """Move a rigid object (``transform``) or reshape a deforming one (``vertices``)."""
+        """Move a rigid object (``transform``) or reshape a deforming one (``vertices``).
+
+        Giving an object the pose or positions it already has changes nothing,
+        so a deforming object that holds still for some frames reuses its terms.
+        """
         obj = self._object(obj)
         if (transform is None) == (vertices is None):
             raise InvalidOptionError("update takes exactly one of transform= or vertices=")
@@ -234,7 +238,10 @@ class Scene:
             if obj.motion != "rigid":
                 raise InvalidOptionError(
                     f"{obj.name} is {obj.motion}: only rigid objects take a transform")
-            obj.transform = _check_transform(transform)
+            transform = _check_transform(transform)
+            if obj.transform is not None and np.array_equal(transform, obj.transform):
+                return  # the same pose again: nothing to refit, every term stays valid
+            obj.transform = transform
             obj._place()
         else:
             if obj.motion != "deforming":
@@ -245,6 +252,10 @@ class Scene:
                 raise InvalidMeshError(
                     f"frame has {len(v)} vertices but {obj.name} has {len(obj.rest)}: a frame "
                     "must keep the topology")
+            if np.array_equal(v, obj.vertices):
+                # a frame where the object holds still costs nothing: its terms
+                # stay valid (O(V) to check, against a refit and walks)
+                return
             obj.version += 1
             obj._place(v)
 

@@ -299,3 +299,28 @@ def test_objects_on_one_plane_cached_equals_full_bit_for_bit():
         for o in scene.objects:
             np.testing.assert_array_equal(cached[o], full[o])
         scene.solve()
+
+
+def test_objects_that_hold_still_cost_nothing(mixed_scene):
+    """A deforming object given the positions it already has, and a rigid one
+    given its own pose again, keep every term: nothing is computed, and the
+    frame equals a full recompute."""
+    scene, s, r, d, rest = mixed_scene
+    scene.update(r, transform=translation(0.6, 0, 0.32))
+    bend = rest * [1.0, 1.0, 0.95]
+    scene.update(d, vertices=bend)
+    first = scene.solve()
+    scene.update(r, transform=translation(0.6, 0, 0.32))
+    scene.update(d, vertices=bend.copy())
+    again = scene.solve()
+    assert scene.stats["computed"] == 0 and scene.stats["reused"] >= 3
+    full = scene.solve(cache=False)
+    for o in (s, r, d):
+        np.testing.assert_array_equal(again[o], first[o])
+        np.testing.assert_array_equal(again[o], full[o])
+    # the smallest change is still seen
+    nudged = bend.copy()
+    nudged[0, 2] += 1e-9
+    scene.update(d, vertices=nudged)
+    scene.solve()
+    assert scene.stats["self_computed"] == 1
