@@ -287,12 +287,16 @@ class HierarchicalAO:
         self._corner_vertices = np.unique(self.faces)
         self._data = None
         self.last_visits = None
+        self._last = None   # (vertices, normals given, settings, result) of the last solve
 
     def solve(self, vertices=None, normals=None, bent_normals=False):
         """AO for positions ``vertices`` (default: the rest positions).
 
         With ``bent_normals=True`` (visibility ``"cells"`` only) the unit bent
         normals come too, as for :func:`ambient_occlusion`.
+
+        The same positions (and normals) as the last call give its result again
+        without a walk: a held pose in an animation costs an O(V) comparison.
 
         Returns
         -------
@@ -305,10 +309,20 @@ class HierarchicalAO:
             vertices = validate_vertices(vertices)
             if len(vertices) != len(self.vertices):
                 raise _frame_size_error(len(vertices), len(self.vertices))
+        if normals is not None:
+            normals = validate_normals(normals, len(vertices))
+        last = self._last
+        settings = (self.opening_eps, self.visibility, self.max_distance, self.falloff_mode,
+                    self.offset, self.zone, bent_normals)
+        if (last is not None and last[2] == settings and np.array_equal(last[0], vertices)
+                and ((normals is None and last[1] is None)
+                     or (normals is not None and last[1] is not None
+                         and np.array_equal(last[1], normals)))):
+            # the frame of the last call again (a held pose): its result, not a walk
+            return tuple(a.copy() for a in last[3]) if bent_normals else last[3].copy()
+        given_normals = None if normals is None else normals.copy()
         if normals is None:
             normals = vertex_normals(vertices, self.faces)
-        else:
-            normals = validate_normals(normals, len(vertices))
         offset = self.offset
         if offset is None:
             offset = RECEIVER_OFFSET * bounding_diagonal(vertices)
@@ -352,9 +366,11 @@ class HierarchicalAO:
         else:
             ao = 1.0 - walk(VIS_SUM)
         ao = np.clip(ao, 0.0, 1.0).astype(np.float32)
-        if not bent_normals:
-            return ao
-        return ao, solver_bent_normals(bent, normals, tangents).astype(np.float32)
+        result = ao if not bent_normals else (
+            ao, solver_bent_normals(bent, normals, tangents).astype(np.float32))
+        self._last = (np.array(vertices, copy=True), given_normals, settings,
+                      tuple(a.copy() for a in result) if bent_normals else result.copy())
+        return result
 
 
 def _frame_size_error(got, expected):

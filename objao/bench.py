@@ -497,8 +497,12 @@ def cost_floor_study(meshes, eps_values=(1.0, 2.0, 4.0, 8.0), repeats=3, out=sys
         tangents = vertex_tangents(v, f, n)
         for eps in eps_values:
             solver = HierarchicalAO(v, f, opening_eps=eps)
-            solver.solve(normals=n)
-            solve_s = _median_time(lambda: solver.solve(normals=n), repeats)
+            def solve():
+                solver._last = None  # a real solve each time, not the held-pose shortcut
+                solver.solve(normals=n)
+
+            solve()
+            solve_s = _median_time(solve, repeats)
             h, d = solver.hierarchy, solver._data
             for part, names in COST_PARTS:
                 mask = 0

@@ -214,6 +214,38 @@ def test_frames_refit_without_rebuild(knight):
         solver.solve(v[:-1])
 
 
+
+def test_held_pose_gives_the_last_result_again(knight):
+    """The same frame twice: the second call returns the first's result (a
+    copy, so the caller may change it), and anything that could change the
+    answer (positions, normals, settings, bent normals) makes a real walk."""
+    v, f = knight
+    solver = objao.HierarchicalAO(v, f)
+    first = solver.solve(v)
+    data = solver._data
+    again = solver.solve(v.copy())
+    assert solver._data is data  # no refit
+    np.testing.assert_array_equal(again, first)
+    again[:] = 0.0
+    np.testing.assert_array_equal(solver.solve(v), first)
+    fresh = objao.HierarchicalAO(v, f).solve(v)
+    np.testing.assert_array_equal(first, fresh)
+    moved = v.copy()
+    moved[0, 0] += 1e-3
+    assert not np.array_equal(solver.solve(moved), first)
+    solver.solve(v)
+    solver.opening_eps = 1.0
+    coarse = solver.solve(v)
+    np.testing.assert_array_equal(coarse, objao.HierarchicalAO(v, f, opening_eps=1.0).solve(v))
+    assert not np.array_equal(coarse, first)
+    tilted = objao.geometry.vertex_normals(v, f) * [1.0, 1.0, -1.0]
+    assert not np.array_equal(solver.solve(v, normals=tilted), coarse)
+    ao, bent = solver.solve(v, bent_normals=True)
+    np.testing.assert_array_equal(ao, coarse)
+    ao2, bent2 = solver.solve(v, bent_normals=True)
+    np.testing.assert_array_equal(bent2, bent)
+
+
 def test_bundled_scene_with_touching_objects():
     # objects resting on an open ground plane, boxes stacked face to face: the
     # inside test must ignore the open plane, and close wide polygons (the
