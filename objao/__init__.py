@@ -12,6 +12,7 @@ from .io import (bundled_file, load_frames, load_mesh, read_ao, read_bent_normal
                  read_pc2, read_usd_animation, save_ao, save_frames_ao, write_mdd, write_pc2,
                  write_usd_animation)
 from .scene import Scene
+from .batch import bake_files, solve_frames
 from .skinning import skin
 
 __version__ = "0.2.0"
@@ -20,7 +21,7 @@ __all__ = [
     "ambient_occlusion", "HierarchicalAO", "METHODS", "DEFAULT_METHOD", "DEFAULT_OPENING_EPS", "vertex_normals",
     "load_mesh", "save_ao", "read_ao", "read_bent_normals", "bundled_file", "skin", "Scene",
     "load_frames", "save_frames_ao", "read_pc2", "write_pc2", "read_mdd", "write_mdd",
-    "write_usd_animation", "read_usd_animation",
+    "write_usd_animation", "read_usd_animation", "solve_frames", "bake_files",
     "ObjaoError", "InvalidMeshError", "InvalidOptionError", "MeshFileError",
     "BackendUnavailableError", "__version__",
 ]

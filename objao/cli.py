@@ -1,4 +1,4 @@
-"""Command line: ``objao bake | demo | bench``.
+"""Command line: ``objao bake | demo | animate | batch | bench``.
 
 Errors end the program with one readable line on stderr and exit status 2,
 never a traceback; outputs are written atomically, so a failed run leaves no
@@ -181,23 +181,30 @@ def _cmd_animate(args):
         raise _CliError("--every and --limit must be positive")
     mesh = load_mesh(args.mesh)
     frames, count = _frames_for(mesh, args.frames, args.every, args.limit)
-    t0 = time.perf_counter()
-    solver = HierarchicalAO(mesh.vertices, mesh.faces, opening_eps=args.eps)
-    build = time.perf_counter() - t0
     from tqdm import tqdm
 
-    out, times, positions, bent = [], [], [], []
-    for frame in tqdm(frames, total=count, desc="frames", unit="frame", leave=False,
-                      disable=None if not args.quiet else True):
-        t0 = time.perf_counter()
-        result = solver.solve(frame, bent_normals=args.bent_normals)
-        times.append(time.perf_counter() - t0)
-        if args.bent_normals:
-            result, b = result
-            bent.append(b)
-        out.append(result)
-        if ext != ".npz":
-            positions.append(np.asarray(frame, dtype=np.float32))
+    bar = tqdm(total=count, desc="frames", unit="frame", leave=False,
+               disable=None if not args.quiet else True)
+    with bar:
+        if args.workers or args.scheduler:
+            out, bent, positions, times, build = _animate_on_cluster(mesh, frames, args,
+                                                                     bar.update)
+        else:
+            t0 = time.perf_counter()
+            solver = HierarchicalAO(mesh.vertices, mesh.faces, opening_eps=args.eps)
+            build = time.perf_counter() - t0
+            out, times, positions, bent = [], [], [], []
+            for frame in frames:
+                t0 = time.perf_counter()
+                result = solver.solve(frame, bent_normals=args.bent_normals)
+                times.append(time.perf_counter() - t0)
+                if args.bent_normals:
+                    result, b = result
+                    bent.append(b)
+                out.append(result)
+                if ext != ".npz":
+                    positions.append(np.asarray(frame, dtype=np.float32))
+                bar.update(1)
     index = np.arange(count) * args.every
     if ext == ".npz":
         save_frames_ao(args.output, np.stack(out), index,
@@ -207,12 +214,98 @@ def _cmd_animate(args):
                             fps=args.fps, frame_index=index,
                             bent_normals=np.stack(bent) if bent else None)
     if not args.quiet:
+        if args.workers or args.scheduler:
+            first, rest = times
+            where = (f"on {args.workers} local workers" if args.workers
+                     else f"on {args.scheduler}")
+            print(f"{count} frames of {len(mesh.vertices)} vertices -> {args.output}, {where}; "
+                  f"{len(build)} tasks, build {np.median(build):.2f} s each; first frames of "
+                  f"tasks median {np.median(first) * 1e3:.0f} ms (loading kernels included); "
+                  f"then median {np.median(rest) * 1e3:.1f} ms, min {np.min(rest) * 1e3:.1f} ms, "
+                  f"max {np.max(rest) * 1e3:.1f} ms per frame (refit + walk, where it ran)")
+            return 0
         rest = times[1:] or times
         print(f"{count} frames of {len(mesh.vertices)} vertices -> {args.output}; build "
               f"{build:.2f} s once; first frame {times[0] * 1e3:.0f} ms (numba compilation "
               f"included); then median {np.median(rest) * 1e3:.1f} ms, min "
               f"{np.min(rest) * 1e3:.1f} ms, max {np.max(rest) * 1e3:.1f} ms per frame "
               "(refit + walk)")
+    return 0
+
+
+def _start_local_cluster(workers):
+    """A Dask cluster of ``workers`` processes on this machine, and its client."""
+    import logging
+
+    try:
+        import distributed
+    except ImportError:
+        raise _CliError("--workers and --scheduler need dask.distributed: "
+                        "pip install 'objao[dask]'") from None
+    cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                       dashboard_address=":0", silence_logs=logging.ERROR)
+    return cluster, distributed.Client(cluster)
+
+
+def _animate_on_cluster(mesh, frames, args, update):
+    """The frames in chunks on Dask workers: a local cluster or a scheduler's."""
+    import numpy as np
+
+    from .batch import solve_frames
+
+    arr = np.stack([np.asarray(f, dtype=np.float64) for f in frames])
+    cluster = None
+    if args.workers:
+        cluster, client = _start_local_cluster(args.workers)
+        # the workers share this machine's cores
+        threads = max(1, (os.cpu_count() or 1) // args.workers)
+    else:
+        client, threads = args.scheduler, None
+    try:
+        result = solve_frames(mesh.vertices, mesh.faces, arr, client=client,
+                              bent_normals=args.bent_normals, threads_per_task=threads,
+                              progress=update, opening_eps=args.eps)
+    finally:
+        if cluster is not None:
+            client.close()
+            cluster.close()
+    secs = result.frame_seconds
+    rest = secs[~result.first_frames]
+    times = (secs[result.first_frames], rest if len(rest) else secs)
+    bent = list(result.bent_normals) if args.bent_normals else []
+    return list(result.ao), bent, arr.astype(np.float32), times, result.build_seconds
+
+
+def _cmd_batch(args):
+    from tqdm import tqdm
+
+    from .batch import bake_files
+
+    options = dict(method=args.method, rays=args.rays, seed=args.seed,
+                   max_distance=args.max_distance, falloff=args.falloff, opening_eps=args.eps,
+                   visibility=args.visibility)
+    if args.normals != "angle":
+        raise _CliError("batch uses angle-weighted normals; --normals area is for bake")
+    cluster, client, threads = None, args.scheduler, None
+    if args.workers:
+        cluster, client = _start_local_cluster(args.workers)
+        threads = max(1, (os.cpu_count() or 1) // args.workers)
+    t0 = time.perf_counter()
+    try:
+        with tqdm(total=len(args.inputs), desc="files", unit="file", leave=False,
+                  disable=None if not args.quiet else True) as bar:
+            records = bake_files(args.inputs, args.output_dir, format=args.format,
+                                 client=client, bent_normals=args.bent_normals,
+                                 threads_per_task=threads, progress=bar.update, **options)
+    finally:
+        if cluster is not None:
+            client.close()
+            cluster.close()
+    if not args.quiet:
+        for r in records:
+            print(f"{r['input']}: {r['vertices']} vertices, {r['seconds']:.2f} s, mean AO "
+                  f"{r['mean_ao']:.3f} -> {r['output']}")
+        print(f"{len(records)} files in {time.perf_counter() - t0:.1f} s")
     return 0
 
 
@@ -263,8 +356,35 @@ def build_parser():
                          help="hierarchy accuracy knob opening_eps")
     animate.add_argument("--every", type=int, default=1, help="take every N-th frame")
     animate.add_argument("--limit", type=int, default=None, help="at most this many frames")
+    where = animate.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=_positive_int, default=None,
+                       help="solve the frames in chunks on a Dask cluster of this many worker "
+                            "processes started on this machine (needs objao[dask])")
+    where.add_argument("--scheduler", default=None,
+                       help="solve the frames in chunks on the Dask cluster at this scheduler "
+                            "address, e.g. tcp://10.0.0.5:8786 (needs objao[dask])")
     animate.add_argument("-q", "--quiet", action="store_true", help="no progress or summary")
     animate.set_defaults(run=_cmd_animate)
+
+    batch = sub.add_parser("batch", help="bake many mesh files into a folder, here or on a "
+                                         "Dask cluster")
+    batch.add_argument("inputs", nargs="+", help="mesh files")
+    batch.add_argument("-o", "--output-dir", required=True,
+                       help="folder for NAME_ao.FORMAT per input NAME.ext")
+    batch.add_argument("--format", choices=AO_FORMATS, default=".ply",
+                       help="output format (default .ply)")
+    _add_ao_options(batch)
+    batch.add_argument("--bent-normals", action="store_true",
+                       help="also write bent normals (.ply and .glb)")
+    where = batch.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=_positive_int, default=None,
+                       help="one task per file on a Dask cluster of this many local worker "
+                            "processes (needs objao[dask])")
+    where.add_argument("--scheduler", default=None,
+                       help="one task per file on the Dask cluster at this scheduler address; "
+                            "the workers must see the same paths")
+    batch.add_argument("-q", "--quiet", action="store_true", help="no progress or summary")
+    batch.set_defaults(run=_cmd_batch)
 
     from .bench import add_arguments
 

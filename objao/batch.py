@@ -1,0 +1,311 @@
+"""Many frames, or many files, in one call: here, or spread over a Dask cluster.
+
+Once a mesh's hierarchy is built, the frames of an animation with fixed faces
+are independent of each other, and so are the files of a batch. The two
+functions here cut such work into tasks and run them in this process, or,
+given a ``dask.distributed`` client, on its workers (``pip install
+'objao[dask]'``). The results do not depend on where they were computed: the
+kernels write each receiver's result into its own slot, so a frame solved on a
+worker equals, bit for bit, the frame solved here.
+
+* :func:`solve_frames`: per-frame AO of a deforming mesh. Frames are cut into
+  contiguous chunks; each task builds the hierarchy once and refits it for
+  each frame of its chunk, as :class:`objao.HierarchicalAO` does in a loop.
+* :func:`bake_files`: AO of many mesh files, each written next to the others
+  in an output folder (the paths must be reachable from the workers: a shared
+  file system, or a cluster on this machine).
+"""
+import math
+import os
+import time
+
+import numpy as np
+
+from .api import (DEFAULT_OPENING_EPS, HierarchicalAO, _check_distance, _check_offset,
+                  _check_positive_int, _check_visibility, _falloff_mode, ambient_occlusion)
+from .errors import BackendUnavailableError, InvalidMeshError, InvalidOptionError
+from .geometry import as_vertices_faces
+from .io import AO_FORMATS, load_mesh, save_ao
+
+__all__ = ["solve_frames", "bake_files", "FramesResult"]
+
+_SOLVER_OPTIONS = ("opening_eps", "visibility", "max_distance", "falloff", "offset")
+
+
+class FramesResult:
+    """What :func:`solve_frames` returns.
+
+    Attributes
+    ----------
+    ao : (F, V) float32
+    bent_normals : (F, V, 3) float32 or None
+        Only when asked for.
+    frame_seconds : (F,) float64
+        Refit and walk of each frame, measured where it ran.
+    build_seconds : list of float
+        Hierarchy builds, one per task.
+    first_frames : (F,) bool
+        Frames that were the first of their task; their time includes what the
+        task paid once (numba loading its compiled kernels, in a new worker).
+    """
+
+    def __init__(self, ao, bent_normals, frame_seconds, build_seconds, first_frames):
+        self.ao = ao
+        self.bent_normals = bent_normals
+        self.frame_seconds = frame_seconds
+        self.build_seconds = build_seconds
+        self.first_frames = first_frames
+
+    def __repr__(self):
+        return (f"FramesResult({self.ao.shape[0]} frames of {self.ao.shape[1]} vertices, "
+                f"{len(self.build_seconds)} tasks)")
+
+
+def _check_solver_options(options):
+    unknown = sorted(set(options) - set(_SOLVER_OPTIONS))
+    if unknown:
+        raise InvalidOptionError(f"unknown option(s) {', '.join(unknown)}: solve_frames takes "
+                                 f"{', '.join(_SOLVER_OPTIONS)}")
+    # checked here, before any work is sent out
+    _check_distance("opening_eps", options.get("opening_eps", DEFAULT_OPENING_EPS),
+                    allow_none=False)
+    _check_visibility(options.get("visibility", "cells"))
+    _falloff_mode(options.get("falloff", "step"),
+                  _check_distance("max_distance", options.get("max_distance")))
+    _check_offset(options.get("offset"))
+
+
+def _as_frames(frames, vertex_count):
+    """An (F, V, 3) float64 array from an array or a sequence of frames, checked."""
+    try:
+        arr = np.asarray(frames if isinstance(frames, np.ndarray) else list(frames),
+                         dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InvalidMeshError("frames must be an (F, V, 3) array of numbers, or a sequence of "
+                               "(V, 3) arrays") from None
+    if arr.ndim != 3 or arr.shape[2] != 3:
+        raise InvalidMeshError(f"frames must have shape (F, V, 3), got {arr.shape}")
+    if arr.shape[1] != vertex_count:
+        raise InvalidMeshError(f"frame has {arr.shape[1]} vertices but the mesh has "
+                               f"{vertex_count}: a frame must keep the topology")
+    bad = ~np.isfinite(arr).all(axis=(1, 2))
+    if bad.any():
+        raise InvalidMeshError(f"frames hold NaN or inf coordinates (first in frame "
+                               f"{int(np.argmax(bad))})")
+    return arr
+
+
+def _chunks(count, chunk_frames):
+    return [(s, min(s + chunk_frames, count)) for s in range(0, count, chunk_frames)]
+
+
+def _solve_chunk(vertices, faces, frames, options, bent_normals, threads):
+    """One task: build once, then refit and walk for each frame of the chunk."""
+    if threads:
+        import numba
+        numba.set_num_threads(min(int(threads), numba.config.NUMBA_NUM_THREADS))
+    t0 = time.perf_counter()
+    solver = HierarchicalAO(vertices, faces, **options)
+    build = time.perf_counter() - t0
+    ao = np.empty((len(frames), len(vertices)), dtype=np.float32)
+    bent = np.empty((len(frames), len(vertices), 3), dtype=np.float32) if bent_normals else None
+    seconds = np.empty(len(frames))
+    for k, frame in enumerate(frames):
+        t0 = time.perf_counter()
+        result = solver.solve(frame, bent_normals=bent_normals)
+        seconds[k] = time.perf_counter() - t0
+        if bent_normals:
+            ao[k], bent[k] = result
+        else:
+            ao[k] = result
+    return ao, bent, seconds, build
+
+
+def _client_for(client):
+    """A dask.distributed Client from a Client or a scheduler address."""
+    try:
+        import distributed
+    except ImportError:
+        raise BackendUnavailableError(
+            "running on a Dask cluster needs dask.distributed: pip install 'objao[dask]'") \
+            from None
+    if isinstance(client, str):
+        return distributed.Client(client), True
+    if not isinstance(client, distributed.Client):
+        raise InvalidOptionError(f"client must be a dask.distributed.Client or a scheduler "
+                                 f"address, got {type(client).__name__}")
+    return client, False
+
+
+def _run_tasks(client, fn, task_args, sizes, progress, shared=()):
+    """Results of ``fn(*shared, *args)`` for each entry of ``task_args``, in order,
+    here (``client`` None) or on the cluster; ``progress(size)`` as each ends."""
+    results = [None] * len(task_args)
+    if client is None:
+        for k, args in enumerate(task_args):
+            results[k] = fn(*shared, *args)
+            if progress is not None:
+                progress(sizes[k])
+        return results
+    import distributed
+
+    client, owned = _client_for(client)
+    try:
+        # the mesh goes to every worker once, not with every task
+        shared_futures = client.scatter(list(shared), broadcast=True) if shared else []
+        futures = [client.submit(fn, *shared_futures, *args, pure=False) for args in task_args]
+        index = {f.key: k for k, f in enumerate(futures)}
+        for future in distributed.as_completed(futures):
+            k = index[future.key]
+            results[k] = future.result()  # a worker's exception is raised here, as it was
+            if progress is not None:
+                progress(sizes[k])
+    finally:
+        if owned:
+            client.close()
+    return results
+
+
+def solve_frames(vertices, faces, frames, *, client=None, chunk_frames=None, bent_normals=False,
+                 threads_per_task=None, progress=None, **options):
+    """Per-frame AO of a mesh whose vertices move and whose faces stay.
+
+    Parameters
+    ----------
+    vertices : (V, 3) array_like
+        Rest positions, from which the hierarchy is built.
+    faces : (F_t, 3) array_like of int
+    frames : (F, V, 3) array_like, or a sequence of (V, 3) arrays
+        Positions per frame, in the order of ``vertices``.
+    client : dask.distributed.Client or str, optional
+        Run the chunks on this cluster (a Client, or a scheduler address to
+        connect to and close afterwards). Default: here, one chunk after another.
+    chunk_frames : int, optional
+        Frames per task. Default: all frames in one task here; on a cluster,
+        about four tasks per worker thread, so that faster workers take more.
+        Each task builds the hierarchy once (bunny: 0.15 s).
+    bent_normals : bool
+        Also return per-frame bent normals.
+    threads_per_task : int, optional
+        numba threads each task may use (``numba.set_num_threads``); set it
+        when several workers share a machine's cores. Default: numba's own.
+    progress : callable, optional
+        Called with a number of frames as each task ends.
+    **options
+        ``opening_eps``, ``visibility``, ``max_distance``, ``falloff`` and
+        ``offset``, as for :class:`objao.HierarchicalAO`.
+
+    Returns
+    -------
+    FramesResult
+        ``.ao`` (F, V) float32 in frame order; ``.bent_normals`` when asked;
+        per-frame timings measured where each frame ran.
+    """
+    vertices, faces = as_vertices_faces(vertices, faces)
+    _check_solver_options(options)
+    if not isinstance(bent_normals, (bool, np.bool_)):
+        raise InvalidOptionError(f"bent_normals must be True or False, got {bent_normals!r}")
+    if threads_per_task is not None:
+        threads_per_task = _check_positive_int("threads_per_task", threads_per_task)
+    arr = _as_frames(frames, len(vertices))
+    count = len(arr)
+    if chunk_frames is None:
+        if client is None:
+            chunk_frames = max(count, 1)
+        else:
+            c, owned = _client_for(client)
+            try:
+                workers = max(1, sum(c.nthreads().values()))
+            finally:
+                if owned:
+                    c.close()
+            chunk_frames = max(1, math.ceil(count / (4 * workers)))
+    chunk_frames = _check_positive_int("chunk_frames", chunk_frames)
+    spans = _chunks(count, chunk_frames)
+    task_args = [(arr[s:e], options, bool(bent_normals), threads_per_task) for s, e in spans]
+    results = _run_tasks(client, _solve_chunk, task_args, [e - s for s, e in spans], progress,
+                         shared=(vertices, faces))
+    v = len(vertices)
+    ao = np.empty((count, v), dtype=np.float32)
+    bent = np.empty((count, v, 3), dtype=np.float32) if bent_normals else None
+    seconds = np.empty(count)
+    first = np.zeros(count, dtype=bool)
+    builds = []
+    for (s, e), (chunk_ao, chunk_bent, chunk_s, build) in zip(spans, results):
+        ao[s:e] = chunk_ao
+        if bent_normals:
+            bent[s:e] = chunk_bent
+        seconds[s:e] = chunk_s
+        first[s] = True
+        builds.append(build)
+    return FramesResult(ao, bent, seconds, builds, first)
+
+
+def _bake_one(path, output, options, bent_normals, threads):
+    if threads:
+        import numba
+        numba.set_num_threads(min(int(threads), numba.config.NUMBA_NUM_THREADS))
+    mesh = load_mesh(path)
+    t0 = time.perf_counter()
+    result = ambient_occlusion(mesh, bent_normals=bent_normals, **options)
+    seconds = time.perf_counter() - t0
+    ao, bent = result if bent_normals else (result, None)
+    save_ao(output, mesh, ao, bent_normals=bent)
+    return {"input": path, "output": output, "vertices": int(len(mesh.vertices)),
+            "seconds": seconds, "mean_ao": float(ao.mean())}
+
+
+def bake_files(paths, output_dir, *, format=".ply", suffix="_ao", client=None,
+               bent_normals=False, threads_per_task=None, progress=None, **options):
+    """AO of many mesh files, each written to ``output_dir``.
+
+    Parameters
+    ----------
+    paths : sequence of str
+        Mesh files (any format :func:`objao.load_mesh` reads).
+    output_dir : str
+        Folder for the results, made if missing: ``NAME{suffix}{format}`` for
+        each input ``NAME.ext``. Two inputs may not map to one output.
+    format : {".ply", ".glb", ".npy"}
+        As for :func:`objao.save_ao`.
+    client : dask.distributed.Client or str, optional
+        Run one task per file on this cluster; the workers must see the same
+        paths. Default: here, one file after another.
+    bent_normals : bool
+        Also write bent normals (PLY and glTF only).
+    threads_per_task, progress
+        As for :func:`solve_frames` (progress counts files).
+    **options
+        Passed to :func:`objao.ambient_occlusion` (``method``, ``opening_eps``,
+        ``rays``, ``max_distance``...).
+
+    Returns
+    -------
+    list of dict
+        Per file, in input order: ``input``, ``output``, ``vertices``,
+        ``seconds`` (the AO computation, measured where it ran), ``mean_ao``.
+    """
+    paths = [os.fspath(p) for p in paths]
+    fmt = format.lower() if format.startswith(".") else "." + format.lower()
+    if fmt not in AO_FORMATS:
+        raise InvalidOptionError(f"format must be one of {', '.join(AO_FORMATS)}, got {format!r}")
+    if bent_normals and fmt == ".npy":
+        raise InvalidOptionError("bent normals need a .ply or .glb output (.npy holds the AO "
+                                 "alone)")
+    if threads_per_task is not None:
+        threads_per_task = _check_positive_int("threads_per_task", threads_per_task)
+    missing = [p for p in paths if not os.path.isfile(p)]
+    if missing:
+        raise FileNotFoundError(f"no such mesh file: {missing[0]}"
+                                + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""))
+    os.makedirs(output_dir, exist_ok=True)
+    outputs = [os.path.join(output_dir, os.path.splitext(os.path.basename(p))[0] + suffix + fmt)
+               for p in paths]
+    seen = {}
+    for p, o in zip(paths, outputs):
+        if o in seen:
+            raise InvalidOptionError(f"{seen[o]} and {p} would both be written to {o}")
+        seen[o] = p
+    task_args = [(p, o, options, bool(bent_normals), threads_per_task)
+                 for p, o in zip(paths, outputs)]
+    return _run_tasks(client, _bake_one, task_args, [1] * len(paths), progress)
