@@ -99,11 +99,33 @@ def _chunks(count, chunk_frames):
     return [(s, min(s + chunk_frames, count)) for s in range(0, count, chunk_frames)]
 
 
+class _numba_threads:
+    """numba's thread count for one task, given back afterwards (a worker's
+    thread runs many tasks, and the next may not ask for a limit)."""
+
+    def __init__(self, threads):
+        self.threads = threads
+
+    def __enter__(self):
+        if self.threads:
+            import numba
+            self.before = numba.get_num_threads()
+            numba.set_num_threads(min(int(self.threads), numba.config.NUMBA_NUM_THREADS))
+
+    def __exit__(self, *exc):
+        if self.threads:
+            import numba
+            numba.set_num_threads(self.before)
+        return False
+
+
 def _solve_chunk(vertices, faces, frames, options, bent_normals, threads):
     """One task: build once, then refit and walk for each frame of the chunk."""
-    if threads:
-        import numba
-        numba.set_num_threads(min(int(threads), numba.config.NUMBA_NUM_THREADS))
+    with _numba_threads(threads):
+        return _solve_chunk_here(vertices, faces, frames, options, bent_normals)
+
+
+def _solve_chunk_here(vertices, faces, frames, options, bent_normals):
     t0 = time.perf_counter()
     solver = HierarchicalAO(vertices, faces, **options)
     build = time.perf_counter() - t0
@@ -242,12 +264,10 @@ def solve_frames(vertices, faces, frames, *, client=None, chunk_frames=None, ben
 
 
 def _bake_one(path, output, options, bent_normals, threads):
-    if threads:
-        import numba
-        numba.set_num_threads(min(int(threads), numba.config.NUMBA_NUM_THREADS))
     mesh = load_mesh(path)
     t0 = time.perf_counter()
-    result = ambient_occlusion(mesh, bent_normals=bent_normals, **options)
+    with _numba_threads(threads):
+        result = ambient_occlusion(mesh, bent_normals=bent_normals, **options)
     seconds = time.perf_counter() - t0
     ao, bent = result if bent_normals else (result, None)
     save_ao(output, mesh, ao, bent_normals=bent)

@@ -151,3 +151,12 @@ def test_animate_and_batch_cli_on_local_workers(tmp_path, capsys, clip):
     with pytest.raises(SystemExit):  # one place to run, not two
         main(["animate", knight, str(tmp_path / "k.pc2"), "-o", str(tmp_path / "x.npz"),
               "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"])
+
+
+def test_a_tasks_thread_limit_is_given_back(clip):
+    import numba
+
+    v, f, frames = clip
+    before = numba.get_num_threads()
+    solve_frames(v, f, frames[:2], threads_per_task=1)
+    assert numba.get_num_threads() == before
