@@ -5,6 +5,7 @@ never a traceback; outputs are written atomically, so a failed run leaves no
 half-written file.
 """
 import argparse
+import contextlib
 import importlib.util
 import os
 import sys
@@ -233,8 +234,23 @@ def _cmd_animate(args):
     return 0
 
 
-def _start_local_cluster(workers):
-    """A Dask cluster of ``workers`` processes on this machine, and its client."""
+def _add_cluster_options(parser, what):
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=_positive_int, default=None,
+                       help=f"{what}, on a Dask cluster of this many worker processes started "
+                            "on this machine (needs objao[dask])")
+    where.add_argument("--scheduler", default=None,
+                       help=f"{what}, on the Dask cluster at this scheduler address, e.g. "
+                            "tcp://10.0.0.5:8786 (needs objao[dask])")
+
+
+@contextlib.contextmanager
+def _cluster(args):
+    """(client, numba threads per task) for ``--workers`` (a local cluster, closed
+    afterwards) or ``--scheduler`` (an address the batch functions connect to)."""
+    if not args.workers:
+        yield args.scheduler, None
+        return
     import logging
 
     try:
@@ -242,9 +258,16 @@ def _start_local_cluster(workers):
     except ImportError:
         raise _CliError("--workers and --scheduler need dask.distributed: "
                         "pip install 'objao[dask]'") from None
-    cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                       dashboard_address=":0", silence_logs=logging.ERROR)
-    return cluster, distributed.Client(cluster)
+    cluster = distributed.LocalCluster(n_workers=args.workers, threads_per_worker=1,
+                                       processes=True, dashboard_address=":0",
+                                       silence_logs=logging.ERROR)
+    client = distributed.Client(cluster)
+    try:
+        # the workers share this machine's cores
+        yield client, max(1, (os.cpu_count() or 1) // args.workers)
+    finally:
+        client.close()
+        cluster.close()
 
 
 def _animate_on_cluster(mesh, frames, args, update):
@@ -254,21 +277,10 @@ def _animate_on_cluster(mesh, frames, args, update):
     from .batch import solve_frames
 
     arr = np.stack([np.asarray(f, dtype=np.float64) for f in frames])
-    cluster = None
-    if args.workers:
-        cluster, client = _start_local_cluster(args.workers)
-        # the workers share this machine's cores
-        threads = max(1, (os.cpu_count() or 1) // args.workers)
-    else:
-        client, threads = args.scheduler, None
-    try:
+    with _cluster(args) as (client, threads):
         result = solve_frames(mesh.vertices, mesh.faces, arr, client=client,
                               bent_normals=args.bent_normals, threads_per_task=threads,
                               progress=update, opening_eps=args.eps)
-    finally:
-        if cluster is not None:
-            client.close()
-            cluster.close()
     secs = result.frame_seconds
     rest = secs[~result.first_frames]
     times = (secs[result.first_frames], rest if len(rest) else secs)
@@ -286,21 +298,13 @@ def _cmd_batch(args):
                    visibility=args.visibility)
     if args.normals != "angle":
         raise _CliError("batch uses angle-weighted normals; --normals area is for bake")
-    cluster, client, threads = None, args.scheduler, None
-    if args.workers:
-        cluster, client = _start_local_cluster(args.workers)
-        threads = max(1, (os.cpu_count() or 1) // args.workers)
     t0 = time.perf_counter()
-    try:
-        with tqdm(total=len(args.inputs), desc="files", unit="file", leave=False,
-                  disable=None if not args.quiet else True) as bar:
-            records = bake_files(args.inputs, args.output_dir, format=args.format,
-                                 client=client, bent_normals=args.bent_normals,
-                                 threads_per_task=threads, progress=bar.update, **options)
-    finally:
-        if cluster is not None:
-            client.close()
-            cluster.close()
+    with _cluster(args) as (client, threads), \
+            tqdm(total=len(args.inputs), desc="files", unit="file", leave=False,
+                 disable=None if not args.quiet else True) as bar:
+        records = bake_files(args.inputs, args.output_dir, format=args.format, client=client,
+                             bent_normals=args.bent_normals, threads_per_task=threads,
+                             progress=bar.update, **options)
     if not args.quiet:
         for r in records:
             print(f"{r['input']}: {r['vertices']} vertices, {r['seconds']:.2f} s, mean AO "
@@ -356,13 +360,7 @@ def build_parser():
                          help="hierarchy accuracy knob opening_eps")
     animate.add_argument("--every", type=int, default=1, help="take every N-th frame")
     animate.add_argument("--limit", type=int, default=None, help="at most this many frames")
-    where = animate.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=_positive_int, default=None,
-                       help="solve the frames in chunks on a Dask cluster of this many worker "
-                            "processes started on this machine (needs objao[dask])")
-    where.add_argument("--scheduler", default=None,
-                       help="solve the frames in chunks on the Dask cluster at this scheduler "
-                            "address, e.g. tcp://10.0.0.5:8786 (needs objao[dask])")
+    _add_cluster_options(animate, "solve the frames in chunks")
     animate.add_argument("-q", "--quiet", action="store_true", help="no progress or summary")
     animate.set_defaults(run=_cmd_animate)
 
@@ -376,13 +374,7 @@ def build_parser():
     _add_ao_options(batch)
     batch.add_argument("--bent-normals", action="store_true",
                        help="also write bent normals (.ply and .glb)")
-    where = batch.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=_positive_int, default=None,
-                       help="one task per file on a Dask cluster of this many local worker "
-                            "processes (needs objao[dask])")
-    where.add_argument("--scheduler", default=None,
-                       help="one task per file on the Dask cluster at this scheduler address; "
-                            "the workers must see the same paths")
+    _add_cluster_options(batch, "one task per file (the workers must see the same paths)")
     batch.add_argument("-q", "--quiet", action="store_true", help="no progress or summary")
     batch.set_defaults(run=_cmd_batch)
 
