@@ -87,7 +87,7 @@ def _check_offset(offset):
 def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, rays=64,
                       seed=0, max_distance=None, falloff="step", offset=None,
                       opening_eps=DEFAULT_OPENING_EPS, visibility=None,
-                      workers=None, progress=None, bent_normals=False):
+                      workers=None, progress=None, bent_normals=False, cull_hidden=False):
     """Per-vertex ambient occlusion (accessibility) of a triangle mesh.
 
     Parameters
@@ -143,6 +143,12 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
         of the open directions (the normal itself where nothing is open).
         From the hemisphere cells (``visibility="cells"``) or from the rays
         that escape (``"raytrace"``); off by default, and then it costs nothing.
+    cull_hidden : bool
+        ``"hierarchy"`` with ``"cells"`` only: far-field nodes that lie behind
+        an already full cell add no cover, so that their spread does not leak
+        into the cells beside it. Opt-in: on stacked occluders more accurate
+        and about 8 % faster (README), while the default matches ``"exact"``
+        more closely on single meshes.
 
     Returns
     -------
@@ -178,6 +184,7 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
         visibility = "sum" if method == "exact" and not bent_normals else "cells"
     _check_visibility(visibility)
     bent_normals = _check_bent(bent_normals, method, visibility)
+    cull_hidden = _check_cull(cull_hidden, method, visibility)
     bent = np.empty((len(vertices), 3)) if bent_normals else None
     opening_eps = _check_distance("opening_eps", opening_eps, allow_none=False)
     # checked for every method: a bad value is a mistake whichever method runs
@@ -230,7 +237,7 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
     else:
         solver = HierarchicalAO(vertices, faces, opening_eps=opening_eps,
                                 visibility=visibility, max_distance=max_distance,
-                                falloff=falloff, offset=offset)
+                                falloff=falloff, offset=offset, cull_hidden=cull_hidden)
         result = solver.solve(normals=normals, bent_normals=bent_normals)
         if progress is not None:
             progress(len(vertices))
@@ -253,6 +260,17 @@ def _check_bent(bent_normals, method, visibility):
     return bool(bent_normals)
 
 
+def _check_cull(cull_hidden, method, visibility):
+    if not isinstance(cull_hidden, (bool, np.bool_)):
+        raise InvalidOptionError(f"cull_hidden must be True or False, got {cull_hidden!r}")
+    if cull_hidden and (method != "hierarchy" or visibility != "cells"):
+        raise InvalidOptionError(
+            f"cull_hidden works on the hierarchy's far field in hemisphere cells: use "
+            f"method='hierarchy' with visibility='cells', not method={method!r}, "
+            f"visibility={visibility!r}")
+    return bool(cull_hidden)
+
+
 class HierarchicalAO:
     """AO of one mesh topology, solved again for each new set of positions.
 
@@ -264,7 +282,7 @@ class HierarchicalAO:
     vertices : (V, 3) array_like
         Rest positions (they also serve as the first frame).
     faces : (F, 3) array_like of int
-    opening_eps, visibility, max_distance, falloff, offset
+    opening_eps, visibility, max_distance, falloff, offset, cull_hidden
         As for :func:`ambient_occlusion`.
 
     Examples
@@ -275,9 +293,10 @@ class HierarchicalAO:
     """
 
     def __init__(self, vertices, faces, *, opening_eps=DEFAULT_OPENING_EPS, visibility="cells",
-                 max_distance=None, falloff="step", offset=None, zone=0.1):
+                 max_distance=None, falloff="step", offset=None, zone=0.1, cull_hidden=False):
         self.vertices, self.faces = as_vertices_faces(vertices, faces)
         self.visibility = _check_visibility(visibility)
+        self.cull_hidden = _check_cull(cull_hidden, "hierarchy", self.visibility)
         self.opening_eps = _check_distance("opening_eps", opening_eps, allow_none=False)
         self.max_distance = _check_distance("max_distance", max_distance)
         self.falloff_mode = _falloff_mode(falloff, self.max_distance)
@@ -313,7 +332,7 @@ class HierarchicalAO:
             normals = validate_normals(normals, len(vertices))
         last = self._last
         settings = (self.opening_eps, self.visibility, self.max_distance, self.falloff_mode,
-                    self.offset, self.zone, bent_normals)
+                    self.offset, self.zone, self.cull_hidden, bent_normals)
         if (last is not None and last[2] == settings and np.array_equal(last[0], vertices)
                 and ((normals is None and last[1] is None)
                      or (normals is not None and last[1] is not None
@@ -351,7 +370,8 @@ class HierarchicalAO:
                                               falloff_mode=self.falloff_mode, visibility=vis,
                                               node_weight=node_weight, tri_weight=tri_weight,
                                               tangents=tangents,
-                                              bent=bent if vis == VIS_CELLS else None)
+                                              bent=bent if vis == VIS_CELLS else None,
+                                              cull_hidden=self.cull_hidden and vis == VIS_CELLS)
             self.last_visits = visits
             return occ
 

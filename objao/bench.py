@@ -7,8 +7,9 @@ calls, the compile time (first minus median), and MAE, 95th percentile and
 bias of the error against a reference AO array.
 
 Methods are written ``NAME[:N]``: ``raytrace:64`` (N rays), ``hierarchy:8``
-(N = opening_eps, saturating cells), ``hierarchy-sum:8`` and
-``hierarchy-bunnell:8`` (other visibility treatments), ``exact`` and
+(N = opening_eps, saturating cells), ``hierarchy-cull:8`` (cells with
+``cull_hidden=True``), ``hierarchy-sum:8`` and ``hierarchy-bunnell:8`` (other
+visibility treatments), ``exact`` and
 ``exact-cells``; ``embree-plain:16`` is the baseline that objao's ray mode is
 compared with, a plain embreex call with numpy-made random cosine-weighted
 rays, one thread. Every time covers the whole call, hierarchy build included.
@@ -104,7 +105,8 @@ def plain_embree_ao(vertices, faces, normals, rays, seed=0):
 
 STUDY_METHODS = ("raytrace:4", "raytrace:16", "raytrace:64", "raytrace:256",
                  "hierarchy:2", "hierarchy:4", "hierarchy:8", "hierarchy:16",
-                 "hierarchy-sum:4", "hierarchy-sum:8", "hierarchy-bunnell:8")
+                 "hierarchy-sum:4", "hierarchy-sum:8", "hierarchy-bunnell:8",
+                 "hierarchy-cull:4", "hierarchy-cull:8")
 STUDY_MESHES = ("fandisk", "rocker-arm", "stanford-bunny", "assembly-60", "nested-shells",
                 "stacked-plates", "box-of-balls")
 
@@ -122,11 +124,12 @@ def _run_method(spec, mesh, vertices, faces, normals):
         return ambient_occlusion(mesh, method="raytrace", rays=int(arg or 64), normals=normals)
     if name.startswith("hierarchy"):
         from .api import HierarchicalAO
-        vis = {"hierarchy": "cells", "hierarchy-sum": "sum",
-               "hierarchy-bunnell": "bunnell"}[name]
+        vis = {"hierarchy": "cells", "hierarchy-sum": "sum", "hierarchy-bunnell": "bunnell",
+               "hierarchy-cull": "cells"}[name]
         # what ambient_occlusion does, split so that the walk's visits can be counted
         t0 = time.perf_counter()
-        solver = HierarchicalAO(vertices, faces, opening_eps=arg or 8.0, visibility=vis)
+        solver = HierarchicalAO(vertices, faces, opening_eps=arg or 8.0, visibility=vis,
+                                cull_hidden=name == "hierarchy-cull")
         t1 = time.perf_counter()
         ao = solver.solve(normals=normals)
         t2 = time.perf_counter()
@@ -276,6 +279,7 @@ def plot_study(rows, path):
               "hierarchy": ("s-", "objao hierarchy, cells"),
               "hierarchy-sum": ("^--", "hierarchy, plain sum"),
               "hierarchy-bunnell": ("x", "hierarchy, Bunnell 2 passes"),
+              "hierarchy-cull": ("s:", "hierarchy, cells, hidden culled"),
               "exact": ("D", "exact sum"), "exact-cells": ("P", "exact, cells"),
               "embree-plain": ("v", "plain embreex loop")}
     for ax, mesh in zip(axes.ravel(), meshes):

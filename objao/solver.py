@@ -17,7 +17,7 @@ import numpy as np
 
 from ._numba import jit_parallel, jit_serial, prange
 from .kernels import (_MAX_SPLIT, cell_capacity, cell_directions, open_moment,
-                      deposit_direction, deposit_polygon,
+                      deposit_direction, deposit_polygon, disc_cell,
                       disc_form_factor, falloff_weight, orthonormal_basis, sh_projected_area,
                       triangle_form_factor, triangle_solid_angle)
 
@@ -235,6 +235,23 @@ def bent_normals(moments, normals, tangents=None):
     return world / length[:, None]
 
 
+# a far-field element narrower than this (angular radius, in units of the
+# Nusselt disc) whose centre cell is already full is hidden behind what filled it
+HIDDEN_RADIUS = 0.4
+
+
+@jit_serial
+def _hidden(cov, capacity, dx, dy, dz, spread, tx, ty, tz, bx, by, bz, rings, sectors):
+    """Whether a far-field element in unit direction d lies behind a full cell.
+
+    Its spread deposit would otherwise leak cover into the neighbouring cells,
+    which an occluder hidden behind a full cell cannot darken."""
+    if spread >= HIDDEN_RADIUS:
+        return False
+    c = disc_cell(dx * tx + dy * ty + dz * tz, dx * bx + dy * by + dz * bz, rings, sectors)
+    return cov[c] >= capacity[c]
+
+
 @jit_serial
 def _blend(d2, threshold, zone):
     """Weight of the far-field (coarse) evaluation: 0 open, 1 coarse, smooth between."""
@@ -252,7 +269,7 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                       tri, tri_area, tri_normal, tri_centre, tri_radius2, node_weight, tri_weight,
                       points, normals, tangents, opening_eps, zone, max_distance, falloff_mode,
                       visibility, rings, sectors, capacity, two_sided, stack_size, out, visits,
-                      directions, bent, cells_out, skip):
+                      directions, bent, cells_out, skip, cull_hidden):
     ncells = rings * sectors
     n_split = 2 * _MAX_SPLIT * _MAX_SPLIT * 2
     for r in prange(points.shape[0]):
@@ -304,7 +321,10 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                              * w * far * node_weight[node]
                              * falloff_weight(d, max_distance, falloff_mode))
                     total += value
-                    if visibility == 1 and value > 0.0 and (skip & SKIP_DEPOSITS) == 0:
+                    if (visibility == 1 and value > 0.0 and (skip & SKIP_DEPOSITS) == 0
+                            and not (cull_hidden and _hidden(cov, capacity, ux, uy, uz, rad / d,
+                                                             tx, ty, tz, bx, by, bz, rings,
+                                                             sectors))):
                         deposit_direction(cov, value, ux, uy, uz, rad / d, tx, ty, tz,
                                           bx, by, bz, rings, sectors)
             near = w * (1.0 - far)
@@ -336,8 +356,12 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                                               tri_normal[i, 2], nx, ny, nz, two_sided)
                              * tw * tfar * falloff_weight(e, max_distance, falloff_mode))
                     total += value
-                    if visibility == 1 and value > 0.0 and (skip & SKIP_DEPOSITS) == 0:
-                        deposit_direction(cov, value, wx / e, wy / e, wz / e, math.sqrt(t2) / e,
+                    spread = math.sqrt(t2) / e
+                    if (visibility == 1 and value > 0.0 and (skip & SKIP_DEPOSITS) == 0
+                            and not (cull_hidden and _hidden(cov, capacity, wx / e, wy / e,
+                                                             wz / e, spread, tx, ty, tz, bx, by,
+                                                             bz, rings, sectors))):
+                        deposit_direction(cov, value, wx / e, wy / e, wz / e, spread,
                                           tx, ty, tz, bx, by, bz, rings, sectors)
                 if tfar < 1.0 and (skip & SKIP_EXACT_TRIANGLES) == 0:
                     total += _exact_triangle(tri, i, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by,
@@ -356,7 +380,8 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
 def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zone=0.1,
                         max_distance=0.0, falloff_mode=0, visibility=VIS_CELLS, rings=4,
                         sectors=12, node_weight=None, tri_weight=None, two_sided=False,
-                        tangents=None, bent=None, cells_out=None, _skip=0):
+                        tangents=None, bent=None, cells_out=None, cull_hidden=False,
+                        _skip=0):
     """Occlusion at each receiver by a walk of the hierarchy.
 
     A node is used whole when ``d^2 >= opening_eps * max(A, R^2)`` (``d``: receiver
@@ -369,8 +394,11 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
     ``bent``: as for :func:`exact_occlusion_sum`. ``cells_out``: an optional
     ``(R, rings * sectors)`` array filled with each receiver's unsaturated cell
     coverage (``VIS_CELLS``), so that covers from several walks can be added
-    before they saturate. ``_skip``: a mask of ``SKIP_*`` parts left out, for
-    cost measurements only (the result is then not AO).
+    before they saturate. ``cull_hidden`` (``VIS_CELLS``): far-field nodes and
+    point-kernel triangles narrower than ``HIDDEN_RADIUS`` whose centre cell is
+    already full deposit nothing (exact triangles always do, so at the most
+    accurate knob the result is unchanged). ``_skip``: a mask of ``SKIP_*``
+    parts left out, for cost measurements only (the result is then not AO).
 
     Returns
     -------
@@ -400,7 +428,8 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
                       int(rings), int(sectors), cell_capacity(rings, sectors), bool(two_sided),
                       stack_size, out, visits,
                       *_bent_arguments(bent, n, visibility, rings, sectors),
-                      _cells_argument(cells_out, n, visibility, rings, sectors), int(_skip))
+                      _cells_argument(cells_out, n, visibility, rings, sectors), int(_skip),
+                      bool(cull_hidden))
     return out, visits
 
 

@@ -131,9 +131,13 @@ def test_most_accurate_knob_equals_exact(knight, vis):
     np.testing.assert_allclose(hier, exact, atol=1e-9)  # in fact: to rounding
 
 
-def test_api_at_most_accurate_knob_equals_exact(knight):
+@pytest.mark.parametrize("cull_hidden", [False, True])
+def test_api_at_most_accurate_knob_equals_exact(knight, cull_hidden):
+    # hidden-node culling touches far-field deposits only: with every triangle
+    # exact there are none, and the result is exact's either way
     v, f = knight
-    a = objao.ambient_occlusion(v, f, method="hierarchy", opening_eps=1e12)
+    a = objao.ambient_occlusion(v, f, method="hierarchy", opening_eps=1e12,
+                                cull_hidden=cull_hidden)
     b = objao.ambient_occlusion(v, f, method="exact", visibility="cells")
     np.testing.assert_allclose(a, b, atol=1e-4)
 
@@ -199,6 +203,21 @@ def test_stacked_assembly_within_002_and_sum_much_worse():
     plain = np.abs(objao.ambient_occlusion(v, f, visibility="sum") - ref).mean()
     assert default <= 0.02
     assert plain >= 3 * default
+    # hidden far-field nodes culled: their spread no longer leaks beside the
+    # full cells (measured on assembly-60 against 2048 rays: 0.0107 -> 0.0077;
+    # both compared here with the same reference, so its noise cancels)
+    culled = np.abs(objao.ambient_occlusion(v, f, cull_hidden=True) - ref).mean()
+    assert culled < default
+
+
+def test_cull_hidden_options():
+    v, f = assembly(parts=3, seed=1)
+    with pytest.raises(objao.InvalidOptionError, match="cull_hidden works"):
+        objao.ambient_occlusion(v, f, method="raytrace", cull_hidden=True)
+    with pytest.raises(objao.InvalidOptionError, match="cull_hidden works"):
+        objao.HierarchicalAO(v, f, visibility="sum", cull_hidden=True)
+    with pytest.raises(objao.InvalidOptionError, match="True or False"):
+        objao.ambient_occlusion(v, f, cull_hidden="yes")
 
 
 def test_frames_refit_without_rebuild(knight):

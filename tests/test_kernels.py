@@ -159,3 +159,24 @@ def test_falloff_weights():
     assert falloff_weight(1.0, 1.0, FALLOFF_STEP) == 0.0
     assert falloff_weight(0.5, 1.0, FALLOFF_QUADRATIC) == pytest.approx(0.75)
     assert falloff_weight(2.0, 1.0, FALLOFF_QUADRATIC) == 0.0
+
+
+def test_hidden_means_a_narrow_element_in_front_of_a_full_cell():
+    # the culling test of the walk, against the cell layout worked out by hand:
+    # with 4 rings x 12 sectors, the direction (sin 20 deg, 0, cos 20 deg) in the
+    # receiver's frame lands on the disc at rho^2 = sin^2 20 = 0.117 (ring 0)
+    # and azimuth 0 (sector 0), so in cell 0
+    from objao.kernels import cell_capacity
+    from objao.solver import HIDDEN_RADIUS, _hidden
+    capacity = np.asarray(cell_capacity(4, 12))
+    cov = np.zeros(48)
+    frame = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)  # tangent x, bitangent y, normal z
+    d = (math.sin(math.radians(20)), 0.0, math.cos(math.radians(20)))
+    assert not _hidden(cov, capacity, *d, 0.1, *frame, 4, 12)
+    cov[0] = capacity[0]  # full, exactly
+    assert _hidden(cov, capacity, *d, 0.1, *frame, 4, 12)
+    assert not _hidden(cov, capacity, *d, HIDDEN_RADIUS, *frame, 4, 12)  # too wide to hide
+    cov[0] = 0.999 * capacity[0]
+    assert not _hidden(cov, capacity, *d, 0.1, *frame, 4, 12)
+    cov[1] = capacity[1]  # a neighbour full does not hide it
+    assert not _hidden(cov, capacity, *d, 0.1, *frame, 4, 12)
