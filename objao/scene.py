@@ -41,8 +41,8 @@ import math
 
 import numpy as np
 
-from .api import (DEFAULT_OPENING_EPS, RECEIVER_OFFSET, WINDING_EPS, _check_distance,
-                  _falloff_mode)
+from .api import (DEFAULT_OPENING_EPS, RECEIVER_OFFSET, WINDING_EPS, _check_cull,
+                  _check_distance, _falloff_mode)
 from .errors import InvalidMeshError, InvalidOptionError
 from .geometry import (as_vertices_faces, bounding_diagonal, clamp_offsets, offset_floor,
                        offset_search_start, validate_vertices, vertex_normals, vertex_tangents)
@@ -168,6 +168,10 @@ class Scene:
     offset : float, optional
         Receiver offset along the normals (default: 1e-4 of the diagonal of
         the whole scene's bounding box at the first solve).
+    cull_hidden : bool
+        As for :func:`objao.ambient_occlusion`, within each pair term: a far
+        node of one object behind a cell that the same object already filled
+        adds no cover (covers of different objects are added afterwards).
 
     Examples
     --------
@@ -181,8 +185,9 @@ class Scene:
     """
 
     def __init__(self, *, opening_eps=DEFAULT_OPENING_EPS, max_distance=None, falloff="step",
-                 cull_factor=1e-3, offset=None):
+                 cull_factor=1e-3, offset=None, cull_hidden=False):
         self.opening_eps = _check_distance("opening_eps", opening_eps, allow_none=False)
+        self.cull_hidden = _check_cull(cull_hidden, "hierarchy", "cells")
         self.max_distance = _check_distance("max_distance", max_distance)
         self.falloff_mode = _falloff_mode(falloff, self.max_distance)
         self.cull_factor = float(cull_factor)
@@ -396,7 +401,7 @@ class Scene:
         hierarchy_occlusion(b.hierarchy, data, points, na, opening_eps=self.opening_eps,
                             max_distance=limit, falloff_mode=self.falloff_mode,
                             visibility=VIS_CELLS, tangents=ta, cells_out=cells,
-                            rings=_RINGS, sectors=_SECTORS)
+                            rings=_RINGS, sectors=_SECTORS, cull_hidden=self.cull_hidden)
         winding = winding_numbers(b.hierarchy, data, points, opening_eps=WINDING_EPS)
         return cells, winding
 

@@ -324,3 +324,25 @@ def test_objects_that_hold_still_cost_nothing(mixed_scene):
     scene.update(d, vertices=nudged)
     scene.solve()
     assert scene.stats["self_computed"] == 1
+
+
+def test_scene_with_hidden_culling_caches_exactly_and_matches_one_mesh():
+    """cull_hidden in a scene: a single object equals the API with the same
+    option, and cached frames still equal full recomputes bit for bit."""
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.5)
+    one = objao.Scene(cull_hidden=True)
+    o = one.add(ball)
+    np.testing.assert_allclose(one.solve()[o], objao.ambient_occlusion(ball, cull_hidden=True),
+                               atol=1e-6)
+    scene = objao.Scene(cull_hidden=True)
+    floor = trimesh.creation.box(extents=[3, 3, 0.1])
+    s = scene.add(floor.vertices - [0, 0, 0.05], floor.faces)
+    r = scene.add(ball, motion="rigid", transform=translation(0.2, 0, 0.52))
+    scene.solve()
+    scene.update(r, transform=translation(0.3, 0.1, 0.52))
+    cached = scene.solve()
+    full = scene.solve(cache=False)
+    for x in (s, r):
+        np.testing.assert_array_equal(cached[x], full[x])
+    with pytest.raises(InvalidOptionError, match="True or False"):
+        objao.Scene(cull_hidden=1)
