@@ -1,11 +1,15 @@
 """Validation of user input and the per-element data that every method needs.
 
-Nothing here imports numba or the rest of objao: these are plain numpy
-functions that take ``(V, 3)`` vertices and ``(F, 3)`` faces and return arrays.
+Nothing here imports the rest of objao: these are numpy functions that take
+``(V, 3)`` vertices and ``(F, 3)`` faces and return arrays, plus one compiled
+loop (the angle-weighted normal sum, which every animation frame needs).
 Vertex order is never changed.
 """
+import math
+
 import numpy as np
 
+from ._numba import jit_serial
 from .errors import InvalidMeshError
 
 __all__ = [
@@ -151,16 +155,35 @@ def face_normals_areas(vertices, faces):
     return normals, 0.5 * double_area
 
 
-def _corner_angles(vertices, faces):
-    tri = vertices[faces]
-    angles = np.zeros(faces.shape, dtype=np.float64)
-    for k in range(3):
-        u = tri[:, (k + 1) % 3] - tri[:, k]
-        w = tri[:, (k + 2) % 3] - tri[:, k]
-        # atan2 of |u x w| and u.w is accurate for needle triangles, unlike arccos
-        angles[:, k] = np.arctan2(np.linalg.norm(np.cross(u, w), axis=1),
-                                  np.einsum("ij,ij->i", u, w))
-    return angles
+@jit_serial
+def _angle_weighted_sum(vertices, faces, out):
+    """Add each face's unit normal times its corner angle to its three vertices
+    (faces in order, corners in order); degenerate faces add nothing."""
+    for f in range(faces.shape[0]):
+        i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+        ax, ay, az = vertices[i0, 0], vertices[i0, 1], vertices[i0, 2]
+        ux, uy, uz = vertices[i1, 0] - ax, vertices[i1, 1] - ay, vertices[i1, 2] - az
+        wx, wy, wz = vertices[i2, 0] - ax, vertices[i2, 1] - ay, vertices[i2, 2] - az
+        cx, cy, cz = uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
+        double_area = math.sqrt(cx * cx + cy * cy + cz * cz)
+        if double_area <= 0.0:
+            continue
+        nx, ny, nz = cx / double_area, cy / double_area, cz / double_area
+        for k in range(3):
+            p = faces[f, k]
+            q = faces[f, (k + 1) % 3]
+            r = faces[f, (k + 2) % 3]
+            px, py, pz = vertices[q, 0] - vertices[p, 0], vertices[q, 1] - vertices[p, 1], \
+                vertices[q, 2] - vertices[p, 2]
+            qx, qy, qz = vertices[r, 0] - vertices[p, 0], vertices[r, 1] - vertices[p, 1], \
+                vertices[r, 2] - vertices[p, 2]
+            sx, sy, sz = py * qz - pz * qy, pz * qx - px * qz, px * qy - py * qx
+            # atan2 of |u x w| and u.w is accurate for needle triangles, unlike arccos
+            angle = math.atan2(math.sqrt(sx * sx + sy * sy + sz * sz),
+                               px * qx + py * qy + pz * qz)
+            out[p, 0] += nx * angle
+            out[p, 1] += ny * angle
+            out[p, 2] += nz * angle
 
 
 def vertex_normals(vertices, faces, weighting="angle"):
@@ -184,19 +207,19 @@ def vertex_normals(vertices, faces, weighting="angle"):
     """
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
-    fn, area = face_normals_areas(vertices, faces)
+    summed = np.zeros_like(vertices)
     if weighting == "angle":
-        weights = _corner_angles(vertices, faces)
+        # compiled: this runs for every frame of an animation (numpy: 7 ms on 12k faces)
+        _angle_weighted_sum(vertices, faces, summed)
     elif weighting == "area":
-        weights = np.repeat(area[:, None], 3, axis=1)
+        fn, area = face_normals_areas(vertices, faces)
+        idx = faces.ravel()
+        contrib = np.repeat(fn * area[:, None], 3, axis=0)  # one row per corner
+        for axis in range(3):
+            # bincount sums repeated indices, many times faster than np.add.at
+            summed[:, axis] = np.bincount(idx, weights=contrib[:, axis], minlength=len(vertices))
     else:
         raise InvalidMeshError(f"unknown normal weighting {weighting!r}: use 'angle' or 'area'")
-    summed = np.zeros_like(vertices)
-    idx = faces.ravel()
-    contrib = (fn[:, None, :] * weights[:, :, None]).reshape(-1, 3)
-    for axis in range(3):
-        # bincount sums repeated indices, many times faster than np.add.at
-        summed[:, axis] = np.bincount(idx, weights=contrib[:, axis], minlength=len(vertices))
     length = np.linalg.norm(summed, axis=1)
     weak = length <= 1e-12 * max(1.0, float(length.max(initial=0.0)))
     if weak.any() and weighting == "angle":

@@ -53,3 +53,23 @@ def cosine_monte_carlo(p, n, hit, rays=200000, seed=1):
     b = np.cross(n, t)
     w = local[:, :1] * t + local[:, 1:2] * b + local[:, 2:] * n
     return float(np.mean(hit(p, w)))
+
+
+def angle_weighted_normal_sum(vertices, faces):
+    """Plain loops: each face's unit normal times its corner angle (from the
+    law of cosines), added to its corners. The reference for the compiled sum."""
+    import math
+    out = np.zeros((len(vertices), 3))
+    for face in faces:
+        a, b, c = (np.asarray(vertices[i], dtype=float) for i in face)
+        cross = np.cross(b - a, c - a)
+        length = math.sqrt(float(cross @ cross))
+        if length == 0.0:
+            continue
+        for k in range(3):
+            p = np.asarray(vertices[face[k]], dtype=float)
+            u = np.asarray(vertices[face[(k + 1) % 3]], dtype=float) - p
+            w = np.asarray(vertices[face[(k + 2) % 3]], dtype=float) - p
+            cos = float(u @ w) / math.sqrt(float(u @ u) * float(w @ w))
+            out[face[k]] += cross / length * math.acos(max(-1.0, min(1.0, cos)))
+    return out

@@ -143,6 +143,14 @@ def test_normals_override_and_weighting():
     m = trimesh.creation.icosphere(subdivisions=2)
     np.testing.assert_allclose(objao.vertex_normals(m.vertices, m.faces), m.vertex_normals,
                                atol=1e-5)
+    # area weighting: face normals times face areas, summed at the corners
+    box = trimesh.creation.box()
+    box.vertices[0] *= 1.5  # faces of different areas meet at vertex 0
+    summed = np.zeros((len(box.vertices), 3))
+    np.add.at(summed, box.faces.ravel(),
+              np.repeat(box.face_normals * box.area_faces[:, None], 3, axis=0))
+    np.testing.assert_allclose(objao.vertex_normals(box.vertices, box.faces, weighting="area"),
+                               summed / np.linalg.norm(summed, axis=1)[:, None], atol=1e-12)
     flipped = -np.asarray(m.vertex_normals)
     # receivers facing into a closed sphere from its surface see the whole inside
     ao = objao.ambient_occlusion(m, method="raytrace", normals=flipped, offset=0.0)

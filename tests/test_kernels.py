@@ -180,3 +180,21 @@ def test_hidden_means_a_narrow_element_in_front_of_a_full_cell():
     assert not _hidden(cov, capacity, *d, 0.1, *frame, 4, 12)
     cov[1] = capacity[1]  # a neighbour full does not hide it
     assert not _hidden(cov, capacity, *d, 0.1, *frame, 4, 12)
+
+
+def test_angle_weighted_normal_sum_matches_plain_loops():
+    # a mesh with a zero-area face, a needle and an unused vertex
+    from objao.geometry import _angle_weighted_sum
+    from reference import angle_weighted_normal_sum
+    rng = np.random.default_rng(3)
+    v = rng.normal(size=(40, 3))
+    f = rng.integers(0, 39, size=(70, 3))
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])]
+    v[f[0, 2]] = 0.5 * (v[f[0, 0]] + v[f[0, 1]])  # collinear corners: zero area
+    v[f[1, 2]] = v[f[1, 0]] + 1e-7 * (v[f[1, 1]] - v[f[1, 0]]) + [0, 0, 1e-9]  # a needle
+    out = np.zeros_like(v)
+    _angle_weighted_sum(v, f, out)
+    # acos of a cosine rounded near 1 (the needle's small corner) is off by up
+    # to ~sqrt(2 * 1e-16) = 1.5e-8 rad in the reference, hence the atol
+    np.testing.assert_allclose(out, angle_weighted_normal_sum(v, f), rtol=1e-9, atol=5e-8)
+    assert np.all(out[39] == 0.0)  # vertex 39 is used by no face
