@@ -318,7 +318,6 @@ def bake_files(paths, output_dir, *, format=".ply", suffix="_ao", client=None,
     if missing:
         raise FileNotFoundError(f"no such mesh file: {missing[0]}"
                                 + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""))
-    os.makedirs(output_dir, exist_ok=True)
     outputs = [os.path.join(output_dir, os.path.splitext(os.path.basename(p))[0] + suffix + fmt)
                for p in paths]
     seen = {}
@@ -326,6 +325,15 @@ def bake_files(paths, output_dir, *, format=".ply", suffix="_ao", client=None,
         if o in seen:
             raise InvalidOptionError(f"{seen[o]} and {p} would both be written to {o}")
         seen[o] = p
+    created = not os.path.isdir(output_dir)
+    os.makedirs(output_dir, exist_ok=True)  # only once the batch is known to be sound
     task_args = [(p, o, options, bool(bent_normals), threads_per_task)
                  for p, o in zip(paths, outputs)]
-    return _run_tasks(client, _bake_one, task_args, [1] * len(paths), progress)
+    try:
+        return _run_tasks(client, _bake_one, task_args, [1] * len(paths), progress)
+    except BaseException:
+        # files already written stay (each was written whole); a folder made
+        # for nothing goes
+        if created and not os.listdir(output_dir):
+            os.rmdir(output_dir)
+        raise

@@ -45,6 +45,10 @@ CASES = [
     (["animate", KNIGHT, "{t}/ok.pc2", "-o", "{t}/out.npz", "--every", "0"], "positive"),
     (["animate", KNIGHT, "{t}/none_*.obj", "-o", "{t}/out.npz"], "no files match"),
     (["bench", "--mesh", "{t}/missing.obj", "--csv", "{t}/b.csv"], "missing.obj"),
+    (["batch", KNIGHT, "{t}/missing.obj", "-o", "{t}/baked"], "no such mesh file"),
+    (["batch", KNIGHT, KNIGHT, "-o", "{t}/baked"], "both be written"),
+    (["batch", KNIGHT, "-o", "{t}/baked", "--format", ".npy", "--bent-normals"], "bent normals"),
+    (["batch", "{t}/nan.obj", "-o", "{t}/baked"], "NaN"),
 ]
 
 
