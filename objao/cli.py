@@ -309,7 +309,8 @@ def _cmd_batch(args):
         for r in records:
             print(f"{r['input']}: {r['vertices']} vertices, {r['seconds']:.2f} s, mean AO "
                   f"{r['mean_ao']:.3f} -> {r['output']}")
-        print(f"{len(records)} files in {time.perf_counter() - t0:.1f} s")
+        n = len(records)
+        print(f"{n} file{'' if n == 1 else 's'} in {time.perf_counter() - t0:.1f} s")
     return 0
 
 
