@@ -15,8 +15,9 @@ import scenes
 from conftest import SHARED_MESHES
 
 METHODS = [dict(method="hierarchy"), dict(method="exact", visibility="cells"),
-           dict(method="exact", visibility="sum"), dict(method="raytrace", rays=128)]
-IDS = ["hierarchy", "exact-cells", "exact-sum", "rays"]
+           dict(method="exact", visibility="sum"), dict(method="raytrace", rays=128),
+           dict(method="hierarchy", cull_hidden=True)]
+IDS = ["hierarchy", "exact-cells", "exact-sum", "rays", "hierarchy-cull"]
 
 
 def check(ao, n):

@@ -47,7 +47,8 @@ def rigid(seed):
 @given(scenes_st)
 def test_outputs_are_finite_and_bounded(spec):
     v, f = build(spec)
-    for kw in (dict(), dict(method="exact"), dict(method="raytrace", rays=16)):
+    for kw in (dict(), dict(method="exact"), dict(method="raytrace", rays=16),
+               dict(cull_hidden=True)):
         ao = objao.ambient_occlusion(v, f, **kw)
         assert np.isfinite(ao).all() and ao.min() >= 0 and ao.max() <= 1
 
