@@ -430,26 +430,21 @@ def _cone_deposit(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sector
     nx = ty * bz - tz * by
     ny = tz * bx - tx * bz
     nz = tx * by - ty * bx
-    # the cone's side planes, in the receiver's frame (t, b, n)
-    ex = np.empty(4)
-    ey = np.empty(4)
-    ez = np.empty(4)
-    lx0 = poly[0, 0] * tx + poly[0, 1] * ty + poly[0, 2] * tz
-    ly0 = poly[0, 0] * bx + poly[0, 1] * by + poly[0, 2] * bz
-    lz0 = poly[0, 0] * nx + poly[0, 1] * ny + poly[0, 2] * nz
-    ax, ay, az = lx0, ly0, lz0
-    for i in range(count):
-        if i + 1 < count:
-            j = i + 1
-            cx = poly[j, 0] * tx + poly[j, 1] * ty + poly[j, 2] * tz
-            cy = poly[j, 0] * bx + poly[j, 1] * by + poly[j, 2] * bz
-            cz = poly[j, 0] * nx + poly[j, 1] * ny + poly[j, 2] * nz
-        else:
-            cx, cy, cz = lx0, ly0, lz0
-        ex[i] = ay * cz - az * cy
-        ey[i] = az * cx - ax * cz
-        ez[i] = ax * cy - ay * cx
-        ax, ay, az = cx, cy, cz
+    # the cone's side planes (edge i from corner i to i + 1), in the receiver's
+    # frame (t, b, n); a triangle repeats its first plane as the fourth, which
+    # changes no test, so that the sample loop has no inner loop
+    x0, y0, z0 = _frame_point(poly, 0, tx, ty, tz, bx, by, bz, nx, ny, nz)
+    x1, y1, z1 = _frame_point(poly, 1, tx, ty, tz, bx, by, bz, nx, ny, nz)
+    x2, y2, z2 = _frame_point(poly, 2, tx, ty, tz, bx, by, bz, nx, ny, nz)
+    x3, y3, z3 = x0, y0, z0
+    if count == 4:
+        x3, y3, z3 = _frame_point(poly, 3, tx, ty, tz, bx, by, bz, nx, ny, nz)
+    e0x, e0y, e0z = y0 * z1 - z0 * y1, z0 * x1 - x0 * z1, x0 * y1 - y0 * x1
+    e1x, e1y, e1z = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
+    e2x, e2y, e2z = y2 * z3 - z2 * y3, z2 * x3 - x2 * z3, x2 * y3 - y2 * x3
+    e3x, e3y, e3z = e0x, e0y, e0z
+    if count == 4:
+        e3x, e3y, e3z = y3 * z0 - z3 * y0, z3 * x0 - x3 * z0, x3 * y0 - y3 * x0
     ncell = rings * sectors
     weight_sum = 0.0
     k = 0
@@ -458,16 +453,14 @@ def _cone_deposit(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sector
         for s in range(_CELL_SAMPLES):
             dx, dy, dz = _SAMPLES[k, 0], _SAMPLES[k, 1], _SAMPLES[k, 2]
             k += 1
-            first = ex[0] * dx + ey[0] * dy + ez[0] * dz
-            inside = True
-            for i in range(1, count):
-                if (ex[i] * dx + ey[i] * dy + ez[i] * dz) * first < 0.0:
-                    inside = False
-                    break
-            if inside:
+            first = e0x * dx + e0y * dy + e0z * dz
+            # inside: on the same side of every plane as of the first
+            if ((e1x * dx + e1y * dy + e1z * dz) * first >= 0.0
+                    and (e2x * dx + e2y * dy + e2z * dz) * first >= 0.0
+                    and (e3x * dx + e3y * dy + e3z * dz) * first >= 0.0):
                 h += 1.0
         # cells differ in share only by their sector's width
-        hits[c] = h * _sector_share(c % sectors, sectors)
+        hits[c] = h * _SECTOR_SHARE[c % sectors]
         weight_sum += hits[c]
     if weight_sum <= 0.0:
         return False
@@ -479,21 +472,28 @@ def _cone_deposit(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sector
 
 
 @jit_serial
-def _sector_share(sector, sectors):
-    lo = 4.0 * sector / sectors
-    hi = 4.0 * (sector + 1) / sectors
-    a0 = _diamond_to_angle(lo)
-    a1 = _diamond_to_angle(hi)
-    return a1 - a0
+def _frame_point(poly, i, tx, ty, tz, bx, by, bz, nx, ny, nz):
+    return (poly[i, 0] * tx + poly[i, 1] * ty + poly[i, 2] * tz,
+            poly[i, 0] * bx + poly[i, 1] * by + poly[i, 2] * bz,
+            poly[i, 0] * nx + poly[i, 1] * ny + poly[i, 2] * nz)
 
 
-@jit_serial
 def _diamond_to_angle(p):
     q = int(p)
     if q > 3:
         q = 3
     f = p - q
     return q * (0.5 * math.pi) + math.atan2(f, 1.0 - f)
+
+
+def _sector_shares(sectors):
+    """Angular width of each sector (bounded by diamond angles 4 k / sectors)."""
+    edges = [_diamond_to_angle(4.0 * k / sectors) for k in range(sectors + 1)]
+    return np.diff(np.array(edges))
+
+
+# a constant for the compiled kernels, as _SAMPLES
+_SECTOR_SHARE = _sector_shares(SECTORS)
 
 
 @jit_serial
