@@ -252,6 +252,13 @@ def _hidden(cov, capacity, dx, dy, dz, spread, tx, ty, tz, bx, by, bz, rings, se
     return cov[c] >= capacity[c]
 
 
+def _stack_size(hierarchy):
+    """The stack every walk of this tree allocates per receiver: a depth-first
+    walk holds at most one node's children per level below the root."""
+    h = hierarchy
+    return int((h.level.max() + 2) * (h.child_count.max() + 1) + 1)
+
+
 @jit_serial
 def _blend(d2, threshold, zone):
     """Weight of the far-field (coarse) evaluation: 0 open, 1 coarse, smooth between."""
@@ -416,7 +423,7 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
         node_weight = np.ones(h.node_count)
     if tri_weight is None:
         tri_weight = np.ones(len(h.tri_order))
-    stack_size = int((h.level.max() + 2) * (h.child_count.max() + 1) + 1)
+    stack_size = _stack_size(h)
     _hierarchy_kernel(h.child_start, h.child_count, h.tri_start, h.tri_count, d.area, d.centre,
                       d.radius, d.sh, d.tri, d.tri_area, d.tri_normal, d.tri_centre, d.tri_radius2,
                       np.ascontiguousarray(node_weight, dtype=np.float64),
@@ -523,7 +530,7 @@ def surface_above(hierarchy, data, points, normals, start, length):
     out = np.empty(n)
     if n == 0:
         return out
-    stack_size = int((h.level.max() + 2) * (h.child_count.max() + 1) + 1)
+    stack_size = _stack_size(h)
     length = np.ascontiguousarray(np.broadcast_to(np.asarray(length, dtype=np.float64), (n,)))
     _segment_hit_kernel(h.child_start, h.child_count, h.tri_start, h.tri_count, d.centre,
                         d.radius, d.tri, np.ascontiguousarray(points, dtype=np.float64),
@@ -584,7 +591,7 @@ def winding_numbers(hierarchy, data, points, *, opening_eps=4.0):
     out = np.zeros(len(points))
     if len(points) == 0:
         return out
-    stack_size = int((h.level.max() + 2) * (h.child_count.max() + 1) + 1)
+    stack_size = _stack_size(h)
     _winding_kernel(h.child_start, h.child_count, h.tri_start, h.tri_count, d.closed_area,
                     d.centre, d.radius, d.closed_normal_sum, h.tri_closed, d.tri,
                     np.ascontiguousarray(points, dtype=np.float64),
