@@ -15,6 +15,7 @@ worker equals, bit for bit, the frame solved here.
   in an output folder (the paths must be reachable from the workers: a shared
   file system, or a cluster on this machine).
 """
+import contextlib
 import math
 import os
 import time
@@ -143,8 +144,13 @@ def _solve_chunk_here(vertices, faces, frames, options, bent_normals):
     return ao, bent, seconds, build
 
 
-def _client_for(client):
-    """A dask.distributed Client from a Client or a scheduler address."""
+@contextlib.contextmanager
+def _connected(client):
+    """The ``dask.distributed.Client`` to run on: None (run here), a given Client,
+    or one connected to a scheduler address for the duration and closed after."""
+    if client is None:
+        yield None
+        return
     try:
         import distributed
     except ImportError:
@@ -152,11 +158,13 @@ def _client_for(client):
             "running on a Dask cluster needs dask.distributed: pip install 'objao[dask]'") \
             from None
     if isinstance(client, str):
-        return distributed.Client(client), True
+        with distributed.Client(client) as connected:
+            yield connected
+        return
     if not isinstance(client, distributed.Client):
         raise InvalidOptionError(f"client must be a dask.distributed.Client or a scheduler "
                                  f"address, got {type(client).__name__}")
-    return client, False
+    yield client
 
 
 def _run_tasks(client, fn, task_args, sizes, progress, shared=()):
@@ -171,20 +179,15 @@ def _run_tasks(client, fn, task_args, sizes, progress, shared=()):
         return results
     import distributed
 
-    client, owned = _client_for(client)
-    try:
-        # the mesh goes to every worker once, not with every task
-        shared_futures = client.scatter(list(shared), broadcast=True) if shared else []
-        futures = [client.submit(fn, *shared_futures, *args, pure=False) for args in task_args]
-        index = {f.key: k for k, f in enumerate(futures)}
-        for future in distributed.as_completed(futures):
-            k = index[future.key]
-            results[k] = future.result()  # a worker's exception is raised here, as it was
-            if progress is not None:
-                progress(sizes[k])
-    finally:
-        if owned:
-            client.close()
+    # the mesh goes to every worker once, not with every task
+    shared_futures = client.scatter(list(shared), broadcast=True) if shared else []
+    futures = [client.submit(fn, *shared_futures, *args, pure=False) for args in task_args]
+    index = {f.key: k for k, f in enumerate(futures)}
+    for future in distributed.as_completed(futures):
+        k = index[future.key]
+        results[k] = future.result()  # a worker's exception is raised here, as it was
+        if progress is not None:
+            progress(sizes[k])
     return results
 
 
@@ -229,24 +232,22 @@ def solve_frames(vertices, faces, frames, *, client=None, chunk_frames=None, ben
         raise InvalidOptionError(f"bent_normals must be True or False, got {bent_normals!r}")
     if threads_per_task is not None:
         threads_per_task = _check_positive_int("threads_per_task", threads_per_task)
+    if chunk_frames is not None:
+        chunk_frames = _check_positive_int("chunk_frames", chunk_frames)
     arr = _as_frames(frames, len(vertices))
     count = len(arr)
-    if chunk_frames is None:
-        if client is None:
-            chunk_frames = max(count, 1)
-        else:
-            c, owned = _client_for(client)
-            try:
-                workers = max(1, sum(c.nthreads().values()))
-            finally:
-                if owned:
-                    c.close()
-            chunk_frames = max(1, math.ceil(count / (4 * workers)))
-    chunk_frames = _check_positive_int("chunk_frames", chunk_frames)
-    spans = _chunks(count, chunk_frames)
-    task_args = [(arr[s:e], options, bool(bent_normals), threads_per_task) for s, e in spans]
-    results = _run_tasks(client, _solve_chunk, task_args, [e - s for s, e in spans], progress,
-                         shared=(vertices, faces))
+    with _connected(client) as cluster:
+        if chunk_frames is None:
+            if cluster is None:
+                chunk_frames = max(count, 1)
+            else:
+                workers = max(1, sum(cluster.nthreads().values()))
+                chunk_frames = max(1, math.ceil(count / (4 * workers)))
+        spans = _chunks(count, chunk_frames)
+        task_args = [(arr[s:e], options, bool(bent_normals), threads_per_task)
+                     for s, e in spans]
+        results = _run_tasks(cluster, _solve_chunk, task_args, [e - s for s, e in spans],
+                             progress, shared=(vertices, faces))
     v = len(vertices)
     ao = np.empty((count, v), dtype=np.float32)
     bent = np.empty((count, v, 3), dtype=np.float32) if bent_normals else None
@@ -330,7 +331,8 @@ def bake_files(paths, output_dir, *, format=".ply", suffix="_ao", client=None,
     task_args = [(p, o, options, bool(bent_normals), threads_per_task)
                  for p, o in zip(paths, outputs)]
     try:
-        return _run_tasks(client, _bake_one, task_args, [1] * len(paths), progress)
+        with _connected(client) as cluster:
+            return _run_tasks(cluster, _bake_one, task_args, [1] * len(paths), progress)
     except BaseException:
         # files already written stay (each was written whole); a folder made
         # for nothing goes
