@@ -36,6 +36,8 @@ import numpy as np
 from .api import RECEIVER_OFFSET, ambient_occlusion
 from .geometry import as_vertices_faces, bounding_diagonal, vertex_normals
 from .io import load_mesh
+from .solver import (SKIP_DEPOSITS, SKIP_EXACT_TRIANGLES, SKIP_NODES, SKIP_POINT_TRIANGLES,
+                     hierarchy_occlusion)
 
 __all__ = ["shared_meshes_dir", "resolve_mesh", "plain_embree_ao", "run_benchmark", "main"]
 
@@ -465,13 +467,13 @@ def hierarchy_error_study(meshes, receivers=12000, seed=0, out=sys.stdout):
     return rows
 
 
-# the walk's parts that cost_floor_study switches off, cumulatively from the top
+# what cost_floor_study times: the walk with these parts of it switched off
 COST_PARTS = (("whole walk", 0),
-              ("without far-field deposits", "SKIP_DEPOSITS"),
-              ("without far-field node evaluations", "SKIP_NODES"),
-              ("without exact triangles", "SKIP_EXACT_TRIANGLES"),
-              ("exact triangles and traversal only", "SKIP_NODES SKIP_POINT_TRIANGLES"),
-              ("traversal only", "SKIP_NODES SKIP_POINT_TRIANGLES SKIP_EXACT_TRIANGLES"))
+              ("without far-field deposits", SKIP_DEPOSITS),
+              ("without far-field node evaluations", SKIP_NODES),
+              ("without exact triangles", SKIP_EXACT_TRIANGLES),
+              ("exact triangles and traversal only", SKIP_NODES | SKIP_POINT_TRIANGLES),
+              ("traversal only", SKIP_NODES | SKIP_POINT_TRIANGLES | SKIP_EXACT_TRIANGLES))
 
 
 def cost_floor_study(meshes, eps_values=(1.0, 2.0, 4.0, 8.0), repeats=3, out=sys.stdout):
@@ -486,7 +488,6 @@ def cost_floor_study(meshes, eps_values=(1.0, 2.0, 4.0, 8.0), repeats=3, out=sys
     Medians of ``repeats`` after a first call; 2 us per vertex is the
     hierarchy issue's target.
     """
-    from . import solver as _solver
     from .api import HierarchicalAO
     from .geometry import vertex_tangents
     from .raytrace import clamped_offsets
@@ -508,14 +509,10 @@ def cost_floor_study(meshes, eps_values=(1.0, 2.0, 4.0, 8.0), repeats=3, out=sys
             solve()
             solve_s = _median_time(solve, repeats)
             h, d = solver.hierarchy, solver._data
-            for part, names in COST_PARTS:
-                mask = 0
-                for flag in (names.split() if names else ()):
-                    mask |= getattr(_solver, flag)
-
+            for part, mask in COST_PARTS:
                 def walk(mask=mask):
-                    return _solver.hierarchy_occlusion(h, d, points, n, opening_eps=eps,
-                                                       tangents=tangents, _skip=mask)
+                    return hierarchy_occlusion(h, d, points, n, opening_eps=eps,
+                                               tangents=tangents, _skip=mask)
 
                 _, visits = walk()
                 seconds = _median_time(walk, repeats)
