@@ -334,11 +334,9 @@ class HierarchicalAO:
         settings = (self.opening_eps, self.visibility, self.max_distance, self.falloff_mode,
                     self.offset, self.zone, self.cull_hidden, bent_normals)
         if (last is not None and last[2] == settings and np.array_equal(last[0], vertices)
-                and ((normals is None and last[1] is None)
-                     or (normals is not None and last[1] is not None
-                         and np.array_equal(last[1], normals)))):
+                and _same_or_both_none(last[1], normals)):
             # the frame of the last call again (a held pose): its result, not a walk
-            return tuple(a.copy() for a in last[3]) if bent_normals else last[3].copy()
+            return _copied(last[3])
         given_normals = None if normals is None else normals.copy()
         if normals is None:
             normals = vertex_normals(vertices, self.faces)
@@ -388,9 +386,20 @@ class HierarchicalAO:
         ao = np.clip(ao, 0.0, 1.0).astype(np.float32)
         result = ao if not bent_normals else (
             ao, solver_bent_normals(bent, normals, tangents).astype(np.float32))
-        self._last = (np.array(vertices, copy=True), given_normals, settings,
-                      tuple(a.copy() for a in result) if bent_normals else result.copy())
+        # copies both ways: neither the caller nor the next call may change the other's
+        self._last = (np.array(vertices, copy=True), given_normals, settings, _copied(result))
         return result
+
+
+def _same_or_both_none(a, b):
+    if a is None or b is None:
+        return a is None and b is None
+    return np.array_equal(a, b)
+
+
+def _copied(result):
+    """A copy of a solve's result: an array, or a tuple of arrays."""
+    return tuple(a.copy() for a in result) if isinstance(result, tuple) else result.copy()
 
 
 def _frame_size_error(got, expected):
