@@ -271,6 +271,20 @@ def _check_cull(cull_hidden, method, visibility):
     return bool(cull_hidden)
 
 
+def _checked_solver_settings(*, opening_eps=DEFAULT_OPENING_EPS, visibility="cells",
+                            max_distance=None, falloff="step", offset=None, cull_hidden=False):
+    """:class:`HierarchicalAO`'s settings, checked (``InvalidOptionError`` naming
+    the bad one) and normalised, with ``falloff`` turned into its mode code."""
+    visibility = _check_visibility(visibility)
+    max_distance = _check_distance("max_distance", max_distance)
+    return {"opening_eps": _check_distance("opening_eps", opening_eps, allow_none=False),
+            "visibility": visibility,
+            "cull_hidden": _check_cull(cull_hidden, "hierarchy", visibility),
+            "max_distance": max_distance,
+            "falloff_mode": _falloff_mode(falloff, max_distance),
+            "offset": _check_offset(offset)}
+
+
 class HierarchicalAO:
     """AO of one mesh topology, solved again for each new set of positions.
 
@@ -295,12 +309,15 @@ class HierarchicalAO:
     def __init__(self, vertices, faces, *, opening_eps=DEFAULT_OPENING_EPS, visibility="cells",
                  max_distance=None, falloff="step", offset=None, zone=0.1, cull_hidden=False):
         self.vertices, self.faces = as_vertices_faces(vertices, faces)
-        self.visibility = _check_visibility(visibility)
-        self.cull_hidden = _check_cull(cull_hidden, "hierarchy", self.visibility)
-        self.opening_eps = _check_distance("opening_eps", opening_eps, allow_none=False)
-        self.max_distance = _check_distance("max_distance", max_distance)
-        self.falloff_mode = _falloff_mode(falloff, self.max_distance)
-        self.offset = _check_offset(offset)
+        settings = _checked_solver_settings(opening_eps=opening_eps, visibility=visibility,
+                                           max_distance=max_distance, falloff=falloff,
+                                           offset=offset, cull_hidden=cull_hidden)
+        self.opening_eps = settings["opening_eps"]
+        self.visibility = settings["visibility"]
+        self.cull_hidden = settings["cull_hidden"]
+        self.max_distance = settings["max_distance"]
+        self.falloff_mode = settings["falloff_mode"]
+        self.offset = settings["offset"]
         self.zone = float(zone)
         self.hierarchy = build_hierarchy(self.vertices, self.faces)
         self._corner_vertices = np.unique(self.faces)

@@ -22,8 +22,8 @@ import time
 
 import numpy as np
 
-from .api import (DEFAULT_OPENING_EPS, HierarchicalAO, _check_distance, _check_offset,
-                  _check_positive_int, _check_visibility, _falloff_mode, ambient_occlusion)
+from .api import (HierarchicalAO, _check_positive_int, ambient_occlusion,
+                  _checked_solver_settings)
 from .errors import BackendUnavailableError, InvalidMeshError, InvalidOptionError
 from .geometry import as_vertices_faces
 from .io import AO_FORMATS, load_mesh, save_ao
@@ -67,13 +67,8 @@ def _check_solver_options(options):
     if unknown:
         raise InvalidOptionError(f"unknown option(s) {', '.join(unknown)}: solve_frames takes "
                                  f"{', '.join(_SOLVER_OPTIONS)}")
-    # checked here, before any work is sent out
-    _check_distance("opening_eps", options.get("opening_eps", DEFAULT_OPENING_EPS),
-                    allow_none=False)
-    _check_visibility(options.get("visibility", "cells"))
-    _falloff_mode(options.get("falloff", "step"),
-                  _check_distance("max_distance", options.get("max_distance")))
-    _check_offset(options.get("offset"))
+    # checked here, before any work is sent out, as each task's solver will
+    _checked_solver_settings(**options)
 
 
 def _as_frames(frames, vertex_count):
