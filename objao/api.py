@@ -272,7 +272,7 @@ def _check_cull(cull_hidden, method, visibility):
 
 
 def _checked_solver_settings(*, opening_eps=DEFAULT_OPENING_EPS, visibility="cells",
-                            max_distance=None, falloff="step", offset=None, cull_hidden=False):
+                             max_distance=None, falloff="step", offset=None, cull_hidden=False):
     """:class:`HierarchicalAO`'s settings, checked (``InvalidOptionError`` naming
     the bad one) and normalised, with ``falloff`` turned into its mode code."""
     visibility = _check_visibility(visibility)
@@ -310,8 +310,8 @@ class HierarchicalAO:
                  max_distance=None, falloff="step", offset=None, zone=0.1, cull_hidden=False):
         self.vertices, self.faces = as_vertices_faces(vertices, faces)
         settings = _checked_solver_settings(opening_eps=opening_eps, visibility=visibility,
-                                           max_distance=max_distance, falloff=falloff,
-                                           offset=offset, cull_hidden=cull_hidden)
+                                            max_distance=max_distance, falloff=falloff,
+                                            offset=offset, cull_hidden=cull_hidden)
         self.opening_eps = settings["opening_eps"]
         self.visibility = settings["visibility"]
         self.cull_hidden = settings["cull_hidden"]
