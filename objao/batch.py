@@ -174,8 +174,10 @@ def _run_tasks(client, fn, task_args, sizes, progress, shared=()):
         return results
     import distributed
 
-    # the mesh goes to every worker once, not with every task
-    shared_futures = client.scatter(list(shared), broadcast=True) if shared else []
+    # the mesh goes to the cluster once, not with every task; the scheduler copies
+    # it to each worker that needs it. Not broadcast=True: that can hang (seen
+    # here in CI; dask/distributed#4907), and the memory manager drops the copies
+    shared_futures = client.scatter(list(shared), hash=False) if shared else []
     futures = [client.submit(fn, *shared_futures, *args, pure=False) for args in task_args]
     index = {f.key: k for k, f in enumerate(futures)}
     for future in distributed.as_completed(futures):
