@@ -1,0 +1,226 @@
+"""Per-frame node geometry of the occluder tree (numba, O(N) every frame).
+
+Refit (:func:`refit`): triangle corners, areas, normals and centres from the
+frame's vertices; per node, bottom up: area, area-weighted centre, bounding
+radius, summed area-weighted normal, and 9 spherical-harmonic coefficients of
+the projected area ``P(w) = sum_i A_i max(0, -n_i . w)``, the directional area
+the node presents to a receiver looking along ``w``. The tree's shape never
+changes between frames.
+"""
+import math
+
+import numpy as np
+
+from .._numba import jit_serial
+
+__all__ = ["NodeData", "refit", "sh_basis"]
+
+
+class NodeData:
+    """Per-frame geometry of a hierarchy (from :func:`refit`)."""
+
+    def __init__(self, tri, tri_area, tri_normal, tri_centre, area, centre, radius,
+                 normal_sum, sh, closed_area, closed_normal_sum, tri_radius2):
+        self.tri = tri                # (F, 3, 3) corners, in tri_order
+        self.tri_area = tri_area      # (F,)
+        self.tri_normal = tri_normal  # (F, 3) unit (0 for degenerate)
+        self.tri_centre = tri_centre  # (F, 3)
+        self.area = area              # (N,)
+        self.centre = centre          # (N, 3) area-weighted
+        self.radius = radius          # (N,) bound of all corners around centre
+        self.normal_sum = normal_sum  # (N, 3) sum of A_i n_i
+        self.sh = sh                  # (N, 9) projected-area SH coefficients
+        self.closed_area = closed_area              # (N,) area of closed parts' triangles
+        self.closed_normal_sum = closed_normal_sum  # (N, 3) their sum of A_i n_i
+        self.tri_radius2 = tri_radius2  # (F,) squared distance of the farthest corner from the centre
+
+
+@jit_serial
+def sh_basis(x, y, z, out):
+    """Real spherical harmonics of bands 0-2 at unit direction (x, y, z)."""
+    out[0] = 0.28209479177387814
+    out[1] = 0.4886025119029199 * y
+    out[2] = 0.4886025119029199 * z
+    out[3] = 0.4886025119029199 * x
+    out[4] = 1.0925484305920792 * x * y
+    out[5] = 1.0925484305920792 * y * z
+    out[6] = 0.31539156525252005 * (3.0 * z * z - 1.0)
+    out[7] = 1.0925484305920792 * x * z
+    out[8] = 0.5462742152960396 * (x * x - y * y)
+
+
+@jit_serial
+def _refit_kernel(vertices, faces, tri_order, child_start, child_count, tri_start, tri_count,
+                  tri_closed, tri, tri_area, tri_normal, tri_centre, area, centre, radius,
+                  normal_sum, sh, closed_area, closed_normal_sum, tri_radius2):
+    n_tri = tri_order.shape[0]
+    basis = np.empty(9)
+    a0 = math.pi
+    a1 = 2.0 * math.pi / 3.0
+    a2 = math.pi / 4.0
+    band = np.array([a0, a1, a1, a1, a2, a2, a2, a2, a2])
+    for i in range(n_tri):
+        t = tri_order[i]
+        for c in range(3):
+            for k in range(3):
+                tri[i, c, k] = vertices[faces[t, c], k]
+        ex = tri[i, 1, 0] - tri[i, 0, 0]
+        ey = tri[i, 1, 1] - tri[i, 0, 1]
+        ez = tri[i, 1, 2] - tri[i, 0, 2]
+        fx = tri[i, 2, 0] - tri[i, 0, 0]
+        fy = tri[i, 2, 1] - tri[i, 0, 1]
+        fz = tri[i, 2, 2] - tri[i, 0, 2]
+        gx = ey * fz - ez * fy
+        gy = ez * fx - ex * fz
+        gz = ex * fy - ey * fx
+        gl = math.sqrt(gx * gx + gy * gy + gz * gz)
+        tri_area[i] = 0.5 * gl
+        if gl > 0.0:
+            tri_normal[i, 0] = gx / gl
+            tri_normal[i, 1] = gy / gl
+            tri_normal[i, 2] = gz / gl
+        else:
+            tri_normal[i, 0] = 0.0
+            tri_normal[i, 1] = 0.0
+            tri_normal[i, 2] = 0.0
+        for k in range(3):
+            tri_centre[i, k] = (tri[i, 0, k] + tri[i, 1, k] + tri[i, 2, k]) / 3.0
+        # the solver's bound of the triangle, once per frame rather than once
+        # per receiver that looks at it
+        r2 = 0.0
+        for c in range(3):
+            qx = tri[i, c, 0] - tri_centre[i, 0]
+            qy = tri[i, c, 1] - tri_centre[i, 1]
+            qz = tri[i, c, 2] - tri_centre[i, 2]
+            r2 = max(r2, qx * qx + qy * qy + qz * qz)
+        tri_radius2[i] = r2
+
+    n_nodes = child_start.shape[0]
+    # children follow parents in breadth-first order: walk backwards
+    for node in range(n_nodes - 1, -1, -1):
+        a = 0.0
+        cx = 0.0
+        cy = 0.0
+        cz = 0.0
+        mx = 0.0
+        my = 0.0
+        mz = 0.0
+        # unweighted mean as a fallback centre for zero-area nodes
+        ux = 0.0
+        uy = 0.0
+        uz = 0.0
+        for j in range(9):
+            sh[node, j] = 0.0
+        ca = 0.0
+        qx = 0.0
+        qy = 0.0
+        qz = 0.0
+        if child_count[node] == 0:
+            s = tri_start[node]
+            e = s + tri_count[node]
+            for i in range(s, e):
+                w = tri_area[i]
+                a += w
+                cx += w * tri_centre[i, 0]
+                cy += w * tri_centre[i, 1]
+                cz += w * tri_centre[i, 2]
+                ux += tri_centre[i, 0]
+                uy += tri_centre[i, 1]
+                uz += tri_centre[i, 2]
+                mx += w * tri_normal[i, 0]
+                my += w * tri_normal[i, 1]
+                mz += w * tri_normal[i, 2]
+                wc = w * tri_closed[i]
+                ca += wc
+                qx += wc * tri_normal[i, 0]
+                qy += wc * tri_normal[i, 1]
+                qz += wc * tri_normal[i, 2]
+                if w > 0.0:
+                    # projected area seen along w: the facing side has normal -w
+                    sh_basis(-tri_normal[i, 0], -tri_normal[i, 1], -tri_normal[i, 2], basis)
+                    for j in range(9):
+                        sh[node, j] += w * band[j] * basis[j]
+            count = e - s
+        else:
+            s = child_start[node]
+            e = s + child_count[node]
+            for c in range(s, e):
+                w = area[c]
+                a += w
+                cx += w * centre[c, 0]
+                cy += w * centre[c, 1]
+                cz += w * centre[c, 2]
+                ux += centre[c, 0]
+                uy += centre[c, 1]
+                uz += centre[c, 2]
+                mx += normal_sum[c, 0]
+                my += normal_sum[c, 1]
+                mz += normal_sum[c, 2]
+                ca += closed_area[c]
+                qx += closed_normal_sum[c, 0]
+                qy += closed_normal_sum[c, 1]
+                qz += closed_normal_sum[c, 2]
+                for j in range(9):
+                    sh[node, j] += sh[c, j]
+            count = e - s
+        area[node] = a
+        if a > 0.0:
+            centre[node, 0] = cx / a
+            centre[node, 1] = cy / a
+            centre[node, 2] = cz / a
+        else:
+            centre[node, 0] = ux / max(count, 1)
+            centre[node, 1] = uy / max(count, 1)
+            centre[node, 2] = uz / max(count, 1)
+        normal_sum[node, 0] = mx
+        normal_sum[node, 1] = my
+        normal_sum[node, 2] = mz
+        closed_area[node] = ca
+        closed_normal_sum[node, 0] = qx
+        closed_normal_sum[node, 1] = qy
+        closed_normal_sum[node, 2] = qz
+        r = 0.0
+        if child_count[node] == 0:
+            for i in range(tri_start[node], tri_start[node] + tri_count[node]):
+                for c in range(3):
+                    dx = tri[i, c, 0] - centre[node, 0]
+                    dy = tri[i, c, 1] - centre[node, 1]
+                    dz = tri[i, c, 2] - centre[node, 2]
+                    r = max(r, math.sqrt(dx * dx + dy * dy + dz * dz))
+        else:
+            for c in range(child_start[node], child_start[node] + child_count[node]):
+                dx = centre[c, 0] - centre[node, 0]
+                dy = centre[c, 1] - centre[node, 1]
+                dz = centre[c, 2] - centre[node, 2]
+                r = max(r, math.sqrt(dx * dx + dy * dy + dz * dz) + radius[c])
+        radius[node] = r
+
+
+def refit(hierarchy, vertices, out=None):
+    """Node geometry for one frame's vertex positions, bottom up, O(N).
+
+    Parameters
+    ----------
+    hierarchy : Hierarchy
+    vertices : (V, 3) float
+        This frame's positions (same topology as the build).
+    out : NodeData, optional
+        Arrays to overwrite (avoids allocation per frame).
+
+    Returns
+    -------
+    NodeData
+    """
+    h = hierarchy
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    n_tri, n_nodes = len(h.tri_order), h.node_count
+    if out is None:
+        out = NodeData(np.empty((n_tri, 3, 3)), np.empty(n_tri), np.empty((n_tri, 3)),
+                       np.empty((n_tri, 3)), np.empty(n_nodes), np.empty((n_nodes, 3)),
+                       np.empty(n_nodes), np.empty((n_nodes, 3)), np.empty((n_nodes, 9)),
+                       np.empty(n_nodes), np.empty((n_nodes, 3)), np.empty(n_tri))
+    _refit_kernel(vertices, h.faces, h.tri_order, h.child_start, h.child_count, h.tri_start,
+                  h.tri_count, h.tri_closed, out.tri, out.tri_area, out.tri_normal,
+                  out.tri_centre, out.area, out.centre, out.radius, out.normal_sum, out.sh,
+                  out.closed_area, out.closed_normal_sum, out.tri_radius2)
+    return out
