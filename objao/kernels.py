@@ -23,6 +23,11 @@ __all__ = [
     "disc_form_factor",
     "falloff_weight",
     "orthonormal_basis",
+    "sh_basis",
+    "sh_projected_area",
+    "node_projected_area",
+    "flat_share",
+    "SH_CLAMPED_COSINE",
 ]
 
 INV_TWO_PI = 0.5 / math.pi
@@ -576,26 +581,102 @@ def deposit_polygon(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sect
         cov[cells[k]] += weights[k] * scale
 
 
+# ---------------------------------------------------------------------------
+# Far-field node terms. A node's projected area seen along unit w is
+# P(w) = sum_i A_i max(0, -n_i . w). Nine real SH coefficients (bands 0-2) of P
+# ring where P has a kink: a flat cluster's P = |N| max(0, t) (N = sum A_i n_i,
+# t = -N.w / |N|) comes out 0.094 |N| at grazing and 0.0625 |N| behind instead
+# of 0, a false occlusion that every far node seen at a grazing angle adds
+# (issue 15: igea +0.0035 at eps 8). So refit takes a flat part F = s N out of
+# P exactly, max(0, -F . w), and keeps the SH of the rest. The share s is 1 for
+# a flat cluster and falls as its normals spread (flat_share): a curved
+# cluster's P is smooth, and a kink taken out of it would ring instead (a
+# hemisphere's mean error: 0.0002 A with s = 0, 0.015 A with s = 1).
+# ---------------------------------------------------------------------------
+
+# zonal coefficients of the clamped cosine max(0, cos) in real SH bands 0, 1, 2
+# (Ramamoorthi and Hanrahan): pi, 2 pi / 3, pi / 4, one per coefficient
+SH_CLAMPED_COSINE = (math.pi, 2.0 * math.pi / 3.0, 2.0 * math.pi / 3.0, 2.0 * math.pi / 3.0,
+                     0.25 * math.pi, 0.25 * math.pi, 0.25 * math.pi, 0.25 * math.pi,
+                     0.25 * math.pi)
+SH_COEFFICIENTS = 9
+
+
+@jit_serial
+def sh_basis(x, y, z, out):
+    """Real spherical harmonics of bands 0-2 at unit direction (x, y, z)."""
+    out[0] = 0.28209479177387814
+    out[1] = 0.4886025119029199 * y
+    out[2] = 0.4886025119029199 * z
+    out[3] = 0.4886025119029199 * x
+    out[4] = 1.0925484305920792 * x * y
+    out[5] = 1.0925484305920792 * y * z
+    out[6] = 0.31539156525252005 * (3.0 * z * z - 1.0)
+    out[7] = 1.0925484305920792 * x * z
+    out[8] = 0.5462742152960396 * (x * x - y * y)
+
+
+@jit_serial
+def add_clamped_cosine_sh(out, row, nx, ny, nz, weight, basis):
+    """Add the SH coefficients of ``weight * max(0, -n . w)`` (an element of
+    area ``weight`` and unit normal n, seen along w) to ``out[row]``;
+    ``basis`` is 9 floats of scratch."""
+    sh_basis(-nx, -ny, -nz, basis)
+    for j in range(SH_COEFFICIENTS):
+        out[row, j] += weight * SH_CLAMPED_COSINE[j] * basis[j]
+
+
 @jit_serial
 def sh_projected_area(sh, node, x, y, z, two_sided=False):
-    """Projected area of a node seen along unit direction (x, y, z) from its SH
-    coefficients (clamped at 0: nine terms ring slightly negative).
+    """The function whose SH coefficients are ``sh[node]``, seen along unit
+    direction (x, y, z), clamped at 0 (nine terms of P itself ring slightly
+    negative).
 
     Two-sided, the area is ``sum A_i |n_i . w|``: twice the even part of the
     one-sided function, i.e. band 1 dropped and bands 0 and 2 doubled.
     """
+    v = _sh_value(sh, node, x, y, z, two_sided)
+    return v if v > 0.0 else 0.0
+
+
+@jit_serial
+def _sh_value(sh, node, x, y, z, two_sided):
+    even = (sh[node, 0] * 0.28209479177387814
+            + 1.0925484305920792 * (sh[node, 4] * x * y + sh[node, 5] * y * z
+                                    + sh[node, 7] * x * z)
+            + 0.31539156525252005 * sh[node, 6] * (3.0 * z * z - 1.0)
+            + 0.5462742152960396 * sh[node, 8] * (x * x - y * y))
     if two_sided:
-        v = 2.0 * (sh[node, 0] * 0.28209479177387814
-                   + 1.0925484305920792 * (sh[node, 4] * x * y + sh[node, 5] * y * z
-                                           + sh[node, 7] * x * z)
-                   + 0.31539156525252005 * sh[node, 6] * (3.0 * z * z - 1.0)
-                   + 0.5462742152960396 * sh[node, 8] * (x * x - y * y))
-        return v if v > 0.0 else 0.0
-    v = (sh[node, 0] * 0.28209479177387814
-         + 0.4886025119029199 * (sh[node, 1] * y + sh[node, 2] * z + sh[node, 3] * x)
-         + 1.0925484305920792 * (sh[node, 4] * x * y + sh[node, 5] * y * z + sh[node, 7] * x * z)
-         + 0.31539156525252005 * sh[node, 6] * (3.0 * z * z - 1.0)
-         + 0.5462742152960396 * sh[node, 8] * (x * x - y * y))
+        return 2.0 * even
+    return even + 0.4886025119029199 * (sh[node, 1] * y + sh[node, 2] * z + sh[node, 3] * x)
+
+
+# the flatness 1 - |N| / A over which the flat share falls by 1/e: the least
+# squares share on 300 nodes each of the bunny, rocker-arm and fandisk
+# (medians 0.94, 0.80, 0.61, 0.31 at flatness 0.995, 0.98, 0.95, 0.89)
+FLAT_SHARE_SCALE = 0.1
+
+
+@jit_serial
+def flat_share(normal_length, area):
+    """Share of a node's vector area taken out of its SH as a flat disc:
+    ``exp(-(1 - |N| / A) / FLAT_SHARE_SCALE)``, 1 for a flat cluster."""
+    if area <= 0.0 or normal_length <= 0.0:
+        return 0.0
+    return math.exp(-(1.0 - normal_length / area) / FLAT_SHARE_SCALE)
+
+
+@jit_serial
+def node_projected_area(sh_residual, flat_normal, node, x, y, z, two_sided=False):
+    """Projected area of a far-field node seen along unit direction (x, y, z):
+    the exact term of its flat part F, ``max(0, -F . w)`` (two-sided
+    ``|F . w|``), plus the SH of the residual (see above); never negative."""
+    t = -(flat_normal[node, 0] * x + flat_normal[node, 1] * y + flat_normal[node, 2] * z)
+    if two_sided:
+        disc = abs(t)
+    else:
+        disc = t if t > 0.0 else 0.0
+    v = disc + _sh_value(sh_residual, node, x, y, z, two_sided)
     return v if v > 0.0 else 0.0
 
 

@@ -18,7 +18,7 @@ import numpy as np
 from ._numba import jit_parallel, jit_serial, prange
 from .kernels import (_MAX_SPLIT, cell_capacity, cell_directions, open_moment,
                       deposit_direction, deposit_polygon, disc_cell,
-                      disc_form_factor, falloff_weight, orthonormal_basis, sh_projected_area,
+                      falloff_weight, node_projected_area, orthonormal_basis, point_form_factor,
                       triangle_form_factor, triangle_solid_angle)
 
 __all__ = ["exact_occlusion_sum", "hierarchy_occlusion", "winding_numbers", "bent_normals",
@@ -272,7 +272,8 @@ def _blend(d2, threshold, zone):
 
 
 @jit_parallel
-def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, centre, radius, sh,
+def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, centre, radius,
+                      sh_residual, flat_normal,
                       tri, tri_area, tri_normal, tri_centre, tri_radius2, node_weight, tri_weight,
                       points, normals, tangents, opening_eps, zone, max_distance, falloff_mode,
                       visibility, rings, sectors, capacity, two_sided, stack_size, out, visits,
@@ -319,12 +320,16 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                 ux, uy, uz = vx / d, vy / d, vz / d
                 cos_r = ux * nx + uy * ny + uz * nz
                 if cos_r > 0.0:
-                    # nine SH terms of the projected area; a flat-cluster formula
-                    # blended in by flatness was tried and measured worse (README)
-                    # regularised like the disc kernel: d^2 + A/pi, exact on the
-                    # axis of a facing disc, where the point kernel over-counts
-                    value = (sh_projected_area(sh, node, ux, uy, uz, two_sided)
-                             * cos_r / (math.pi * d2 + area[node])
+                    # the exact term of the node's vector area plus nine SH terms
+                    # of the rest, as a point kernel at the centre. Not regularised
+                    # (d^2 + A/pi, exact on a facing disc's axis): over a cluster
+                    # seen from outside its bound the mean 1/r^2 exceeds 1/d^2,
+                    # which the regularisation made worse (measured: eps 2 MAE
+                    # 0.0075 -> 0.0059 fandisk, 0.0117 -> 0.0085 rocker-arm); the
+                    # opening rule keeps the term bounded (d^2 > R^2, d^2 >= eps A)
+                    value = (node_projected_area(sh_residual, flat_normal, node, ux, uy, uz,
+                                                 two_sided)
+                             * cos_r / (math.pi * d2)
                              * w * far * node_weight[node]
                              * falloff_weight(d, max_distance, falloff_mode))
                     total += value
@@ -359,8 +364,10 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                 tw = near * tri_weight[i]
                 if tfar > 0.0 and (skip & SKIP_POINT_TRIANGLES) == 0:
                     e = math.sqrt(e2)
-                    value = (disc_form_factor(wx, wy, wz, a, tri_normal[i, 0], tri_normal[i, 1],
-                                              tri_normal[i, 2], nx, ny, nz, two_sided)
+                    # the plain point kernel, for the node term's reason; outside
+                    # the triangle's bound it stays below 0.42
+                    value = (point_form_factor(wx, wy, wz, a, tri_normal[i, 0], tri_normal[i, 1],
+                                               tri_normal[i, 2], nx, ny, nz, two_sided)
                              * tw * tfar * falloff_weight(e, max_distance, falloff_mode))
                     total += value
                     spread = math.sqrt(t2) / e
@@ -425,7 +432,7 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
         tri_weight = np.ones(len(h.tri_order))
     stack_size = _stack_size(h)
     _hierarchy_kernel(h.child_start, h.child_count, h.tri_start, h.tri_count, d.area, d.centre,
-                      d.radius, d.sh, d.tri, d.tri_area, d.tri_normal, d.tri_centre, d.tri_radius2,
+                      d.radius, d.sh_residual, d.flat_normal, d.tri, d.tri_area, d.tri_normal, d.tri_centre, d.tri_radius2,
                       np.ascontiguousarray(node_weight, dtype=np.float64),
                       np.ascontiguousarray(tri_weight, dtype=np.float64),
                       np.ascontiguousarray(points, dtype=np.float64),

@@ -12,15 +12,17 @@ import math
 import numpy as np
 
 from .._numba import jit_serial
+from ..kernels import SH_COEFFICIENTS, add_clamped_cosine_sh, flat_share
 
-__all__ = ["NodeData", "refit", "sh_basis"]
+__all__ = ["NodeData", "refit"]
 
 
 class NodeData:
     """Per-frame geometry of a hierarchy (from :func:`refit`)."""
 
     def __init__(self, tri, tri_area, tri_normal, tri_centre, area, centre, radius,
-                 normal_sum, sh, closed_area, closed_normal_sum, tri_radius2):
+                 normal_sum, sh, flat_normal, sh_residual, closed_area, closed_normal_sum,
+                 tri_radius2):
         self.tri = tri                # (F, 3, 3) corners, in tri_order
         self.tri_area = tri_area      # (F,)
         self.tri_normal = tri_normal  # (F, 3) unit (0 for degenerate)
@@ -30,35 +32,22 @@ class NodeData:
         self.radius = radius          # (N,) bound of all corners around centre
         self.normal_sum = normal_sum  # (N, 3) sum of A_i n_i
         self.sh = sh                  # (N, 9) projected-area SH coefficients
+        # (N, 3) the flat part of normal_sum, taken exactly, and (N, 9) the SH
+        # of the projected area less that part's (objao.kernels.node_projected_area)
+        self.flat_normal = flat_normal
+        self.sh_residual = sh_residual
         self.closed_area = closed_area              # (N,) area of closed parts' triangles
         self.closed_normal_sum = closed_normal_sum  # (N, 3) their sum of A_i n_i
         self.tri_radius2 = tri_radius2  # (F,) squared distance of the farthest corner from the centre
 
 
 @jit_serial
-def sh_basis(x, y, z, out):
-    """Real spherical harmonics of bands 0-2 at unit direction (x, y, z)."""
-    out[0] = 0.28209479177387814
-    out[1] = 0.4886025119029199 * y
-    out[2] = 0.4886025119029199 * z
-    out[3] = 0.4886025119029199 * x
-    out[4] = 1.0925484305920792 * x * y
-    out[5] = 1.0925484305920792 * y * z
-    out[6] = 0.31539156525252005 * (3.0 * z * z - 1.0)
-    out[7] = 1.0925484305920792 * x * z
-    out[8] = 0.5462742152960396 * (x * x - y * y)
-
-
-@jit_serial
 def _refit_kernel(vertices, faces, tri_order, child_start, child_count, tri_start, tri_count,
                   tri_closed, tri, tri_area, tri_normal, tri_centre, area, centre, radius,
-                  normal_sum, sh, closed_area, closed_normal_sum, tri_radius2):
+                  normal_sum, sh, flat_normal, sh_residual, closed_area, closed_normal_sum,
+                  tri_radius2):
     n_tri = tri_order.shape[0]
-    basis = np.empty(9)
-    a0 = math.pi
-    a1 = 2.0 * math.pi / 3.0
-    a2 = math.pi / 4.0
-    band = np.array([a0, a1, a1, a1, a2, a2, a2, a2, a2])
+    basis = np.empty(SH_COEFFICIENTS)
     for i in range(n_tri):
         t = tri_order[i]
         for c in range(3):
@@ -136,10 +125,8 @@ def _refit_kernel(vertices, faces, tri_order, child_start, child_count, tri_star
                 qy += wc * tri_normal[i, 1]
                 qz += wc * tri_normal[i, 2]
                 if w > 0.0:
-                    # projected area seen along w: the facing side has normal -w
-                    sh_basis(-tri_normal[i, 0], -tri_normal[i, 1], -tri_normal[i, 2], basis)
-                    for j in range(9):
-                        sh[node, j] += w * band[j] * basis[j]
+                    add_clamped_cosine_sh(sh, node, tri_normal[i, 0], tri_normal[i, 1],
+                                          tri_normal[i, 2], w, basis)
             count = e - s
         else:
             s = child_start[node]
@@ -175,6 +162,17 @@ def _refit_kernel(vertices, faces, tri_order, child_start, child_count, tri_star
         normal_sum[node, 0] = mx
         normal_sum[node, 1] = my
         normal_sum[node, 2] = mz
+        # the flat part and the residual (sh itself, not the residual, which is
+        # not additive, is what parents sum)
+        length = math.sqrt(mx * mx + my * my + mz * mz)
+        share = flat_share(length, a)
+        for k in range(3):
+            flat_normal[node, k] = share * normal_sum[node, k]
+        for j in range(SH_COEFFICIENTS):
+            sh_residual[node, j] = sh[node, j]
+        if share > 0.0:
+            add_clamped_cosine_sh(sh_residual, node, mx / length, my / length, mz / length,
+                                  -share * length, basis)
         closed_area[node] = ca
         closed_normal_sum[node, 0] = qx
         closed_normal_sum[node, 1] = qy
@@ -218,9 +216,9 @@ def refit(hierarchy, vertices, out=None):
         out = NodeData(np.empty((n_tri, 3, 3)), np.empty(n_tri), np.empty((n_tri, 3)),
                        np.empty((n_tri, 3)), np.empty(n_nodes), np.empty((n_nodes, 3)),
                        np.empty(n_nodes), np.empty((n_nodes, 3)), np.empty((n_nodes, 9)),
-                       np.empty(n_nodes), np.empty((n_nodes, 3)), np.empty(n_tri))
+                       np.empty((n_nodes, 3)), np.empty((n_nodes, 9)), np.empty(n_nodes), np.empty((n_nodes, 3)), np.empty(n_tri))
     _refit_kernel(vertices, h.faces, h.tri_order, h.child_start, h.child_count, h.tri_start,
                   h.tri_count, h.tri_closed, out.tri, out.tri_area, out.tri_normal,
                   out.tri_centre, out.area, out.centre, out.radius, out.normal_sum, out.sh,
-                  out.closed_area, out.closed_normal_sum, out.tri_radius2)
+                  out.flat_normal, out.sh_residual, out.closed_area, out.closed_normal_sum, out.tri_radius2)
     return out
