@@ -1,0 +1,357 @@
+"""Per-receiver visibility: hemisphere cells that saturate, and the deposits
+that lay an occluder's form factor into them."""
+import functools
+import math
+
+import numpy as np
+
+from .._numba import jit_serial
+
+__all__ = ["cell_capacity", "cell_directions", "open_moment", "disc_cell", "diamond_angle",
+           "deposit_direction", "deposit_polygon", "RINGS", "SECTORS"]
+
+# ---------------------------------------------------------------------------
+# Per-receiver visibility: hemisphere cells that saturate.
+#
+# A direction w over the receiver's hemisphere maps to the point (w.t, w.b) of
+# the unit disc under it (Nusselt's analogue): the cosine-weighted measure of a
+# set of directions is the area of its image on the disc divided by pi. The
+# disc is cut into RINGS rings of equal area (edges at sqrt(k / RINGS)) and
+# SECTORS sectors. Sectors are cut by a "diamond angle" (a monotone stand-in
+# for atan2 that costs one division), so they are not of equal width; each
+# cell's own share of the hemisphere (its capacity) is computed exactly by
+# :func:`cell_capacity`. An occluder adds its form factor to the cells that its
+# image covers, and a cell's coverage saturates at its capacity, so two
+# occluders stacked in the same direction are not counted twice.
+# ---------------------------------------------------------------------------
+
+# spread elements whose image on the disc is wider than this over several cells
+_SPREAD_RADIUS = 0.12
+
+
+@jit_serial
+def diamond_angle(x, y):
+    """A monotone function of the polar angle of (x, y), in [0, 4)."""
+    if y >= 0.0:
+        if x >= 0.0:
+            s = x + y
+            return y / s if s > 0.0 else 0.0
+        return 1.0 - x / (y - x)
+    if x < 0.0:
+        return 2.0 - y / (-x - y)
+    return 3.0 + x / (x - y)
+
+
+@functools.lru_cache(maxsize=8)
+def cell_capacity(rings, sectors):
+    """Cosine-weighted share of the hemisphere held by each cell, ``(rings * sectors,)``.
+
+    Sums to 1. The angle at the diamond-angle boundary ``p`` follows from
+    ``tan(theta) = p / (1 - p)`` within each quadrant. Memoised (a read-only array).
+    """
+    p = np.arange(sectors + 1) * 4.0 / sectors
+    quadrant = np.minimum(np.floor(p), 3)
+    frac = p - quadrant
+    theta = quadrant * (np.pi / 2) + np.arctan2(frac, 1.0 - frac)
+    theta[-1] = 2 * np.pi
+    share = np.diff(theta) / (2 * np.pi) / rings
+    out = np.tile(share, rings).astype(np.float64)
+    out.flags.writeable = False  # memoised: shared by every caller
+    return out
+
+
+@functools.lru_cache(maxsize=8)
+def cell_directions(rings, sectors, samples=512):
+    """Directional moment of each hemisphere cell, ``(rings * sectors, 3)`` in
+    the receiver's frame (tangent, bitangent, normal).
+
+    The cosine-weighted integral of the unit direction over the cell, over
+    ``pi``: its share of the hemisphere times its mean direction, i.e. the mean
+    over the whole Nusselt disc of ``(x, y, sqrt(1 - x^2 - y^2))`` restricted to
+    the cell. The moments add up to ``(0, 0, 2/3)``, the open hemisphere's;
+    by the symmetric sampling the sideways parts cancel to rounding. Computed
+    by the midpoint rule, ``samples`` steps in ``rho^2`` and ``8 * samples`` in
+    angle. Memoised (a read-only array).
+    """
+    u = (np.arange(samples) + 0.5) / samples               # rho^2: equal areas
+    phi = (np.arange(8 * samples) + 0.5) * (2 * np.pi / (8 * samples))
+    rho = np.sqrt(u)[:, None]
+    x = (rho * np.cos(phi)[None, :]).ravel()
+    y = (rho * np.sin(phi)[None, :]).ravel()
+    z = np.sqrt(np.maximum(1.0 - x * x - y * y, 0.0))
+    # classified by the solver's own disc_cell, so that the moments belong to
+    # exactly the cells that deposits fill
+    cell = np.empty(len(x), dtype=np.int64)
+    _disc_cells(x, y, rings, sectors, cell)
+    n = rings * sectors
+    out = np.stack([np.bincount(cell, weights=c, minlength=n) for c in (x, y, z)], axis=1)
+    out /= len(x)
+    out.flags.writeable = False  # memoised: shared by every caller
+    return out
+
+
+@jit_serial
+def open_moment(cov, capacity, directions):
+    """The cosine-weighted moment of the open directions, in the receiver's
+    cell frame (tangent, bitangent, normal): each cell's open fraction times its
+    moment (``directions``, :func:`cell_directions`). ``(0, 0, 2/3)`` when
+    nothing occludes, ``0`` when everything does; normalised, the bent normal."""
+    lx = 0.0
+    ly = 0.0
+    lz = 0.0
+    for c in range(capacity.shape[0]):
+        open_share = 1.0 - (cov[c] / capacity[c] if cov[c] < capacity[c] else 1.0)
+        lx += open_share * directions[c, 0]
+        ly += open_share * directions[c, 1]
+        lz += open_share * directions[c, 2]
+    return lx, ly, lz
+
+
+@jit_serial
+def disc_cell(x, y, rings, sectors):
+    """Cell index of the disc point (x, y)."""
+    ring = int((x * x + y * y) * rings)
+    if ring >= rings:
+        ring = rings - 1
+    sector = int(diamond_angle(x, y) * (0.25 * sectors))
+    if sector >= sectors:
+        sector = sectors - 1
+    return ring * sectors + sector
+
+
+@jit_serial
+def _disc_cells(x, y, rings, sectors, out):
+    for i in range(x.shape[0]):
+        out[i] = disc_cell(x[i], y[i], rings, sectors)
+
+
+@jit_serial
+def deposit_direction(cov, value, dx, dy, dz, spread, tx, ty, tz, bx, by, bz,
+                      rings, sectors):
+    """Add ``value`` of form factor in unit direction d, spread over a disc image
+    of radius ``spread`` (an element's angular radius) when that is wide."""
+    x = dx * tx + dy * ty + dz * tz
+    y = dx * bx + dy * by + dz * bz
+    if spread <= _SPREAD_RADIUS:
+        cov[disc_cell(x, y, rings, sectors)] += value
+        return
+    # centre and six points around it at 0.6 of the radius: the mean squared
+    # distance of a uniform disc's points from its centre is r^2 / 2
+    rho = 0.6 * min(spread, 1.0)
+    share = value / 7.0
+    cov[disc_cell(x, y, rings, sectors)] += share
+    for k in range(6):
+        # unit vectors at 60 degree steps
+        cx = 1.0 if k == 0 else (-1.0 if k == 3 else (0.5 if k == 1 or k == 5 else -0.5))
+        cy = 0.0 if k == 0 or k == 3 else (0.8660254037844386 if k < 3 else -0.8660254037844386)
+        px = x + rho * cx
+        py = y + rho * cy
+        q = px * px + py * py
+        if q >= 1.0:
+            s = 0.999999 / math.sqrt(q)
+            px *= s
+            py *= s
+        cov[disc_cell(px, py, rings, sectors)] += share
+
+
+@jit_serial
+def _disc_point(px, py, pz, tx, ty, tz, bx, by, bz):
+    inv = 1.0 / math.sqrt(px * px + py * py + pz * pz)
+    return (px * tx + py * ty + pz * tz) * inv, (px * bx + py * by + pz * bz) * inv
+
+
+_MAX_SPLIT = 6
+# polygons whose disc image is wider than this are laid into the cells by
+# testing sample directions of every cell against the polygon's cone
+_WIDE_IMAGE = 0.6
+_CELL_SAMPLES = 4  # per cell, on a 2 x 2 pattern within the cell
+
+
+RINGS = 4
+SECTORS = 12
+
+
+def _cell_sample_directions(rings, sectors):
+    """Local directions (z along the normal) of 4 samples per cell, cell-major."""
+    out = np.empty((rings * sectors * _CELL_SAMPLES, 3))
+    k = 0
+    for c in range(rings * sectors):
+        ring, sector = divmod(c, sectors)
+        for s in range(_CELL_SAMPLES):
+            fr = (ring + (0.25 if s < 2 else 0.75)) / rings
+            p4 = 4.0 * (sector + (0.25 if s % 2 == 0 else 0.75)) / sectors
+            q = min(int(p4), 3)
+            f = p4 - q
+            ang = q * 0.5 * math.pi + math.atan2(f, 1.0 - f)
+            r = math.sqrt(fr)
+            x, y = r * math.cos(ang), r * math.sin(ang)
+            out[k] = (x, y, math.sqrt(max(0.0, 1.0 - x * x - y * y)))
+            k += 1
+    return out
+
+
+# a constant for the compiled kernels (numba freezes global arrays)
+_SAMPLES = _cell_sample_directions(RINGS, SECTORS)
+
+
+@jit_serial
+def _cone_deposit(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors, hits):
+    """Spread ``value`` over the cells in proportion to how much of each cell the
+    polygon covers, found by testing 4 directions per cell against its cone.
+
+    Splitting the polygon in 3D fails for a large polygon close to the
+    receiver: its outer pieces each project onto many cells but land in one,
+    which then saturates. Returns False when no sample hit (a sliver) or the
+    cell layout is not the default one, so that the caller splits instead.
+    """
+    if rings != RINGS or sectors != SECTORS:
+        return False
+    nx = ty * bz - tz * by
+    ny = tz * bx - tx * bz
+    nz = tx * by - ty * bx
+    # the cone's side planes (edge i from corner i to i + 1), in the receiver's
+    # frame (t, b, n); a triangle repeats its first plane as the fourth, which
+    # changes no test, so that the sample loop has no inner loop
+    x0, y0, z0 = _frame_point(poly, 0, tx, ty, tz, bx, by, bz, nx, ny, nz)
+    x1, y1, z1 = _frame_point(poly, 1, tx, ty, tz, bx, by, bz, nx, ny, nz)
+    x2, y2, z2 = _frame_point(poly, 2, tx, ty, tz, bx, by, bz, nx, ny, nz)
+    x3, y3, z3 = x0, y0, z0
+    if count == 4:
+        x3, y3, z3 = _frame_point(poly, 3, tx, ty, tz, bx, by, bz, nx, ny, nz)
+    e0x, e0y, e0z = y0 * z1 - z0 * y1, z0 * x1 - x0 * z1, x0 * y1 - y0 * x1
+    e1x, e1y, e1z = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
+    e2x, e2y, e2z = y2 * z3 - z2 * y3, z2 * x3 - x2 * z3, x2 * y3 - y2 * x3
+    e3x, e3y, e3z = e0x, e0y, e0z
+    if count == 4:
+        e3x, e3y, e3z = y3 * z0 - z3 * y0, z3 * x0 - x3 * z0, x3 * y0 - y3 * x0
+    ncell = rings * sectors
+    weight_sum = 0.0
+    k = 0
+    for c in range(ncell):
+        h = 0.0
+        for s in range(_CELL_SAMPLES):
+            dx, dy, dz = _SAMPLES[k, 0], _SAMPLES[k, 1], _SAMPLES[k, 2]
+            k += 1
+            first = e0x * dx + e0y * dy + e0z * dz
+            # inside: on the same side of every plane as of the first
+            if ((e1x * dx + e1y * dy + e1z * dz) * first >= 0.0
+                    and (e2x * dx + e2y * dy + e2z * dz) * first >= 0.0
+                    and (e3x * dx + e3y * dy + e3z * dz) * first >= 0.0):
+                h += 1.0
+        # cells differ in share only by their sector's width
+        hits[c] = h * _SECTOR_SHARE[c % sectors]
+        weight_sum += hits[c]
+    if weight_sum <= 0.0:
+        return False
+    scale = value / weight_sum
+    for c in range(ncell):
+        if hits[c] > 0.0:
+            cov[c] += hits[c] * scale
+    return True
+
+
+@jit_serial
+def _frame_point(poly, i, tx, ty, tz, bx, by, bz, nx, ny, nz):
+    return (poly[i, 0] * tx + poly[i, 1] * ty + poly[i, 2] * tz,
+            poly[i, 0] * bx + poly[i, 1] * by + poly[i, 2] * bz,
+            poly[i, 0] * nx + poly[i, 1] * ny + poly[i, 2] * nz)
+
+
+def _diamond_to_angle(p):
+    q = int(p)
+    if q > 3:
+        q = 3
+    f = p - q
+    return q * (0.5 * math.pi) + math.atan2(f, 1.0 - f)
+
+
+def _sector_shares(sectors):
+    """Angular width of each sector (bounded by diamond angles 4 k / sectors)."""
+    edges = [_diamond_to_angle(4.0 * k / sectors) for k in range(sectors + 1)]
+    return np.diff(np.array(edges))
+
+
+# a constant for the compiled kernels, as _SAMPLES
+_SECTOR_SHARE = _sector_shares(SECTORS)
+
+
+@jit_serial
+def deposit_polygon(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors,
+                    grid, cells, weights):
+    """Spread an exact polygon's form factor ``value`` over the cells its image covers.
+
+    The polygon (relative to the receiver, above its tangent plane) is cut into
+    a fan, each fan triangle into ``m x m`` sub-triangles; each sub-triangle's
+    image on the disc is weighted by its own area there, and the weights are
+    scaled so that they add up to ``value`` exactly. ``grid``, ``cells`` and
+    ``weights`` are scratch arrays of ``2 * 2 * _MAX_SPLIT**2`` entries and
+    ``grid`` one of ``(_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2)``.
+    """
+    x0, y0 = _disc_point(poly[0, 0], poly[0, 1], poly[0, 2], tx, ty, tz, bx, by, bz)
+    xmin, xmax, ymin, ymax = x0, x0, y0, y0
+    for i in range(1, count):
+        x, y = _disc_point(poly[i, 0], poly[i, 1], poly[i, 2], tx, ty, tz, bx, by, bz)
+        xmin = min(xmin, x)
+        xmax = max(xmax, x)
+        ymin = min(ymin, y)
+        ymax = max(ymax, y)
+    extent = max(xmax - xmin, ymax - ymin)
+    if extent <= 2.0 * _SPREAD_RADIUS:
+        cx = 0.0
+        cy = 0.0
+        cz = 0.0
+        for i in range(count):
+            cx += poly[i, 0]
+            cy += poly[i, 1]
+            cz += poly[i, 2]
+        x, y = _disc_point(cx, cy, cz, tx, ty, tz, bx, by, bz)
+        cov[disc_cell(x, y, rings, sectors)] += value
+        return
+    if extent > _WIDE_IMAGE and _cone_deposit(cov, value, poly, count, tx, ty, tz, bx, by, bz,
+                                              rings, sectors, weights):
+        return
+    m = int(math.ceil(extent / 0.15))
+    if m > _MAX_SPLIT:
+        m = _MAX_SPLIT
+    n_out = 0
+    total = 0.0
+    for f in range(1, count - 1):
+        ax, ay, az = poly[0, 0], poly[0, 1], poly[0, 2]
+        ux, uy, uz = poly[f, 0] - ax, poly[f, 1] - ay, poly[f, 2] - az
+        vx, vy, vz = poly[f + 1, 0] - ax, poly[f + 1, 1] - ay, poly[f + 1, 2] - az
+        # images of the grid points (i, j), i + j <= m, stored row by row
+        for i in range(m + 1):
+            for j in range(m + 1 - i):
+                s = i / m
+                r = j / m
+                gx, gy = _disc_point(ax + s * ux + r * vx, ay + s * uy + r * vy,
+                                     az + s * uz + r * vz, tx, ty, tz, bx, by, bz)
+                grid[i, j, 0] = gx
+                grid[i, j, 1] = gy
+        for i in range(m):
+            for j in range(m - i):
+                for up in range(2):
+                    if up == 1 and j >= m - i - 1:
+                        continue
+                    if up == 0:
+                        i1, j1, i2, j2 = i + 1, j, i, j + 1
+                        p0x, p0y = grid[i, j, 0], grid[i, j, 1]
+                    else:
+                        i1, j1, i2, j2 = i + 1, j + 1, i, j + 1
+                        p0x, p0y = grid[i + 1, j, 0], grid[i + 1, j, 1]
+                    p1x, p1y = grid[i1, j1, 0], grid[i1, j1, 1]
+                    p2x, p2y = grid[i2, j2, 0], grid[i2, j2, 1]
+                    area = 0.5 * abs((p1x - p0x) * (p2y - p0y) - (p2x - p0x) * (p1y - p0y))
+                    cells[n_out] = disc_cell((p0x + p1x + p2x) / 3.0, (p0y + p1y + p2y) / 3.0,
+                                             rings, sectors)
+                    weights[n_out] = area
+                    total += area
+                    n_out += 1
+    if total <= 0.0:
+        cov[cells[0]] += value
+        return
+    scale = value / total
+    for k in range(n_out):
+        cov[cells[k]] += weights[k] * scale
+
+

@@ -1,0 +1,405 @@
+"""The packet walk's loops over lanes (one lane per receiver of a packet).
+
+Each function here runs one loop over the ``LANES`` receivers of a packet for
+one node or triangle, written without branches (selects only) so that LLVM
+turns it into SIMD code (packed ``...pd`` instructions on ymm registers; see
+``objao bench simd``). A packet's per-lane data is one flat float64 array of
+rows of ``LANES`` values (the ``_ROW`` constants): each loop then reads and
+writes one base pointer at constant offsets. Rows of a 2D array, or separate
+arrays, keep LLVM from proving the rows apart, and it leaves the loop scalar
+(measured: 64 against 35 ns for the 16-lane decision loop).
+
+The results are those of a walk of each receiver alone, to rounding: the same
+decisions, the same kernels (the clipped-triangle form factor, the point
+kernel, the far-field node term, the cell a direction falls in), evaluated
+lane by lane.
+"""
+import math
+
+import numpy as np
+
+from .._numba import jit_serial
+from ..kernels import (atan2_nonnegative, clip_triangle_to_hemisphere, deposit_direction,
+                       deposit_polygon, falloff_weight, projected_area_from)
+from .common import _hidden
+from .packets import LANES
+
+# rows of the lane block: receiver data, then the current node's or triangle's
+P_X, P_Y, P_Z, N_X, N_Y, N_Z, T_X, T_Y, T_Z, B_X, B_Y, B_Z = range(12)
+V_X, V_Y, V_Z, D2, FAR, NEAR, VALUE, U_X, U_Y, U_Z, DIST, TOTAL, W, SPREAD = range(12, 26)
+LANE_ROWS = 26
+
+# how a node or triangle stands to a whole packet, from the packet's bound
+MIXED = 0      # lanes decide one by one
+ALL_FAR = 1    # every lane takes it whole (blend 1)
+ALL_NEAR = 2   # every lane opens it (blend 0)
+# the packet tests are made conservative by this relative margin, so that no
+# rounding lets a lane's own test disagree with the packet's
+_MARGIN = 1e-9
+
+
+@jit_serial
+def packet_bound(ln, m, packet):
+    """Centre and radius of a sphere holding the packet's ``m`` receivers."""
+    L = LANES
+    cx = 0.0
+    cy = 0.0
+    cz = 0.0
+    for l in range(m):
+        cx += ln[P_X * L + l]
+        cy += ln[P_Y * L + l]
+        cz += ln[P_Z * L + l]
+    cx /= m
+    cy /= m
+    cz /= m
+    reach = 0.0
+    for l in range(m):
+        dx = ln[P_X * L + l] - cx
+        dy = ln[P_Y * L + l] - cy
+        dz = ln[P_Z * L + l] - cz
+        reach = max(reach, math.sqrt(dx * dx + dy * dy + dz * dz))
+    packet[0] = cx
+    packet[1] = cy
+    packet[2] = cz
+    packet[3] = reach * (1.0 + _MARGIN) + 1e-300
+
+
+@jit_serial
+def classify(cx, cy, cz, bound2, lo, hi, packet):
+    """Whether every lane of the packet (centre ``packet[0:3]``, radius
+    ``packet[3]``) lies beyond ``hi`` and outside the bound ``bound2`` (all
+    far), within ``lo`` or the bound (all near), or neither, in squared
+    distance from (cx, cy, cz)."""
+    dx = cx - packet[0]
+    dy = cy - packet[1]
+    dz = cz - packet[2]
+    dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+    reach = packet[3]
+    inner = dist - reach
+    if inner > 0.0:
+        inner2 = inner * inner * (1.0 - _MARGIN)
+        if inner2 > bound2 and inner2 >= hi:
+            return ALL_FAR
+    outer = dist + reach
+    outer2 = outer * outer * (1.0 + _MARGIN)
+    if outer2 <= lo or outer2 <= bound2:
+        return ALL_NEAR
+    return MIXED
+
+
+@jit_serial
+def decide_node(ln, weights, offset, count, cx, cy, cz, rad, lo, band, kind, falloff_mode,
+                max_distance):
+    """One node, every lane: its weight (row W, from ``weights[offset:]``), the
+    vector to the centre (V, D2), the share taken whole (FAR) and the weight
+    left for the children (NEAR: 0 where the node lies wholly below the lane's
+    tangent plane or beyond the distance limit). Counts the lane's visit.
+    Returns the number of lanes taking some of it whole and opening it."""
+    L = LANES
+    rad2 = rad * rad
+    inv_band = 1.0 / band if band > 0.0 else 0.0
+    n_far = 0
+    n_near = 0
+    for l in range(L):
+        w = weights[offset + l]
+        vx = cx - ln[P_X * L + l]
+        vy = cy - ln[P_Y * L + l]
+        vz = cz - ln[P_Z * L + l]
+        d2 = vx * vx + vy * vy + vz * vz
+        ln[W * L + l] = w
+        ln[V_X * L + l] = vx
+        ln[V_Y * L + l] = vy
+        ln[V_Z * L + l] = vz
+        ln[D2 * L + l] = d2
+        count[l] += w > 0.0
+        above = vx * ln[N_X * L + l] + vy * ln[N_Y * L + l] + vz * ln[N_Z * L + l] >= -rad
+        live = (w > 0.0) & above
+        if falloff_mode != 0:
+            live = live & (math.sqrt(d2) - rad < max_distance)
+        t = (d2 - lo) * inv_band if band > 0.0 else 1.0
+        t = min(max(t, 0.0), 1.0)
+        far = t if (d2 > lo) & (d2 > rad2) else 0.0
+        far = 1.0 if kind == ALL_FAR else (0.0 if kind == ALL_NEAR else far)
+        # a far node's term is zero for a lane it lies wholly below (cos_r < 0)
+        # or beyond the distance limit (falloff 0), so all-far lanes need no test
+        far = far if (live | (kind == ALL_FAR)) else 0.0
+        near = w * (1.0 - far) if (live & (kind != ALL_FAR)) else 0.0
+        ln[FAR * L + l] = far
+        ln[NEAR * L + l] = near
+        n_far += (far > 0.0) & (w > 0.0)
+        n_near += near > 0.0
+    return n_far, n_near
+
+
+@jit_serial
+def decide_triangle(ln, count, ex, ey, ez, t2, lo, band, kind):
+    """One triangle of an opened bottom cluster, every lane (weight: NEAR):
+    the vector to its centre (V, D2) and the share taken by the point kernel
+    (FAR; the rest is exact). Counts the lane's visit. Returns the number of
+    lanes with a point share and with an exact share."""
+    L = LANES
+    inv_band = 1.0 / band if band > 0.0 else 0.0
+    n_point = 0
+    n_exact = 0
+    for l in range(L):
+        near = ln[NEAR * L + l]
+        count[l] += near > 0.0
+        vx = ex - ln[P_X * L + l]
+        vy = ey - ln[P_Y * L + l]
+        vz = ez - ln[P_Z * L + l]
+        e2 = vx * vx + vy * vy + vz * vz
+        ln[V_X * L + l] = vx
+        ln[V_Y * L + l] = vy
+        ln[V_Z * L + l] = vz
+        ln[D2 * L + l] = e2
+        t = (e2 - lo) * inv_band if band > 0.0 else 1.0
+        t = min(max(t, 0.0), 1.0)
+        far = t if (e2 > lo) & (e2 > t2) else 0.0
+        far = 1.0 if kind == ALL_FAR else (0.0 if kind == ALL_NEAR else far)
+        ln[FAR * L + l] = far
+        n_point += (near > 0.0) & (far > 0.0)
+        n_exact += (near > 0.0) & (far < 1.0)
+    return n_point, n_exact
+
+
+@jit_serial
+def far_terms(ln, coeffs, weight, rad, two_sided, max_distance, falloff_mode):
+    """Row VALUE: each lane's form factor of a node taken whole (weight W times
+    the FAR share), added to row TOTAL; rows U, DIST and SPREAD keep its
+    direction, distance and angular radius for the cell deposits."""
+    L = LANES
+    inv_pi = 1.0 / math.pi
+    for l in range(L):
+        d = math.sqrt(ln[D2 * L + l])
+        inv_d = 1.0 / d
+        # divided, not multiplied by inv_d: the cells follow these directions,
+        # which then round as a walk of the receiver alone does
+        ux = ln[V_X * L + l] / d
+        uy = ln[V_Y * L + l] / d
+        uz = ln[V_Z * L + l] / d
+        cos_r = ux * ln[N_X * L + l] + uy * ln[N_Y * L + l] + uz * ln[N_Z * L + l]
+        # the exact term of the node's flat part plus nine SH terms of the rest,
+        # as a point kernel at the centre. Not regularised (d^2 + A/pi, exact on
+        # a facing disc's axis): over a cluster seen from outside its bound the
+        # mean 1/r^2 exceeds 1/d^2, which the regularisation made worse (eps 2
+        # MAE 0.0075 -> 0.0059 fandisk, 0.0117 -> 0.0085 rocker-arm); the
+        # opening rule bounds the term
+        far = ln[FAR * L + l]
+        w = ln[W * L + l]
+        v = (projected_area_from(coeffs, ux, uy, uz, two_sided) * cos_r * (inv_pi * inv_d * inv_d)
+             * w * far * weight * falloff_weight(d, max_distance, falloff_mode))
+        v = v if (far > 0.0) & (w > 0.0) & (cos_r > 0.0) else 0.0
+        ln[VALUE * L + l] = v
+        ln[TOTAL * L + l] += v
+        ln[U_X * L + l] = ux
+        ln[U_Y * L + l] = uy
+        ln[U_Z * L + l] = uz
+        ln[DIST * L + l] = d
+        ln[SPREAD * L + l] = rad / d
+
+
+@jit_serial
+def point_terms(ln, area, enx, eny, enz, t2, tri_weight, two_sided, max_distance,
+                falloff_mode):
+    """Row VALUE: each lane's point-kernel form factor of a triangle (weight:
+    NEAR times the triangle's factor times the FAR share), added to TOTAL;
+    rows U and SPREAD as for :func:`far_terms`. Returns the lanes with a term."""
+    L = LANES
+    scale = area / math.pi
+    radius = math.sqrt(t2)
+    n_point = 0
+    for l in range(L):
+        e = math.sqrt(ln[D2 * L + l])
+        inv_e = 1.0 / e
+        vx = ln[V_X * L + l]
+        vy = ln[V_Y * L + l]
+        vz = ln[V_Z * L + l]
+        # the plain point kernel, for the node term's reason; outside the
+        # triangle's bound it stays below 0.42
+        cos_e = -(enx * vx + eny * vy + enz * vz) * inv_e
+        cos_e = abs(cos_e) if two_sided else cos_e
+        cos_r = (ln[N_X * L + l] * vx + ln[N_Y * L + l] * vy + ln[N_Z * L + l] * vz) * inv_e
+        tw = ln[NEAR * L + l] * tri_weight
+        tfar = ln[FAR * L + l]
+        v = (scale * cos_e * cos_r * (inv_e * inv_e) * tw * tfar
+             * falloff_weight(e, max_distance, falloff_mode))
+        ok = (tfar > 0.0) & (tw > 0.0) & (cos_e > 0.0) & (cos_r > 0.0)
+        v = v if ok else 0.0
+        ln[VALUE * L + l] = v
+        ln[TOTAL * L + l] += v
+        ln[U_X * L + l] = vx / e
+        ln[U_Y * L + l] = vy / e
+        ln[U_Z * L + l] = vz / e
+        ln[SPREAD * L + l] = radius / e
+        n_point += v > 0.0
+    return n_point
+
+
+@jit_serial(inline=True)
+def _edge_term(ax, ay, az, bx, by, bz, nx, ny, nz):
+    """One edge of Lambert's sum: ``gamma n . unit(a x b)`` (0 for a degenerate edge)."""
+    cx = ay * bz - az * by
+    cy = az * bx - ax * bz
+    cz = ax * by - ay * bx
+    cl = math.sqrt(cx * cx + cy * cy + cz * cz)
+    gamma = atan2_nonnegative(cl, ax * bx + ay * by + az * bz)
+    t = gamma * (nx * cx + ny * cy + nz * cz) / cl
+    return t if cl > 0.0 else 0.0
+
+
+@jit_serial
+def exact_terms(ln, corners, i, tri_weight, two_sided, max_distance, falloff_mode):
+    """Row VALUE: each lane's exact form factor of triangle ``i`` clipped to
+    its hemisphere (weight: NEAR times the factor times the exact share
+    ``1 - FAR``), added to TOTAL; the clip and Lambert's edge formula as
+    :func:`objao.kernels.triangle_form_factor` makes them, branch-free.
+    Returns the lanes with a term."""
+    L = LANES
+    ax, ay, az = corners[i, 0, 0], corners[i, 0, 1], corners[i, 0, 2]
+    bx, by, bz = corners[i, 1, 0], corners[i, 1, 1], corners[i, 1, 2]
+    qx, qy, qz = corners[i, 2, 0], corners[i, 2, 1], corners[i, 2, 2]
+    e1x, e1y, e1z = bx - ax, by - ay, bz - az
+    e2x, e2y, e2z = qx - ax, qy - ay, qz - az
+    gx = e1y * e2z - e1z * e2y
+    gy = e1z * e2x - e1x * e2z
+    gz = e1x * e2y - e1y * e2x
+    glen = math.sqrt(gx * gx + gy * gy + gz * gz)
+    edges = abs(e1x) + abs(e1y) + abs(e1z) + abs(e2x) + abs(e2y) + abs(e2z)
+    inv_two_pi = 0.5 / math.pi
+    n_exact = 0
+    for l in range(L):
+        px, py, pz = ln[P_X * L + l], ln[P_Y * L + l], ln[P_Z * L + l]
+        nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
+        # corners relative to the receiver, and their heights above its plane
+        x0, y0, z0 = ax - px, ay - py, az - pz
+        x1, y1, z1 = bx - px, by - py, bz - pz
+        x2, y2, z2 = qx - px, qy - py, qz - pz
+        h0 = x0 * nx + y0 * ny + z0 * nz
+        h1 = x1 * nx + y1 * ny + z1 * nz
+        h2 = x2 * nx + y2 * ny + z2 * nz
+        a0 = h0 > 0.0
+        a1 = h1 > 0.0
+        a2 = h2 > 0.0
+        # the receiver above the triangle's plane (front-facing), not in it
+        height = -(x0 * gx + y0 * gy + z0 * gz) / glen
+        height = abs(height) if two_sided else height
+        scale = abs(x0) + abs(y0) + abs(z0) + edges
+        # where an edge crosses the plane (used only where its corners straddle it)
+        t01 = h0 / (h0 - h1)
+        t12 = h1 / (h1 - h2)
+        t20 = h2 / (h2 - h0)
+        c01x, c01y, c01z = x0 + t01 * (x1 - x0), y0 + t01 * (y1 - y0), z0 + t01 * (z1 - z0)
+        c12x, c12y, c12z = x1 + t12 * (x2 - x1), y1 + t12 * (y2 - y1), z1 + t12 * (z2 - z1)
+        c20x, c20y, c20z = x2 + t20 * (x0 - x2), y2 + t20 * (y0 - y2), z2 + t20 * (z0 - z2)
+        # each edge's part above the plane: from its first end (a corner, or the
+        # crossing) to its second; an edge wholly below collapses to a point
+        s01x = x0 if a0 else c01x
+        s01y = y0 if a0 else c01y
+        s01z = z0 if a0 else c01z
+        f01x = x1 if a1 else c01x
+        f01y = y1 if a1 else c01y
+        f01z = z1 if a1 else c01z
+        s12x = x1 if a1 else c12x
+        s12y = y1 if a1 else c12y
+        s12z = z1 if a1 else c12z
+        f12x = x2 if a2 else c12x
+        f12y = y2 if a2 else c12y
+        f12z = z2 if a2 else c12z
+        s20x = x2 if a2 else c20x
+        s20y = y2 if a2 else c20y
+        s20z = z2 if a2 else c20z
+        f20x = x0 if a0 else c20x
+        f20y = y0 if a0 else c20y
+        f20z = z0 if a0 else c20z
+        total = 0.0
+        total += _edge_term(s01x, s01y, s01z, f01x, f01y, f01z, nx, ny, nz) if (a0 | a1) else 0.0
+        total += _edge_term(s12x, s12y, s12z, f12x, f12y, f12z, nx, ny, nz) if (a1 | a2) else 0.0
+        total += _edge_term(s20x, s20y, s20z, f20x, f20y, f20z, nx, ny, nz) if (a2 | a0) else 0.0
+        # the chord along the horizon, from where the boundary leaves the
+        # hemisphere (an edge from above to below) to where it comes back
+        out01 = a0 & (not a1)
+        out12 = a1 & (not a2)
+        ox = c01x if out01 else (c12x if out12 else c20x)
+        oy = c01y if out01 else (c12y if out12 else c20y)
+        oz = c01z if out01 else (c12z if out12 else c20z)
+        in01 = (not a0) & a1
+        in12 = (not a1) & a2
+        ix = c01x if in01 else (c12x if in12 else c20x)
+        iy = c01y if in01 else (c12y if in12 else c20y)
+        iz = c01z if in01 else (c12z if in12 else c20z)
+        clipped = (a0 | a1 | a2) & (not (a0 & a1 & a2))
+        total += _edge_term(ox, oy, oz, ix, iy, iz, nx, ny, nz) if clipped else 0.0
+        factor = abs(total) * inv_two_pi
+        # the clipped polygon's vertex mean, for distance falloff
+        if falloff_mode != 0:
+            count = (1.0 if a0 else 0.0) + (1.0 if a1 else 0.0) + (1.0 if a2 else 0.0)
+            mx = (x0 if a0 else 0.0) + (x1 if a1 else 0.0) + (x2 if a2 else 0.0)
+            my = (y0 if a0 else 0.0) + (y1 if a1 else 0.0) + (y2 if a2 else 0.0)
+            mz = (z0 if a0 else 0.0) + (z1 if a1 else 0.0) + (z2 if a2 else 0.0)
+            k01 = a0 != a1
+            k12 = a1 != a2
+            k20 = a2 != a0
+            count += (1.0 if k01 else 0.0) + (1.0 if k12 else 0.0) + (1.0 if k20 else 0.0)
+            mx += (c01x if k01 else 0.0) + (c12x if k12 else 0.0) + (c20x if k20 else 0.0)
+            my += (c01y if k01 else 0.0) + (c12y if k12 else 0.0) + (c20y if k20 else 0.0)
+            mz += (c01z if k01 else 0.0) + (c12z if k12 else 0.0) + (c20z if k20 else 0.0)
+            dist = math.sqrt(mx * mx + my * my + mz * mz) / max(count, 1.0)
+            factor *= falloff_weight(dist, max_distance, falloff_mode)
+        tw = ln[NEAR * L + l] * tri_weight * (1.0 - ln[FAR * L + l])
+        ok = ((ln[NEAR * L + l] > 0.0) & (ln[FAR * L + l] < 1.0) & (glen > 0.0)
+              & (height > 1e-12 * scale) & (a0 | a1 | a2))
+        v = factor * tw if ok else 0.0
+        ln[VALUE * L + l] = v
+        ln[TOTAL * L + l] += v
+        n_exact += v > 0.0
+    return n_exact
+
+
+@jit_serial
+def deposit_exact(cov, ln, m, corners, i, local, poly, rings, sectors, grid, split_cells,
+                  split_weights):
+    """Each lane's exact value (row VALUE) laid into its cells by the clipped
+    polygon's image (:func:`objao.kernels.deposit_polygon`), lane by lane."""
+    L = LANES
+    for l in range(m):
+        v = ln[VALUE * L + l]
+        if v <= 0.0:
+            continue
+        nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
+        for c in range(3):
+            local[c, 0] = corners[i, c, 0] - ln[P_X * L + l]
+            local[c, 1] = corners[i, c, 1] - ln[P_Y * L + l]
+            local[c, 2] = corners[i, c, 2] - ln[P_Z * L + l]
+        count = clip_triangle_to_hemisphere(local, nx, ny, nz, poly)
+        deposit_polygon(cov[l], v, poly, count, ln[T_X * L + l], ln[T_Y * L + l],
+                        ln[T_Z * L + l], ln[B_X * L + l], ln[B_Y * L + l], ln[B_Z * L + l],
+                        rings, sectors, grid, split_cells, split_weights)
+
+
+@jit_serial
+def deposit_cells(cov, ln, m, capacity, rings, sectors, cull_hidden):
+    """Each lane's VALUE laid into its cells (:func:`objao.kernels.deposit_direction`:
+    direction U, spread over a disc image of radius SPREAD when that is wide),
+    lane by lane. Vectorised over the lanes (the cells of a centre and six
+    points for all 16 lanes at once, then the additions) it was slower:
+    measured 270-420 against about 170 ns per packet, because half the lanes
+    have nothing to deposit at a typical node."""
+    L = LANES
+    for l in range(m):
+        v = ln[VALUE * L + l]
+        if v <= 0.0:
+            continue
+        ux, uy, uz = ln[U_X * L + l], ln[U_Y * L + l], ln[U_Z * L + l]
+        spread = ln[SPREAD * L + l]
+        tx, ty, tz = ln[T_X * L + l], ln[T_Y * L + l], ln[T_Z * L + l]
+        bx, by, bz = ln[B_X * L + l], ln[B_Y * L + l], ln[B_Z * L + l]
+        if cull_hidden and _hidden(cov[l], capacity, ux, uy, uz, spread, tx, ty, tz, bx, by, bz,
+                                   rings, sectors):
+            continue  # behind a full cell: its spread would leak to the cells beside
+        deposit_direction(cov[l], v, ux, uy, uz, spread, tx, ty, tz, bx, by, bz, rings, sectors)
+
+
+@jit_serial
+def lane_block():
+    """A packet's lane block, zeroed."""
+    return np.zeros(LANE_ROWS * LANES)

@@ -1,0 +1,81 @@
+"""The walks' inputs as a few typed records instead of long lists of arrays.
+
+Each record is a namedtuple of arrays and scalars; numba takes namedtuples as
+they are, so a kernel reads ``tree.child_start[node]`` and its signature names
+four things instead of thirty-five. They are made here, from the hierarchy,
+its refitted node data and the receivers, and checked once.
+"""
+from collections import namedtuple
+
+import numpy as np
+
+from ..kernels import cell_capacity, cell_directions
+
+__all__ = ["Tree", "Nodes", "Elements", "Receivers", "WalkSettings", "CellLayout",
+           "tree_record", "nodes_record", "elements_record", "receivers_record",
+           "cell_layout"]
+
+Tree = namedtuple("Tree", "child_start child_count tri_start tri_count stack_size")
+Tree.__doc__ = """The tree's shape (breadth-first; children contiguous) and the
+walk stack's size: a depth-first walk holds at most one node's children per
+level below the root."""
+
+Nodes = namedtuple("Nodes", "area centre radius flat_normal sh_residual weight")
+Nodes.__doc__ = """Per-frame far-field data of every node (see
+:func:`objao.kernels.node_projected_area`) and a factor on its contribution
+(1, or the first pass's accessibility for Bunnell's second pass)."""
+
+Elements = namedtuple("Elements", "corners area normal centre radius2 weight")
+Elements.__doc__ = """The occluder triangles in tree order: corners ``(F, 3, 3)``,
+area, unit normal, centre, squared bound around the centre, and a factor."""
+
+Receivers = namedtuple("Receivers", "points normals tangents order packets")
+Receivers.__doc__ = """Receiver points, unit normals and tangents (``(0, 3)``: a
+frame from the normal alone), the Morton order and packet offsets into it."""
+
+WalkSettings = namedtuple("WalkSettings",
+                          "opening_eps zone max_distance falloff_mode visibility two_sided "
+                          "cull_hidden")
+
+CellLayout = namedtuple("CellLayout", "rings sectors capacity directions")
+CellLayout.__doc__ = """The hemisphere cells of every receiver: ``rings x sectors``
+cells, each cell's share of the hemisphere (``capacity``) and its directional
+moment (``directions``, for bent normals)."""
+
+
+def tree_record(hierarchy):
+    h = hierarchy
+    stack = int((h.level.max() + 2) * (h.child_count.max() + 1) + 1)
+    return Tree(h.child_start, h.child_count, h.tri_start, h.tri_count, stack)
+
+
+def _weights(values, count):
+    if values is None:
+        return np.ones(count)
+    return np.ascontiguousarray(values, dtype=np.float64)
+
+
+def nodes_record(data, node_weight=None):
+    d = data
+    return Nodes(d.area, d.centre, d.radius, d.flat_normal, d.sh_residual,
+                 _weights(node_weight, len(d.area)))
+
+
+def elements_record(data, tri_weight=None):
+    d = data
+    return Elements(d.tri, d.tri_area, d.tri_normal, d.tri_centre, d.tri_radius2,
+                    _weights(tri_weight, len(d.tri_area)))
+
+
+def receivers_record(points, normals, tangents, order, packets):
+    tangents = (np.zeros((0, 3)) if tangents is None
+                else np.ascontiguousarray(tangents, dtype=np.float64))
+    return Receivers(np.ascontiguousarray(points, dtype=np.float64),
+                     np.ascontiguousarray(normals, dtype=np.float64), tangents,
+                     np.ascontiguousarray(order, dtype=np.int64),
+                     np.ascontiguousarray(packets, dtype=np.int64))
+
+
+def cell_layout(rings=4, sectors=12):
+    return CellLayout(int(rings), int(sectors), cell_capacity(rings, sectors),
+                      cell_directions(rings, sectors))

@@ -1,0 +1,254 @@
+"""The hierarchy walk, a packet of neighbouring receivers at a time.
+
+A packet of ``LANES`` receivers (neighbours along a Morton curve, see
+:mod:`objao.solver.packets`) shares one depth-first traversal of the tree. At
+every node each lane makes its own decision, as a walk of that receiver alone
+would: the node wholly below its tangent plane (nothing), far enough to take
+whole, near enough to open, or blended across the opening threshold. The
+packet opens a node when any lane does, carrying each lane's weight down the
+stack, so every lane's result is exactly that of its own walk, while the
+traversal is paid once per packet (bunny, eps 8: 97 node visits per receiver
+instead of 999). The decisions and the far-field terms run as loops over the
+lanes without branches, which the compiler turns into SIMD instructions; cell
+deposits and exact clipped triangles run per lane.
+
+A node is used whole when ``d^2 >= opening_eps * max(A, R^2)`` (``d``: receiver
+to node centre, ``A``: area, ``R``: bounding radius), else its children are
+visited; across ``(1 +- zone)`` times the threshold the two are blended so that
+AO changes continuously as geometry moves. Bottom clusters are opened into
+their triangles, each taken by the point kernel or exactly by the same rule.
+"""
+import math
+
+import numpy as np
+
+from .._numba import jit_parallel, prange
+from ..kernels import _MAX_SPLIT, node_term_coefficients, open_moment
+from .common import VIS_CELLS, _bent_arguments, _cells_argument, _frame, _saturated
+from .lanes import (NEAR, TOTAL, classify, decide_node, decide_triangle,
+                    deposit_cells, deposit_exact, exact_terms, far_terms, lane_block,
+                    packet_bound, point_terms)
+from .packets import LANES, morton_order, packet_starts
+from .records import (WalkSettings, cell_layout, elements_record, nodes_record,
+                      receivers_record, tree_record)
+
+__all__ = ["hierarchy_occlusion", "WALK_PARTS", "SKIP_NODES", "SKIP_EXACT_TRIANGLES",
+           "SKIP_POINT_TRIANGLES", "SKIP_DEPOSITS"]
+
+# parts of the walk that a cost measurement (``objao bench cost-floor``) can
+# leave out, to see what each costs. The production walk is compiled with none
+# left out; each measurement build is a kernel of its own (``_walk_kernel``).
+SKIP_NODES = 1             # far-field node evaluations (and their deposits)
+SKIP_EXACT_TRIANGLES = 2   # exact clipped triangles near the receiver
+SKIP_POINT_TRIANGLES = 4   # triangles of opened clusters taken by the point kernel
+SKIP_DEPOSITS = 8          # far-field cell deposits (the cover then goes nowhere)
+WALK_PARTS = SKIP_NODES | SKIP_EXACT_TRIANGLES | SKIP_POINT_TRIANGLES | SKIP_DEPOSITS
+
+def _make_walk(skip):
+    """The packet walk compiled with the parts in mask ``skip`` left out."""
+
+    @jit_parallel
+    def walk(tree, nodes, elems, recv, settings, cells, out, visits, packet_visits, directions,
+             bent, cells_out):
+        L = LANES
+        ncells = cells.rings * cells.sectors
+        rings, sectors, capacity = cells.rings, cells.sectors, cells.capacity
+        eps, zone = settings.opening_eps, settings.zone
+        max_distance, falloff_mode = settings.max_distance, settings.falloff_mode
+        use_cells = settings.visibility == VIS_CELLS
+        two_sided, cull_hidden = settings.two_sided, settings.cull_hidden
+        n_split = 2 * _MAX_SPLIT * _MAX_SPLIT * 2
+        n_packets = recv.packets.shape[0] - 1
+        for p in prange(n_packets):
+            first = recv.packets[p]
+            m = recv.packets[p + 1] - first
+            ln = lane_block()
+            count = np.zeros(L, dtype=np.int64)
+            cov = np.zeros((L, ncells))
+            stack = np.empty(tree.stack_size, dtype=np.int64)
+            stack_w = np.zeros(tree.stack_size * L)
+            packet = np.empty(4)
+            local = np.empty((3, 3))
+            poly = np.empty((4, 3))
+            grid = np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2))
+            split_cells = np.empty(n_split, dtype=np.int64)
+            split_weights = np.empty(n_split)
+            for l in range(m):
+                r = recv.order[first + l]
+                tx, ty, tz, bx, by, bz = _frame(recv.normals, recv.tangents, r)
+                for k, value in enumerate((recv.points[r, 0], recv.points[r, 1],
+                                           recv.points[r, 2], recv.normals[r, 0],
+                                           recv.normals[r, 1], recv.normals[r, 2],
+                                           tx, ty, tz, bx, by, bz)):
+                    ln[k * L + l] = value
+                stack_w[l] = 1.0
+            packet_bound(ln, m, packet)
+            stack[0] = 0
+            sp = 1
+            steps = 0
+            while sp > 0:
+                sp -= 1
+                node = stack[sp]
+                steps += 1
+                cx, cy, cz = nodes.centre[node, 0], nodes.centre[node, 1], nodes.centre[node, 2]
+                rad = nodes.radius[node]
+                threshold = eps * max(nodes.area[node], rad * rad)
+                lo = (1.0 - zone) * threshold
+                band = 2.0 * zone * threshold
+                kind = classify(cx, cy, cz, rad * rad, lo, lo + band, packet)
+                n_far, n_near = decide_node(ln, stack_w, sp * L, count, cx, cy, cz, rad, lo, band,
+                                            kind, falloff_mode, max_distance)
+                if n_far > 0 and (skip & SKIP_NODES) == 0:
+                    far_terms(ln, node_term_coefficients(nodes.sh_residual, nodes.flat_normal,
+                                                         node),
+                              nodes.weight[node], rad, two_sided, max_distance, falloff_mode)
+                    if use_cells and (skip & SKIP_DEPOSITS) == 0:
+                        deposit_cells(cov, ln, m, capacity, rings, sectors, cull_hidden)
+                if n_near == 0:
+                    continue
+                if tree.child_count[node] > 0:
+                    for c in range(tree.child_start[node],
+                                   tree.child_start[node] + tree.child_count[node]):
+                        stack[sp] = c
+                        for l in range(L):
+                            stack_w[sp * L + l] = ln[NEAR * L + l]
+                        sp += 1
+                    continue
+                # bottom cluster: each triangle by the point kernel when far enough,
+                # else exactly
+                for i in range(tree.tri_start[node], tree.tri_start[node] + tree.tri_count[node]):
+                    steps += 1
+                    a = elems.area[i]
+                    t2 = elems.radius2[i]
+                    t_threshold = eps * max(a, t2)
+                    t_lo = (1.0 - zone) * t_threshold
+                    t_band = 2.0 * zone * t_threshold
+                    t_kind = classify(elems.centre[i, 0], elems.centre[i, 1], elems.centre[i, 2],
+                                      t2, t_lo, t_lo + t_band, packet)
+                    n_point, n_exact = decide_triangle(ln, count, elems.centre[i, 0],
+                                                       elems.centre[i, 1], elems.centre[i, 2],
+                                                       t2, t_lo, t_band, t_kind)
+                    if a <= 0.0:
+                        continue
+                    tri_weight = elems.weight[i]
+                    if n_point > 0 and (skip & SKIP_POINT_TRIANGLES) == 0:
+                        if point_terms(ln, a, elems.normal[i, 0], elems.normal[i, 1],
+                                       elems.normal[i, 2], t2, tri_weight, two_sided,
+                                       max_distance, falloff_mode) > 0 and use_cells and (
+                                skip & SKIP_DEPOSITS) == 0:
+                            deposit_cells(cov, ln, m, capacity, rings, sectors, cull_hidden)
+                    if n_exact > 0 and (skip & SKIP_EXACT_TRIANGLES) == 0:
+                        if exact_terms(ln, elems.corners, i, tri_weight, two_sided,
+                                       max_distance, falloff_mode) > 0 and use_cells:
+                            deposit_exact(cov, ln, m, elems.corners, i, local, poly, rings,
+                                          sectors, grid, split_cells, split_weights)
+            packet_visits[p] = steps
+            for l in range(m):
+                r = recv.order[first + l]
+                out[r] = _saturated(cov[l], capacity) if use_cells else ln[TOTAL * L + l]
+                visits[r] = count[l]
+                if use_cells and bent.shape[0] > 0:
+                    bent[r, 0], bent[r, 1], bent[r, 2] = open_moment(cov[l], capacity,
+                                                                     directions)
+                if cells_out.shape[0] > 0:
+                    for c in range(ncells):
+                        cells_out[r, c] = cov[l, c]
+
+    return walk
+
+
+_walk_kernel = {0: _make_walk(0)}
+
+
+def _walk_for(skip):
+    """The compiled walk that leaves out the parts in ``skip`` (made on first use)."""
+    if skip not in _walk_kernel:
+        if skip & ~WALK_PARTS:
+            raise ValueError(f"unknown parts in skip mask {skip}")
+        _walk_kernel[skip] = _make_walk(skip)
+    return _walk_kernel[skip]
+
+
+class WalkStats:
+    """What the last walk did: per-receiver visits and per-packet traversal steps."""
+
+    def __init__(self, visits, packet_visits):
+        self.visits = visits
+        self.packet_visits = packet_visits
+
+    @property
+    def lane_occupancy(self):
+        """Share of a packet's lane slots that did work at the nodes it visited."""
+        slots = float(self.packet_visits.sum()) * LANES
+        return float(self.visits.sum()) / slots if slots else 0.0
+
+
+def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zone=0.1,
+                        max_distance=0.0, falloff_mode=0, visibility=VIS_CELLS, rings=4,
+                        sectors=12, node_weight=None, tri_weight=None, two_sided=False,
+                        tangents=None, bent=None, cells_out=None, cull_hidden=False,
+                        order=None, stats=None, _skip=0):
+    """Occlusion at each receiver by a packet walk of the hierarchy.
+
+    Parameters
+    ----------
+    hierarchy, data : Hierarchy, NodeData
+        The tree and its refitted geometry.
+    points, normals : (R, 3) float
+        Receivers and their unit normals.
+    opening_eps, zone : float
+        The opening rule (see the module's notes).
+    max_distance, falloff_mode : float, int
+        The distance limit (``falloff_mode`` one of the ``FALLOFF_*`` codes).
+    visibility : int
+        ``VIS_SUM`` or ``VIS_CELLS``.
+    rings, sectors : int
+        Hemisphere cells for ``VIS_CELLS``.
+    node_weight, tri_weight : array, optional
+        Per-node and per-triangle (tree order) factors (Bunnell's second pass).
+    two_sided : bool
+        Occluders count whichever side faces the receiver.
+    tangents : (R, 3) float, optional
+        Unit tangents orienting each receiver's cells.
+    bent : (R, 3) float64 array, optional
+        Filled with each receiver's open moment (``VIS_CELLS``).
+    cells_out : (R, rings * sectors) float32 array, optional
+        Filled with each receiver's unsaturated cell coverage (``VIS_CELLS``),
+        so that covers from several walks can be added before they saturate.
+    cull_hidden : bool
+        ``VIS_CELLS``: far-field nodes and point-kernel triangles narrower than
+        ``HIDDEN_RADIUS`` whose centre cell is already full deposit nothing.
+    order : (R,) int array, optional
+        The receivers' packet order (default: their Morton order).
+    stats : dict, optional
+        Filled with ``"walk"``: a :class:`WalkStats`.
+    _skip : int
+        A mask of ``SKIP_*`` parts left out, for cost measurements only (the
+        result is then not AO).
+
+    Returns
+    -------
+    occlusion : (R,) float64
+    visits : (R,) int64
+        Nodes and triangles each receiver's lane was active at.
+    """
+    n = len(points)
+    out = np.zeros(n)
+    visits = np.zeros(n, dtype=np.int64)
+    if n == 0:
+        return out, visits
+    if order is None:
+        order = morton_order(points)
+    recv = receivers_record(points, normals, tangents, order, packet_starts(n))
+    settings = WalkSettings(float(opening_eps), float(zone), float(max_distance),
+                            int(falloff_mode), int(visibility), bool(two_sided), bool(cull_hidden))
+    packet_visits = np.zeros(len(recv.packets) - 1, dtype=np.int64)
+    directions, bent_arr = _bent_arguments(bent, n, visibility, rings, sectors)
+    _walk_for(int(_skip))(tree_record(hierarchy), nodes_record(data, node_weight),
+                          elements_record(data, tri_weight), recv, settings,
+                          cell_layout(rings, sectors), out, visits, packet_visits,
+                          directions, bent_arr,
+                          _cells_argument(cells_out, n, visibility, rings, sectors))
+    if stats is not None:
+        stats["walk"] = WalkStats(visits, packet_visits)
+    return out, visits

@@ -1,0 +1,185 @@
+"""The per-receiver walk that the packet walk replaced (objao 0.2, with the
+far-field term of 0.3): each receiver pays its own traversal, scalar float64.
+
+Kept as a reference: the packet walk makes exactly these decisions per lane,
+so on the same receivers both must give the same occlusion and visits (to
+rounding, or bit for bit while both compute in float64 in the same order).
+"""
+import math
+
+import numpy as np
+import numba
+
+from objao.kernels import (_MAX_SPLIT, deposit_direction, falloff_weight, node_projected_area,
+                           open_moment, point_form_factor)
+from objao.kernels import cell_capacity, cell_directions
+from objao.solver.common import _frame, _hidden, _saturated
+from objao.solver.exact import _exact_triangle
+
+@numba.njit(cache=True)
+def _blend(d2, threshold, zone):
+    """Weight of the far-field (coarse) evaluation: 0 open, 1 coarse, smooth between."""
+    lo = (1.0 - zone) * threshold
+    if d2 <= lo:
+        return 0.0
+    if zone <= 0.0:
+        return 1.0
+    w = (d2 - lo) / (2.0 * zone * threshold)
+    return 1.0 if w >= 1.0 else w
+
+
+
+SKIP_NODES = 1
+SKIP_EXACT_TRIANGLES = 2
+SKIP_POINT_TRIANGLES = 4
+SKIP_DEPOSITS = 8
+
+
+@numba.njit(parallel=True, cache=True)
+def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, centre, radius,
+                      sh_residual, flat_normal,
+                      tri, tri_area, tri_normal, tri_centre, tri_radius2, node_weight, tri_weight,
+                      points, normals, tangents, opening_eps, zone, max_distance, falloff_mode,
+                      visibility, rings, sectors, capacity, two_sided, stack_size, out, visits,
+                      directions, bent, cells_out, skip, cull_hidden):
+    ncells = rings * sectors
+    n_split = 2 * _MAX_SPLIT * _MAX_SPLIT * 2
+    for r in numba.prange(points.shape[0]):
+        px, py, pz = points[r, 0], points[r, 1], points[r, 2]
+        nx, ny, nz = normals[r, 0], normals[r, 1], normals[r, 2]
+        tx, ty, tz, bx, by, bz = _frame(normals, tangents, r)
+        local = np.empty((3, 3))
+        poly = np.empty((4, 3))
+        cov = np.zeros(ncells)
+        grid = np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2))
+        cells = np.empty(n_split, dtype=np.int64)
+        weights = np.empty(n_split)
+        stack = np.empty(stack_size, dtype=np.int64)
+        stack_w = np.empty(stack_size)
+        sp = 0
+        stack[0] = 0
+        stack_w[0] = 1.0
+        sp = 1
+        total = 0.0
+        count = 0
+        while sp > 0:
+            sp -= 1
+            node = stack[sp]
+            w = stack_w[sp]
+            count += 1
+            vx = centre[node, 0] - px
+            vy = centre[node, 1] - py
+            vz = centre[node, 2] - pz
+            d2 = vx * vx + vy * vy + vz * vz
+            rad = radius[node]
+            # wholly below the tangent plane, or beyond the distance limit: no effect
+            if vx * nx + vy * ny + vz * nz < -rad:
+                continue
+            if falloff_mode != 0 and math.sqrt(d2) - rad >= max_distance:
+                continue
+            threshold = opening_eps * max(area[node], rad * rad)
+            far = _blend(d2, threshold, zone) if d2 > rad * rad else 0.0
+            if far > 0.0 and (skip & SKIP_NODES) == 0:
+                d = math.sqrt(d2)
+                ux, uy, uz = vx / d, vy / d, vz / d
+                cos_r = ux * nx + uy * ny + uz * nz
+                if cos_r > 0.0:
+                    # the exact term of the node's vector area plus nine SH terms
+                    # of the rest, as a point kernel at the centre. Not regularised
+                    # (d^2 + A/pi, exact on a facing disc's axis): over a cluster
+                    # seen from outside its bound the mean 1/r^2 exceeds 1/d^2,
+                    # which the regularisation made worse (measured: eps 2 MAE
+                    # 0.0075 -> 0.0059 fandisk, 0.0117 -> 0.0085 rocker-arm); the
+                    # opening rule keeps the term bounded (d^2 > R^2, d^2 >= eps A)
+                    value = (node_projected_area(sh_residual, flat_normal, node, ux, uy, uz,
+                                                 two_sided)
+                             * cos_r / (math.pi * d2)
+                             * w * far * node_weight[node]
+                             * falloff_weight(d, max_distance, falloff_mode))
+                    total += value
+                    if (visibility == 1 and value > 0.0 and (skip & SKIP_DEPOSITS) == 0
+                            and not (cull_hidden and _hidden(cov, capacity, ux, uy, uz, rad / d,
+                                                             tx, ty, tz, bx, by, bz, rings,
+                                                             sectors))):
+                        deposit_direction(cov, value, ux, uy, uz, rad / d, tx, ty, tz,
+                                          bx, by, bz, rings, sectors)
+            near = w * (1.0 - far)
+            if near <= 0.0:
+                continue
+            if child_count[node] > 0:
+                for c in range(child_start[node], child_start[node] + child_count[node]):
+                    stack[sp] = c
+                    stack_w[sp] = near
+                    sp += 1
+                continue
+            # bottom cluster: each triangle by the point kernel when far enough, else exactly
+            for i in range(tri_start[node], tri_start[node] + tri_count[node]):
+                count += 1
+                a = tri_area[i]
+                if a <= 0.0:
+                    continue
+                wx = tri_centre[i, 0] - px
+                wy = tri_centre[i, 1] - py
+                wz = tri_centre[i, 2] - pz
+                e2 = wx * wx + wy * wy + wz * wz
+                # the triangle's own bound: its farthest corner from its centre
+                t2 = tri_radius2[i]
+                tfar = _blend(e2, opening_eps * max(a, t2), zone) if e2 > t2 else 0.0
+                tw = near * tri_weight[i]
+                if tfar > 0.0 and (skip & SKIP_POINT_TRIANGLES) == 0:
+                    e = math.sqrt(e2)
+                    # the plain point kernel, for the node term's reason; outside
+                    # the triangle's bound it stays below 0.42
+                    value = (point_form_factor(wx, wy, wz, a, tri_normal[i, 0], tri_normal[i, 1],
+                                               tri_normal[i, 2], nx, ny, nz, two_sided)
+                             * tw * tfar * falloff_weight(e, max_distance, falloff_mode))
+                    total += value
+                    spread = math.sqrt(t2) / e
+                    if (visibility == 1 and value > 0.0 and (skip & SKIP_DEPOSITS) == 0
+                            and not (cull_hidden and _hidden(cov, capacity, wx / e, wy / e,
+                                                             wz / e, spread, tx, ty, tz, bx, by,
+                                                             bz, rings, sectors))):
+                        deposit_direction(cov, value, wx / e, wy / e, wz / e, spread,
+                                          tx, ty, tz, bx, by, bz, rings, sectors)
+                if tfar < 1.0 and (skip & SKIP_EXACT_TRIANGLES) == 0:
+                    total += _exact_triangle(tri, i, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by,
+                                             bz, local, poly, max_distance, falloff_mode,
+                                             tw * (1.0 - tfar), visibility, cov, rings, sectors,
+                                             grid, cells, weights, two_sided)
+        out[r] = _saturated(cov, capacity) if visibility == 1 else total
+        visits[r] = count
+        if visibility == 1 and bent.shape[0] > 0:
+            bent[r, 0], bent[r, 1], bent[r, 2] = open_moment(cov, capacity, directions)
+        if cells_out.shape[0] > 0:
+            for c in range(ncells):
+                cells_out[r, c] = cov[c]
+
+
+
+
+def per_receiver_walk(hierarchy, data, points, normals, *, opening_eps=4.0, zone=0.1,
+                      max_distance=0.0, falloff_mode=0, visibility=1, rings=4, sectors=12,
+                      node_weight=None, tri_weight=None, two_sided=False, tangents=None,
+                      bent=False, cull_hidden=False):
+    """Occlusion, visits (and open moments with ``bent=True``) of the per-receiver walk."""
+    h, d = hierarchy, data
+    n = len(points)
+    out = np.zeros(n)
+    visits = np.zeros(n, dtype=np.int64)
+    node_weight = np.ones(h.node_count) if node_weight is None else node_weight
+    tri_weight = np.ones(len(h.tri_order)) if tri_weight is None else tri_weight
+    stack_size = int((h.level.max() + 2) * (h.child_count.max() + 1) + 1)
+    moments = np.zeros((n, 3)) if bent else np.zeros((0, 3))
+    directions = cell_directions(rings, sectors) if bent else np.zeros((0, 3))
+    tangents = np.zeros((0, 3)) if tangents is None else np.ascontiguousarray(tangents, float)
+    _hierarchy_kernel(h.child_start, h.child_count, h.tri_start, h.tri_count, d.area, d.centre,
+                      d.radius, d.sh_residual, d.flat_normal, d.tri, d.tri_area, d.tri_normal,
+                      d.tri_centre, d.tri_radius2, np.ascontiguousarray(node_weight, float),
+                      np.ascontiguousarray(tri_weight, float),
+                      np.ascontiguousarray(points, float), np.ascontiguousarray(normals, float),
+                      tangents, float(opening_eps), float(zone), float(max_distance),
+                      int(falloff_mode), int(visibility), int(rings), int(sectors),
+                      cell_capacity(rings, sectors), bool(two_sided), stack_size, out, visits,
+                      directions, moments, np.zeros((0, rings * sectors), dtype=np.float32), 0,
+                      bool(cull_hidden))
+    return (out, visits, moments) if bent else (out, visits)

@@ -1,0 +1,139 @@
+"""The packet walk against the per-receiver walk it replaced, and the
+invariants of sharing one traversal among the receivers of a packet.
+
+The per-receiver walk (tests/reference_walk.py) makes each receiver's opening
+decisions alone, in scalar float64; the packet walk must make exactly the same
+decisions per lane, so occlusion agrees to rounding and visits are equal.
+"""
+import numba
+import numpy as np
+import pytest
+
+import objao
+from objao.geometry import vertex_tangents
+from objao.hierarchy import build_hierarchy, refit
+from objao.kernels import FALLOFF_QUADRATIC, FALLOFF_STEP
+from objao.procedural import assembly
+from objao.solver import VIS_CELLS, VIS_SUM, hierarchy_occlusion
+from objao.solver.packets import LANES, morton_order
+
+from conftest import DATA
+from reference_walk import per_receiver_walk
+
+# the two walks evaluate the same terms in a different order of operations
+# (products by 1/d instead of divisions, a polynomial arctangent): occlusion
+# sums of a few hundred terms agree to ~1e-15, so 1e-12 leaves room
+ROUNDING = 1e-12
+
+
+def _case(name):
+    if name == "knight":
+        m = objao.load_mesh(f"{DATA}/knight.off")
+        v, f = np.asarray(m.vertices), np.asarray(m.faces)
+    else:
+        v, f = assembly(parts=12, seed=3)
+    n = objao.vertex_normals(v, f)
+    t = vertex_tangents(v, f, n)
+    p = v + 1e-4 * np.linalg.norm(np.ptp(v, axis=0)) * n
+    h = build_hierarchy(v, f)
+    return h, refit(h, v), p, n, t
+
+
+@pytest.fixture(scope="module", params=["knight", "assembly"])
+def case(request):
+    return _case(request.param)
+
+
+SETTINGS = [
+    dict(opening_eps=8.0, visibility=VIS_CELLS),
+    dict(opening_eps=2.0, visibility=VIS_SUM),
+    dict(opening_eps=4.0, visibility=VIS_CELLS, zone=0.0),
+    dict(opening_eps=4.0, visibility=VIS_CELLS, two_sided=True),
+    dict(opening_eps=3.0, visibility=VIS_CELLS, falloff_mode=FALLOFF_QUADRATIC,
+         max_distance=0.3),
+    dict(opening_eps=3.0, visibility=VIS_SUM, falloff_mode=FALLOFF_STEP, max_distance=0.2),
+    dict(opening_eps=4.0, visibility=VIS_CELLS, cull_hidden=True),
+]
+
+
+@pytest.mark.parametrize("settings", SETTINGS, ids=lambda s: ",".join(f"{k}={v}" for k, v in
+                                                                       s.items()))
+def test_equals_the_per_receiver_walk(case, settings):
+    h, d, p, n, t = case
+    scale = np.linalg.norm(np.ptp(p, axis=0))
+    kw = dict(settings)
+    if "max_distance" in kw:
+        kw["max_distance"] *= scale
+    ours, visits = hierarchy_occlusion(h, d, p, n, tangents=t, **kw)
+    ref, ref_visits = per_receiver_walk(h, d, p, n, tangents=t, **kw)
+    assert ours.max() > 0.05  # something is occluded, so the comparison means something
+    np.testing.assert_allclose(ours, ref, rtol=0, atol=ROUNDING)
+    np.testing.assert_array_equal(visits, ref_visits)
+
+
+def test_weights_and_bent_moments_follow_the_per_receiver_walk(case):
+    h, d, p, n, t = case
+    rng = np.random.default_rng(1)
+    node_w = rng.uniform(0.2, 1.0, h.node_count)
+    tri_w = rng.uniform(0.2, 1.0, len(h.tri_order))
+    bent = np.zeros((len(p), 3))
+    ours, _ = hierarchy_occlusion(h, d, p, n, tangents=t, opening_eps=6.0, node_weight=node_w,
+                                  tri_weight=tri_w, bent=bent)
+    ref, _, ref_bent = per_receiver_walk(h, d, p, n, tangents=t, opening_eps=6.0,
+                                         node_weight=node_w, tri_weight=tri_w, bent=True)
+    np.testing.assert_allclose(ours, ref, atol=ROUNDING)
+    np.testing.assert_allclose(bent, ref_bent, atol=ROUNDING)
+
+
+def test_a_receiver_does_not_depend_on_its_packet(case):
+    # every lane makes its own decisions, and the packet's shortcuts (all far,
+    # all near) are conservative: the receivers a lane shares its packet with
+    # change nothing, bit for bit
+    h, d, p, n, t = case
+    base, base_visits = hierarchy_occlusion(h, d, p, n, tangents=t, opening_eps=6.0)
+    order = np.random.default_rng(7).permutation(len(p))
+    shuffled, visits = hierarchy_occlusion(h, d, p, n, tangents=t, opening_eps=6.0, order=order)
+    assert np.array_equal(shuffled, base)
+    assert np.array_equal(visits, base_visits)
+    # a receiver alone in its packet, too
+    one, _ = hierarchy_occlusion(h, d, p[5:6], n[5:6], tangents=t[5:6], opening_eps=6.0)
+    assert one[0] == base[5]
+
+
+def test_results_do_not_depend_on_the_thread_count(case):
+    h, d, p, n, t = case
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        single, _ = hierarchy_occlusion(h, d, p, n, tangents=t, opening_eps=8.0)
+        numba.set_num_threads(before)
+        many, _ = hierarchy_occlusion(h, d, p, n, tangents=t, opening_eps=8.0)
+    finally:
+        numba.set_num_threads(before)
+    assert np.array_equal(single, many)
+
+
+def test_packets_share_their_traversal():
+    # the point of packets: far fewer traversal steps than lane visits, on a
+    # real closed mesh (measured on the knight: about 40 steps per receiver
+    # for about 330 lane visits); and the statistics add up
+    h, d, p, n, t = _case("knight")
+    stats = {}
+    _, visits = hierarchy_occlusion(h, d, p, n, tangents=t, opening_eps=8.0, stats=stats)
+    walk = stats["walk"]
+    assert len(walk.packet_visits) == -(-len(p) // LANES)
+    steps = walk.packet_visits.sum()
+    assert steps * LANES >= visits.sum()  # a lane is active only where its packet walks
+    assert visits.sum() >= 4 * steps
+    assert 0.2 < walk.lane_occupancy <= 1.0
+
+
+def test_morton_order_keeps_neighbours_together():
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(size=(4096, 3))
+    order = morton_order(pts)
+    assert sorted(order.tolist()) == list(range(len(pts)))
+    # consecutive receivers are close: the mean step along the curve is a
+    # small fraction of the mean distance between random points (about 0.66)
+    step = np.linalg.norm(np.diff(pts[order], axis=0), axis=1).mean()
+    assert step < 0.1
