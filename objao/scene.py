@@ -121,6 +121,14 @@ class SceneObject:
             self.rest_normals = vertex_normals(vertices, faces)
             self.rest_tangents = vertex_tangents(vertices, faces, self.rest_normals)
         self.version = 0              # bumped when the shape changes (deforming)
+        # the default receiver offset's scale and its float32 floor, from the
+        # object's own shape: the rest shape of a static or rigid object (its
+        # terms are computed in its own frame), the current one of a deforming
+        # object; never from where the objects are, nor from an earlier frame
+        self._corner_vertices = np.unique(faces)
+        self.diagonal = self.floor = None
+        if motion != "deforming":
+            self._measure(vertices)
         self.normals = None
         self.tangents = None
         self.points = None
@@ -137,6 +145,8 @@ class SceneObject:
             t = self.transform
             self.vertices = self.rest @ t[:3, :3].T + t[:3, 3]
         v = self.vertices
+        if self.motion == "deforming":
+            self._measure(v)
         self.data = refit(self.hierarchy, v, self.data)
         self.normals = vertex_normals(v, self.faces)
         self.tangents = vertex_tangents(v, self.faces, self.normals)
@@ -145,6 +155,10 @@ class SceneObject:
         self.radius = float(np.linalg.norm(v - self.centre, axis=1).max())
         self._centre = tuple(float(c) for c in self.centre)
         self.moves = getattr(self, "moves", -1) + 1  # bumped by every placement
+
+    def _measure(self, v):
+        self.diagonal = bounding_diagonal(v)
+        self.floor = offset_floor(v, v[self._corner_vertices])
 
     def __repr__(self):
         return f"SceneObject({self.name!r}, {self.motion}, {len(self.rest)} vertices)"
@@ -166,8 +180,12 @@ class Scene:
         bounding sphere can have at any receiver is below this (an upper
         bound: 1e-3 is a quarter of one grey level of an 8-bit picture).
     offset : float, optional
-        Receiver offset along the normals (default: 1e-4 of the diagonal of
-        the whole scene's bounding box at the first solve).
+        Receiver offset along the normals. Default: 1e-4 of each object's own
+        bounding-box diagonal, as :func:`objao.ambient_occlusion` does for one
+        mesh (a static or rigid object's rest shape, a deforming object's
+        current one). It depends on no object's position, so a scene's AO
+        depends only on its current state: solved at one pose and moved to
+        another, it equals a scene built at the second pose, bit for bit.
     cull_hidden : bool
         As for :func:`objao.ambient_occlusion`, within each pair term: a far
         node of one object behind a cell that the same object already filled
@@ -198,7 +216,6 @@ class Scene:
         self._cache = {}
         self._hit_cache = {}
         self._rel_cache = {}
-        self._floor = None
         self.stats = {}
 
     def add(self, mesh, faces=None, *, motion="static", transform=None, name=None):
@@ -351,23 +368,21 @@ class Scene:
         # the largest form factor a sphere of radius R can have at distance d
         return (b.radius / (gap + b.radius)) ** 2 < self.cull_factor
 
+    def _receiver_offset(self, a):
+        return self.offset if self.offset is not None else RECEIVER_OFFSET * a.diagonal
+
     def _offsets(self, cache, stats, memo):
         """Each object's receiver offsets, clamped to half the distance to any
         surface just above a vertex (its own or another object's), as
         :func:`objao.ambient_occlusion` does within one mesh. The distances per
         pair of objects are cached under the same keys as the pair terms."""
         objs = self.objects
-        if self._floor is None:
-            # fixed with the offset at the first solve, so that the distances
-            # searched do not change as objects move
-            corners = np.vstack([o.vertices[o.faces].reshape(-1, 3) for o in objs])
-            self._floor = offset_floor(np.vstack([o.vertices for o in objs]), corners)
-        floor = self._floor
-        reach = 2.0 * self.offset
-        start = offset_search_start(self.offset, floor)
         fresh = {}
         out = {}
         for a in objs:
+            offset = self._receiver_offset(a)
+            reach = 2.0 * offset
+            start = offset_search_start(offset, a.floor)
             hit = np.full(len(a.vertices), np.inf)
             for b in objs:
                 if a is not b and self._gap(a, b) > reach:
@@ -388,7 +403,7 @@ class Scene:
                     stats["hits_computed"] += 1
                 fresh[(a.index, b.index)] = (key, h)
                 np.minimum(hit, h, out=hit)
-            out[a.index] = clamp_offsets(np.full(len(a.vertices), self.offset), hit, floor)
+            out[a.index] = clamp_offsets(np.full(len(a.vertices), offset), hit, a.floor)
         if cache:
             self._hit_cache = fresh
         return out
@@ -425,9 +440,6 @@ class Scene:
             raise InvalidOptionError(f"bent_normals must be True or False, got {bent_normals!r}")
         if not self.objects:
             return {}
-        if self.offset is None:
-            allv = np.vstack([o.vertices for o in self.objects])
-            self.offset = RECEIVER_OFFSET * bounding_diagonal(allv)
         stats = {"pairs": 0, "computed": 0, "reused": 0, "culled": 0, "self_computed": 0,
                  "self_reused": 0, "hits_computed": 0}
         memo = {}  # pair geometry made this frame, shared by offsets and terms

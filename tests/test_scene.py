@@ -346,3 +346,75 @@ def test_scene_with_hidden_culling_caches_exactly_and_matches_one_mesh():
         np.testing.assert_array_equal(cached[x], full[x])
     with pytest.raises(InvalidOptionError, match="True or False"):
         objao.Scene(cull_hidden=1)
+
+
+def _history_scene(box_pose, tube_vertices):
+    """A slab, a rigid box 2e-5 above it (closer than twice the default offset:
+    its bottom receivers are clamped), a static sphere and a deforming tube."""
+    from trimesh.remesh import subdivide_to_size
+    scene = objao.Scene()
+    slab = trimesh.creation.box(extents=[4, 4, 0.1])
+    scene.add(*subdivide_to_size(slab.vertices - [0, 0, 0.05], slab.faces, max_edge=0.3),
+              name="slab")
+    box = trimesh.creation.box(extents=[0.8, 0.8, 0.8])
+    scene.add(*subdivide_to_size(box.vertices + [0, 0, 0.4 + 2e-5], box.faces, max_edge=0.2),
+              motion="rigid", transform=box_pose, name="box")
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.4)
+    scene.add(ball.vertices + [-1.0, 0.2, 0.45], ball.faces, name="sphere")
+    tube = trimesh.creation.cylinder(radius=0.2, height=1.0, sections=16)
+    scene.add(tube_vertices, tube.faces, motion="deforming", name="tube")
+    return scene
+
+
+def test_equal_states_give_equal_ao_whatever_the_history():
+    """A scene solved at other poses first, then brought to a state, equals a
+    scene built in that state, bit for bit: the default offset and its float32
+    floor come from each object's own shape, not from the layout at the first
+    solve. Measured on this scene before the fix, against the fresh one: the box
+    first solved 50 units away, then placed, differed by up to 0.21 (the floor
+    fixed then was 13 times too large, so the slab 2e-5 below it was not found
+    and its receivers were pushed through; slab 0.024, sphere 0.02); first
+    solved at another pose, up to 1.1e-4 (sphere: the scene's first diagonal
+    set everyone's offset)."""
+    tube = trimesh.creation.cylinder(radius=0.2, height=1.0, sections=16)
+    rest = np.asarray(tube.vertices) + [1.2, -0.8, 0.5]
+    bent = rest.copy()
+    bent[:, 0] += 0.15 * (bent[:, 2] - 0.5)
+    pose = rotation_z(0.7, 0.6, 0.3, 0.0)
+    fresh_scene = _history_scene(pose, rest)
+    fresh_scene.update(fresh_scene.objects[3], vertices=bent)
+    fresh = fresh_scene.solve()
+    for first in (np.eye(4), translation(50.0), rotation_z(2.0, -0.4, 1.1, 0.3)):
+        scene = _history_scene(first, rest)
+        box, tube_obj = scene.objects[1], scene.objects[3]
+        scene.solve()
+        scene.update(tube_obj, vertices=rest * [1.1, 1.0, 0.9])
+        scene.solve()
+        scene.update(box, transform=pose)
+        scene.update(tube_obj, vertices=bent)
+        cached = scene.solve()
+        full = scene.solve(cache=False)
+        for name in ("slab", "box", "sphere", "tube"):
+            np.testing.assert_array_equal(cached[name], fresh[name])
+            np.testing.assert_array_equal(full[name], fresh[name])
+    # the clamped receivers were in play: the box's bottom sees the slab below
+    low = fresh_scene.objects[1].vertices[:, 2] < 1e-3
+    assert low.any() and fresh["box"][low].mean() < 0.1
+
+
+def test_default_offset_is_each_objects_own():
+    """One object alone in a scene gets the API's default offset on that mesh
+    (1e-4 of its diagonal), so it equals the API; placed beside a large slab it
+    keeps that offset (it does not become 1e-4 of the whole scene's)."""
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.3)
+    v = np.asarray(ball.vertices) * [1.0, 1.0, 0.4]
+    alone = objao.Scene()
+    o = alone.add(v, ball.faces)
+    api = objao.ambient_occlusion(v, ball.faces)
+    # same offsets, floor and walk; the scene keeps covers as float32 before
+    # summing them, the API sums in float64 (differences of a few float32 steps)
+    np.testing.assert_allclose(alone.solve()[o], api, atol=1e-6)
+    with_slab = objao.Scene()
+    with_slab.add(*fine_slab())
+    far = with_slab.add(v + [0.0, 0.0, 50.0], ball.faces)  # culled: nothing reaches it
+    np.testing.assert_allclose(with_slab.solve()[far], api, atol=1e-6)
