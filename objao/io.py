@@ -5,10 +5,12 @@ renamed into place only when complete, so a failure never leaves a half-written
 output file.
 """
 import os
-import tempfile
 
 import numpy as np
 
+from .assets import FAMILIES, asset_values
+from .assets.common import atomic_write as _atomic_write
+from .assets.common import grey as ao_to_grey
 from .errors import InvalidMeshError, MeshFileError
 from .geometry import as_vertices_faces
 
@@ -82,33 +84,6 @@ def load_mesh(path):
     except InvalidMeshError as exc:
         raise MeshFileError(f"{path}: {exc}") from None
     return loaded
-
-
-def ao_to_grey(ao):
-    """AO in [0, 1] as RGBA uint8 grey vertex colours."""
-    g = np.round(np.clip(np.asarray(ao, dtype=np.float64), 0, 1) * 255).astype(np.uint8)
-    return np.column_stack([g, g, g, np.full_like(g, 255)])
-
-
-def _atomic_write(path, write):
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise FileNotFoundError(f"output folder does not exist: {folder}")
-    suffix = os.path.splitext(path)[1]
-    fd, tmp = tempfile.mkstemp(prefix=".objao-", suffix=suffix, dir=folder)
-    os.close(fd)
-    try:
-        write(tmp)
-        # mkstemp makes the file private; give it the permissions of a normal new file
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
 
 
 def save_ao(path, mesh, ao, faces=None, *, colors=True, bent_normals=None):
@@ -208,7 +183,13 @@ def _vertex_attributes(path):
 
 
 def read_ao(path):
-    """Read per-vertex AO back from a file that :func:`save_ao` wrote.
+    """Read per-vertex AO back from a file that :func:`save_ao` or
+    :func:`objao.bake_file` wrote.
+
+    ``.glb``/``.gltf``: the ``_AO`` attribute of each mesh of the default
+    scene, joined in node order (as the bake joined them); ``.ply``: the
+    ``ao`` (or ``quality``) vertex property; ``.obj``: the vertex colours'
+    first channel; ``.npy``: the array.
 
     Returns
     -------
@@ -223,6 +204,12 @@ def read_ao(path):
         except Exception as exc:
             raise MeshFileError(f"could not read {path} as a .npy array: {exc}") from None
         return np.asarray(arr, dtype=np.float32)
+    if FAMILIES.get(os.path.splitext(path)[1].lower()):
+        ao = asset_values(path, "ao")
+        if ao is None:
+            raise MeshFileError(f"{path} has no AO vertex attribute ('ao', 'quality', '_AO' or "
+                                "OBJ vertex colours)")
+        return ao
     attrs = _vertex_attributes(path)
     for key in ("ao", "_AO", "quality"):
         if key in attrs:
@@ -237,6 +224,15 @@ def read_bent_normals(path):
     -------
     (V, 3) float32
     """
+    path = os.fspath(path)
+    if FAMILIES.get(os.path.splitext(path)[1].lower()):
+        if not os.path.exists(path):
+            raise FileNotFoundError(f"AO file not found: {path}")
+        bent = asset_values(path, "bent")
+        if bent is None:
+            raise MeshFileError(f"{path} has no bent normals ('bent_x/y/z' or "
+                                "'_BENT_NORMAL')")
+        return bent
     attrs = _vertex_attributes(path)
     if all(f"bent_{a}" in attrs for a in "xyz"):
         return np.stack([np.asarray(attrs[f"bent_{a}"], dtype=np.float32).reshape(-1)

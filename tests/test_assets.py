@@ -1,0 +1,556 @@
+"""Baking keeps the asset: GLB, glTF, PLY and OBJ round trips of a textured,
+normal-carrying, two-mesh scene keep every attribute bit for bit and add AO.
+
+The input files are written by tests/asset_files.py (numpy, json, struct), the
+outputs read back by code of these tests, by trimesh and by pygltflib (and by
+the Khronos glTF validator where node and its gltf-validator package are
+installed), never only by objao's own readers.
+"""
+import copy
+import json
+import logging
+import os
+import shutil
+import struct
+import subprocess
+import warnings
+
+import numpy as np
+import pytest
+import trimesh
+
+import asset_files
+import objao
+from objao.errors import InvalidOptionError, MeshFileError
+
+pygltflib = pytest.importorskip("pygltflib")
+
+_DTYPES = {5120: "i1", 5121: "u1", 5122: "<i2", 5123: "<u2", 5125: "<u4", 5126: "<f4"}
+_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}
+
+
+# -- reading glTF back, independently of objao ---------------------------------
+
+def read_gltf(path):
+    """(document, {buffer index: bytes}) of a .glb or .gltf, by hand."""
+    data = path.read_bytes()
+    buffers = {}
+    if data[:4] == b"glTF":
+        n = struct.unpack_from("<I", data, 12)[0]
+        doc = json.loads(data[20:20 + n])
+        if len(data) > 20 + n:
+            m = struct.unpack_from("<I", data, 20 + n)[0]
+            buffers[0] = data[28 + n:28 + n + m]
+    else:
+        doc = json.loads(data)
+    import base64
+    import urllib.parse
+    for i, b in enumerate(doc.get("buffers", [])):
+        uri = b.get("uri")
+        if uri is None:
+            continue
+        if uri.startswith("data:"):
+            buffers[i] = base64.b64decode(uri.split(",", 1)[1])
+        else:
+            buffers[i] = (path.parent / urllib.parse.unquote(uri)).read_bytes()
+    return doc, buffers
+
+
+def accessor_elements(doc, buffers, index):
+    """The bytes of each element of an accessor, (count, element size) uint8."""
+    acc = doc["accessors"][index]
+    view = doc["bufferViews"][acc["bufferView"]]
+    dtype = np.dtype(_DTYPES[acc["componentType"]])
+    size = dtype.itemsize * _WIDTH[acc["type"]]
+    stride = view.get("byteStride", size)
+    start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+    raw = np.frombuffer(buffers[view["buffer"]], np.uint8)
+    rows = start + stride * np.arange(acc["count"])[:, None] + np.arange(size)
+    return raw[rows]
+
+
+def accessor_values(doc, buffers, index):
+    acc = doc["accessors"][index]
+    dtype = np.dtype(_DTYPES[acc["componentType"]])
+    raw = accessor_elements(doc, buffers, index)
+    return np.frombuffer(raw.tobytes(), dtype).reshape(acc["count"], -1)
+
+
+def undo_bake(doc_in, doc_out):
+    """The output document less what a bake adds: its accessors, the _AO,
+    COLOR_0 and _BENT_NORMAL attributes it added, the mesh copies for
+    instanced meshes; and less buffers, bufferViews and images, which a GLB
+    made from a .gltf holds in other places (their bytes are compared apart).
+    What is left must be the input document."""
+    out = copy.deepcopy(doc_out)
+    n_acc, n_meshes = len(doc_in["accessors"]), len(doc_in["meshes"])
+    out["accessors"] = out["accessors"][:n_acc]
+    for node, before in zip(out["nodes"], doc_in["nodes"]):
+        if "mesh" in node and node["mesh"] >= n_meshes:
+            node["mesh"] = before["mesh"]
+    out["meshes"] = out["meshes"][:n_meshes]
+    for mesh, before in zip(out["meshes"], doc_in["meshes"]):
+        for prim, prim_before in zip(mesh["primitives"], before["primitives"]):
+            for name in ("_AO", "COLOR_0", "_BENT_NORMAL"):
+                if name not in prim_before["attributes"]:
+                    prim["attributes"].pop(name, None)
+    for key in ("buffers", "bufferViews", "images"):
+        out.pop(key)
+    return out
+
+
+def without_storage(doc):
+    return {k: v for k, v in doc.items() if k not in ("buffers", "bufferViews", "images")}
+
+
+def image_bytes(path, doc, buffers):
+    image = doc["images"][0]
+    if "uri" in image:
+        return (path.parent / image["uri"]).read_bytes()
+    view = doc["bufferViews"][image["bufferView"]]
+    return buffers[view["buffer"]][view["byteOffset"]:view["byteOffset"] + view["byteLength"]]
+
+
+def expected_ao(parts, **options):
+    """AO of the joined world-space parts with their own unit normals."""
+    v = np.vstack([p[0] for p in parts])
+    base = np.cumsum([0] + [len(p[0]) for p in parts[:-1]])
+    f = np.vstack([p[1] + b for p, b in zip(parts, base)])
+    n = np.vstack([p[2] for p in parts])
+    return objao.ambient_occlusion(v, f, normals=n / np.linalg.norm(n, axis=1, keepdims=True),
+                                   **options)
+
+
+def quiet_load(path, **kw):
+    """trimesh.load, failing on any warning or logged warning."""
+    records = []
+
+    class Catch(logging.Handler):
+        def emit(self, record):
+            records.append(record)
+    handler = Catch(level=logging.WARNING)
+    logger = logging.getLogger("trimesh")
+    logger.addHandler(handler)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            loaded = trimesh.load(path, **kw)
+    finally:
+        logger.removeHandler(handler)
+    assert not records, [r.getMessage() for r in records]
+    return loaded
+
+
+def khronos_report(path):
+    """The Khronos glTF validator's report, or a skip where it is not installed
+    (node, and the npm package gltf-validator on NODE_PATH)."""
+    node = shutil.which("node")
+    if node is None:
+        pytest.skip("node is not installed: the Khronos validator is not run")
+    script = """
+const v = require('gltf-validator'), fs = require('fs'), p = require('path');
+const f = process.argv[1];
+v.validateBytes(new Uint8Array(fs.readFileSync(f)), {uri: p.basename(f),
+  externalResourceFunction: (u) => new Promise((ok, no) => fs.readFile(
+    p.resolve(p.dirname(f), decodeURIComponent(u)), (e, d) => e ? no(e.toString()) :
+    ok(new Uint8Array(d))))}).then((r) => console.log(JSON.stringify(r.issues)));
+"""
+    r = subprocess.run([node, "-e", script, str(path)], capture_output=True, text=True,
+                       timeout=120)
+    if "Cannot find module 'gltf-validator'" in r.stderr:
+        pytest.skip("the npm package gltf-validator is not on NODE_PATH")
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)
+
+
+@pytest.fixture
+def scene_files(tmp_path):
+    src = tmp_path / "src"
+    src.mkdir()
+    doc, blob = asset_files.gltf_scene()
+    asset_files.write_glb(src / "scene.glb", doc, blob)
+    asset_files.write_gltf(src / "scene.gltf", doc, blob)
+    asset_files.write_ply(src / "scene.ply")
+    asset_files.write_ply_ascii(src / "ascii.ply")
+    asset_files.write_obj(src / "scene.obj")
+    (tmp_path / "out").mkdir()
+    return src, tmp_path / "out", doc, blob
+
+
+# -- glTF and GLB ---------------------------------------------------------------
+
+@pytest.mark.parametrize("source, target", [("scene.glb", "baked.glb"),
+                                            ("scene.gltf", "baked.gltf"),
+                                            ("scene.glb", "baked.gltf"),
+                                            ("scene.gltf", "baked.glb")])
+def test_gltf_bake_keeps_every_attribute_and_adds_ao(scene_files, source, target):
+    src, out, doc_in, blob = scene_files
+    record = objao.bake_file(src / source, out / target)
+    assert record["kept"] and record["parts"] == 3 and record["vertices"] == 366 + 2 * 162
+    path = out / target
+    doc, buffers = read_gltf(path)
+
+    # nothing of the input changed: the document less the bake's additions is
+    # the input; every byte of every input accessor, and of the texture, is
+    # there again
+    doc_src, buffers_src = read_gltf(src / source)
+    assert undo_bake(doc_src, doc) == without_storage(doc_src)
+    for k in range(len(doc_in["accessors"])):
+        np.testing.assert_array_equal(accessor_elements(doc, buffers, k),
+                                      accessor_elements(doc_src, buffers_src, k))
+    assert image_bytes(path, doc, buffers) == asset_files.png()
+    if target.endswith(".glb"):
+        # a GLB holds everything: one buffer, the BIN chunk, and no file uri
+        assert len(doc["buffers"]) == 1 and "uri" not in doc["buffers"][0]
+        assert all("uri" not in i for i in doc["images"])
+    if source[-4:] == target[-4:]:  # the same container: even the views stay
+        n = len(doc_src["bufferViews"])
+        assert doc["bufferViews"][:n] == doc_src["bufferViews"]
+        assert doc["images"] == doc_src["images"]
+    if target.endswith(".gltf") and source.endswith(".gltf"):
+        # written to another folder: the files it refers to are copied beside it
+        assert doc["buffers"][0]["uri"] == "scene_data.bin"
+        assert (out / "scene_data.bin").read_bytes() == (src / "scene_data.bin").read_bytes()
+        assert (out / "textures" / "checker.png").read_bytes() == asset_files.png()
+
+    # the AO: one _AO per node's mesh, as the joined world-space scene gives it
+    # (exact transforms, the file's normals: bit for bit)
+    world = asset_files.world_scene()
+    expected = expected_ao(world)
+    floor_p, ball_p = (doc["meshes"][m]["primitives"][0] for m in (0, 1))
+    copy_mesh = doc["nodes"][3]["mesh"]
+    assert copy_mesh == len(doc_in["meshes"])  # the second instance's own entry
+    copy_p = doc["meshes"][copy_mesh]["primitives"][0]
+    got = [accessor_values(doc, buffers, p["attributes"]["_AO"])[:, 0]
+           for p in (floor_p, ball_p, copy_p)]
+    np.testing.assert_array_equal(np.concatenate(got), expected)
+    np.testing.assert_array_equal(objao.read_ao(path), expected)
+    # the floor is shadowed by the balls: darker than alone
+    alone = expected_ao(world[:1])
+    assert (alone - got[0]).max() > 0.1 and np.all(got[0] <= alone + 1e-6)
+    assert not np.array_equal(got[1], got[2])  # two instances, two results
+    # COLOR_0 only where there was neither colour nor material: the balls
+    assert "COLOR_0" not in floor_p["attributes"]
+    for p, ao in ((ball_p, got[1]), (copy_p, got[2])):
+        colours = accessor_values(doc, buffers, p["attributes"]["COLOR_0"])
+        assert doc["accessors"][p["attributes"]["COLOR_0"]]["normalized"]
+        np.testing.assert_array_equal(colours[:, 0], np.round(ao * 255).astype(np.uint8))
+        np.testing.assert_array_equal(colours[:, 3], 255)
+
+    # other readers open it without a warning and see the same data
+    loaded = quiet_load(path)
+    assert sorted(loaded.graph.nodes_geometry) == ["ball", "ball copy", "floor"]
+    floor = loaded.geometry[loaded.graph["floor"][1]]
+    fv, ff, fn, fuv, _ = asset_files.floor_mesh()
+    np.testing.assert_array_equal(floor.vertices, fv)
+    # trimesh turns glTF's texture coordinates (v down) into its own (v up)
+    np.testing.assert_allclose(floor.visual.uv, np.column_stack([fuv[:, 0], 1 - fuv[:, 1]]),
+                               atol=1e-7)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        g = pygltflib.GLTF2().load(str(path))
+    from pygltflib.validator import validate
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "pygltf.utils.validator is a provisional")
+        validate(g)  # raises on what it finds wrong
+    assert len(g.meshes) == 3 and g.materials[0].name == "checker"
+
+
+def test_gltf_output_passes_the_khronos_validator(scene_files):
+    src, out, _, _ = scene_files
+    for source in ("scene.glb", "scene.gltf"):
+        before = khronos_report(src / source)
+        assert before["numErrors"] == 0 and before["numWarnings"] == 0, before["messages"]
+        for target in ("k.glb", "k.gltf"):
+            objao.bake_file(src / source, out / target, bent_normals=True)
+            report = khronos_report(out / target)
+            assert report["numErrors"] == 0 and report["numWarnings"] == 0, report["messages"]
+            # no hint or info that the input had not (the .gltf input has an
+            # unused buffer view, its image's in the GLB, which stays)
+            assert {(m["code"], m.get("pointer")) for m in report["messages"]} <= \
+                {(m["code"], m.get("pointer")) for m in before["messages"]}, report["messages"]
+
+
+def test_gltf_colors_options_and_bent_normals(scene_files):
+    src, out, doc_in, _ = scene_files
+    objao.bake_file(src / "scene.glb", out / "all.glb", colors=True, bent_normals=True)
+    doc, buffers = read_gltf(out / "all.glb")
+    floor = doc["meshes"][0]["primitives"][0]["attributes"]
+    assert "COLOR_0" in floor  # asked for: on the textured floor too
+    ao = accessor_values(doc, buffers, floor["_AO"])[:, 0]
+    bent = accessor_values(doc, buffers, floor["_BENT_NORMAL"])
+    np.testing.assert_allclose(np.linalg.norm(bent, axis=1), 1.0, atol=1e-5)
+    np.testing.assert_array_equal(objao.read_bent_normals(out / "all.glb")[:len(ao)], bent)
+    objao.bake_file(src / "scene.glb", out / "none.glb", colors=False)
+    doc, _ = read_gltf(out / "none.glb")
+    assert all("COLOR_0" not in p["attributes"] for m in doc["meshes"] for p in m["primitives"])
+    # baking a baked file again: its COLOR_0 (grey, a colour now) is kept, and
+    # with colors=True moved to COLOR_1 beside the new one
+    objao.bake_file(out / "all.glb", out / "again.glb", colors=True)
+    doc2, buffers2 = read_gltf(out / "again.glb")
+    ball = doc2["meshes"][1]["primitives"][0]["attributes"]
+    assert ball["COLOR_1"] == doc["meshes"][1]["primitives"][0]["attributes"].get(
+        "COLOR_0", ball["COLOR_1"])
+    with pytest.raises(InvalidOptionError, match="colors"):
+        objao.bake_file(src / "scene.glb", out / "x.glb", colors="some")
+
+
+def test_mirrored_node_keeps_the_outside_out(tmp_path):
+    """A node that mirrors its mesh turns its triangles' winding (glTF): the
+    bake must turn it back, or a closed mesh's receivers look inside it."""
+    doc, blob = asset_files.gltf_scene()
+    doc["nodes"][2] = {"name": "ball", "mesh": 1, "scale": [-1.0, 1.0, 1.0],
+                       "translation": [0.25, -0.25, 0.7]}
+    asset_files.write_glb(tmp_path / "m.glb", doc, blob)
+    objao.bake_file(tmp_path / "m.glb", tmp_path / "o.glb")
+    world = asset_files.world_scene()
+    bv, bf, bn, _, _ = asset_files.ball_mesh()
+    flip = np.array([-1.0, 1.0, 1.0])
+    mirrored = (bv.astype(np.float64) * flip + [0.25, -0.25, 0.7],
+                bf.reshape(-1, 3).astype(np.int64)[:, ::-1], bn.astype(np.float64) * flip)
+    expected = expected_ao([world[0], mirrored, world[2]])
+    np.testing.assert_array_equal(objao.read_ao(tmp_path / "o.glb"), expected)
+    ball = expected[len(world[0][0]):len(world[0][0]) + len(bv)]
+    assert ball.max() > 0.99  # the ball's top is open (inside out it would be 0)
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda d: d.update(extensionsRequired=["KHR_draco_mesh_compression"]), "draco"),
+    (lambda d: d["meshes"][0]["primitives"][0].update(indices=99), "accessors 99"),
+    (lambda d: d["meshes"][1]["primitives"][0].update(mode=0) or
+     d["meshes"][0]["primitives"][0].update(mode=1), "no triangle mesh"),
+    (lambda d: d["asset"].update(version="1.0"), "only 2.0"),
+    (lambda d: d["nodes"][0].update(children=[1, 2, 3, 0]), "appears twice"),
+])
+def test_bad_gltf_files(tmp_path, edit, words):
+    doc, blob = asset_files.gltf_scene()
+    edit(doc)
+    asset_files.write_glb(tmp_path / "bad.glb", doc, blob)
+    with pytest.raises(MeshFileError, match=words):
+        objao.bake_file(tmp_path / "bad.glb", tmp_path / "o.glb")
+    assert not (tmp_path / "o.glb").exists()
+
+
+def test_truncated_glb(tmp_path):
+    doc, blob = asset_files.gltf_scene()
+    asset_files.write_glb(tmp_path / "s.glb", doc, blob)
+    data = (tmp_path / "s.glb").read_bytes()
+    (tmp_path / "t.glb").write_bytes(data[:len(data) // 2])
+    with pytest.raises(MeshFileError, match="truncated"):
+        objao.bake_file(tmp_path / "t.glb", tmp_path / "o.glb")
+
+
+# -- PLY --------------------------------------------------------------------------
+
+def test_ply_bake_keeps_every_property_and_element(scene_files):
+    src, out, _, _ = scene_files
+    header, vertex, face = asset_files.ply_scene()
+    record = objao.bake_file(src / "scene.ply", out / "baked.ply")
+    assert record["kept"] and record["colored"] == 0  # the file names a texture
+    data = (out / "baked.ply").read_bytes()
+    head, body = data.split(b"end_header\n", 1)
+    lines = head.decode().splitlines()
+    # the header line for line, two properties added after the vertex's last
+    at = header.index("property double confidence") + 1
+    assert lines + ["end_header"] == header[:at] + ["property float quality",
+                                                     "property float ao"] + header[at:]
+    out_vertex = np.frombuffer(body, vertex.dtype.descr + [("quality", "<f4"), ("ao", "<f4")],
+                               len(vertex))
+    for name in vertex.dtype.names:
+        np.testing.assert_array_equal(out_vertex[name], vertex[name])  # same type, same bits
+    rest = body[out_vertex.nbytes:]
+    assert rest == face.tobytes() + np.array([1.25], "<f4").tobytes()
+    # the texture it names is copied beside it
+    assert (out / "textures" / "checker.png").read_bytes() == asset_files.png()
+    v = np.column_stack([vertex[a] for a in "xyz"]).astype(np.float64)
+    n = np.column_stack([vertex[a] for a in ("nx", "ny", "nz")]).astype(np.float64)
+    expected = expected_ao([(v, face["vertex_indices"].astype(np.int64), n)])
+    np.testing.assert_array_equal(out_vertex["ao"], expected)
+    np.testing.assert_array_equal(out_vertex["quality"], expected)
+    np.testing.assert_array_equal(objao.read_ao(out / "baked.ply"), expected)
+    loaded = quiet_load(out / "baked.ply", process=False)
+    np.testing.assert_array_equal(loaded.vertices, v)
+    np.testing.assert_array_equal(loaded.faces, face["vertex_indices"])
+    # baked again: the AO properties are replaced, not doubled
+    objao.bake_file(out / "baked.ply", out / "again.ply", colors=True)
+    head2 = (out / "again.ply").read_bytes().split(b"end_header")[0].decode()
+    assert head2.count("property float ao") == 1 and "property uchar red" in head2
+
+
+def test_ascii_ply_bake_keeps_its_text(scene_files):
+    src, out, _, _ = scene_files
+    objao.bake_file(src / "ascii.ply", out / "ascii.ply")
+    objao.bake_file(src / "scene.ply", out / "binary.ply")
+    before = (src / "ascii.ply").read_bytes().split(b"\r\n")
+    after = (out / "ascii.ply").read_bytes().split(b"\r\n")  # CRLF kept
+    end = before.index(b"end_header")
+    at = before.index(b"property double confidence") + 1
+    assert after[:end + 3] == before[:at] + [b"property float quality", b"property float ao"] \
+        + before[at:end + 1]
+    body_before, body_after = before[end + 1:], after[end + 3:]
+    vertex_count = int(before[4].split()[2])
+    ao = objao.read_ao(out / "ascii.ply")
+    for k in range(vertex_count):
+        words = body_after[k].split()
+        assert words[:-2] == body_before[k].split()  # every value's text kept
+        assert np.float32(words[-1]) == ao[k] == np.float32(words[-2])
+    assert body_after[vertex_count:] == body_before[vertex_count:]  # faces, camera
+    # the same numbers as the binary file (the text is the float32 values' repr)
+    np.testing.assert_array_equal(ao, objao.read_ao(out / "binary.ply"))
+    quiet_load(out / "ascii.ply", process=False)
+
+
+def test_ply_without_texture_gets_grey_colours(tmp_path):
+    m = trimesh.creation.icosphere(subdivisions=2)
+    m.export(tmp_path / "plain.ply")
+    objao.bake_file(tmp_path / "plain.ply", tmp_path / "o.ply", normals="angle")
+    loaded = quiet_load(tmp_path / "o.ply", process=False)
+    ao = objao.read_ao(tmp_path / "o.ply")
+    np.testing.assert_array_equal(ao, objao.ambient_occlusion(m.vertices, m.faces))
+    np.testing.assert_array_equal(loaded.visual.vertex_colors[:, 0],
+                                  np.round(ao * 255).astype(np.uint8))
+
+
+def test_polygons_are_baked_as_fans(tmp_path):
+    """Quads (PLY and OBJ): each polygon split into a fan of triangles for the
+    AO, the file's faces kept as they were."""
+    box = trimesh.creation.box(extents=[1, 1, 1])
+    v = np.asarray(box.vertices)
+    quads = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+    tris = np.array([[q[0], q[k], q[k + 1]] for q in quads for k in (1, 2)])
+    if trimesh.Trimesh(v, tris, process=False).volume < 0:
+        quads = [q[::-1] for q in quads]
+        tris = tris[:, ::-1]
+    text = "ply\nformat ascii 1.0\nelement vertex 8\nproperty float x\nproperty float y\n" \
+        "property float z\nelement face 6\nproperty list uchar int vertex_indices\nend_header\n"
+    text += "".join(f"{x} {y} {z}\n" for x, y, z in v) + "".join(
+        "4 " + " ".join(map(str, q)) + "\n" for q in quads)
+    (tmp_path / "q.ply").write_text(text)
+    obj = "".join(f"v {x} {y} {z}\n" for x, y, z in v) + "".join(
+        "f " + " ".join(str(i + 1) for i in q) + "\n" for q in quads)
+    (tmp_path / "q.obj").write_text(obj)
+    tris = np.array([[q[0], q[k], q[k + 1]] for q in quads for k in (1, 2)])
+    expected = objao.ambient_occlusion(v, tris)
+    for name in ("q.ply", "q.obj"):
+        objao.bake_file(tmp_path / name, tmp_path / ("o" + name[1:]))
+        np.testing.assert_array_equal(objao.read_ao(tmp_path / ("o" + name[1:])), expected)
+    assert (tmp_path / "o.ply").read_text().splitlines()[-6:] == text.splitlines()[-6:]
+
+
+# -- OBJ --------------------------------------------------------------------------
+
+def test_obj_bake_keeps_every_line_and_adds_ao_as_colours(scene_files):
+    src, out, _, _ = scene_files
+    record = objao.bake_file(src / "scene.obj", out / "baked.obj")
+    assert record["kept"]
+    before = (src / "scene.obj").read_text().splitlines()
+    after = (out / "baked.obj").read_text().splitlines()
+    assert len(before) == len(after)
+    values = []
+    for b, a in zip(before, after):
+        if b.startswith("v "):
+            words = a.split()
+            assert words[:4] == b.split() and words[4] == words[5] == words[6]
+            values.append(np.float32(words[4]))
+        else:
+            assert a == b
+    # the AO, from the file's own text
+    v, vn, faces, fn = [], [], [], {}
+    for line in before:
+        w = line.split()
+        if w[:1] == ["v"]:
+            v.append([float(x) for x in w[1:4]])
+        elif w[:1] == ["vn"]:
+            vn.append([float(x) for x in w[1:4]])
+        elif w[:1] == ["f"]:
+            corners = [tuple(int(i) - 1 for i in c.split("/")) for c in w[1:]]
+            faces.append([c[0] for c in corners])
+            for c in corners:
+                fn[c[0]] = c[2]
+    v, vn = np.array(v), np.array(vn)
+    n = vn[[fn[i] for i in range(len(v))]]
+    expected = expected_ao([(v, np.array(faces), n)])
+    np.testing.assert_array_equal(np.array(values), expected)
+    np.testing.assert_array_equal(objao.read_ao(out / "baked.obj"), expected)
+    # the material library and its texture are copied beside it
+    assert (out / "scene.mtl").read_bytes() == (src / "scene.mtl").read_bytes()
+    assert (out / "textures" / "checker.png").read_bytes() == asset_files.png()
+    # trimesh reads it, materials, texture and all, as it reads the input
+    # (trimesh warns on this input too with maintain_order=True)
+    loaded = quiet_load(out / "baked.obj", process=False)
+    assert sorted(loaded.geometry) == ["checker", "plain"]
+    assert loaded.geometry["checker"].visual.material.image is not None
+
+
+def test_obj_with_vertex_colours_needs_colors_true(tmp_path):
+    m = trimesh.creation.icosphere(subdivisions=1)
+    text = "".join(f"v {x} {y} {z} 1 0 0\n" for x, y, z in m.vertices) + "".join(
+        f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in m.faces)
+    (tmp_path / "c.obj").write_text(text)
+    with pytest.raises(MeshFileError, match="already carry colours"):
+        objao.bake_file(tmp_path / "c.obj", tmp_path / "o.obj")
+    assert not (tmp_path / "o.obj").exists()
+    objao.bake_file(tmp_path / "c.obj", tmp_path / "o.obj", colors=True)
+    assert objao.read_ao(tmp_path / "o.obj").min() > 0.99  # a convex ball
+    with pytest.raises(MeshFileError, match="nothing to write"):
+        objao.bake_file(tmp_path / "c.obj", tmp_path / "p.obj", colors=False)
+    with pytest.raises(InvalidOptionError, match="bent normals"):
+        objao.bake_file(tmp_path / "c.obj", tmp_path / "p.obj", bent_normals=True)
+
+
+# -- across formats, and the choices ---------------------------------------------
+
+def test_other_outputs_are_new_meshes(scene_files):
+    src, out, _, _ = scene_files
+    expected = expected_ao(asset_files.world_scene())
+    record = objao.bake_file(src / "scene.glb", out / "new.ply")
+    assert not record["kept"]
+    np.testing.assert_array_equal(objao.read_ao(out / "new.ply"), expected)
+    objao.bake_file(src / "scene.glb", out / "ao.npy")
+    np.testing.assert_array_equal(np.load(out / "ao.npy"), expected)
+    with pytest.raises(InvalidOptionError, match="keeps a .gltf input"):
+        objao.bake_file(src / "scene.ply", out / "x.gltf")
+    with pytest.raises(InvalidOptionError, match="must end in"):
+        objao.bake_file(src / "scene.ply", out / "x.stl")
+    assert sorted(os.listdir(out)) == ["ao.npy", "new.ply"]
+
+
+def test_file_normals_remove_seams(tmp_path):
+    """A smooth sphere split along a seam (as UV unwrapping does), a floor under
+    it and a box beside the seam: from the faces alone, the split vertices get
+    one-sided normals, and the AO jumps across the seam (0.039 here); with the
+    file's normals (auto) both sides have the same AO. The exact sum, so that
+    only the normals differ: with the hemisphere cells, each copy's cells are
+    also laid out from its own first edge (measured: a 0.023 jump remains
+    with the file's normals, 0.035 without)."""
+    from trimesh.remesh import subdivide_to_size
+    m = trimesh.creation.uv_sphere(radius=0.5, count=[16, 16])
+    v, f = np.asarray(m.vertices), np.asarray(m.faces)
+    seam = np.flatnonzero((np.abs(v[:, 1]) < 1e-9) & (v[:, 0] > 1e-9) & (np.abs(v[:, 2]) < 0.49))
+    copies = {int(i): len(v) + k for k, i in enumerate(seam)}
+    f2 = f.copy()
+    for row in np.flatnonzero(v[f].mean(axis=1)[:, 1] < 0):
+        f2[row] = [copies.get(int(i), int(i)) for i in f[row]]
+    n = trimesh.Trimesh(v, f, process=False).vertex_normals
+    parts = [(np.vstack([v, v[seam]]), f2, np.vstack([n, n[seam]]))]
+    for mesh, shift, edge in ((trimesh.creation.box(extents=[3, 3, 0.1]), [0, 0, -0.55], 0.3),
+                              (trimesh.creation.box(extents=[0.6, 0.4, 1.2]), [0.5, 0.75, 0],
+                               0.2)):
+        pv, pf = subdivide_to_size(mesh.vertices + shift, mesh.faces, max_edge=edge)
+        parts.append((pv, pf, trimesh.Trimesh(pv, pf, process=False).vertex_normals))
+    base = np.cumsum([0] + [len(p[0]) for p in parts[:-1]])
+    allv = np.vstack([p[0] for p in parts])
+    alln = np.vstack([p[2] for p in parts])
+    allf = np.vstack([p[1] + b for p, b in zip(parts, base)])
+    text = "".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in allv.tolist()) + \
+        "".join(f"vn {x!r} {y!r} {z!r}\n" for x, y, z in alln.tolist()) + \
+        "".join("f " + " ".join(f"{i + 1}//{i + 1}" for i in tri) + "\n" for tri in allf)
+    (tmp_path / "seam.obj").write_text(text)
+    objao.bake_file(tmp_path / "seam.obj", tmp_path / "auto.obj", method="exact")
+    objao.bake_file(tmp_path / "seam.obj", tmp_path / "faces.obj", normals="angle",
+                    method="exact")
+    auto, faces_only = (objao.read_ao(tmp_path / n) for n in ("auto.obj", "faces.obj"))
+    split = np.array([copies[int(i)] for i in seam])
+    assert np.abs(auto[seam] - auto[split]).max() == 0.0  # one place, one normal, one AO
+    assert np.abs(faces_only[seam] - faces_only[split]).max() > 0.02
+    np.testing.assert_array_equal(auto, expected_ao(parts, method="exact"))
