@@ -5,15 +5,17 @@
 >>> ao = objao.ambient_occlusion(mesh)   # (V,) float32, 1 = open
 """
 from .api import DEFAULT_METHOD, DEFAULT_OPENING_EPS, METHODS, HierarchicalAO, ambient_occlusion
-from .errors import (BackendUnavailableError, InvalidMeshError, InvalidOptionError,
+from .errors import (BackendUnavailableError, BatchError, InvalidMeshError, InvalidOptionError,
                      MeshFileError, ObjaoError)
 from .geometry import vertex_normals
 from .io import (bundled_file, load_frames, load_mesh, read_ao, read_bent_normals, read_mdd,
                  read_pc2, read_usd_animation, save_ao, save_frames_ao, write_mdd, write_pc2,
                  write_usd_animation)
 from .scene import Scene
+from .bake import bake_file
 from .batch import bake_files, solve_frames
 from .skinning import skin
+from .view import show
 
 __version__ = "0.2.0"
 
@@ -21,7 +23,7 @@ __all__ = [
     "ambient_occlusion", "HierarchicalAO", "METHODS", "DEFAULT_METHOD", "DEFAULT_OPENING_EPS", "vertex_normals",
     "load_mesh", "save_ao", "read_ao", "read_bent_normals", "bundled_file", "skin", "Scene",
     "load_frames", "save_frames_ao", "read_pc2", "write_pc2", "read_mdd", "write_mdd",
-    "write_usd_animation", "read_usd_animation", "solve_frames", "bake_files",
-    "ObjaoError", "InvalidMeshError", "InvalidOptionError", "MeshFileError",
-    "BackendUnavailableError", "__version__",
+    "write_usd_animation", "read_usd_animation", "solve_frames", "bake_files", "bake_file",
+    "show", "ObjaoError", "InvalidMeshError", "InvalidOptionError", "MeshFileError",
+    "BatchError", "BackendUnavailableError", "__version__",
 ]

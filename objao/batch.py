@@ -13,9 +13,13 @@ worker equals, bit for bit, the frame solved here.
   each frame of its chunk, as :class:`objao.HierarchicalAO` does in a loop.
 * :func:`bake_files`: AO of many mesh files, each written next to the others
   in an output folder (the paths must be reachable from the workers: a shared
-  file system, or a cluster on this machine).
+  file system, or a cluster on this machine). A file that fails (unreadable,
+  bad geometry, an unwritable target, a worker that died on it) stops only
+  itself: every other file is baked and written whole, and the failures are
+  reported together at the end, as ``make -k`` does.
 """
 import contextlib
+import glob
 import math
 import os
 import time
@@ -24,11 +28,18 @@ import numpy as np
 
 from .api import (HierarchicalAO, _check_positive_int, ambient_occlusion,
                   _checked_solver_settings)
-from .errors import BackendUnavailableError, InvalidMeshError, InvalidOptionError
+from .assets import FAMILIES
+from .assets.common import check_colors, temporary_prefix
+from .bake import BAKE_FORMATS, NORMAL_CHOICES, _check_output, bake_file
+from .errors import BackendUnavailableError, BatchError, InvalidMeshError, InvalidOptionError
 from .geometry import as_vertices_faces
-from .io import AO_FORMATS, load_mesh, save_ao
 
-__all__ = ["solve_frames", "bake_files", "FramesResult"]
+__all__ = ["solve_frames", "bake_files", "FramesResult", "BATCH_FORMATS"]
+
+# what bake_files writes: a bake format, or "same" (each input's own, where it
+# is an asset format, else .ply)
+BATCH_FORMATS = BAKE_FORMATS + ("same",)
+_ERRORS = ("raise", "collect")
 
 _SOLVER_OPTIONS = ("opening_eps", "visibility", "max_distance", "falloff", "offset")
 
@@ -162,9 +173,14 @@ def _connected(client):
     yield client
 
 
-def _run_tasks(client, fn, task_args, sizes, progress, shared=()):
+def _run_tasks(client, fn, task_args, sizes, progress, shared=(), on_error=None):
     """Results of ``fn(*shared, *args)`` for each entry of ``task_args``, in order,
-    here (``client`` None) or on the cluster; ``progress(size)`` as each ends."""
+    here (``client`` None) or on the cluster; ``progress(size)`` as each ends.
+
+    A task that fails on the cluster (its exception, or a worker lost with it
+    more often than the scheduler retries) raises here, once the others are
+    cancelled; with ``on_error``, its result is ``on_error(k, exception)``
+    instead and the others go on."""
     results = [None] * len(task_args)
     if client is None:
         for k, args in enumerate(task_args):
@@ -182,7 +198,13 @@ def _run_tasks(client, fn, task_args, sizes, progress, shared=()):
     index = {f.key: k for k, f in enumerate(futures)}
     for future in distributed.as_completed(futures):
         k = index[future.key]
-        results[k] = future.result()  # a worker's exception is raised here, as it was
+        try:
+            results[k] = future.result()  # a worker's exception is raised here, as it was
+        except Exception as exc:
+            if on_error is None:
+                client.cancel(futures)
+                raise
+            results[k] = on_error(k, exc)
         if progress is not None:
             progress(sizes[k])
     return results
@@ -261,21 +283,50 @@ def solve_frames(vertices, faces, frames, *, client=None, chunk_frames=None, ben
     return FramesResult(ao, bent, seconds, builds, first)
 
 
-def _bake_one(path, output, options, bent_normals, threads):
-    mesh = load_mesh(path)
-    t0 = time.perf_counter()
-    with _numba_threads(threads):
-        result = ambient_occlusion(mesh, bent_normals=bent_normals, **options)
-    seconds = time.perf_counter() - t0
-    ao, bent = result if bent_normals else (result, None)
-    save_ao(output, mesh, ao, bent_normals=bent)
-    return {"input": path, "output": output, "vertices": int(len(mesh.vertices)),
-            "seconds": seconds, "mean_ao": float(ao.mean())}
+def _failed(path, output, exc):
+    """The record of a file that was not baked, and why."""
+    return {"input": path, "output": output, "vertices": None, "parts": None, "seconds": None,
+            "mean_ao": None, "kept": None, "colored": None, "file_normals": None,
+            "error": str(exc) or type(exc).__name__, "error_type": type(exc).__name__}
 
 
-def bake_files(paths, output_dir, *, format=".ply", suffix="_ao", client=None,
-               bent_normals=False, threads_per_task=None, progress=None, **options):
-    """AO of many mesh files, each written to ``output_dir``.
+def _bake_one(path, output, options, threads):
+    """One task: a file baked, or the record of why not (it never raises, so
+    that one bad file stops nothing else; KeyboardInterrupt still stops)."""
+    try:
+        with _numba_threads(threads):
+            record = bake_file(path, output, **options)
+    except Exception as exc:
+        return _failed(path, output, exc)
+    record.update(error=None, error_type=None)
+    return record
+
+
+_ONE_TRIANGLE = (np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]),
+                 np.array([[0, 1, 2]]))
+
+
+def _check_bake_options(options, bent_normals):
+    """The AO options, checked once on one triangle before any file is read:
+    a mistake there is the call's, and would fail every file alike."""
+    try:
+        ambient_occlusion(*_ONE_TRIANGLE, bent_normals=bent_normals, **options)
+    except TypeError as exc:
+        raise InvalidOptionError(f"bake_files: {exc}") from None
+
+
+def _output_path(path, output_dir, suffix, fmt):
+    ext = os.path.splitext(path)[1].lower()
+    if fmt == "same":
+        fmt = ext if ext in FAMILIES else ".ply"
+    return os.path.join(output_dir, os.path.splitext(os.path.basename(path))[0] + suffix + fmt)
+
+
+def bake_files(paths, output_dir, *, format=".ply", suffix="_ao", client=None, errors="raise",
+               colors="auto", normals="auto", bent_normals=False, threads_per_task=None,
+               progress=None, **options):
+    """AO of many mesh files, each written to ``output_dir``; one failing file
+    stops nothing else.
 
     Parameters
     ----------
@@ -284,15 +335,24 @@ def bake_files(paths, output_dir, *, format=".ply", suffix="_ao", client=None,
     output_dir : str
         Folder for the results, made if missing: ``NAME{suffix}{format}`` for
         each input ``NAME.ext``. Two inputs may not map to one output.
-    format : {".ply", ".glb", ".npy"}
-        As for :func:`objao.save_ao`.
+    format : {".ply", ".glb", ".gltf", ".obj", ".npy", "same"}
+        As for :func:`objao.bake_file`: an output of the input's own format
+        keeps its asset (a glTF scene, a PLY's or OBJ's attributes) with AO
+        added; ``"same"`` picks each input's own format (``.ply`` for the
+        others, such as OFF or STL).
     client : dask.distributed.Client or str, optional
         Run one task per file on this cluster; the workers must see the same
         paths. Default: here, one file after another.
-    bent_normals : bool
-        Also write bent normals (PLY and glTF only).
+    errors : {"raise", "collect"}
+        What happens once every file has been tried, when some failed:
+        ``"raise"`` raises :class:`objao.errors.BatchError`, which names every
+        failed file and why and carries every record (``.succeeded``,
+        ``.failed``); ``"collect"`` returns the records, a failed file's with
+        its ``error``. Either way every other file is baked and written whole.
+    colors, normals, bent_normals
+        As for :func:`objao.bake_file`.
     threads_per_task, progress
-        As for :func:`solve_frames` (progress counts files).
+        As for :func:`solve_frames` (progress counts files, failed ones too).
     **options
         Passed to :func:`objao.ambient_occlusion` (``method``, ``opening_eps``,
         ``rays``, ``max_distance``...).
@@ -300,39 +360,66 @@ def bake_files(paths, output_dir, *, format=".ply", suffix="_ao", client=None,
     Returns
     -------
     list of dict
-        Per file, in input order: ``input``, ``output``, ``vertices``,
-        ``seconds`` (the AO computation, measured where it ran), ``mean_ao``.
+        Per file, in input order: :func:`objao.bake_file`'s record (``input``,
+        ``output``, ``vertices``, ``parts``, ``seconds`` (the AO computation,
+        measured where it ran), ``mean_ao``, ``kept``...) with ``error`` None;
+        a failed file's has ``error`` (why) and ``error_type`` (the
+        exception's class name), and None for the measures.
+
+    Raises
+    ------
+    objao.errors.BatchError
+        With ``errors="raise"``, after the batch, when any file failed.
+    objao.errors.InvalidOptionError
+        Before any file is read, when the call itself is wrong: an unknown
+        format or option, two inputs for one output, an output format that
+        cannot hold what a file needs.
     """
     paths = [os.fspath(p) for p in paths]
-    fmt = format.lower() if format.startswith(".") else "." + format.lower()
-    if fmt not in AO_FORMATS:
-        raise InvalidOptionError(f"format must be one of {', '.join(AO_FORMATS)}, got {format!r}")
-    if bent_normals and fmt == ".npy":
-        raise InvalidOptionError("bent normals need a .ply or .glb output (.npy holds the AO "
-                                 "alone)")
+    fmt = format.lower() if format == "same" or format.startswith(".") else "." + format.lower()
+    if fmt not in BATCH_FORMATS:
+        raise InvalidOptionError(f"format must be one of {', '.join(BATCH_FORMATS)}, got "
+                                 f"{format!r}")
+    if errors not in _ERRORS:
+        raise InvalidOptionError(f"errors must be 'raise' or 'collect', got {errors!r}")
+    check_colors(colors)
+    if normals not in NORMAL_CHOICES:
+        raise InvalidOptionError(f"normals must be one of {', '.join(NORMAL_CHOICES)}, got "
+                                 f"{normals!r}")
     if threads_per_task is not None:
         threads_per_task = _check_positive_int("threads_per_task", threads_per_task)
-    missing = [p for p in paths if not os.path.isfile(p)]
-    if missing:
-        raise FileNotFoundError(f"no such mesh file: {missing[0]}"
-                                + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""))
-    outputs = [os.path.join(output_dir, os.path.splitext(os.path.basename(p))[0] + suffix + fmt)
-               for p in paths]
+    outputs = [_output_path(p, output_dir, suffix, fmt) for p in paths]
     seen = {}
     for p, o in zip(paths, outputs):
         if o in seen:
             raise InvalidOptionError(f"{seen[o]} and {p} would both be written to {o}")
         seen[o] = p
+        _check_output(p, o)
+        if bent_normals and os.path.splitext(o)[1] in (".npy", ".obj"):
+            raise InvalidOptionError(f"bent normals have no place in {os.path.splitext(o)[1]} "
+                                     "(write .ply, .glb or .gltf)")
+    _check_bake_options(options, bool(bent_normals))
     created = not os.path.isdir(output_dir)
     os.makedirs(output_dir, exist_ok=True)  # only once the batch is known to be sound
-    task_args = [(p, o, options, bool(bent_normals), threads_per_task)
-                 for p, o in zip(paths, outputs)]
+    bake_options = dict(options, colors=colors, normals=normals, bent_normals=bool(bent_normals))
+    task_args = [(p, o, bake_options, threads_per_task) for p, o in zip(paths, outputs)]
     try:
         with _connected(client) as cluster:
-            return _run_tasks(cluster, _bake_one, task_args, [1] * len(paths), progress)
-    except BaseException:
-        # files already written stay (each was written whole); a folder made
-        # for nothing goes
-        if created and not os.listdir(output_dir):
+            records = _run_tasks(cluster, _bake_one, task_args, [1] * len(paths), progress,
+                                 on_error=lambda k, exc: _failed(*task_args[k][:2], exc))
+    finally:
+        # a worker killed while it wrote left its temporary file: no one
+        # writes these targets now
+        for o in outputs:
+            stray = os.path.join(glob.escape(os.path.dirname(o)),
+                                 glob.escape(temporary_prefix(o)) + "*")
+            for tmp in glob.glob(stray):
+                with contextlib.suppress(OSError):
+                    os.remove(tmp)
+        # files written stay (each was written whole); a folder made for
+        # nothing goes
+        if created and os.path.isdir(output_dir) and not os.listdir(output_dir):
             os.rmdir(output_dir)
-        raise
+    if errors == "raise" and any(r["error"] for r in records):
+        raise BatchError(records)
+    return records

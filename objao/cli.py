@@ -2,7 +2,9 @@
 
 Errors end the program with one readable line on stderr and exit status 2,
 never a traceback; outputs are written atomically, so a failed run leaves no
-half-written file.
+half-written file. ``objao batch`` goes on past files that fail: it writes
+every other one, prints one line per failed file and a summary on stderr,
+and exits with status 1 (2 stays for a command that could not run at all).
 """
 import argparse
 import contextlib
@@ -14,7 +16,9 @@ import time
 from . import __version__
 from .api import DEFAULT_METHOD, DEFAULT_OPENING_EPS, METHODS, VISIBILITY, ambient_occlusion
 from .errors import ObjaoError
-from .io import AO_FORMATS, bundled_file, load_mesh, save_ao
+from .assets import FAMILIES
+from .bake import BAKE_FORMATS, _bake
+from .io import bundled_file, load_mesh, save_ao
 
 __all__ = ["main"]
 
@@ -49,7 +53,7 @@ def _positive_int(text):
     return v
 
 
-def _add_ao_options(p):
+def _add_ao_options(p, file_normals=False):
     p.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD,
                    help=f"how AO is computed (default {DEFAULT_METHOD})")
     p.add_argument("--eps", type=float, default=DEFAULT_OPENING_EPS,
@@ -64,8 +68,41 @@ def _add_ao_options(p):
                    help="ignore occluders farther than this (mesh units)")
     p.add_argument("--falloff", choices=("step", "quadratic"), default="step",
                    help="weighting inside --max-distance")
-    p.add_argument("--normals", choices=("angle", "area"), default="angle",
-                   help="vertex normal weighting")
+    if file_normals:
+        p.add_argument("--normals", choices=("auto", "angle", "area"), default="auto",
+                       help="receiver normals: the file's own where it has them and they "
+                            "face the faces' side, else angle-weighted (auto, default); or "
+                            "from the faces alone, angle- or area-weighted")
+    else:
+        p.add_argument("--normals", choices=("angle", "area"), default="angle",
+                       help="vertex normal weighting")
+
+
+_COLORS = {"auto": "auto", "always": True, "never": False}
+
+
+def _add_bake_outputs(p):
+    p.add_argument("--colors", choices=tuple(_COLORS), default=None,
+                   help="grey AO as vertex colours: auto (default) writes them only where "
+                        "the file has neither colours nor a material or texture (glTF "
+                        "multiplies a material by COLOR_0; OBJ gets them unless its vertices "
+                        "have colours already); always; never. The AO itself is always "
+                        "written (glTF _AO, PLY ao and quality)")
+    p.add_argument("--no-colors", action="store_true", help="the same as --colors never")
+    p.add_argument("--bent-normals", action="store_true",
+                   help="also write bent normals (PLY bent_x/y/z, glTF _BENT_NORMAL)")
+
+
+def _colors(args):
+    if args.no_colors and args.colors not in (None, "never"):
+        raise _CliError("--no-colors and --colors " + args.colors + " say different things")
+    return False if args.no_colors else _COLORS[args.colors or "auto"]
+
+
+def _ao_options(args):
+    return dict(method=args.method, rays=args.rays, seed=args.seed,
+                max_distance=args.max_distance, falloff=args.falloff, opening_eps=args.eps,
+                visibility=args.visibility)
 
 
 def _compute(mesh, args, progress, bent_normals=False):
@@ -104,23 +141,43 @@ def _picture(path, mesh, ao):
 
 
 def _cmd_bake(args):
-    ext = os.path.splitext(args.output)[1].lower()
-    if ext not in AO_FORMATS:
-        raise _CliError(f"output {args.output!r} must end in one of {', '.join(AO_FORMATS)}")
-    if args.bent_normals and ext == ".npy":
-        raise _CliError("--bent-normals needs a .ply or .glb output (.npy holds the AO alone)")
-    mesh = load_mesh(args.input)
-    result, seconds = _compute(mesh, args, "auto" if not args.quiet else False,
-                               bent_normals=args.bent_normals)
-    ao, bent = result if args.bent_normals else (result, None)
-    save_ao(args.output, mesh, ao, colors=not args.no_colors, bent_normals=bent)
-    if args.picture:
-        _picture(args.picture, mesh, ao)
+    bar = None
     if not args.quiet:
-        print(f"{args.input}: {len(mesh.vertices)} vertices, {args.method}, {seconds:.2f} s, "
-              f"mean AO {float(ao.mean()):.3f} -> {args.output}"
-              + (f", {args.picture}" if args.picture else ""))
+        from tqdm import tqdm
+
+        bar = tqdm(desc=f"AO ({args.method})", unit="vtx", unit_scale=True, leave=False,
+                   disable=None)
+    try:
+        record, (vertices, faces, ao) = _bake(
+            args.input, args.output, colors=_colors(args), normals=args.normals,
+            bent_normals=args.bent_normals, progress=None if bar is None else bar.update,
+            **_ao_options(args))
+    finally:
+        if bar is not None:
+            bar.close()
+    if args.picture:
+        import trimesh
+
+        _picture(args.picture, trimesh.Trimesh(vertices, faces, process=False), ao)
+    if not args.quiet:
+        parts = record["parts"]
+        print(f"{args.input}: {record['vertices']} vertices"
+              + (f" in {parts} meshes" if parts > 1 else "")
+              + f", {args.method}, {record['seconds']:.2f} s, mean AO {record['mean_ao']:.3f} "
+              f"-> {args.output}" + (f", {args.picture}" if args.picture else "")
+              + _kept_note(args.input, args.output, record))
     return 0
+
+
+def _kept_note(input_path, output_path, record):
+    """What the output holds of the input, when it is not plain."""
+    if record["kept"]:
+        return " (the asset kept, AO added)"
+    family = FAMILIES.get(os.path.splitext(input_path)[1].lower())
+    if family and not output_path.lower().endswith(".npy"):
+        keep = ".glb or .gltf" if family == "gltf" else "." + family
+        return f" (a new mesh: positions, faces and AO; write {keep} to keep the asset)"
+    return ""
 
 
 def _cmd_demo(args):
@@ -293,24 +350,31 @@ def _cmd_batch(args):
 
     from .batch import bake_files
 
-    options = dict(method=args.method, rays=args.rays, seed=args.seed,
-                   max_distance=args.max_distance, falloff=args.falloff, opening_eps=args.eps,
-                   visibility=args.visibility)
-    if args.normals != "angle":
-        raise _CliError("batch uses angle-weighted normals; --normals area is for bake")
     t0 = time.perf_counter()
     with _cluster(args) as (client, threads), \
             tqdm(total=len(args.inputs), desc="files", unit="file", leave=False,
                  disable=None if not args.quiet else True) as bar:
         records = bake_files(args.inputs, args.output_dir, format=args.format, client=client,
+                             errors="collect", colors=_colors(args), normals=args.normals,
                              bent_normals=args.bent_normals, threads_per_task=threads,
-                             progress=bar.update, **options)
+                             progress=bar.update, **_ao_options(args))
+    failed = [r for r in records if r["error"]]
     if not args.quiet:
         for r in records:
-            print(f"{r['input']}: {r['vertices']} vertices, {r['seconds']:.2f} s, mean AO "
-                  f"{r['mean_ao']:.3f} -> {r['output']}")
-        n = len(records)
-        print(f"{n} file{'' if n == 1 else 's'} in {time.perf_counter() - t0:.1f} s")
+            if not r["error"]:
+                print(f"{r['input']}: {r['vertices']} vertices, {r['seconds']:.2f} s, mean AO "
+                      f"{r['mean_ao']:.3f} -> {r['output']}"
+                      + _kept_note(r["input"], r["output"], r))
+    # the failures, and the summary when there are any, always (-q too), on stderr
+    for r in failed:
+        print(f"objao: error: {r['input']}: {r['error']}", file=sys.stderr)
+    n, seconds = len(records), time.perf_counter() - t0
+    if failed:
+        print(f"objao: {n - len(failed)} of {n} file{'' if n == 1 else 's'} baked, "
+              f"{len(failed)} failed, in {seconds:.1f} s", file=sys.stderr)
+        return 1
+    if not args.quiet:
+        print(f"{n} file{'' if n == 1 else 's'} in {seconds:.1f} s")
     return 0
 
 
@@ -330,12 +394,13 @@ def build_parser():
     bake = sub.add_parser("bake", help="compute AO for a mesh file and write it out")
     bake.add_argument("input", help="mesh file (any format trimesh reads)")
     bake.add_argument("-o", "--output", required=True,
-                      help="output: .ply (quality/ao), .glb (_AO, COLOR_0) or .npy")
-    _add_ao_options(bake)
+                      help="output: the input's own format keeps its asset with AO added "
+                           "(.glb/.gltf from glTF: every mesh of the scene, _AO; .ply: ao and "
+                           "quality properties; .obj: vertex colours); else .ply or .glb, a new "
+                           "mesh of positions, faces and AO; or .npy, the AO alone")
+    _add_ao_options(bake, file_normals=True)
     bake.add_argument("--picture", help="also write a PNG of the mesh shaded by AO")
-    bake.add_argument("--no-colors", action="store_true", help="do not write grey vertex colours")
-    bake.add_argument("--bent-normals", action="store_true",
-                      help="also write bent normals (PLY bent_x/y/z, glTF _BENT_NORMAL)")
+    _add_bake_outputs(bake)
     bake.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
     bake.set_defaults(run=_cmd_bake)
 
@@ -366,15 +431,19 @@ def build_parser():
     animate.set_defaults(run=_cmd_animate)
 
     batch = sub.add_parser("batch", help="bake many mesh files into a folder, here or on a "
-                                         "Dask cluster")
+                                         "Dask cluster",
+                           description="Bake many mesh files into a folder, here or on a Dask "
+                                       "cluster. A file that fails stops nothing else: every "
+                                       "other file is written, each failed one gets a line on "
+                                       "stderr, and the exit status is then 1.")
     batch.add_argument("inputs", nargs="+", help="mesh files")
     batch.add_argument("-o", "--output-dir", required=True,
                        help="folder for NAME_ao.FORMAT per input NAME.ext")
-    batch.add_argument("--format", choices=AO_FORMATS, default=".ply",
-                       help="output format (default .ply)")
-    _add_ao_options(batch)
-    batch.add_argument("--bent-normals", action="store_true",
-                       help="also write bent normals (.ply and .glb)")
+    batch.add_argument("--format", choices=BAKE_FORMATS + ("same",), default=".ply",
+                       help="output format (default .ply); the input's own keeps its asset, as "
+                            "for bake; 'same': each input's own (.ply for OFF, STL...)")
+    _add_ao_options(batch, file_normals=True)
+    _add_bake_outputs(batch)
     _add_cluster_options(batch, "one task per file (the workers must see the same paths)")
     batch.add_argument("-q", "--quiet", action="store_true", help="no progress or summary")
     batch.set_defaults(run=_cmd_batch)

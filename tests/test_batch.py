@@ -8,7 +8,7 @@ import trimesh
 
 import objao
 from objao.batch import bake_files, solve_frames
-from objao.errors import InvalidMeshError, InvalidOptionError
+from objao.errors import BatchError, InvalidMeshError, InvalidOptionError, MeshFileError
 from conftest import DATA
 
 distributed = pytest.importorskip("distributed")
@@ -112,15 +112,23 @@ def test_files_on_a_cluster_are_written_and_read_back(tmp_path, client):
 
 
 def test_bad_file_batches(tmp_path):
+    # mistakes of the call itself: raised before any file is read or folder made
     knight = os.path.join(DATA, "knight.off")
-    with pytest.raises(FileNotFoundError, match="no such mesh file"):
-        bake_files([knight, str(tmp_path / "nope.obj")], tmp_path)
     with pytest.raises(InvalidOptionError, match="both be written"):
         bake_files([knight, knight], tmp_path)
     with pytest.raises(InvalidOptionError, match="format"):
         bake_files([knight], tmp_path, format=".exr")
     with pytest.raises(InvalidOptionError, match="bent normals"):
         bake_files([knight], tmp_path, format=".npy", bent_normals=True)
+    with pytest.raises(InvalidOptionError, match="rays"):
+        bake_files([knight], tmp_path / "a", method="raytrace", rays=0)
+    with pytest.raises(InvalidOptionError, match="unexpected keyword"):
+        bake_files([knight], tmp_path / "b", ryas=8)
+    with pytest.raises(InvalidOptionError, match="keeps a .obj input"):
+        bake_files([knight], tmp_path / "c", format=".obj")
+    with pytest.raises(InvalidOptionError, match="errors"):
+        bake_files([knight], tmp_path / "d", errors="ignore")
+    assert not any((tmp_path / d).exists() for d in "abcd")
 
 
 def test_animate_and_batch_cli_on_local_workers(tmp_path, capsys, clip):
@@ -160,3 +168,191 @@ def test_a_tasks_thread_limit_is_given_back(clip):
     before = numba.get_num_threads()
     solve_frames(v, f, frames[:2], threads_per_task=1)
     assert numba.get_num_threads() == before
+
+
+# -- a batch goes on past its failures ------------------------------------------
+
+def _good_files(folder, count, subdivisions=2):
+    """Meshes of several kinds and sizes, written as PLY, OBJ and OFF."""
+    paths = []
+    for k in range(count):
+        if k % 3 == 0:
+            m = trimesh.creation.icosphere(subdivisions=subdivisions, radius=0.5 + 0.1 * k)
+        elif k % 3 == 1:
+            m = trimesh.creation.box(extents=[1.0, 0.6 + 0.1 * k, 0.3])
+        else:
+            m = trimesh.creation.torus(major_radius=1.0, minor_radius=0.2 + 0.02 * k) \
+                if hasattr(trimesh.creation, "torus") else trimesh.creation.capsule()
+        path = folder / f"good{k}.{('ply', 'obj', 'off')[k % 3]}"
+        m.export(path)
+        paths.append(str(path))
+    return paths
+
+
+def _corrupt_ply(folder):
+    trimesh.creation.icosphere(subdivisions=2).export(folder / "corrupt.ply")
+    data = (folder / "corrupt.ply").read_bytes()
+    (folder / "corrupt.ply").write_bytes(data[:len(data) // 2])  # cut short
+    return str(folder / "corrupt.ply")
+
+
+def _check_written(records, **options):
+    """Every written file holds what the API computes for its input."""
+    for r in records:
+        assert r["error"] is None and r["error_type"] is None
+        direct = objao.ambient_occlusion(objao.load_mesh(r["input"]), **options)
+        np.testing.assert_array_equal(objao.read_ao(r["output"]), direct)
+
+
+@pytest.mark.parametrize("position", [0, 2, 5])
+def test_one_bad_file_stops_nothing_else(tmp_path, position):
+    paths = _good_files(tmp_path, 5)
+    bad = _corrupt_ply(tmp_path)
+    paths.insert(position, bad)
+    seen = []
+    with pytest.raises(BatchError) as info:
+        bake_files(paths, tmp_path / "out", opening_eps=4.0, normals="angle",
+                   progress=seen.append)
+    error = info.value
+    assert isinstance(error, MeshFileError) and isinstance(error, ValueError)
+    assert "1 of 6 files failed (5 written)" in str(error) and bad in str(error)
+    assert [r["input"] for r in error.records] == paths  # in input order
+    (failed,) = error.failed
+    assert failed["input"] == bad and failed["error_type"] == "MeshFileError"
+    assert "truncated" in failed["error"] and failed["vertices"] is None
+    assert not os.path.exists(failed["output"])
+    assert len(error.succeeded) == 5 and sum(seen) == 6
+    _check_written(error.succeeded, opening_eps=4.0)
+    # collected instead of raised: the same records
+    again = bake_files(paths, tmp_path / "again", opening_eps=4.0, normals="angle",
+                       errors="collect")
+    assert [r["error"] for r in again] == [r["error"] for r in error.records]
+    # only names in the output folder, no temporary files left
+    assert sorted(os.listdir(tmp_path / "out")) == sorted(
+        os.path.basename(r["output"]) for r in error.succeeded)
+
+
+def test_missing_files_and_unwritable_targets_fail_alone(tmp_path):
+    paths = _good_files(tmp_path, 3)
+    paths.insert(1, str(tmp_path / "missing.obj"))
+    out = tmp_path / "out"
+    (out / "good2_ao.ply").mkdir(parents=True)  # a folder where a file must go
+    records = bake_files(paths, out, opening_eps=4.0, normals="angle", errors="collect")
+    by_input = {os.path.basename(r["input"]): r for r in records}
+    assert by_input["missing.obj"]["error_type"] == "FileNotFoundError"
+    assert "missing.obj" in by_input["missing.obj"]["error"]
+    assert by_input["good2.off"]["error_type"] in ("IsADirectoryError", "PermissionError",
+                                                  "OSError")
+    assert (out / "good2_ao.ply").is_dir() and not os.listdir(out / "good2_ao.ply")
+    _check_written([by_input["good0.ply"], by_input["good1.obj"]], opening_eps=4.0)
+    # a folder made for a batch of which nothing was written goes again
+    records = bake_files([str(tmp_path / "missing.obj")], tmp_path / "none", errors="collect")
+    assert records[0]["error"] and not (tmp_path / "none").exists()
+
+
+def test_one_bad_file_on_a_cluster(tmp_path, client):
+    paths = _good_files(tmp_path, 4)
+    paths.insert(2, _corrupt_ply(tmp_path))
+    with pytest.raises(BatchError, match="corrupt.ply") as info:
+        bake_files(paths, tmp_path / "out", client=client, opening_eps=4.0, normals="angle",
+                   threads_per_task=1)
+    assert [r["input"] for r in info.value.failed] == [paths[2]]
+    _check_written(info.value.succeeded, opening_eps=4.0)
+
+
+def _kill_a_busy_worker(client):
+    """End, as a crash would (no clean-up), the process of a worker that is
+    running a task; its address."""
+    busy = [w for w, keys in client.processing().items() if keys]
+    assert busy, "no task was running: nothing to kill"
+
+    async def die():  # a coroutine: run without waiting for an answer that never comes
+        os._exit(1)
+    client.run(die, workers=[busy[0]], wait=False)
+    return busy[0]
+
+
+def _kill_once(client, killed):
+    def progress(_):
+        if not killed:
+            killed.append(_kill_a_busy_worker(client))
+    return progress
+
+
+def test_a_worker_dying_mid_batch_is_recovered(tmp_path, client):
+    """The scheduler runs a dead worker's task again elsewhere (its nanny
+    starts a new worker): every file is written, as without the death."""
+    paths = _good_files(tmp_path, 8, subdivisions=5)
+    killed = []
+    records = bake_files(paths, tmp_path / "out", client=client, normals="angle",
+                         threads_per_task=1, progress=_kill_once(client, killed))
+    assert killed and all(r["error"] is None for r in records)
+    _check_written(records)
+    client.wait_for_workers(2, timeout=120)
+
+
+def test_a_worker_dying_mid_solve_frames_is_recovered(client):
+    m = trimesh.creation.icosphere(subdivisions=5)
+    v, f = np.asarray(m.vertices), np.asarray(m.faces)
+    frames = np.stack([v * [1.0, 1.0, 1.0 - 0.05 * k] for k in range(8)])
+    here = solve_frames(v, f, frames, chunk_frames=1)
+    killed = []
+    there = solve_frames(v, f, frames, client=client, chunk_frames=1, threads_per_task=1,
+                         progress=_kill_once(client, killed))
+    assert killed
+    np.testing.assert_array_equal(there.ao, here.ao)  # bit for bit, as ever
+    client.wait_for_workers(2, timeout=120)
+
+
+def test_a_file_whose_worker_dies_fails_alone(tmp_path):
+    """With no retries allowed, the task of a killed worker fails (KilledWorker)
+    and only its file is reported; every other one is written whole, and no
+    temporary file is left behind."""
+    import dask
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                           dashboard_address=":0", silence_logs=logging.ERROR)
+        c = distributed.Client(cluster)
+    try:
+        paths = _good_files(tmp_path, 8, subdivisions=5)
+        killed = []
+        with pytest.raises(BatchError) as info:
+            bake_files(paths, tmp_path / "out", client=c, normals="angle",
+                       threads_per_task=1, progress=_kill_once(c, killed))
+    finally:
+        c.close()
+        cluster.close()
+    error = info.value
+    assert killed and error.failed
+    assert {r["error_type"] for r in error.failed} == {"KilledWorker"}
+    assert len(error.failed) + len(error.succeeded) == len(paths)
+    _check_written(error.succeeded)
+    assert sorted(os.listdir(tmp_path / "out")) == sorted(
+        os.path.basename(r["output"]) for r in error.succeeded)
+
+
+def test_batch_cli_reports_each_failed_file(tmp_path):
+    import subprocess
+    import sys
+
+    paths = _good_files(tmp_path, 3)
+    paths.insert(1, _corrupt_ply(tmp_path))
+    paths.append(str(tmp_path / "missing.obj"))
+    r = subprocess.run([sys.executable, "-m", "objao", "batch", *paths, "-o",
+                        str(tmp_path / "out"), "--eps", "4", "--normals", "angle", "-q"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 1, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert "Traceback" not in r.stderr and len(lines) == 3, r.stderr
+    assert lines[0].startswith(f"objao: error: {paths[1]}: ") and "truncated" in lines[0]
+    assert lines[1].startswith(f"objao: error: {paths[4]}: ")
+    assert lines[2].startswith("objao: 3 of 5 files baked, 2 failed")
+    assert sorted(os.listdir(tmp_path / "out")) == ["good0_ao.ply", "good1_ao.ply",
+                                                    "good2_ao.ply"]
+    assert r.stdout == ""  # -q: nothing but the failures
+    # without -q the written files get their lines on stdout
+    r = subprocess.run([sys.executable, "-m", "objao", "batch", *paths[:2], "-o",
+                        str(tmp_path / "out2"), "--eps", "4"], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 1 and "good0.ply: " in r.stdout

@@ -70,3 +70,24 @@ def test_demo_as_subprocess(tmp_path):
     assert ao.shape == (len(objao.load_mesh(ply).vertices),)
     assert 0.2 < ao.mean() < 0.95 and ao.min() < 0.3  # the scene has contact shadows
     assert png.stat().st_size > 20000
+
+
+def test_bake_keeps_a_gltf_asset(tmp_path, capsys):
+    import asset_files
+
+    doc, blob = asset_files.gltf_scene()
+    asset_files.write_glb(tmp_path / "s.glb", doc, blob)
+    out, png = tmp_path / "o.glb", tmp_path / "o.png"
+    assert main(["bake", str(tmp_path / "s.glb"), "-o", str(out), "--eps", "4",
+                 "--picture", str(png)]) == 0
+    said = capsys.readouterr().out
+    assert "690 vertices in 3 meshes" in said and "the asset kept, AO added" in said
+    record = objao.bake_file(tmp_path / "s.glb", tmp_path / "api.glb", opening_eps=4.0)
+    np.testing.assert_array_equal(objao.read_ao(out), objao.read_ao(record["output"]))
+    assert png.stat().st_size > 10000
+    assert main(["bake", str(tmp_path / "s.glb"), "-o", str(tmp_path / "n.ply"),
+                 "--colors", "never"]) == 0
+    said = capsys.readouterr().out
+    assert "a new mesh: positions, faces and AO; write .glb or .gltf to keep the asset" in said
+    header = (tmp_path / "n.ply").read_bytes().split(b"end_header")[0]
+    assert b"red" not in header and b"property float ao" in header

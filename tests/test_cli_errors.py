@@ -32,7 +32,7 @@ CASES = [
     (["bake", "{t}/missing.obj", "-o", "{t}/out.ply"], "not found"),
     (["bake", "{t}/junk.obj", "-o", "{t}/out.ply"], "junk.obj"),
     (["bake", "{t}/nan.obj", "-o", "{t}/out.ply"], "NaN"),
-    (["bake", "{t}/range.obj", "-o", "{t}/out.ply"], "out of bounds"),
+    (["bake", "{t}/range.obj", "-o", "{t}/out.ply"], "out of range"),
     (["bake", "{t}/dir", "-o", "{t}/out.ply"], "directory"),
     (["bake", KNIGHT, "-o", "{t}/out.stl"], "must end in"),
     (["bake", KNIGHT, "-o", "{t}/nofolder/out.ply"], "folder does not exist"),
@@ -45,10 +45,12 @@ CASES = [
     (["animate", KNIGHT, "{t}/ok.pc2", "-o", "{t}/out.npz", "--every", "0"], "positive"),
     (["animate", KNIGHT, "{t}/none_*.obj", "-o", "{t}/out.npz"], "no files match"),
     (["bench", "--mesh", "{t}/missing.obj", "--csv", "{t}/b.csv"], "missing.obj"),
-    (["batch", KNIGHT, "{t}/missing.obj", "-o", "{t}/baked"], "no such mesh file"),
+    (["bake", KNIGHT, "-o", "{t}/out.gltf"], "keeps a .gltf input"),
+    (["bake", KNIGHT, "-o", "{t}/out.ply", "--colors", "always", "--no-colors"], "different"),
     (["batch", KNIGHT, KNIGHT, "-o", "{t}/baked"], "both be written"),
     (["batch", KNIGHT, "-o", "{t}/baked", "--format", ".npy", "--bent-normals"], "bent normals"),
-    (["batch", "{t}/nan.obj", "-o", "{t}/baked"], "NaN"),
+    (["batch", KNIGHT, "-o", "{t}/baked", "--format", ".obj"], "keeps a .obj input"),
+    (["batch", KNIGHT, "-o", "{t}/baked", "--max-distance", "-1"], "max_distance"),
 ]
 
 
@@ -65,3 +67,18 @@ def test_cli_errors(files, argv, words):
     assert words in lines[0]
     assert "Traceback" not in r.stderr
     assert set(os.listdir(files)) == before  # nothing written, not even a temporary file
+
+
+def test_batch_whose_files_all_fail(files):
+    """Bad files in a batch are the files' failures, not the command's: one line
+    each and a summary, exit status 1, and no output folder left empty."""
+    r = subprocess.run([sys.executable, "-m", "objao", "batch", f"{files}/nan.obj",
+                        f"{files}/junk.obj", f"{files}/missing.obj", "-o", f"{files}/baked"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1, (r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert "Traceback" not in r.stderr and len(lines) == 4, r.stderr
+    assert "nan.obj" in lines[0] and "NaN" in lines[0]
+    assert "junk.obj" in lines[1] and "missing.obj" in lines[2]
+    assert lines[3].startswith("objao: 0 of 3 files baked, 3 failed")
+    assert not (files / "baked").exists()
