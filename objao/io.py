@@ -49,7 +49,10 @@ def load_mesh(path):
     ----------
     path : str or os.PathLike
         Mesh file (OBJ, PLY, OFF, STL, GLB/GLTF, ...). A file holding a scene
-        of several meshes is concatenated in the file's order.
+        of several meshes is concatenated in the file's order; a glTF/GLB
+        scene's meshes in world space, in the order in which
+        :func:`objao.bake_file` joins them and :func:`read_ao` reads their AO
+        back (the default scene's nodes, depth first).
 
     Returns
     -------
@@ -71,6 +74,21 @@ def load_mesh(path):
         raise FileNotFoundError(f"mesh file not found: {path}")
     if os.path.isdir(path):
         raise MeshFileError(f"{path} is a directory, not a mesh file")
+    if FAMILIES.get(os.path.splitext(path)[1].lower()) == "gltf":
+        from .assets import read_asset
+
+        parts = read_asset(path).parts
+        base = np.cumsum([0] + [len(p.vertices) for p in parts[:-1]])
+        loaded = trimesh.Trimesh(np.vstack([p.vertices for p in parts]),
+                                 np.vstack([p.faces + b for p, b in zip(parts, base)]),
+                                 process=False)
+        if len(loaded.faces) == 0:
+            raise MeshFileError(f"{path} holds no triangles")
+        try:
+            as_vertices_faces(loaded)
+        except InvalidMeshError as exc:
+            raise MeshFileError(f"{path}: {exc}") from None
+        return loaded
     try:
         loaded = trimesh.load(path, process=False, maintain_order=True, force="mesh")
     except Exception as exc:

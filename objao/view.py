@@ -288,7 +288,10 @@ __LEGEND__
   function cross(a, b) {
     return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
   }
-  function unit(a) { var n = Math.hypot(a[0], a[1], a[2]) || 1; return [a[0] / n, a[1] / n, a[2] / n]; }
+  function unit(a) {
+    var n = Math.hypot(a[0], a[1], a[2]) || 1;
+    return [a[0] / n, a[1] / n, a[2] / n];
+  }
   function dot(a, b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
   function frame() {
     // as objao.render.Camera: azimuth about the up axis, elevation above the horizon
@@ -323,7 +326,9 @@ __LEGEND__
   }
   var pending = false;
   function redraw() {
-    if (!pending) { pending = true; requestAnimationFrame(function () { pending = false; draw(); }); }
+    if (pending) return;
+    pending = true;
+    requestAnimationFrame(function () { pending = false; draw(); });
   }
 
   // -- the mouse, the wheel and the keys -----------------------------------

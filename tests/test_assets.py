@@ -554,3 +554,90 @@ def test_file_normals_remove_seams(tmp_path):
     assert np.abs(auto[seam] - auto[split]).max() == 0.0  # one place, one normal, one AO
     assert np.abs(faces_only[seam] - faces_only[split]).max() > 0.02
     np.testing.assert_array_equal(auto, expected_ao(parts, method="exact"))
+
+
+def _append(doc, blob, array, component, typ):
+    """An accessor for ``array`` added to a test document (its own buffer view)."""
+    data = np.ascontiguousarray(array).tobytes()
+    pad = -len(blob) % 4
+    blob += b"\0" * pad
+    doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(data)})
+    blob += data
+    doc["accessors"].append({"bufferView": len(doc["bufferViews"]) - 1,
+                             "componentType": component, "count": len(array), "type": typ})
+    doc["buffers"][0]["byteLength"] = len(blob)
+    return len(doc["accessors"]) - 1, blob
+
+
+def test_morph_targets_and_skins_are_baked_as_drawn(tmp_path):
+    """Morph targets at the mesh's default weights; a skinned mesh at its bind
+    pose (joint transforms times inverse bind matrices; the node's own transform
+    is ignored, as glTF says)."""
+    doc, blob = asset_files.gltf_scene()
+    bv, bf, bn, _, _ = asset_files.ball_mesh()
+    lift = np.tile(np.float32([0.0, 0.0, 0.4]), (len(bv), 1))
+    target, blob = _append(doc, blob, lift, 5126, "VEC3")
+    doc["meshes"][1]["primitives"][0]["targets"] = [{"POSITION": target}]
+    doc["meshes"][1]["weights"] = [0.5]
+    # the copy skinned to one joint, a node half a unit along +x and up 1
+    doc["nodes"].append({"name": "joint", "translation": [0.5, 0.0, 1.0]})
+    doc["nodes"][0]["children"].append(4)
+    joints, blob = _append(doc, blob, np.zeros((len(bv), 4), np.uint8), 5121, "VEC4")
+    weights, blob = _append(doc, blob, np.tile(np.float32([1, 0, 0, 0]), (len(bv), 1)),
+                            5126, "VEC4")
+    ibm, blob = _append(doc, blob, np.eye(4, dtype=np.float32).reshape(1, 16), 5126, "MAT4")
+    doc["skins"] = [{"joints": [4], "inverseBindMatrices": ibm}]
+    skinned = copy.deepcopy(doc["meshes"][1])
+    skinned["primitives"][0]["attributes"].update(JOINTS_0=joints, WEIGHTS_0=weights)
+    del skinned["weights"], skinned["primitives"][0]["targets"]
+    doc["meshes"].append(skinned)
+    doc["nodes"][3].update(mesh=2, skin=0)
+    asset_files.write_glb(tmp_path / "m.glb", doc, blob)
+    parts = objao.assets.read_asset(tmp_path / "m.glb").parts
+    ball = asset_files.BALL_MATRIX
+    morphed = (bv.astype(np.float64) + 0.5 * lift) @ ball[:3, :3].T + ball[:3, 3]
+    np.testing.assert_allclose(parts[1].vertices, morphed, atol=1e-12)
+    np.testing.assert_allclose(parts[2].vertices, bv.astype(np.float64) + [0.5, 0.0, 1.0],
+                               atol=1e-12)
+    np.testing.assert_allclose(parts[2].normals, bn / np.linalg.norm(bn, axis=1,
+                                                                     keepdims=True),
+                               atol=1e-12)
+    objao.bake_file(tmp_path / "m.glb", tmp_path / "o.glb")
+    world = asset_files.world_scene()
+    expected = expected_ao([world[0], (parts[1].vertices, world[1][1], world[1][2]),
+                            (parts[2].vertices, world[2][1], bn.astype(np.float64))])
+    np.testing.assert_array_equal(objao.read_ao(tmp_path / "o.glb"), expected)
+
+
+@pytest.mark.parametrize("name", ["scene.glb", "scene.gltf", "scene.ply", "ascii.ply",
+                                  "scene.obj"])
+def test_mutated_files_give_named_errors(scene_files, name):
+    """Random bytes changed, cut or inserted (a fixed seed): every failure is
+    one of objao's errors (or a missing file), never an IndexError, a
+    struct.error or a crash; what reads at all bakes to finite AO in [0, 1].
+    (A longer run of 400 per format found nothing either.)"""
+    import random
+
+    src, out, _, _ = scene_files
+    data = (src / name).read_bytes()
+    rng = random.Random(name)
+    target = out / ("baked" + os.path.splitext(name)[1])
+    for trial in range(40):
+        b = bytearray(data)
+        if trial % 3 == 0:
+            for _ in range(rng.randint(1, 20)):
+                b[rng.randrange(len(b))] = rng.randrange(256)
+        elif trial % 3 == 1:
+            b = b[:rng.randrange(len(b))]
+        else:
+            i = rng.randrange(len(b))
+            b[i:i] = bytes(rng.randrange(256) for _ in range(rng.randint(1, 30)))
+        (src / ("m_" + name)).write_bytes(bytes(b))
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)
+            try:
+                objao.bake_file(src / ("m_" + name), target, opening_eps=1.0)
+            except (objao.ObjaoError, FileNotFoundError):
+                continue
+        ao = objao.read_ao(target)
+        assert np.isfinite(ao).all() and ao.min() >= 0 and ao.max() <= 1

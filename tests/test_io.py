@@ -105,3 +105,18 @@ def test_bake_cli_writes_bent_normals(tmp_path):
     np.testing.assert_allclose(objao.read_bent_normals(out), bent, atol=1e-6)
     assert main(["bake", os.path.join(DATA, "knight.off"), "-o", str(tmp_path / "k.npy"),
                  "--bent-normals", "-q"]) == 2
+
+
+def test_a_gltf_scene_loads_as_its_bake_joins_it(tmp_path):
+    """load_mesh of a glTF scene gives the meshes in world space in node order,
+    the order in which bake_file joins them and read_ao reads their AO back."""
+    import asset_files
+
+    doc, blob = asset_files.gltf_scene()
+    asset_files.write_glb(tmp_path / "s.glb", doc, blob)
+    mesh = objao.load_mesh(tmp_path / "s.glb")
+    world = asset_files.world_scene()
+    np.testing.assert_array_equal(mesh.vertices, np.vstack([w[0] for w in world]))
+    objao.bake_file(tmp_path / "s.glb", tmp_path / "o.glb", normals="angle")
+    np.testing.assert_array_equal(objao.read_ao(tmp_path / "o.glb"),
+                                  objao.ambient_occlusion(mesh))

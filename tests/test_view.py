@@ -3,7 +3,6 @@ whole offline, and, where Chromium is installed, what a real browser draws."""
 import base64
 import html
 import json
-import os
 import re
 import shutil
 import subprocess

@@ -377,6 +377,12 @@ class GltfAsset:
         return sets
 
     def _part(self, name, node, mesh, prims, matrix, index):
+        # a corrupt file's NaN payloads make numpy warn as it casts; the
+        # checks of the joined geometry say what is wrong instead
+        with np.errstate(invalid="ignore", over="ignore"):
+            return self._part_arrays(name, node, mesh, prims, matrix, index)
+
+    def _part_arrays(self, name, node, mesh, prims, matrix, index):
         first = mesh["primitives"][prims[0]]
         attrs = first["attributes"]
         vertices = self.accessor(attrs["POSITION"])
@@ -569,7 +575,6 @@ class GltfAsset:
         the input's own), their buffer views and images pointed there. Their
         bytes are the same; only where they are changes."""
         buffers = doc.get("buffers", [])
-        has_bin = bool(buffers) and "uri" not in buffers[0]
         moved = {}  # old buffer index -> its bytes' offset in blob
         for i, buf in enumerate(buffers):
             if "uri" in buf:

@@ -244,7 +244,8 @@ class PlyAsset:
                         for name, _, count_type in e.props[:position]:
                             at += 1 + (int(words[at]) if count_type else 0)
                         n = int(words[at])
-                        polys.append(np.array([int(w) for w in words[at + 1:at + 1 + n]], dtype=np.int64))
+                        polys.append(np.array([int(w) for w in words[at + 1:at + 1 + n]],
+                                              dtype=np.int64))
                     except (IndexError, ValueError):
                         raise MeshFileError(f"{self.path}: a bad face line {lines[r]!r}") \
                             from None
@@ -258,7 +259,8 @@ class PlyAsset:
     def _column(self, e, name):
         names = [p[0] for p in e.props]
         if e.table is not None:
-            return e.table[name].astype(np.float64)
+            with np.errstate(invalid="ignore"):  # NaN payloads: checked later
+                return e.table[name].astype(np.float64)
         if self.endian is None and hasattr(e, "values"):
             return e.values[:, names.index(name)]
         raise MeshFileError(f"{self.path}: a vertex element with list properties is not "
