@@ -19,7 +19,6 @@ import copy
 import json
 import mimetypes
 import os
-import struct
 import urllib.parse
 
 import numpy as np
@@ -27,102 +26,11 @@ import numpy as np
 from ..errors import MeshFileError
 from .common import (Part, carried, check_colors, check_values, grey, read_bytes,
                      write_bytes)
+from .gltf_container import (ARRAY_BUFFER, COMPONENTS, COMPRESSED, FLOAT, NORMALISED,
+                             TRIANGLE_FAN, TRIANGLE_STRIP, TRIANGLES, UNSIGNED_BYTE, WIDTH,
+                             data_uri, glb_bytes, is_relative_file, local_matrix, parse_file)
 
 __all__ = ["GltfAsset"]
-
-_GLB_MAGIC = b"glTF"
-_CHUNK_JSON = 0x4E4F534A
-_CHUNK_BIN = 0x004E4942
-_COMPONENTS = {5120: "i1", 5121: "u1", 5122: "<i2", 5123: "<u2", 5125: "<u4", 5126: "<f4"}
-_FLOAT, _UNSIGNED_BYTE = 5126, 5121
-_WIDTH = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
-# glTF's mapping of normalised integers to [-1, 1] or [0, 1]
-_NORMALISED = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}
-_TRIANGLES, _TRIANGLE_STRIP, _TRIANGLE_FAN = 4, 5, 6
-_ARRAY_BUFFER = 34962
-# the positions are not in the buffers but in a compressed stream of their own
-_COMPRESSED = ("KHR_draco_mesh_compression", "EXT_meshopt_compression",
-               "KHR_meshopt_compression")
-
-
-def _parse(data, path):
-    """(document, BIN chunk or None) of a .gltf or .glb file's bytes."""
-    if data[:4] == _GLB_MAGIC:
-        if len(data) < 20:
-            raise MeshFileError(f"{path}: a GLB too short for its header")
-        version, length = struct.unpack_from("<II", data, 4)
-        if version != 2:
-            raise MeshFileError(f"{path}: GLB version {version}; only glTF 2.0 is read")
-        if length > len(data):
-            raise MeshFileError(f"{path}: the GLB header states {length} bytes but the file "
-                                f"has {len(data)} (truncated?)")
-        offset, doc, binary = 12, None, None
-        while offset + 8 <= length:
-            size, kind = struct.unpack_from("<II", data, offset)
-            offset += 8
-            if offset + size > length:
-                raise MeshFileError(f"{path}: a GLB chunk runs past the end of the file")
-            chunk = data[offset:offset + size]
-            offset += size
-            if kind == _CHUNK_JSON and doc is None:
-                doc = _json(chunk, path)
-            elif kind == _CHUNK_BIN and binary is None:
-                binary = chunk
-            # other chunks: glTF says to ignore them
-        if doc is None:
-            raise MeshFileError(f"{path}: a GLB without a JSON chunk")
-        return doc, binary
-    return _json(data, path), None
-
-
-def _json(data, path):
-    try:
-        doc = json.loads(data.decode("utf-8-sig"))
-    except (UnicodeDecodeError, ValueError) as exc:
-        raise MeshFileError(f"{path}: not glTF JSON ({exc})") from None
-    if not isinstance(doc, dict):
-        raise MeshFileError(f"{path}: not glTF JSON (the top level is not an object)")
-    return doc
-
-
-def _glb(doc, binary):
-    text = json.dumps(doc, ensure_ascii=False, separators=(",", ":")).encode("utf-8")
-    text += b" " * (-len(text) % 4)
-    out = [struct.pack("<II", len(text), _CHUNK_JSON), text]
-    if binary is not None:
-        binary = bytes(binary) + b"\0" * (-len(binary) % 4)
-        out += [struct.pack("<II", len(binary), _CHUNK_BIN), binary]
-    body = b"".join(out)
-    return _GLB_MAGIC + struct.pack("<II", 2, 12 + len(body)) + body
-
-
-def _data_uri(data):
-    return "data:application/octet-stream;base64," + base64.b64encode(bytes(data)).decode()
-
-
-def _is_relative_file(uri):
-    return not uri.startswith("data:") and not urllib.parse.urlsplit(uri).scheme
-
-
-def _quaternion_matrix(q):
-    x, y, z, w = q
-    n = x * x + y * y + z * z + w * w
-    s = 2.0 / n if n > 0 else 0.0
-    return np.array([
-        [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
-        [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
-        [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)]])
-
-
-def _local_matrix(node):
-    if "matrix" in node:
-        return np.asarray(node["matrix"], dtype=np.float64).reshape(4, 4).T  # column-major
-    m = np.eye(4)
-    m[:3, :3] = _quaternion_matrix(node.get("rotation", (0.0, 0.0, 0.0, 1.0))) \
-        * np.asarray(node.get("scale", (1.0, 1.0, 1.0)), dtype=np.float64)
-    m[:3, 3] = node.get("translation", (0.0, 0.0, 0.0))
-    return m
-
 
 class GltfAsset:
     """A glTF or GLB file read for baking (see the module's notes).
@@ -139,12 +47,12 @@ class GltfAsset:
     def __init__(self, path):
         self.path = os.fspath(path)
         self.folder = os.path.dirname(os.path.abspath(self.path))
-        self.doc, self.bin = _parse(read_bytes(self.path), self.path)
+        self.doc, self.bin = parse_file(read_bytes(self.path), self.path)
         version = str(self.doc.get("asset", {}).get("version", ""))
         if not version.startswith("2"):
             raise MeshFileError(f"{self.path}: glTF version {version or '(none)'}; only 2.0 "
                                 "is read")
-        compressed = [e for e in self.doc.get("extensionsRequired", []) if e in _COMPRESSED]
+        compressed = [e for e in self.doc.get("extensionsRequired", []) if e in COMPRESSED]
         if compressed:
             raise MeshFileError(f"{self.path}: its meshes are compressed with "
                                 f"{', '.join(compressed)}, which objao does not decode; "
@@ -218,11 +126,11 @@ class GltfAsset:
         floats, sparse substitutions applied."""
         acc = self._items("accessors", index)
         kind, typ, count = acc.get("componentType"), acc.get("type"), acc.get("count")
-        if kind not in _COMPONENTS or typ not in _WIDTH or not isinstance(count, int) \
+        if kind not in COMPONENTS or typ not in WIDTH or not isinstance(count, int) \
                 or count < 0:
             raise MeshFileError(f"{self.path}: accessor {index} has an invalid componentType, "
                                 "type or count")
-        dtype, width = np.dtype(_COMPONENTS[kind]), _WIDTH[typ]
+        dtype, width = np.dtype(COMPONENTS[kind]), WIDTH[typ]
         what = f"accessor {index}"
         if "bufferView" in acc:
             out = self._view_array(acc["bufferView"], acc.get("byteOffset", 0), dtype, count,
@@ -237,15 +145,15 @@ class GltfAsset:
                 raise MeshFileError(f"{self.path}: {what}'s sparse indices have an invalid "
                                     "componentType")
             rows = self._view_array(ind.get("bufferView"), ind.get("byteOffset", 0),
-                                    np.dtype(_COMPONENTS[ind["componentType"]]), n, 1,
+                                    np.dtype(COMPONENTS[ind["componentType"]]), n, 1,
                                     what)[:, 0]
             if n and rows.max() >= count:
                 raise MeshFileError(f"{self.path}: {what}'s sparse indices point past its "
                                     "count")
             out[rows] = self._view_array(val.get("bufferView"), val.get("byteOffset", 0),
                                          dtype, n, width, what)
-        if acc.get("normalized") and kind in _NORMALISED:
-            out = np.maximum(out / _NORMALISED[kind], -1.0)
+        if acc.get("normalized") and kind in NORMALISED:
+            out = np.maximum(out / NORMALISED[kind], -1.0)
         return out
 
     def _world_matrices(self):
@@ -272,7 +180,7 @@ class GltfAsset:
             top = chain[-1]
             base = world[parent[top]] if top in parent else np.eye(4)
             for k in reversed(chain):
-                base = base @ _local_matrix(nodes[k])
+                base = base @ local_matrix(nodes[k])
                 world[k] = base
             return world[i]
         return matrix, parent
@@ -304,12 +212,12 @@ class GltfAsset:
         if len(idx) and (idx.min() < 0 or idx.max() >= count):
             raise MeshFileError(f"{self.path}: a primitive's indices point past its "
                                 f"{count} vertices")
-        mode = prim.get("mode", _TRIANGLES)
-        if mode == _TRIANGLES:
+        mode = prim.get("mode", TRIANGLES)
+        if mode == TRIANGLES:
             return idx[:len(idx) // 3 * 3].reshape(-1, 3)
         n = max(len(idx) - 2, 0)
         i = np.arange(n)
-        if mode == _TRIANGLE_STRIP:  # glTF: (v_i, v_i+1+i%2, v_i+2-i%2)
+        if mode == TRIANGLE_STRIP:  # glTF: (v_i, v_i+1+i%2, v_i+2-i%2)
             return np.column_stack([idx[i], idx[i + 1 + i % 2], idx[i + 2 - i % 2]])
         return np.column_stack([idx[i + 1], idx[i + 2], np.full(n, idx[0])])  # a fan
 
@@ -363,8 +271,8 @@ class GltfAsset:
             groups = {}
             for k, prim in enumerate(mesh.get("primitives", [])):
                 attrs = prim.get("attributes", {})
-                if prim.get("mode", _TRIANGLES) not in (_TRIANGLES, _TRIANGLE_STRIP,
-                                                        _TRIANGLE_FAN) \
+                if prim.get("mode", TRIANGLES) not in (TRIANGLES, TRIANGLE_STRIP,
+                                                        TRIANGLE_FAN) \
                         or "POSITION" not in attrs:
                     continue  # points and lines neither receive nor occlude
                 targets = tuple(t.get("POSITION") for t in prim.get("targets", []))
@@ -468,7 +376,7 @@ class GltfAsset:
             values = np.ascontiguousarray(values)
             blob.extend(b"\0" * (-len(blob) % 4))
             view = {"buffer": None, "byteOffset": len(blob), "byteLength": values.nbytes,
-                    "target": _ARRAY_BUFFER}
+                    "target": ARRAY_BUFFER}
             blob.extend(values.tobytes())
             views = doc.setdefault("bufferViews", [])
             views.append(view)
@@ -499,8 +407,8 @@ class GltfAsset:
                     copies[key] = len(doc["meshes"]) - 1
                 node["mesh"] = mesh_index = copies[key]
             mesh = doc["meshes"][mesh_index]
-            ao_acc = add(a, _FLOAT, "SCALAR", bounds=True)
-            bent_acc = None if b is None else add(b.astype(np.float32), _FLOAT, "VEC3")
+            ao_acc = add(a, FLOAT, "SCALAR", bounds=True)
+            bent_acc = None if b is None else add(b.astype(np.float32), FLOAT, "VEC3")
             color_acc = None
             for k in s["primitives"]:
                 prim = mesh["primitives"][k]
@@ -512,7 +420,7 @@ class GltfAsset:
                 had = "COLOR_0" in attrs
                 if colors is True or (colors == "auto" and not had and "material" not in prim):
                     if color_acc is None:
-                        color_acc = add(grey(a), _UNSIGNED_BYTE, "VEC4", normalized=True)
+                        color_acc = add(grey(a), UNSIGNED_BYTE, "VEC4", normalized=True)
                     if had:
                         n = 1
                         while f"COLOR_{n}" in attrs:
@@ -526,7 +434,7 @@ class GltfAsset:
         if ext == ".gltf":
             self._carry_resources(doc, os.path.dirname(os.path.abspath(path)))
         if ext == ".glb":
-            data = _glb(doc, binary)
+            data = glb_bytes(doc, binary)
         else:
             data = json.dumps(doc, ensure_ascii=False, indent=1).encode("utf-8")
         write_bytes(path, data)
@@ -557,11 +465,11 @@ class GltfAsset:
             buffers[0]["byteLength"] = len(binary)
             target = 0
             if ext == ".gltf":  # a .gltf has no BIN chunk: the same bytes as a data uri
-                buffers[0]["uri"] = _data_uri(binary)
+                buffers[0]["uri"] = data_uri(binary)
                 binary = None
         else:
             start, target = 0, len(buffers)
-            buffers.append({"byteLength": len(blob), "uri": _data_uri(blob)})
+            buffers.append({"byteLength": len(blob), "uri": data_uri(blob)})
         for view in new_views:
             view["buffer"] = target
             view["byteOffset"] += start
@@ -638,7 +546,7 @@ class GltfAsset:
         refers to (buffers, images) beside it, so that it is whole there."""
         for item in doc.get("buffers", []) + doc.get("images", []):
             uri = item.get("uri")
-            if uri and _is_relative_file(uri):
+            if uri and is_relative_file(uri):
                 path = urllib.parse.unquote(uri)
                 moved = carried(path, self.folder, out_folder)
                 if moved != path:
