@@ -1,4 +1,4 @@
-"""The per-receiver walk that the packet walk replaced (objao 0.2, with the
+"""The per-receiver walks that the packet walks replaced (objao 0.2, with the
 far-field term of 0.3): each receiver pays its own traversal, scalar float64.
 
 Kept as a reference: the packet walk makes exactly these decisions per lane,
@@ -12,7 +12,7 @@ import numba
 
 from objao.kernels import (_MAX_SPLIT, deposit_direction, falloff_weight, node_projected_area,
                            open_moment, point_form_factor)
-from objao.kernels import cell_capacity, cell_directions
+from objao.kernels import cell_capacity, cell_directions, triangle_solid_angle
 from objao.solver.common import _frame, _hidden, _saturated
 from objao.solver.exact import _exact_triangle
 
@@ -50,7 +50,7 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
         tx, ty, tz, bx, by, bz = _frame(normals, tangents, r)
         local = np.empty((3, 3))
         poly = np.empty((4, 3))
-        cov = np.zeros(ncells)
+        cov = np.zeros((1, ncells))
         grid = np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2))
         cells = np.empty(n_split, dtype=np.int64)
         weights = np.empty(n_split)
@@ -98,10 +98,10 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                              * falloff_weight(d, max_distance, falloff_mode))
                     total += value
                     if (visibility == 1 and value > 0.0 and (skip & SKIP_DEPOSITS) == 0
-                            and not (cull_hidden and _hidden(cov, capacity, ux, uy, uz, rad / d,
+                            and not (cull_hidden and _hidden(cov, 0, capacity, ux, uy, uz, rad / d,
                                                              tx, ty, tz, bx, by, bz, rings,
                                                              sectors))):
-                        deposit_direction(cov, value, ux, uy, uz, rad / d, tx, ty, tz,
+                        deposit_direction(cov, 0, value, ux, uy, uz, rad / d, tx, ty, tz,
                                           bx, by, bz, rings, sectors)
             near = w * (1.0 - far)
             if near <= 0.0:
@@ -136,23 +136,23 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                     total += value
                     spread = math.sqrt(t2) / e
                     if (visibility == 1 and value > 0.0 and (skip & SKIP_DEPOSITS) == 0
-                            and not (cull_hidden and _hidden(cov, capacity, wx / e, wy / e,
+                            and not (cull_hidden and _hidden(cov, 0, capacity, wx / e, wy / e,
                                                              wz / e, spread, tx, ty, tz, bx, by,
                                                              bz, rings, sectors))):
-                        deposit_direction(cov, value, wx / e, wy / e, wz / e, spread,
+                        deposit_direction(cov, 0, value, wx / e, wy / e, wz / e, spread,
                                           tx, ty, tz, bx, by, bz, rings, sectors)
                 if tfar < 1.0 and (skip & SKIP_EXACT_TRIANGLES) == 0:
                     total += _exact_triangle(tri, i, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by,
                                              bz, local, poly, max_distance, falloff_mode,
-                                             tw * (1.0 - tfar), visibility, cov, rings, sectors,
+                                             tw * (1.0 - tfar), visibility, cov, 0, rings, sectors,
                                              grid, cells, weights, two_sided)
-        out[r] = _saturated(cov, capacity) if visibility == 1 else total
+        out[r] = _saturated(cov, 0, capacity) if visibility == 1 else total
         visits[r] = count
         if visibility == 1 and bent.shape[0] > 0:
-            bent[r, 0], bent[r, 1], bent[r, 2] = open_moment(cov, capacity, directions)
+            bent[r, 0], bent[r, 1], bent[r, 2] = open_moment(cov, 0, capacity, directions)
         if cells_out.shape[0] > 0:
             for c in range(ncells):
-                cells_out[r, c] = cov[c]
+                cells_out[r, c] = cov[0, c]
 
 
 
@@ -183,3 +183,138 @@ def per_receiver_walk(hierarchy, data, points, normals, *, opening_eps=4.0, zone
                       directions, moments, np.zeros((0, rings * sectors), dtype=np.float32), 0,
                       bool(cull_hidden))
     return (out, visits, moments) if bent else (out, visits)
+
+
+@numba.njit(parallel=True, cache=True)
+def _winding_kernel(child_start, child_count, tri_start, tri_count, area, centre, radius,
+                    normal_sum, tri_closed, tri, points, opening_eps, stack_size, out):
+    inv_4pi = 0.25 / math.pi
+    for r in numba.prange(points.shape[0]):
+        px, py, pz = points[r, 0], points[r, 1], points[r, 2]
+        local = np.empty((3, 3))
+        stack = np.empty(stack_size, dtype=np.int64)
+        stack[0] = 0
+        sp = 1
+        total = 0.0
+        while sp > 0:
+            sp -= 1
+            node = stack[sp]
+            vx = centre[node, 0] - px
+            vy = centre[node, 1] - py
+            vz = centre[node, 2] - pz
+            d2 = vx * vx + vy * vy + vz * vz
+            rad = radius[node]
+            if area[node] <= 0.0:
+                continue  # no closed part below this node
+            if d2 > rad * rad and d2 >= opening_eps * max(area[node], rad * rad):
+                # far: the node's dipole, sum A_i n_i, seen from the receiver
+                d3 = d2 * math.sqrt(d2)
+                total += (normal_sum[node, 0] * vx + normal_sum[node, 1] * vy
+                          + normal_sum[node, 2] * vz) / d3
+                continue
+            if child_count[node] > 0:
+                for c in range(child_start[node], child_start[node] + child_count[node]):
+                    stack[sp] = c
+                    sp += 1
+                continue
+            for i in range(tri_start[node], tri_start[node] + tri_count[node]):
+                if tri_closed[i] == 0.0:
+                    continue
+                for c in range(3):
+                    local[c, 0] = tri[i, c, 0] - px
+                    local[c, 1] = tri[i, c, 1] - py
+                    local[c, 2] = tri[i, c, 2] - pz
+                total += triangle_solid_angle(local)
+        out[r] = total * inv_4pi
+
+def per_receiver_winding(hierarchy, data, points, opening_eps=4.0):
+    """The winding numbers of the per-receiver walk (objao 0.2)."""
+    h, d = hierarchy, data
+    out = np.zeros(len(points))
+    stack_size = int((h.level.max() + 2) * (h.child_count.max() + 1) + 1)
+    _winding_kernel(h.child_start, h.child_count, h.tri_start, h.tri_count, d.closed_area,
+                    d.centre, d.radius, d.closed_normal_sum, h.tri_closed, d.tri,
+                    np.ascontiguousarray(points, dtype=np.float64), float(opening_eps),
+                    stack_size, out)
+    return out
+
+
+@numba.njit(parallel=True, cache=True)
+def _segment_hit_kernel(child_start, child_count, tri_start, tri_count, centre, radius, tri,
+                        points, normals, start, length, stack_size, out):
+    for r in numba.prange(points.shape[0]):
+        nx, ny, nz = normals[r, 0], normals[r, 1], normals[r, 2]
+        ox = points[r, 0] + start * nx
+        oy = points[r, 1] + start * ny
+        oz = points[r, 2] + start * nz
+        reach = length[r] - start
+        best = math.inf
+        if reach <= 0.0:
+            out[r] = best
+            continue
+        stack = np.empty(stack_size, dtype=np.int64)
+        stack[0] = 0
+        sp = 1
+        while sp > 0:
+            sp -= 1
+            node = stack[sp]
+            # the node's sphere against the segment o + s n, 0 <= s <= min(reach, best)
+            cx = centre[node, 0] - ox
+            cy = centre[node, 1] - oy
+            cz = centre[node, 2] - oz
+            s = cx * nx + cy * ny + cz * nz
+            top = reach if reach < best else best
+            s = 0.0 if s < 0.0 else (top if s > top else s)
+            qx, qy, qz = cx - s * nx, cy - s * ny, cz - s * nz
+            rad = radius[node]
+            if qx * qx + qy * qy + qz * qz > rad * rad * (1.0 + 1e-9) + 1e-300:
+                continue
+            if child_count[node] > 0:
+                for c in range(child_start[node], child_start[node] + child_count[node]):
+                    stack[sp] = c
+                    sp += 1
+                continue
+            for i in range(tri_start[node], tri_start[node] + tri_count[node]):
+                # Moller-Trumbore, either side of the triangle
+                e1x = tri[i, 1, 0] - tri[i, 0, 0]
+                e1y = tri[i, 1, 1] - tri[i, 0, 1]
+                e1z = tri[i, 1, 2] - tri[i, 0, 2]
+                e2x = tri[i, 2, 0] - tri[i, 0, 0]
+                e2y = tri[i, 2, 1] - tri[i, 0, 1]
+                e2z = tri[i, 2, 2] - tri[i, 0, 2]
+                hx = ny * e2z - nz * e2y
+                hy = nz * e2x - nx * e2z
+                hz = nx * e2y - ny * e2x
+                det = e1x * hx + e1y * hy + e1z * hz
+                if det == 0.0:
+                    continue
+                inv = 1.0 / det
+                tx = ox - tri[i, 0, 0]
+                ty = oy - tri[i, 0, 1]
+                tz = oz - tri[i, 0, 2]
+                u = (tx * hx + ty * hy + tz * hz) * inv
+                if u < 0.0 or u > 1.0:
+                    continue
+                kx = ty * e1z - tz * e1y
+                ky = tz * e1x - tx * e1z
+                kz = tx * e1y - ty * e1x
+                v = (nx * kx + ny * ky + nz * kz) * inv
+                if v < 0.0 or u + v > 1.0:
+                    continue
+                t = (e2x * kx + e2y * ky + e2z * kz) * inv
+                if 0.0 <= t <= reach and t < best:
+                    best = t
+        out[r] = best + start if best < math.inf else math.inf
+
+def per_receiver_surface_above(hierarchy, data, points, normals, start, length):
+    """``surface_above`` of the per-receiver walk (objao 0.2)."""
+    h, d = hierarchy, data
+    n = len(points)
+    out = np.empty(n)
+    stack_size = int((h.level.max() + 2) * (h.child_count.max() + 1) + 1)
+    length = np.ascontiguousarray(np.broadcast_to(np.asarray(length, dtype=np.float64), (n,)))
+    _segment_hit_kernel(h.child_start, h.child_count, h.tri_start, h.tri_count, d.centre,
+                        d.radius, d.tri, np.ascontiguousarray(points, dtype=np.float64),
+                        np.ascontiguousarray(normals, dtype=np.float64), float(start), length,
+                        stack_size, out)
+    return out

@@ -169,17 +169,17 @@ def test_hidden_means_a_narrow_element_in_front_of_a_full_cell():
     from objao.kernels import cell_capacity
     from objao.solver import HIDDEN_RADIUS, _hidden
     capacity = np.asarray(cell_capacity(4, 12))
-    cov = np.zeros(48)
+    cov = np.zeros((1, 48))  # one receiver's cells, row 0
     frame = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)  # tangent x, bitangent y, normal z
     d = (math.sin(math.radians(20)), 0.0, math.cos(math.radians(20)))
-    assert not _hidden(cov, capacity, *d, 0.1, *frame, 4, 12)
-    cov[0] = capacity[0]  # full, exactly
-    assert _hidden(cov, capacity, *d, 0.1, *frame, 4, 12)
-    assert not _hidden(cov, capacity, *d, HIDDEN_RADIUS, *frame, 4, 12)  # too wide to hide
-    cov[0] = 0.999 * capacity[0]
-    assert not _hidden(cov, capacity, *d, 0.1, *frame, 4, 12)
-    cov[1] = capacity[1]  # a neighbour full does not hide it
-    assert not _hidden(cov, capacity, *d, 0.1, *frame, 4, 12)
+    assert not _hidden(cov, 0, capacity, *d, 0.1, *frame, 4, 12)
+    cov[0, 0] = capacity[0]  # full, exactly
+    assert _hidden(cov, 0, capacity, *d, 0.1, *frame, 4, 12)
+    assert not _hidden(cov, 0, capacity, *d, HIDDEN_RADIUS, *frame, 4, 12)  # too wide to hide
+    cov[0, 0] = 0.999 * capacity[0]
+    assert not _hidden(cov, 0, capacity, *d, 0.1, *frame, 4, 12)
+    cov[0, 1] = capacity[1]  # a neighbour full does not hide it
+    assert not _hidden(cov, 0, capacity, *d, 0.1, *frame, 4, 12)
 
 
 def test_angle_weighted_normal_sum_matches_plain_loops():

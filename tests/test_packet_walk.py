@@ -137,3 +137,34 @@ def test_morton_order_keeps_neighbours_together():
     # small fraction of the mean distance between random points (about 0.66)
     step = np.linalg.norm(np.diff(pts[order], axis=0), axis=1).mean()
     assert step < 0.1
+
+
+def test_winding_numbers_equal_the_per_receiver_walk():
+    from objao.solver import winding_numbers
+    from reference_walk import per_receiver_winding
+    v, f = assembly(parts=30, seed=1)
+    n = objao.vertex_normals(v, f)
+    p = v + 1e-4 * np.linalg.norm(np.ptp(v, axis=0)) * n
+    h = build_hierarchy(v, f)
+    d = refit(h, v)
+    for eps in (2.0, 8.0):
+        ours = winding_numbers(h, d, p, opening_eps=eps)
+        ref = per_receiver_winding(h, d, p, eps)
+        assert (ours > 0.5).sum() > 100  # interpenetrating parts bury many vertices
+        np.testing.assert_allclose(ours, ref, atol=ROUNDING)
+
+
+def test_surface_above_equals_the_per_receiver_walk():
+    from objao.procedural import stacked_plates
+    from objao.solver import surface_above
+    from reference_walk import per_receiver_surface_above
+    v, f = stacked_plates()
+    n = objao.vertex_normals(v, f)
+    h = build_hierarchy(v, f)
+    d = refit(h, v)
+    diagonal = np.linalg.norm(np.ptp(v, axis=0))
+    for length in (2e-4 * diagonal, 0.05 * diagonal):
+        ours = surface_above(h, d, v, n, 1e-7 * diagonal, length)
+        ref = per_receiver_surface_above(h, d, v, n, 1e-7 * diagonal, length)
+        assert np.array_equal(ours, ref)  # the same tests in the same arithmetic
+    assert np.isfinite(ours).sum() > 1000  # the plates see each other within 5 %

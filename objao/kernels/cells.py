@@ -8,7 +8,8 @@ import numpy as np
 from .._numba import jit_serial
 
 __all__ = ["cell_capacity", "cell_directions", "open_moment", "disc_cell", "diamond_angle",
-           "deposit_direction", "deposit_polygon", "RINGS", "SECTORS"]
+           "deposit_direction", "deposit_disc", "deposit_polygon", "spread_cell", "RINGS", "SECTORS",
+           "SPREAD_POINTS"]
 
 # ---------------------------------------------------------------------------
 # Per-receiver visibility: hemisphere cells that saturate.
@@ -91,7 +92,7 @@ def cell_directions(rings, sectors, samples=512):
 
 
 @jit_serial
-def open_moment(cov, capacity, directions):
+def open_moment(cov, row, capacity, directions):
     """The cosine-weighted moment of the open directions, in the receiver's
     cell frame (tangent, bitangent, normal): each cell's open fraction times its
     moment (``directions``, :func:`cell_directions`). ``(0, 0, 2/3)`` when
@@ -100,22 +101,31 @@ def open_moment(cov, capacity, directions):
     ly = 0.0
     lz = 0.0
     for c in range(capacity.shape[0]):
-        open_share = 1.0 - (cov[c] / capacity[c] if cov[c] < capacity[c] else 1.0)
+        open_share = 1.0 - (cov[row, c] / capacity[c] if cov[row, c] < capacity[c] else 1.0)
         lx += open_share * directions[c, 0]
         ly += open_share * directions[c, 1]
         lz += open_share * directions[c, 2]
     return lx, ly, lz
 
 
-@jit_serial
+@jit_serial(inline=True)
 def disc_cell(x, y, rings, sectors):
-    """Cell index of the disc point (x, y)."""
-    ring = int((x * x + y * y) * rings)
-    if ring >= rings:
-        ring = rings - 1
-    sector = int(diamond_angle(x, y) * (0.25 * sectors))
-    if sector >= sectors:
-        sector = sectors - 1
+    """Cell index of the disc point (x, y) (ring by ``rho^2``, sector by
+    :func:`diamond_angle`; a point outside the unit disc falls in the outer
+    ring). Written with selects for the quadrant's branches, the same
+    arithmetic: deposits land in random quadrants, and the mispredicted
+    branches made a seven-point deposit cost about twice as much (97 against
+    50 ns measured)."""
+    ring = min(int((x * x + y * y) * rings), rings - 1)
+    upper = y >= 0.0
+    right = x >= 0.0
+    # diamond_angle(x, y) = base + num / den in each quadrant
+    base = (0.0 if right else 1.0) if upper else (2.0 if not right else 3.0)
+    num = (y if right else -x) if upper else (-y if not right else x)
+    den = (x + y if right else y - x) if upper else (-x - y if not right else x - y)
+    frac = num / den
+    frac = frac if den > 0.0 else 0.0
+    sector = min(int((base + frac) * (0.25 * sectors)), sectors - 1)
     return ring * sectors + sector
 
 
@@ -125,33 +135,45 @@ def _disc_cells(x, y, rings, sectors, out):
         out[i] = disc_cell(x[i], y[i], rings, sectors)
 
 
+# a spread deposit: its centre and six points around it at 0.6 of the image's
+# radius (the mean squared distance of a uniform disc's points from its centre
+# is r^2 / 2), at 60 degree steps
+SPREAD_POINTS = 7
+_SPREAD_X = (0.0, 1.0, 0.5, -0.5, -1.0, -0.5, 0.5)
+_SPREAD_Y = (0.0, 0.0, 0.8660254037844386, 0.8660254037844386, 0.0, -0.8660254037844386,
+             -0.8660254037844386)
+
+
+@jit_serial(inline=True)
+def spread_cell(x, y, rho, k, rings, sectors):
+    """The cell of point ``k`` of a spread deposit centred at disc point (x, y)
+    with ``rho = 0.6 * min(spread, 1)``. A point beyond the disc's rim needs no
+    pulling back: the diamond angle does not change with scale, and the ring is
+    clamped to the outermost."""
+    return disc_cell(x + rho * _SPREAD_X[k], y + rho * _SPREAD_Y[k], rings, sectors)
+
+
 @jit_serial
-def deposit_direction(cov, value, dx, dy, dz, spread, tx, ty, tz, bx, by, bz,
-                      rings, sectors):
-    """Add ``value`` of form factor in unit direction d, spread over a disc image
-    of radius ``spread`` (an element's angular radius) when that is wide."""
-    x = dx * tx + dy * ty + dz * tz
-    y = dx * bx + dy * by + dz * bz
+def deposit_disc(cov, row, value, x, y, spread, rings, sectors):
+    """Add ``value`` of form factor at disc point (x, y) to ``cov[row]``, spread
+    over a disc image of radius ``spread`` (an element's angular radius) when
+    that is wide: a seventh at each of the seven points of :func:`spread_cell`."""
     if spread <= _SPREAD_RADIUS:
-        cov[disc_cell(x, y, rings, sectors)] += value
+        cov[row, disc_cell(x, y, rings, sectors)] += value
         return
-    # centre and six points around it at 0.6 of the radius: the mean squared
-    # distance of a uniform disc's points from its centre is r^2 / 2
     rho = 0.6 * min(spread, 1.0)
     share = value / 7.0
-    cov[disc_cell(x, y, rings, sectors)] += share
-    for k in range(6):
-        # unit vectors at 60 degree steps
-        cx = 1.0 if k == 0 else (-1.0 if k == 3 else (0.5 if k == 1 or k == 5 else -0.5))
-        cy = 0.0 if k == 0 or k == 3 else (0.8660254037844386 if k < 3 else -0.8660254037844386)
-        px = x + rho * cx
-        py = y + rho * cy
-        q = px * px + py * py
-        if q >= 1.0:
-            s = 0.999999 / math.sqrt(q)
-            px *= s
-            py *= s
-        cov[disc_cell(px, py, rings, sectors)] += share
+    for k in range(SPREAD_POINTS):
+        cov[row, spread_cell(x, y, rho, k, rings, sectors)] += share
+
+
+@jit_serial
+def deposit_direction(cov, row, value, dx, dy, dz, spread, tx, ty, tz, bx, by, bz, rings,
+                      sectors):
+    """:func:`deposit_disc` of unit direction d, projected onto the receiver's
+    Nusselt disc by its tangent frame (t, b)."""
+    deposit_disc(cov, row, value, dx * tx + dy * ty + dz * tz, dx * bx + dy * by + dz * bz,
+                 spread, rings, sectors)
 
 
 @jit_serial
@@ -195,7 +217,7 @@ _SAMPLES = _cell_sample_directions(RINGS, SECTORS)
 
 
 @jit_serial
-def _cone_deposit(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors, hits):
+def _cone_deposit(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors, hits):
     """Spread ``value`` over the cells in proportion to how much of each cell the
     polygon covers, found by testing 4 directions per cell against its cone.
 
@@ -246,7 +268,7 @@ def _cone_deposit(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sector
     scale = value / weight_sum
     for c in range(ncell):
         if hits[c] > 0.0:
-            cov[c] += hits[c] * scale
+            cov[row, c] += hits[c] * scale
     return True
 
 
@@ -276,7 +298,7 @@ _SECTOR_SHARE = _sector_shares(SECTORS)
 
 
 @jit_serial
-def deposit_polygon(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors,
+def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors,
                     grid, cells, weights):
     """Spread an exact polygon's form factor ``value`` over the cells its image covers.
 
@@ -305,9 +327,9 @@ def deposit_polygon(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sect
             cy += poly[i, 1]
             cz += poly[i, 2]
         x, y = _disc_point(cx, cy, cz, tx, ty, tz, bx, by, bz)
-        cov[disc_cell(x, y, rings, sectors)] += value
+        cov[row, disc_cell(x, y, rings, sectors)] += value
         return
-    if extent > _WIDE_IMAGE and _cone_deposit(cov, value, poly, count, tx, ty, tz, bx, by, bz,
+    if extent > _WIDE_IMAGE and _cone_deposit(cov, row, value, poly, count, tx, ty, tz, bx, by, bz,
                                               rings, sectors, weights):
         return
     m = int(math.ceil(extent / 0.15))
@@ -348,10 +370,10 @@ def deposit_polygon(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sect
                     total += area
                     n_out += 1
     if total <= 0.0:
-        cov[cells[0]] += value
+        cov[row, cells[0]] += value
         return
     scale = value / total
     for k in range(n_out):
-        cov[cells[k]] += weights[k] * scale
+        cov[row, cells[k]] += weights[k] * scale
 
 

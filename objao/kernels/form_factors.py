@@ -15,7 +15,7 @@ from .._numba import jit_serial
 
 __all__ = ["clip_triangle_to_hemisphere", "polygon_form_factor", "triangle_form_factor",
            "point_form_factor", "disc_form_factor", "falloff_weight", "orthonormal_basis",
-           "triangle_solid_angle", "atan2_nonnegative", "FALLOFF_NONE", "FALLOFF_STEP", "FALLOFF_QUADRATIC"]
+           "triangle_solid_angle", "atan2_nonnegative", "atan2_branchless", "FALLOFF_NONE", "FALLOFF_STEP", "FALLOFF_QUADRATIC"]
 
 INV_TWO_PI = 0.5 / math.pi
 
@@ -152,6 +152,13 @@ def atan2_nonnegative(y, x):
     a = a + 0.7853981633974483 if high else a
     a = 1.5707963267948966 - a if y > ax else a
     return 3.141592653589793 - a if x < 0.0 else a
+
+
+@jit_serial(inline=True)
+def atan2_branchless(y, x):
+    """``atan2(y, x)`` for any signs, without branches (see
+    :func:`atan2_nonnegative`)."""
+    return math.copysign(atan2_nonnegative(abs(y), x), y)
 
 
 @jit_serial

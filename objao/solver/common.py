@@ -30,10 +30,10 @@ def _frame(normals, tangents, r):
 
 
 @jit_serial
-def _saturated(cov, capacity):
+def _saturated(cov, row, capacity):
     total = 0.0
     for c in range(capacity.shape[0]):
-        total += cov[c] if cov[c] < capacity[c] else capacity[c]
+        total += cov[row, c] if cov[row, c] < capacity[c] else capacity[c]
     return total
 
 
@@ -82,7 +82,7 @@ HIDDEN_RADIUS = 0.4
 
 
 @jit_serial
-def _hidden(cov, capacity, dx, dy, dz, spread, tx, ty, tz, bx, by, bz, rings, sectors):
+def _hidden(cov, row, capacity, dx, dy, dz, spread, tx, ty, tz, bx, by, bz, rings, sectors):
     """Whether a far-field element in unit direction d lies behind a full cell.
 
     Its spread deposit would otherwise leak cover into the neighbouring cells,
@@ -90,7 +90,7 @@ def _hidden(cov, capacity, dx, dy, dz, spread, tx, ty, tz, bx, by, bz, rings, se
     if spread >= HIDDEN_RADIUS:
         return False
     c = disc_cell(dx * tx + dy * ty + dz * tz, dx * bx + dy * by + dz * bz, rings, sectors)
-    return cov[c] >= capacity[c]
+    return cov[row, c] >= capacity[c]
 
 
 def _stack_size(hierarchy):

@@ -14,7 +14,7 @@ __all__ = ["exact_occlusion_sum", "exact_winding_numbers"]
 
 @jit_serial
 def _exact_triangle(tri, f, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by, bz, local, poly,
-                    max_distance, falloff_mode, weight, visibility, cov, rings, sectors,
+                    max_distance, falloff_mode, weight, visibility, cov, row, rings, sectors,
                     grid, cells, weights, two_sided):
     """Exact contribution of triangle f (added to cov in cell mode); returns it."""
     above = False
@@ -35,7 +35,7 @@ def _exact_triangle(tri, f, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by, bz, loca
     if visibility == VIS_CELLS and value > 0.0:
         # the kernel left the clipped polygon in poly; recount its corners
         count = _clipped_count(local, nx, ny, nz)
-        deposit_polygon(cov, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors,
+        deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors,
                         grid, cells, weights)
     return value
 
@@ -62,7 +62,7 @@ def _exact_kernel(tri, points, normals, tangents, max_distance, falloff_mode, vi
         tx, ty, tz, bx, by, bz = _frame(normals, tangents, r)
         local = np.empty((3, 3))
         poly = np.empty((4, 3))
-        cov = np.zeros(ncells)
+        cov = np.zeros((1, ncells))
         grid = np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2))
         cells = np.empty(n_split, dtype=np.int64)
         weights = np.empty(n_split)
@@ -71,11 +71,11 @@ def _exact_kernel(tri, points, normals, tangents, max_distance, falloff_mode, vi
             for f in range(n_faces):
                 total += _exact_triangle(tri, f, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by,
                                          bz, local, poly, max_distance, falloff_mode,
-                                         tri_weight[f], visibility, cov, rings, sectors, grid,
+                                         tri_weight[f], visibility, cov, 0, rings, sectors, grid,
                                          cells, weights, two_sided)
-            out[r] = _saturated(cov, capacity)
+            out[r] = _saturated(cov, 0, capacity)
             if bent.shape[0] > 0:
-                bent[r, 0], bent[r, 1], bent[r, 2] = open_moment(cov, capacity, directions)
+                bent[r, 0], bent[r, 1], bent[r, 2] = open_moment(cov, 0, capacity, directions)
             continue
         # the plain sum: the front half of _exact_triangle, written out on
         # purpose. Calling it (or a shared helper) here costs the compiler's

@@ -19,15 +19,17 @@ import math
 import numpy as np
 
 from .._numba import jit_serial
-from ..kernels import (atan2_nonnegative, clip_triangle_to_hemisphere, deposit_direction,
-                       deposit_polygon, falloff_weight, projected_area_from)
+from ..kernels import (SPREAD_POINTS, atan2_nonnegative, clip_triangle_to_hemisphere,
+                       deposit_direction, deposit_polygon, falloff_weight, projected_area_from,
+                       spread_cell)
+from ..kernels.cells import _SPREAD_RADIUS as SPREAD_RADIUS
 from .common import _hidden
 from .packets import LANES
 
 # rows of the lane block: receiver data, then the current node's or triangle's
 P_X, P_Y, P_Z, N_X, N_Y, N_Z, T_X, T_Y, T_Z, B_X, B_Y, B_Z = range(12)
-V_X, V_Y, V_Z, D2, FAR, NEAR, VALUE, U_X, U_Y, U_Z, DIST, TOTAL, W, SPREAD = range(12, 26)
-LANE_ROWS = 26
+V_X, V_Y, V_Z, D2, FAR, NEAR, VALUE, U_X, U_Y, U_Z, DIST, TOTAL, W, SPREAD, D_X, D_Y = range(12, 28)
+LANE_ROWS = 28
 
 # how a node or triangle stands to a whole packet, from the packet's bound
 MIXED = 0      # lanes decide one by one
@@ -196,6 +198,8 @@ def far_terms(ln, coeffs, weight, rad, two_sided, max_distance, falloff_mode):
         ln[U_Z * L + l] = uz
         ln[DIST * L + l] = d
         ln[SPREAD * L + l] = rad / d
+        ln[D_X * L + l] = ux * ln[T_X * L + l] + uy * ln[T_Y * L + l] + uz * ln[T_Z * L + l]
+        ln[D_Y * L + l] = ux * ln[B_X * L + l] + uy * ln[B_Y * L + l] + uz * ln[B_Z * L + l]
 
 
 @jit_serial
@@ -227,10 +231,15 @@ def point_terms(ln, area, enx, eny, enz, t2, tri_weight, two_sided, max_distance
         v = v if ok else 0.0
         ln[VALUE * L + l] = v
         ln[TOTAL * L + l] += v
-        ln[U_X * L + l] = vx / e
-        ln[U_Y * L + l] = vy / e
-        ln[U_Z * L + l] = vz / e
+        ux = vx / e
+        uy = vy / e
+        uz = vz / e
+        ln[U_X * L + l] = ux
+        ln[U_Y * L + l] = uy
+        ln[U_Z * L + l] = uz
         ln[SPREAD * L + l] = radius / e
+        ln[D_X * L + l] = ux * ln[T_X * L + l] + uy * ln[T_Y * L + l] + uz * ln[T_Z * L + l]
+        ln[D_Y * L + l] = ux * ln[B_X * L + l] + uy * ln[B_Y * L + l] + uz * ln[B_Z * L + l]
         n_point += v > 0.0
     return n_point
 
@@ -371,7 +380,7 @@ def deposit_exact(cov, ln, m, corners, i, local, poly, rings, sectors, grid, spl
             local[c, 1] = corners[i, c, 1] - ln[P_Y * L + l]
             local[c, 2] = corners[i, c, 2] - ln[P_Z * L + l]
         count = clip_triangle_to_hemisphere(local, nx, ny, nz, poly)
-        deposit_polygon(cov[l], v, poly, count, ln[T_X * L + l], ln[T_Y * L + l],
+        deposit_polygon(cov, l, v, poly, count, ln[T_X * L + l], ln[T_Y * L + l],
                         ln[T_Z * L + l], ln[B_X * L + l], ln[B_Y * L + l], ln[B_Z * L + l],
                         rings, sectors, grid, split_cells, split_weights)
 
@@ -393,10 +402,112 @@ def deposit_cells(cov, ln, m, capacity, rings, sectors, cull_hidden):
         spread = ln[SPREAD * L + l]
         tx, ty, tz = ln[T_X * L + l], ln[T_Y * L + l], ln[T_Z * L + l]
         bx, by, bz = ln[B_X * L + l], ln[B_Y * L + l], ln[B_Z * L + l]
-        if cull_hidden and _hidden(cov[l], capacity, ux, uy, uz, spread, tx, ty, tz, bx, by, bz,
+        if cull_hidden and _hidden(cov, l, capacity, ux, uy, uz, spread, tx, ty, tz, bx, by, bz,
                                    rings, sectors):
             continue  # behind a full cell: its spread would leak to the cells beside
-        deposit_direction(cov[l], v, ux, uy, uz, spread, tx, ty, tz, bx, by, bz, rings, sectors)
+        deposit_direction(cov, l, v, ux, uy, uz, spread, tx, ty, tz, bx, by, bz, rings, sectors)
+
+
+# Deferred cell deposits. The far-field terms of a packet (nodes and
+# point-kernel triangles) are logged per lane as (disc x, disc y, spread, value)
+# and laid into the cells afterwards, all entries of a lane in one loop that
+# SIMD runs over the entries (every lane of that loop has work, and the cells
+# of the seven points come without branches), and exact triangles as (index,
+# value). A receiver whose whole occlusion stays below the smallest cell's
+# share cannot fill any cell, so its cells change nothing: its log is dropped.
+# A full log is laid into the cells at once, which changes nothing either (the
+# cover of a cell is a sum; only the rounding of its order differs).
+LOG_ENTRIES = 128
+
+
+@jit_serial
+def deposit_log(rows):
+    """A packet's log: far-field entries ``(LANES, LOG_ENTRIES, 4)``, exact
+    entries (triangle, value) and the count of each per lane."""
+    far = np.empty((LANES, LOG_ENTRIES, 4))
+    exact_tri = np.empty((LANES, LOG_ENTRIES), dtype=np.int64)
+    exact_value = np.empty((LANES, LOG_ENTRIES))
+    counts = np.zeros((LANES, 2), dtype=np.int64)
+    cells = np.empty(rows * 7, dtype=np.int64)
+    return far, exact_tri, exact_value, counts, cells
+
+
+@jit_serial
+def log_far(ln, m, cov, far, counts, cells, rings, sectors):
+    """Log each lane's far-field VALUE at its disc point (D) and SPREAD."""
+    L = LANES
+    for l in range(m):
+        v = ln[VALUE * L + l]
+        if v <= 0.0:
+            continue
+        n = counts[l, 0]
+        if n == LOG_ENTRIES:
+            replay_far(cov, l, far, n, cells, rings, sectors)
+            n = 0
+        far[l, n, 0] = ln[D_X * L + l]
+        far[l, n, 1] = ln[D_Y * L + l]
+        far[l, n, 2] = ln[SPREAD * L + l]
+        far[l, n, 3] = v
+        counts[l, 0] = n + 1
+
+
+@jit_serial
+def replay_far(cov, l, far, n, cells, rings, sectors):
+    """Lay lane ``l``'s ``n`` logged far-field entries into its cells, as
+    :func:`objao.kernels.deposit_disc` would have one by one."""
+    for k in range(n):
+        x = far[l, k, 0]
+        y = far[l, k, 1]
+        rho = 0.6 * min(far[l, k, 2], 1.0)
+        for j in range(SPREAD_POINTS):
+            cells[7 * k + j] = spread_cell(x, y, rho, j, rings, sectors)
+    for k in range(n):
+        v = far[l, k, 3]
+        if far[l, k, 2] <= SPREAD_RADIUS:
+            cov[l, cells[7 * k]] += v
+            continue
+        share = v / 7.0
+        for j in range(SPREAD_POINTS):
+            cov[l, cells[7 * k + j]] += share
+
+
+@jit_serial
+def log_exact(ln, m, i, cov, corners, exact_tri, exact_value, counts, local, poly, rings,
+              sectors, grid, split_cells, split_weights):
+    """Log each lane's exact VALUE of triangle ``i``."""
+    L = LANES
+    for l in range(m):
+        v = ln[VALUE * L + l]
+        if v <= 0.0:
+            continue
+        n = counts[l, 1]
+        if n == LOG_ENTRIES:
+            replay_exact(cov, ln, l, corners, exact_tri, exact_value, n, local, poly, rings,
+                         sectors, grid, split_cells, split_weights)
+            n = 0
+        exact_tri[l, n] = i
+        exact_value[l, n] = v
+        counts[l, 1] = n + 1
+
+
+@jit_serial
+def replay_exact(cov, ln, l, corners, exact_tri, exact_value, n, local, poly, rings, sectors,
+                 grid, split_cells, split_weights):
+    """Lay lane ``l``'s logged exact triangles into its cells by their clipped
+    polygons' images (:func:`objao.kernels.deposit_polygon`)."""
+    L = LANES
+    px, py, pz = ln[P_X * L + l], ln[P_Y * L + l], ln[P_Z * L + l]
+    nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
+    for k in range(n):
+        i = exact_tri[l, k]
+        for c in range(3):
+            local[c, 0] = corners[i, c, 0] - px
+            local[c, 1] = corners[i, c, 1] - py
+            local[c, 2] = corners[i, c, 2] - pz
+        count = clip_triangle_to_hemisphere(local, nx, ny, nz, poly)
+        deposit_polygon(cov, l, exact_value[l, k], poly, count, ln[T_X * L + l],
+                        ln[T_Y * L + l], ln[T_Z * L + l], ln[B_X * L + l], ln[B_Y * L + l],
+                        ln[B_Z * L + l], rings, sectors, grid, split_cells, split_weights)
 
 
 @jit_serial

@@ -37,10 +37,11 @@ WalkSettings = namedtuple("WalkSettings",
                           "opening_eps zone max_distance falloff_mode visibility two_sided "
                           "cull_hidden")
 
-CellLayout = namedtuple("CellLayout", "rings sectors capacity directions")
+CellLayout = namedtuple("CellLayout", "rings sectors capacity directions smallest")
 CellLayout.__doc__ = """The hemisphere cells of every receiver: ``rings x sectors``
 cells, each cell's share of the hemisphere (``capacity``) and its directional
-moment (``directions``, for bent normals)."""
+moment (``directions``, for bent normals), and the smallest capacity: a
+receiver occluded less than that in all cannot fill any cell."""
 
 
 def tree_record(hierarchy):
@@ -77,5 +78,6 @@ def receivers_record(points, normals, tangents, order, packets):
 
 
 def cell_layout(rings=4, sectors=12):
-    return CellLayout(int(rings), int(sectors), cell_capacity(rings, sectors),
-                      cell_directions(rings, sectors))
+    capacity = cell_capacity(rings, sectors)
+    return CellLayout(int(rings), int(sectors), capacity, cell_directions(rings, sectors),
+                      float(capacity.min()))

@@ -1,81 +1,130 @@
 """The nearest surface straight above each receiver, found on the refitted
-tree: what clamps receiver offsets between close plates."""
+tree: what clamps receiver offsets between close plates.
+
+Walked a packet of receivers at a time, as the occlusion walk is: a node is
+skipped for the whole packet when its sphere misses the sphere holding all the
+packet's segments, else each lane tests its own segment; the sphere and
+triangle tests are loops over the lanes without branches.
+"""
 import math
 
 import numpy as np
 
-from .._numba import jit_parallel, prange
-from .common import _stack_size
+from .._numba import jit_parallel, jit_serial, prange
+from .lanes import D2, LANE_ROWS, N_X, N_Y, N_Z, NEAR, P_X, P_Y, P_Z, TOTAL, packet_bound
+from .packets import LANES, morton_order, packet_starts
+from .records import tree_record
 
 __all__ = ["surface_above"]
 
+# rows of the lane block here: P the segment's start, N its direction, D2 its
+# reach, TOTAL the nearest hit so far, NEAR the lanes a node's sphere meets
+
+
+@jit_serial
+def _spheres_met(ln, weights, offset, cx, cy, cz, rad):
+    """Each active lane whose segment ``o + s n``, ``0 <= s <= min(reach, best)``,
+    meets the sphere: row NEAR; returns how many."""
+    L = LANES
+    bound = rad * rad * (1.0 + 1e-9) + 1e-300
+    n_met = 0
+    for l in range(L):
+        nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
+        qx = cx - ln[P_X * L + l]
+        qy = cy - ln[P_Y * L + l]
+        qz = cz - ln[P_Z * L + l]
+        top = min(ln[D2 * L + l], ln[TOTAL * L + l])
+        s = min(max(qx * nx + qy * ny + qz * nz, 0.0), top)
+        qx -= s * nx
+        qy -= s * ny
+        qz -= s * nz
+        met = (weights[offset + l] > 0.0) & (qx * qx + qy * qy + qz * qz <= bound)
+        ln[NEAR * L + l] = 1.0 if met else 0.0
+        n_met += met
+    return n_met
+
+
+@jit_serial
+def _hits(ln, corners, i):
+    """Each meeting lane's segment against triangle ``i`` (Moller-Trumbore,
+    either side): the nearest hit so far (row TOTAL) shortened."""
+    L = LANES
+    ax, ay, az = corners[i, 0, 0], corners[i, 0, 1], corners[i, 0, 2]
+    e1x, e1y, e1z = corners[i, 1, 0] - ax, corners[i, 1, 1] - ay, corners[i, 1, 2] - az
+    e2x, e2y, e2z = corners[i, 2, 0] - ax, corners[i, 2, 1] - ay, corners[i, 2, 2] - az
+    for l in range(L):
+        nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
+        hx = ny * e2z - nz * e2y
+        hy = nz * e2x - nx * e2z
+        hz = nx * e2y - ny * e2x
+        det = e1x * hx + e1y * hy + e1z * hz
+        inv = 1.0 / det
+        tx = ln[P_X * L + l] - ax
+        ty = ln[P_Y * L + l] - ay
+        tz = ln[P_Z * L + l] - az
+        u = (tx * hx + ty * hy + tz * hz) * inv
+        kx = ty * e1z - tz * e1y
+        ky = tz * e1x - tx * e1z
+        kz = tx * e1y - ty * e1x
+        v = (nx * kx + ny * ky + nz * kz) * inv
+        t = (e2x * kx + e2y * ky + e2z * kz) * inv
+        best = ln[TOTAL * L + l]
+        hit = ((ln[NEAR * L + l] > 0.0) & (det != 0.0) & (u >= 0.0) & (u <= 1.0) & (v >= 0.0)
+               & (u + v <= 1.0) & (t >= 0.0) & (t <= ln[D2 * L + l]) & (t < best))
+        ln[TOTAL * L + l] = t if hit else best
+
 
 @jit_parallel
-def _segment_hit_kernel(child_start, child_count, tri_start, tri_count, centre, radius, tri,
-                        points, normals, start, length, stack_size, out):
-    for r in prange(points.shape[0]):
-        nx, ny, nz = normals[r, 0], normals[r, 1], normals[r, 2]
-        ox = points[r, 0] + start * nx
-        oy = points[r, 1] + start * ny
-        oz = points[r, 2] + start * nz
-        reach = length[r] - start
-        best = math.inf
-        if reach <= 0.0:
-            out[r] = best
-            continue
-        stack = np.empty(stack_size, dtype=np.int64)
+def _segment_hit_kernel(tree, centre, radius, corners, points, normals, start, length, order,
+                        packets, out):
+    L = LANES
+    for p in prange(packets.shape[0] - 1):
+        first = packets[p]
+        m = packets[p + 1] - first
+        ln = np.zeros(LANE_ROWS * L)
+        stack = np.empty(tree.stack_size, dtype=np.int64)
+        stack_w = np.zeros(tree.stack_size * L)
+        packet = np.empty(4)
+        longest = 0.0
+        for l in range(m):
+            r = order[first + l]
+            for k in range(3):
+                ln[(N_X + k) * L + l] = normals[r, k]
+                ln[(P_X + k) * L + l] = points[r, k] + start * normals[r, k]
+            reach = length[r] - start
+            ln[D2 * L + l] = reach
+            ln[TOTAL * L + l] = math.inf
+            stack_w[l] = 1.0 if reach > 0.0 else 0.0
+            longest = max(longest, reach)
+        packet_bound(ln, m, packet)
+        # a sphere holding every point of every segment of the packet
+        reach_all = packet[3] + longest
         stack[0] = 0
         sp = 1
         while sp > 0:
             sp -= 1
             node = stack[sp]
-            # the node's sphere against the segment o + s n, 0 <= s <= min(reach, best)
-            cx = centre[node, 0] - ox
-            cy = centre[node, 1] - oy
-            cz = centre[node, 2] - oz
-            s = cx * nx + cy * ny + cz * nz
-            top = reach if reach < best else best
-            s = 0.0 if s < 0.0 else (top if s > top else s)
-            qx, qy, qz = cx - s * nx, cy - s * ny, cz - s * nz
+            cx, cy, cz = centre[node, 0], centre[node, 1], centre[node, 2]
             rad = radius[node]
-            if qx * qx + qy * qy + qz * qz > rad * rad * (1.0 + 1e-9) + 1e-300:
+            dx, dy, dz = cx - packet[0], cy - packet[1], cz - packet[2]
+            gap = math.sqrt(dx * dx + dy * dy + dz * dz) - reach_all
+            if gap > rad * (1.0 + 1e-9):
                 continue
-            if child_count[node] > 0:
-                for c in range(child_start[node], child_start[node] + child_count[node]):
+            if _spheres_met(ln, stack_w, sp * L, cx, cy, cz, rad) == 0:
+                continue
+            if tree.child_count[node] > 0:
+                for c in range(tree.child_start[node],
+                               tree.child_start[node] + tree.child_count[node]):
                     stack[sp] = c
+                    for l in range(L):
+                        stack_w[sp * L + l] = ln[NEAR * L + l]
                     sp += 1
                 continue
-            for i in range(tri_start[node], tri_start[node] + tri_count[node]):
-                # Moller-Trumbore, either side of the triangle
-                e1x = tri[i, 1, 0] - tri[i, 0, 0]
-                e1y = tri[i, 1, 1] - tri[i, 0, 1]
-                e1z = tri[i, 1, 2] - tri[i, 0, 2]
-                e2x = tri[i, 2, 0] - tri[i, 0, 0]
-                e2y = tri[i, 2, 1] - tri[i, 0, 1]
-                e2z = tri[i, 2, 2] - tri[i, 0, 2]
-                hx = ny * e2z - nz * e2y
-                hy = nz * e2x - nx * e2z
-                hz = nx * e2y - ny * e2x
-                det = e1x * hx + e1y * hy + e1z * hz
-                if det == 0.0:
-                    continue
-                inv = 1.0 / det
-                tx = ox - tri[i, 0, 0]
-                ty = oy - tri[i, 0, 1]
-                tz = oz - tri[i, 0, 2]
-                u = (tx * hx + ty * hy + tz * hz) * inv
-                if u < 0.0 or u > 1.0:
-                    continue
-                kx = ty * e1z - tz * e1y
-                ky = tz * e1x - tx * e1z
-                kz = tx * e1y - ty * e1x
-                v = (nx * kx + ny * ky + nz * kz) * inv
-                if v < 0.0 or u + v > 1.0:
-                    continue
-                t = (e2x * kx + e2y * ky + e2z * kz) * inv
-                if 0.0 <= t <= reach and t < best:
-                    best = t
-        out[r] = best + start if best < math.inf else math.inf
+            for i in range(tree.tri_start[node], tree.tri_start[node] + tree.tri_count[node]):
+                _hits(ln, corners, i)
+        for l in range(m):
+            best = ln[TOTAL * L + l]
+            out[order[first + l]] = best + start if best < math.inf else math.inf
 
 
 def surface_above(hierarchy, data, points, normals, start, length):
@@ -88,12 +137,9 @@ def surface_above(hierarchy, data, points, normals, start, length):
     out = np.empty(n)
     if n == 0:
         return out
-    stack_size = _stack_size(h)
+    points = np.ascontiguousarray(points, dtype=np.float64)
     length = np.ascontiguousarray(np.broadcast_to(np.asarray(length, dtype=np.float64), (n,)))
-    _segment_hit_kernel(h.child_start, h.child_count, h.tri_start, h.tri_count, d.centre,
-                        d.radius, d.tri, np.ascontiguousarray(points, dtype=np.float64),
+    _segment_hit_kernel(tree_record(h), d.centre, d.radius, d.tri, points,
                         np.ascontiguousarray(normals, dtype=np.float64), float(start), length,
-                        stack_size, out)
+                        morton_order(points), packet_starts(n), out)
     return out
-
-

@@ -1,57 +1,119 @@
 """Generalised winding numbers of a mesh's closed parts on the hierarchy (the
-inside test): a receiver buried inside another closed part sees nothing."""
+inside test): a receiver buried inside another closed part sees nothing.
+
+Exact solid angles near, node dipoles far (Barill et al. 2018, fast winding
+numbers), walked a packet of receivers at a time as the occlusion walk is
+(:mod:`objao.solver.walk`): every lane takes a node's dipole or opens it by
+its own test, the packet's traversal is shared, and the dipoles and solid
+angles are loops over the lanes without branches.
+"""
 import math
 
 import numpy as np
 
-from .._numba import jit_parallel, prange
-from ..kernels import triangle_solid_angle
-from .common import _stack_size
+from .._numba import jit_parallel, jit_serial, prange
+from ..kernels import atan2_branchless
+from .lanes import (ALL_FAR, D2, LANE_ROWS, MIXED, NEAR, P_X, P_Y, P_Z, TOTAL, V_X, V_Y, V_Z,
+                    W, classify, packet_bound)
+from .packets import LANES, morton_order, packet_starts
+from .records import tree_record
 
 __all__ = ["winding_numbers", "inside_factor", "INSIDE_RAMP"]
 
 
+@jit_serial
+def _dipoles(ln, weights, offset, cx, cy, cz, nsx, nsy, nsz, bound2, threshold, kind):
+    """One node, every lane: the node's dipole ``sum A_i n_i`` where the lane
+    takes it whole (added to TOTAL), else the lane opens it (NEAR). Returns the
+    lanes opening it."""
+    L = LANES
+    n_near = 0
+    for l in range(L):
+        w = weights[offset + l]
+        vx = cx - ln[P_X * L + l]
+        vy = cy - ln[P_Y * L + l]
+        vz = cz - ln[P_Z * L + l]
+        d2 = vx * vx + vy * vy + vz * vz
+        far = (d2 > bound2) & (d2 >= threshold)
+        far = True if kind == ALL_FAR else (far if kind == MIXED else False)
+        inv = 1.0 / (d2 * math.sqrt(d2))
+        dipole = (nsx * vx + nsy * vy + nsz * vz) * inv
+        ln[TOTAL * L + l] += dipole if far & (w > 0.0) else 0.0
+        near = w if not far else 0.0
+        ln[NEAR * L + l] = near
+        n_near += near > 0.0
+    return n_near
+
+
+@jit_serial
+def _solid_angles(ln, corners, i):
+    """Every opening lane's signed solid angle of triangle ``i`` (Van Oosterom
+    and Strackee, as :func:`objao.kernels.triangle_solid_angle`), into TOTAL."""
+    L = LANES
+    for l in range(L):
+        px, py, pz = ln[P_X * L + l], ln[P_Y * L + l], ln[P_Z * L + l]
+        ax, ay, az = corners[i, 0, 0] - px, corners[i, 0, 1] - py, corners[i, 0, 2] - pz
+        bx, by, bz = corners[i, 1, 0] - px, corners[i, 1, 1] - py, corners[i, 1, 2] - pz
+        cx, cy, cz = corners[i, 2, 0] - px, corners[i, 2, 1] - py, corners[i, 2, 2] - pz
+        la = math.sqrt(ax * ax + ay * ay + az * az)
+        lb = math.sqrt(bx * bx + by * by + bz * bz)
+        lc = math.sqrt(cx * cx + cy * cy + cz * cz)
+        det = (ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx))
+        den = (la * lb * lc + (ax * bx + ay * by + az * bz) * lc
+               + (ax * cx + ay * cy + az * cz) * lb + (bx * cx + by * cy + bz * cz) * la)
+        angle = 2.0 * atan2_branchless(det, den)
+        ok = (ln[NEAR * L + l] > 0.0) & ((det != 0.0) | (den != 0.0))
+        ln[TOTAL * L + l] += angle if ok else 0.0
+
+
 @jit_parallel
-def _winding_kernel(child_start, child_count, tri_start, tri_count, area, centre, radius,
-                    normal_sum, tri_closed, tri, points, opening_eps, stack_size, out):
+def _winding_kernel(tree, area, centre, radius, normal_sum, tri_closed, corners, points, order,
+                    packets, opening_eps, out):
+    L = LANES
     inv_4pi = 0.25 / math.pi
-    for r in prange(points.shape[0]):
-        px, py, pz = points[r, 0], points[r, 1], points[r, 2]
-        local = np.empty((3, 3))
-        stack = np.empty(stack_size, dtype=np.int64)
+    for p in prange(packets.shape[0] - 1):
+        first = packets[p]
+        m = packets[p + 1] - first
+        ln = np.zeros(LANE_ROWS * L)
+        stack = np.empty(tree.stack_size, dtype=np.int64)
+        stack_w = np.zeros(tree.stack_size * L)
+        packet = np.empty(4)
+        for l in range(m):
+            r = order[first + l]
+            ln[P_X * L + l] = points[r, 0]
+            ln[P_Y * L + l] = points[r, 1]
+            ln[P_Z * L + l] = points[r, 2]
+            stack_w[l] = 1.0
+        packet_bound(ln, m, packet)
         stack[0] = 0
         sp = 1
-        total = 0.0
         while sp > 0:
             sp -= 1
             node = stack[sp]
-            vx = centre[node, 0] - px
-            vy = centre[node, 1] - py
-            vz = centre[node, 2] - pz
-            d2 = vx * vx + vy * vy + vz * vz
-            rad = radius[node]
             if area[node] <= 0.0:
                 continue  # no closed part below this node
-            if d2 > rad * rad and d2 >= opening_eps * max(area[node], rad * rad):
-                # far: the node's dipole, sum A_i n_i, seen from the receiver
-                d3 = d2 * math.sqrt(d2)
-                total += (normal_sum[node, 0] * vx + normal_sum[node, 1] * vy
-                          + normal_sum[node, 2] * vz) / d3
+            rad2 = radius[node] * radius[node]
+            threshold = opening_eps * max(area[node], rad2)
+            kind = classify(centre[node, 0], centre[node, 1], centre[node, 2], rad2, threshold,
+                            threshold, packet)
+            n_near = _dipoles(ln, stack_w, sp * L, centre[node, 0], centre[node, 1],
+                              centre[node, 2], normal_sum[node, 0], normal_sum[node, 1],
+                              normal_sum[node, 2], rad2, threshold, kind)
+            if n_near == 0:
                 continue
-            if child_count[node] > 0:
-                for c in range(child_start[node], child_start[node] + child_count[node]):
+            if tree.child_count[node] > 0:
+                for c in range(tree.child_start[node],
+                               tree.child_start[node] + tree.child_count[node]):
                     stack[sp] = c
+                    for l in range(L):
+                        stack_w[sp * L + l] = ln[NEAR * L + l]
                     sp += 1
                 continue
-            for i in range(tri_start[node], tri_start[node] + tri_count[node]):
-                if tri_closed[i] == 0.0:
-                    continue
-                for c in range(3):
-                    local[c, 0] = tri[i, c, 0] - px
-                    local[c, 1] = tri[i, c, 1] - py
-                    local[c, 2] = tri[i, c, 2] - pz
-                total += triangle_solid_angle(local)
-        out[r] = total * inv_4pi
+            for i in range(tree.tri_start[node], tree.tri_start[node] + tree.tri_count[node]):
+                if tri_closed[i] != 0.0:
+                    _solid_angles(ln, corners, i)
+        for l in range(m):
+            out[order[first + l]] = ln[TOTAL * L + l] * inv_4pi
 
 
 def winding_numbers(hierarchy, data, points, *, opening_eps=4.0):
@@ -63,11 +125,10 @@ def winding_numbers(hierarchy, data, points, *, opening_eps=4.0):
     out = np.zeros(len(points))
     if len(points) == 0:
         return out
-    stack_size = _stack_size(h)
-    _winding_kernel(h.child_start, h.child_count, h.tri_start, h.tri_count, d.closed_area,
-                    d.centre, d.radius, d.closed_normal_sum, h.tri_closed, d.tri,
-                    np.ascontiguousarray(points, dtype=np.float64),
-                    float(opening_eps), stack_size, out)
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    _winding_kernel(tree_record(h), d.closed_area, d.centre, d.radius, d.closed_normal_sum,
+                    h.tri_closed, d.tri, points, morton_order(points),
+                    packet_starts(len(points)), float(opening_eps), out)
     return out
 
 
