@@ -5,15 +5,15 @@ import numbers
 import numpy as np
 
 from .errors import InvalidMeshError, InvalidOptionError
-from .geometry import (as_vertices_faces, bounding_diagonal, clamp_offsets, closed_triangle_mask,
-                       offset_floor, offset_search_start, validate_normals, validate_vertices,
-                       vertex_normals, vertex_tangents)
+from .geometry import (as_vertices_faces, closed_triangle_mask, validate_normals,
+                       validate_vertices, vertex_normals)
 from .kernels import FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP
 from .hierarchy import build_hierarchy, refit
-from .raytrace import (EmbreeOccluder, clamped_offsets, raytraced_accessibility,
-                       require_embree)
+from .raytrace import EmbreeOccluder, raytraced_accessibility, require_embree
 from .solver import (VIS_CELLS, VIS_SUM, exact_occlusion_sum, exact_winding_numbers,
-                     hierarchy_occlusion, inside_factor, surface_above, winding_numbers)
+                     hierarchy_occlusion, winding_numbers)
+from .solver.receivers import (RECEIVER_OFFSET, WINDING_EPS, combine_cells, default_offset,
+                               prepare_receivers, tree_hits)
 from .solver import bent_normals as solver_bent_normals  # the argument's name is taken
 
 __all__ = ["ambient_occlusion", "HierarchicalAO", "METHODS", "DEFAULT_METHOD",
@@ -27,13 +27,6 @@ DEFAULT_OPENING_EPS = 8.0
 # "cells": per-receiver saturating hemisphere cells; "sum": single-pass sum;
 # "bunnell": Bunnell's second pass (occluders weighted by their own first-pass AO)
 VISIBILITY = ("cells", "sum", "bunnell")
-# receivers are pushed out by this fraction of the bounding-box diagonal along
-# their normal, as the shared references were made; it keeps a receiver at a
-# concave crease from seeing its own neighbouring faces edge-on
-RECEIVER_OFFSET = 1e-4
-# the inside test's ramp (0.25 to 0.75) tolerates the few percent that node
-# dipoles at this opening criterion (d > 1.4 R) leave in the winding number
-WINDING_EPS = 2.0
 _FALLOFFS = {"step": FALLOFF_STEP, "quadratic": FALLOFF_QUADRATIC}
 # receivers per chunk when a progress callback wants updates from the exact sum
 _EXACT_CHUNK = 2048
@@ -175,9 +168,7 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
         normals = validate_normals(normals, len(vertices))
     max_distance = _check_distance("max_distance", max_distance)
     falloff_mode = _falloff_mode(falloff, max_distance)
-    offset = _check_offset(offset)
-    if offset is None:
-        offset = RECEIVER_OFFSET * bounding_diagonal(vertices)
+    offset = default_offset(vertices, _check_offset(offset))
     if workers is not None:
         workers = _check_positive_int("workers", workers)
     if visibility is None:
@@ -195,19 +186,19 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
     require_embree()
     if method != "hierarchy":
         # never push a receiver through a surface just above it (plates closer than the
-        # offset); the hierarchy's solver does the same for each frame
+        # offset); the hierarchy's solver does the same for each frame on its tree
         triangles = vertices[faces]
         occluder = EmbreeOccluder(triangles)
-        offset_arr = clamped_offsets(triangles, vertices, normals, offset, occluder=occluder)
+        receivers = prepare_receivers(vertices, faces, normals, offset, occluder.surface_hits,
+                                      corners=triangles.reshape(-1, 3))
     if method == "raytrace":
         ao = raytraced_accessibility(triangles, vertices, normals, rays=rays, seed=int(seed),
-                                     offset=offset_arr, max_distance=max_distance,
+                                     offset=receivers.offsets, max_distance=max_distance,
                                      falloff_mode=falloff_mode, workers=workers,
                                      progress=progress, occluder=occluder, bent=bent)
     elif method == "exact":
-        points = vertices + offset_arr[:, None] * normals
+        points, tangents = receivers.points, receivers.tangents
         limit = max_distance if max_distance is not None else 0.0
-        tangents = vertex_tangents(vertices, faces, normals)
 
         def solve(vis, tri_weight=None):
             if progress is None:
@@ -226,14 +217,13 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
             return occlusion
 
         if visibility == "bunnell":
-            first = np.clip(1.0 - solve(VIS_SUM), 0.0, 1.0)
-            ao = 1.0 - solve(VIS_SUM, first[faces].mean(axis=1))
+            first = np.clip(1.0 - solve(VIS_SUM), 0.0, 1.0)  # each triangle's own accessibility
+            ao = combine_cells(solve(VIS_SUM, first[faces].mean(axis=1)))
         elif visibility == "cells":
             closed = closed_triangle_mask(vertices, faces)
-            ao = (1.0 - solve(VIS_CELLS)) * inside_factor(
-                exact_winding_numbers(triangles[closed], points))
+            ao = combine_cells(solve(VIS_CELLS), exact_winding_numbers(triangles[closed], points))
         else:
-            ao = 1.0 - solve(VIS_SUM)
+            ao = combine_cells(solve(VIS_SUM))
     else:
         solver = HierarchicalAO(vertices, faces, opening_eps=opening_eps,
                                 visibility=visibility, max_distance=max_distance,
@@ -242,7 +232,7 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
         if progress is not None:
             progress(len(vertices))
         return result
-    ao = np.clip(ao, 0.0, 1.0).astype(np.float32)
+    ao = np.clip(ao, 0.0, 1.0).astype(np.float32)  # the rays' accessibility, as the others'
     if not bent_normals:
         return ao
     if method == "exact":  # open moments in the cell frames, not yet directions
@@ -357,24 +347,15 @@ class HierarchicalAO:
         given_normals = None if normals is None else normals.copy()
         if normals is None:
             normals = vertex_normals(vertices, self.faces)
-        offset = self.offset
-        if offset is None:
-            offset = RECEIVER_OFFSET * bounding_diagonal(vertices)
         self._data = refit(self.hierarchy, vertices, self._data)
-        # as the ray methods clamp it (raytrace.clamped_offsets), found on the
-        # refitted tree: a short segment per vertex, no BVH built per frame
-        offset = np.broadcast_to(np.asarray(offset, dtype=np.float64), (len(vertices),))
-        if offset.max() > 0:
-            # the referenced vertices are the triangles' corners, without
-            # gathering all 3F of them each frame (200 ms on igea)
-            floor = offset_floor(vertices, vertices[self._corner_vertices])
-            start = offset_search_start(offset.max(), floor)
-            hit = surface_above(self.hierarchy, self._data, vertices, normals, start,
-                                2.0 * offset)
-            offset = clamp_offsets(offset, hit, floor)
-        points = vertices + offset[:, None] * normals
-        tangents = vertex_tangents(vertices, self.faces, normals)
         h, d = self.hierarchy, self._data
+        # the offset clamped as the ray methods clamp it, found on the refitted
+        # tree: a short segment per vertex, no BVH built per frame; the floor from
+        # the triangles' corners, without gathering all 3F of them each frame
+        receivers = prepare_receivers(vertices, self.faces, normals,
+                                      default_offset(vertices, self.offset), tree_hits(h, d),
+                                      corners=vertices[self._corner_vertices])
+        points, tangents = receivers.points, receivers.tangents
         limit = self.max_distance if self.max_distance is not None else 0.0
 
         bent = np.empty((len(vertices), 3)) if bent_normals else None
@@ -391,16 +372,15 @@ class HierarchicalAO:
             return occ
 
         if self.visibility == "bunnell":
-            first = np.clip(1.0 - walk(VIS_SUM), 0.0, 1.0)
+            first = np.clip(1.0 - walk(VIS_SUM), 0.0, 1.0)  # each triangle's own accessibility
             tri_w = first[self.faces[h.tri_order]].mean(axis=1)
             node_w = node_average(h, d.tri_area, tri_w)
-            ao = 1.0 - walk(VIS_SUM, node_w, tri_w)
+            ao = combine_cells(walk(VIS_SUM, node_w, tri_w))
         elif self.visibility == "cells":
-            ao = np.clip(1.0 - walk(VIS_CELLS), 0.0, 1.0)
-            ao *= inside_factor(winding_numbers(h, d, points, opening_eps=WINDING_EPS))
+            ao = combine_cells(walk(VIS_CELLS),
+                               winding_numbers(h, d, points, opening_eps=WINDING_EPS))
         else:
-            ao = 1.0 - walk(VIS_SUM)
-        ao = np.clip(ao, 0.0, 1.0).astype(np.float32)
+            ao = combine_cells(walk(VIS_SUM))
         result = ao if not bent_normals else (
             ao, solver_bent_normals(bent, normals, tangents).astype(np.float32))
         # copies both ways: neither the caller nor the next call may change the other's

@@ -194,6 +194,14 @@ class EmbreeOccluder:
         dists = np.full(len(origins), max_distance, dtype=np.float32)
         return self._scene.run(origins, directions, dists=dists, query="OCCLUDED")
 
+    def surface_hits(self, points, normals, start, reach):
+        """Distance from each point to the nearest surface along its normal,
+        looked for from ``start`` on (``reach`` is not needed: rays are cheap
+        to the end); ``inf`` where none. The search that
+        :func:`objao.solver.receivers.prepare_receivers` asks for."""
+        org = self.local(points + start * normals)
+        return self.hit_distance(org, normals.astype(np.float32)).astype(np.float64) + start
+
     def hit_distance(self, origins, directions):
         """Distance to the first hit along each ray (about 1e37 when it escapes);
         ``origins`` relative to :attr:`centre`."""
@@ -306,7 +314,5 @@ def clamped_offsets(triangles, points, normals, offset, start=None, occluder=Non
     floor = offset_floor(points, triangles)
     if start is None:
         start = offset_search_start(offsets.max(), floor)
-    org = occ.local(points + start * normals)
-    hit = occ.hit_distance(org, normals.astype(np.float32)).astype(np.float64) + start
-    offsets = clamp_offsets(offsets, hit, floor)
+    offsets = clamp_offsets(offsets, occ.surface_hits(points, normals, start, None), floor)
     return offsets

@@ -48,7 +48,8 @@ from .geometry import (as_vertices_faces, bounding_diagonal, clamp_offsets, offs
                        offset_search_start, validate_vertices, vertex_normals, vertex_tangents)
 from .hierarchy import build_hierarchy, refit
 from .kernels import cell_capacity, cell_directions
-from .solver import VIS_CELLS, hierarchy_occlusion, inside_factor, surface_above, winding_numbers
+from .solver import VIS_CELLS, hierarchy_occlusion, surface_above, winding_numbers
+from .solver.receivers import combine_cells
 from .solver import bent_normals as bent_normals_from_moments  # the option's name is taken
 
 __all__ = ["Scene", "SceneObject", "MOTIONS"]
@@ -474,9 +475,7 @@ class Scene:
                 winding += term_winding
             # every object's cover in a cell counts once, up to the cell's share
             saturated = np.minimum(cover, capacity)
-            # both factors lie in [0, 1]
-            ao = np.clip(1.0 - saturated.sum(axis=1), 0.0, 1.0) * inside_factor(winding)
-            out = ao.astype(np.float32)
+            out = combine_cells(saturated.sum(axis=1), winding)
             result[a] = out
             result[a.name] = out
             if bent_normals:

@@ -71,7 +71,10 @@ def _make_walk(skip):
             ln = lane_block()
             count = np.zeros(L, dtype=np.int64)
             cov = np.zeros((L, ncells))
+            # the stack holds (node, row of weights): all children of a node
+            # share the row of weights it left them
             stack = np.empty(tree.stack_size, dtype=np.int64)
+            stack_row = np.empty(tree.stack_size, dtype=np.int64)
             stack_w = np.zeros(tree.stack_size * L)
             packet = np.empty(4)
             far_log, exact_tri, exact_value, counts, log_cells = deposit_log(LOG_ENTRIES)
@@ -91,11 +94,15 @@ def _make_walk(skip):
                 stack_w[l] = 1.0
             packet_bound(ln, m, packet)
             stack[0] = 0
+            stack_row[0] = 0
             sp = 1
             steps = 0
             while sp > 0:
                 sp -= 1
                 node = stack[sp]
+                row = stack_row[sp]
+                # rows above this entry's belonged to subtrees already walked
+                free_row = row + 1
                 steps += 1
                 cx, cy, cz = nodes.centre[node, 0], nodes.centre[node, 1], nodes.centre[node, 2]
                 rad = nodes.radius[node]
@@ -103,7 +110,7 @@ def _make_walk(skip):
                 lo = (1.0 - zone) * threshold
                 band = 2.0 * zone * threshold
                 kind = classify(cx, cy, cz, rad * rad, lo, lo + band, packet)
-                n_far, n_near = decide_node(ln, stack_w, sp * L, count, cx, cy, cz, rad, lo, band,
+                n_far, n_near = decide_node(ln, stack_w, row * L, count, cx, cy, cz, rad, lo, band,
                                             kind, falloff_mode, max_distance)
                 if n_far > 0 and (skip & SKIP_NODES) == 0:
                     far_terms(ln, node_term_coefficients(nodes.sh_residual, nodes.flat_normal,
@@ -117,11 +124,12 @@ def _make_walk(skip):
                 if n_near == 0:
                     continue
                 if tree.child_count[node] > 0:
+                    for l in range(L):
+                        stack_w[free_row * L + l] = ln[NEAR * L + l]
                     for c in range(tree.child_start[node],
                                    tree.child_start[node] + tree.child_count[node]):
                         stack[sp] = c
-                        for l in range(L):
-                            stack_w[sp * L + l] = ln[NEAR * L + l]
+                        stack_row[sp] = free_row
                         sp += 1
                     continue
                 # bottom cluster: each triangle by the point kernel when far enough,
