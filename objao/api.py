@@ -16,7 +16,7 @@ from .solver.receivers import (RECEIVER_OFFSET, WINDING_EPS, combine_cells, defa
                                prepare_receivers, tree_hits)
 from .solver import bent_normals as solver_bent_normals  # the argument's name is taken
 
-__all__ = ["ambient_occlusion", "HierarchicalAO", "METHODS", "DEFAULT_METHOD",
+__all__ = ["ambient_occlusion", "HierarchicalAO", "warm_up", "METHODS", "DEFAULT_METHOD",
            "DEFAULT_OPENING_EPS", "VISIBILITY", "RECEIVER_OFFSET"]
 
 METHODS = ("hierarchy", "raytrace", "exact")
@@ -238,6 +238,53 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
     if method == "exact":  # open moments in the cell frames, not yet directions
         bent = solver_bent_normals(bent, normals, tangents)
     return ao, bent.astype(np.float32)
+
+
+def warm_up(method=DEFAULT_METHOD, **options):
+    """Compile (or load from numba's disk cache) the kernels that ``method``
+    runs, on a tiny mesh, and say how long that took, so that it stays out of
+    the timing of real work.
+
+    The first call in a new installation compiles (tens of seconds); later
+    processes load the compiled kernels from the cache (about a second).
+
+    Parameters
+    ----------
+    method : str
+        As for :func:`ambient_occlusion`; ``options`` too (``visibility``,
+        ``bent_normals``, ...).
+
+    Returns
+    -------
+    seconds : float
+    compiled : bool
+        True when something was compiled, False when all came from the cache.
+    """
+    import sys
+    import time
+
+    import trimesh
+    from numba.core.registry import CPUDispatcher
+
+    from .solver.walk import _walk_kernel
+
+    def misses():
+        kernels = list(_walk_kernel.values())
+        for name, module in list(sys.modules.items()):
+            if name.startswith("objao"):
+                kernels += [k for k in vars(module).values() if isinstance(k, CPUDispatcher)]
+        return sum(sum(k.stats.cache_misses.values()) for k in kernels)
+
+    before = misses()
+    # two closed parts, one inside the other, so that the inside test runs too
+    outer = trimesh.creation.icosphere(subdivisions=1)
+    inner = trimesh.creation.box(extents=(0.5, 0.5, 0.5))
+    mesh = trimesh.util.concatenate([outer, inner])
+    t0 = time.perf_counter()
+    ambient_occlusion(mesh, method=method, **options)
+    seconds = time.perf_counter() - t0
+    compiled = misses() > before
+    return seconds, compiled
 
 
 def _check_bent(bent_normals, method, visibility):

@@ -113,8 +113,9 @@ def bake_file(input_path, output_path, *, colors="auto", normals="auto", bent_no
 
 
 def _bake(input_path, output_path, *, colors="auto", normals="auto", bent_normals=False,
-          progress=None, **options):
-    """:func:`bake_file`'s record, and (vertices, faces, ao) of the joined mesh."""
+          progress=None, before_ao=None, **options):
+    """:func:`bake_file`'s record, and (vertices, faces, ao) of the joined mesh.
+    ``before_ao``: called once the input is read and checked, before the AO."""
     input_path, output_path = os.fspath(input_path), os.fspath(output_path)
     colors = check_colors(colors)
     if normals not in NORMAL_CHOICES:
@@ -148,6 +149,8 @@ def _bake(input_path, output_path, *, colors="auto", normals="auto", bent_normal
     receiver_normals, from_file = _receiver_normals(parts or [], vertices, faces, normals) \
         if parts is not None else (vertex_normals(vertices, faces,
                                                   "area" if normals == "area" else "angle"), 0)
+    if before_ao is not None:
+        before_ao()
     t0 = time.perf_counter()
     result = ambient_occlusion(vertices, faces, normals=receiver_normals,
                                bent_normals=bool(bent_normals), progress=progress, **options)

@@ -105,6 +105,20 @@ def _ao_options(args):
                 visibility=args.visibility)
 
 
+def _warm_up(args):
+    """Compile (or load) the kernels before the timed work, so that a first
+    run's compile time is not reported as the bake's, and say so when it was a
+    compilation (once per installation; later runs load the kernels from
+    numba's disk cache in well under a second)."""
+    from .api import warm_up
+
+    options = _ao_options(args) if hasattr(args, "rays") else {}
+    seconds, compiled = warm_up(**options)
+    if compiled and not getattr(args, "quiet", False):
+        print(f"objao: compiled the kernels in {seconds:.1f} s (once per installation: later "
+              "runs load them from numba's cache)", file=sys.stderr)
+
+
 def _compute(mesh, args, progress, bent_normals=False):
     """AO (and, when asked, bent normals: then a tuple) and the seconds it took."""
     from .geometry import as_vertices_faces, vertex_normals
@@ -151,7 +165,7 @@ def _cmd_bake(args):
         record, (vertices, faces, ao) = _bake(
             args.input, args.output, colors=_colors(args), normals=args.normals,
             bent_normals=args.bent_normals, progress=None if bar is None else bar.update,
-            **_ao_options(args))
+            before_ao=lambda: _warm_up(args), **_ao_options(args))
     finally:
         if bar is not None:
             bar.close()
@@ -184,6 +198,7 @@ def _cmd_demo(args):
     os.makedirs(args.output_dir, exist_ok=True)
     scene = _default_scene_path()
     mesh = load_mesh(scene)
+    _warm_up(args)
     ao, seconds = _compute(mesh, args, "auto")
     ply = os.path.join(args.output_dir, "default_scene_ao.ply")
     png = os.path.join(args.output_dir, "default_scene_ao.png")
@@ -248,6 +263,7 @@ def _cmd_animate(args):
             out, bent, positions, times, build = _animate_on_cluster(mesh, frames, args,
                                                                      bar.update)
         else:
+            _warm_up(args)
             t0 = time.perf_counter()
             solver = HierarchicalAO(mesh.vertices, mesh.faces, opening_eps=args.eps)
             build = time.perf_counter() - t0
