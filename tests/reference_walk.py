@@ -12,7 +12,8 @@ import numba
 
 from objao.kernels import (_MAX_SPLIT, deposit_direction, falloff_weight, node_projected_area,
                            open_moment, point_form_factor)
-from objao.kernels import cell_capacity, cell_directions, triangle_solid_angle
+from objao.kernels import (cell_capacity, cell_directions, cell_layout, split_scratch_size,
+                           triangle_solid_angle)
 from objao.solver.common import _frame, _hidden, _saturated
 from objao.solver.exact import _exact_triangle
 
@@ -40,10 +41,10 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                       sh_residual, flat_normal,
                       tri, tri_area, tri_normal, tri_centre, tri_radius2, node_weight, tri_weight,
                       points, normals, tangents, opening_eps, zone, max_distance, falloff_mode,
-                      visibility, rings, sectors, capacity, two_sided, stack_size, out, visits,
+                      visibility, rings, sectors, capacity, layout, two_sided, stack_size, out, visits,
                       directions, bent, cells_out, skip, cull_hidden):
     ncells = rings * sectors
-    n_split = 2 * _MAX_SPLIT * _MAX_SPLIT * 2
+    n_split = split_scratch_size(rings, sectors)
     for r in numba.prange(points.shape[0]):
         px, py, pz = points[r, 0], points[r, 1], points[r, 2]
         nx, ny, nz = normals[r, 0], normals[r, 1], normals[r, 2]
@@ -102,7 +103,7 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                                                              tx, ty, tz, bx, by, bz, rings,
                                                              sectors))):
                         deposit_direction(cov, 0, value, ux, uy, uz, rad / d, tx, ty, tz,
-                                          bx, by, bz, rings, sectors)
+                                          bx, by, bz, layout)
             near = w * (1.0 - far)
             if near <= 0.0:
                 continue
@@ -140,11 +141,11 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                                                              wz / e, spread, tx, ty, tz, bx, by,
                                                              bz, rings, sectors))):
                         deposit_direction(cov, 0, value, wx / e, wy / e, wz / e, spread,
-                                          tx, ty, tz, bx, by, bz, rings, sectors)
+                                          tx, ty, tz, bx, by, bz, layout)
                 if tfar < 1.0 and (skip & SKIP_EXACT_TRIANGLES) == 0:
                     total += _exact_triangle(tri, i, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by,
                                              bz, local, poly, max_distance, falloff_mode,
-                                             tw * (1.0 - tfar), visibility, cov, 0, rings, sectors,
+                                             tw * (1.0 - tfar), visibility, cov, 0, layout,
                                              grid, cells, weights, two_sided)
         out[r] = _saturated(cov, 0, capacity) if visibility == 1 else total
         visits[r] = count
@@ -179,7 +180,8 @@ def per_receiver_walk(hierarchy, data, points, normals, *, opening_eps=4.0, zone
                       np.ascontiguousarray(points, float), np.ascontiguousarray(normals, float),
                       tangents, float(opening_eps), float(zone), float(max_distance),
                       int(falloff_mode), int(visibility), int(rings), int(sectors),
-                      cell_capacity(rings, sectors), bool(two_sided), stack_size, out, visits,
+                      cell_capacity(rings, sectors), cell_layout(rings, sectors), bool(two_sided),
+                      stack_size, out, visits,
                       directions, moments, np.zeros((0, rings * sectors), dtype=np.float32), 0,
                       bool(cull_hidden))
     return (out, visits, moments) if bent else (out, visits)

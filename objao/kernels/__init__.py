@@ -1,10 +1,10 @@
 """Numba kernels on scalars and small arrays, no objects: form factors
 (:mod:`.form_factors`), hemisphere cells and their deposits (:mod:`.cells`),
 far-field node terms (:mod:`.far_field`)."""
-from .cells import (_MAX_SPLIT, _cone_deposit, _disc_cells, _SAMPLES, _SECTOR_SHARE, RINGS,
-                    SECTORS, SPREAD_POINTS, cell_capacity, cell_directions, deposit_direction,
+from .cells import (_MAX_SPLIT, RINGS, SECTORS, SPREAD_POINTS, CellLayout, _cone_deposit,
+                    _disc_cells, cell_capacity, cell_directions, cell_layout, deposit_direction,
                     deposit_disc, deposit_polygon, diamond_angle, disc_cell, open_moment,
-                    spread_cell)
+                    split_scratch_size, spread_cell, spread_rings)
 from .far_field import (FLAT_SHARE_SCALE, SH_CLAMPED_COSINE, SH_COEFFICIENTS,
                         add_clamped_cosine_sh, flat_share, node_projected_area,
                         node_term_coefficients, projected_area_from, sh_basis,
@@ -18,7 +18,8 @@ from .form_factors import (FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP, INV_TW
 __all__ = ["clip_triangle_to_hemisphere", "polygon_form_factor", "triangle_form_factor",
            "point_form_factor", "disc_form_factor", "falloff_weight", "orthonormal_basis",
            "triangle_solid_angle", "atan2_nonnegative", "atan2_branchless", "FALLOFF_NONE", "FALLOFF_STEP", "FALLOFF_QUADRATIC",
-           "cell_capacity", "cell_directions", "open_moment", "disc_cell", "diamond_angle",
+           "cell_capacity", "cell_directions", "cell_layout", "CellLayout", "open_moment",
+           "split_scratch_size", "spread_rings", "disc_cell", "diamond_angle",
            "deposit_direction", "deposit_disc", "deposit_polygon", "spread_cell", "RINGS", "SECTORS",
            "SPREAD_POINTS",
            "sh_basis", "add_clamped_cosine_sh", "sh_projected_area", "node_projected_area",

@@ -2,13 +2,15 @@
 that lay an occluder's form factor into them."""
 import functools
 import math
+from collections import namedtuple
 
 import numpy as np
 
 from .._numba import jit_serial
 
-__all__ = ["cell_capacity", "cell_directions", "open_moment", "disc_cell", "diamond_angle",
-           "deposit_direction", "deposit_disc", "deposit_polygon", "spread_cell", "RINGS", "SECTORS",
+__all__ = ["cell_capacity", "cell_directions", "cell_layout", "CellLayout", "open_moment",
+           "disc_cell", "diamond_angle", "deposit_direction", "deposit_disc", "deposit_polygon",
+           "spread_cell", "spread_rings", "split_scratch_size", "RINGS", "SECTORS",
            "SPREAD_POINTS"]
 
 # ---------------------------------------------------------------------------
@@ -26,8 +28,6 @@ __all__ = ["cell_capacity", "cell_directions", "open_moment", "disc_cell", "diam
 # occluders stacked in the same direction are not counted twice.
 # ---------------------------------------------------------------------------
 
-# spread elements whose image on the disc is wider than this over several cells
-_SPREAD_RADIUS = 0.12
 
 
 @jit_serial
@@ -135,45 +135,79 @@ def _disc_cells(x, y, rings, sectors, out):
         out[i] = disc_cell(x[i], y[i], rings, sectors)
 
 
-# a spread deposit: its centre and six points around it at 0.6 of the image's
-# radius (the mean squared distance of a uniform disc's points from its centre
-# is r^2 / 2), at 60 degree steps
-SPREAD_POINTS = 7
-_SPREAD_X = (0.0, 1.0, 0.5, -0.5, -1.0, -0.5, 0.5)
-_SPREAD_Y = (0.0, 0.0, 0.8660254037844386, 0.8660254037844386, 0.0, -0.8660254037844386,
-             -0.8660254037844386)
+def _spread_pattern(rings_of_points):
+    """Unit offsets and ring numbers of a spread deposit's points: the centre,
+    then ring j (1 to ``rings_of_points``) of 6 j points at equal angles."""
+    dx, dy, ring = [0.0], [0.0], [0.0]
+    for j in range(1, rings_of_points + 1):
+        for i in range(6 * j):
+            a = 2.0 * math.pi * i / (6 * j)
+            # exact values on the first ring, so that it is the 7-point pattern as it was
+            c, s = ((1.0, 0.0), (0.5, 0.8660254037844386), (-0.5, 0.8660254037844386),
+                    (-1.0, 0.0), (-0.5, -0.8660254037844386),
+                    (0.5, -0.8660254037844386))[i] if j == 1 else (math.cos(a), math.sin(a))
+            dx.append(c)
+            dy.append(s)
+            ring.append(float(j))
+    return tuple(dx), tuple(dy), tuple(ring)
+
+
+# A wide far-field element's cover is spread over its disc image (radius rho,
+# its angular radius) by points on rings around the centre: ring j at j D,
+# D = 0.9 rho / (k + 1/2), so that k = 1 is a centre and six points at 0.6 rho
+# (the mean squared distance of a uniform disc's points from its centre is
+# rho^2 / 2). k grows with the image against the cells, so that no point
+# carries more of the image than about a cell's worth: D at most 0.87 cell
+# sizes (4 x 12 cells: one ring up to rho = 0.37, the widest a far node is at
+# opening_eps 8). An element narrower than 0.47 cell sizes goes into one cell.
+SPREAD_RINGS_MAX = 4
+_SPREAD_X, _SPREAD_Y, _SPREAD_RING = _spread_pattern(SPREAD_RINGS_MAX)
+SPREAD_POINTS = 7   # the points of one ring (k = 1)
+_ONE_CELL = 0.47    # in cell sizes: the element goes whole into one cell
+_SPREAD_SPACING = 0.87  # in cell sizes: the largest spacing of the points
 
 
 @jit_serial(inline=True)
-def spread_cell(x, y, rho, k, rings, sectors):
+def spread_rings(spread, cell_size):
+    """How many rings of points spread an element of this angular radius."""
+    rho = min(spread, 1.0)
+    k = int(math.ceil(0.9 * rho / (_SPREAD_SPACING * cell_size) - 0.5))
+    return min(max(k, 1), SPREAD_RINGS_MAX)
+
+
+@jit_serial(inline=True)
+def spread_cell(x, y, step, k, rings, sectors):
     """The cell of point ``k`` of a spread deposit centred at disc point (x, y)
-    with ``rho = 0.6 * min(spread, 1)``. A point beyond the disc's rim needs no
-    pulling back: the diamond angle does not change with scale, and the ring is
-    clamped to the outermost."""
-    return disc_cell(x + rho * _SPREAD_X[k], y + rho * _SPREAD_Y[k], rings, sectors)
+    with ring spacing ``step``. A point beyond the disc's rim needs no pulling
+    back: the diamond angle does not change with scale, and the ring is clamped
+    to the outermost."""
+    r = step * _SPREAD_RING[k]
+    return disc_cell(x + r * _SPREAD_X[k], y + r * _SPREAD_Y[k], rings, sectors)
 
 
 @jit_serial
-def deposit_disc(cov, row, value, x, y, spread, rings, sectors):
+def deposit_disc(cov, row, value, x, y, spread, layout):
     """Add ``value`` of form factor at disc point (x, y) to ``cov[row]``, spread
     over a disc image of radius ``spread`` (an element's angular radius) when
-    that is wide: a seventh at each of the seven points of :func:`spread_cell`."""
-    if spread <= _SPREAD_RADIUS:
+    that is wide against the cells (see above); every point takes an equal share."""
+    rings, sectors = layout.rings, layout.sectors
+    if spread <= _ONE_CELL * layout.cell_size:
         cov[row, disc_cell(x, y, rings, sectors)] += value
         return
-    rho = 0.6 * min(spread, 1.0)
-    share = value / 7.0
-    for k in range(SPREAD_POINTS):
-        cov[row, spread_cell(x, y, rho, k, rings, sectors)] += share
+    k = spread_rings(spread, layout.cell_size)
+    points = 1 + 3 * k * (k + 1)
+    step = 0.9 * min(spread, 1.0) / (k + 0.5)
+    share = value / points
+    for p in range(points):
+        cov[row, spread_cell(x, y, step, p, rings, sectors)] += share
 
 
 @jit_serial
-def deposit_direction(cov, row, value, dx, dy, dz, spread, tx, ty, tz, bx, by, bz, rings,
-                      sectors):
+def deposit_direction(cov, row, value, dx, dy, dz, spread, tx, ty, tz, bx, by, bz, layout):
     """:func:`deposit_disc` of unit direction d, projected onto the receiver's
     Nusselt disc by its tangent frame (t, b)."""
     deposit_disc(cov, row, value, dx * tx + dy * ty + dz * tz, dx * bx + dy * by + dz * bz,
-                 spread, rings, sectors)
+                 spread, layout)
 
 
 @jit_serial
@@ -182,11 +216,18 @@ def _disc_point(px, py, pz, tx, ty, tz, bx, by, bz):
     return (px * tx + py * ty + pz * tz) * inv, (px * bx + py * by + pz * bz) * inv
 
 
-_MAX_SPLIT = 6
-# polygons whose disc image is wider than this are laid into the cells by
-# testing sample directions of every cell against the polygon's cone
-_WIDE_IMAGE = 0.6
-_CELL_SAMPLES = 4  # per cell, on a 2 x 2 pattern within the cell
+_MAX_SPLIT = 8
+# an exact polygon's image wider than this many cell sizes is laid into the
+# cells by testing sample directions of every cell against the polygon's cone,
+# one narrower than _ONE_CELL_POLYGON goes whole into one cell, and between the
+# two it is cut into pieces of at most _SPLIT_STEP cell sizes (so at most
+# ceil(2.35 / 0.586) = 5 per side: within _MAX_SPLIT on every layout). At
+# 4 x 12 cells (cell size 0.256) these are 0.6, 0.24 and 0.15.
+_WIDE_IMAGE = 2.35
+_ONE_CELL_POLYGON = 0.3
+_SPLIT_STEP = 0.3
+_CELL_SIDE = 4     # samples per cell: a 4 x 4 pattern within the cell
+_CELL_SAMPLES = _CELL_SIDE * _CELL_SIDE
 
 
 RINGS = 4
@@ -194,14 +235,15 @@ SECTORS = 12
 
 
 def _cell_sample_directions(rings, sectors):
-    """Local directions (z along the normal) of 4 samples per cell, cell-major."""
+    """Local directions (z along the normal) of the samples of each cell, cell-major."""
     out = np.empty((rings * sectors * _CELL_SAMPLES, 3))
     k = 0
     for c in range(rings * sectors):
         ring, sector = divmod(c, sectors)
         for s in range(_CELL_SAMPLES):
-            fr = (ring + (0.25 if s < 2 else 0.75)) / rings
-            p4 = 4.0 * (sector + (0.25 if s % 2 == 0 else 0.75)) / sectors
+            i, j = divmod(s, _CELL_SIDE)
+            fr = (ring + (i + 0.5) / _CELL_SIDE) / rings
+            p4 = 4.0 * (sector + (j + 0.5) / _CELL_SIDE) / sectors
             q = min(int(p4), 3)
             f = p4 - q
             ang = q * 0.5 * math.pi + math.atan2(f, 1.0 - f)
@@ -212,22 +254,18 @@ def _cell_sample_directions(rings, sectors):
     return out
 
 
-# a constant for the compiled kernels (numba freezes global arrays)
-_SAMPLES = _cell_sample_directions(RINGS, SECTORS)
-
-
 @jit_serial
-def _cone_deposit(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors, hits):
+def _cone_deposit(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout, hits):
     """Spread ``value`` over the cells in proportion to how much of each cell the
     polygon covers, found by testing 4 directions per cell against its cone.
 
     Splitting the polygon in 3D fails for a large polygon close to the
     receiver: its outer pieces each project onto many cells but land in one,
-    which then saturates. Returns False when no sample hit (a sliver) or the
-    cell layout is not the default one, so that the caller splits instead.
+    which then saturates. Returns False when no sample hit (a sliver), so that
+    the caller splits instead.
     """
-    if rings != RINGS or sectors != SECTORS:
-        return False
+    samples, share = layout.samples, layout.sector_share
+    sectors = layout.sectors
     nx = ty * bz - tz * by
     ny = tz * bx - tx * bz
     nz = tx * by - ty * bx
@@ -246,22 +284,24 @@ def _cone_deposit(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, rings, s
     e3x, e3y, e3z = e0x, e0y, e0z
     if count == 4:
         e3x, e3y, e3z = y3 * z0 - z3 * y0, z3 * x0 - x3 * z0, x3 * y0 - y3 * x0
-    ncell = rings * sectors
+    ncell = layout.rings * sectors
+    # every sample against the cone, in one loop without branches (SIMD), then
+    # the hits summed per cell (4 samples each, cell-major)
+    for k in range(ncell * _CELL_SAMPLES):
+        dx, dy, dz = samples[k, 0], samples[k, 1], samples[k, 2]
+        first = e0x * dx + e0y * dy + e0z * dz
+        # inside: on the same side of every plane as of the first
+        inside = (((e1x * dx + e1y * dy + e1z * dz) * first >= 0.0)
+                  & ((e2x * dx + e2y * dy + e2z * dz) * first >= 0.0)
+                  & ((e3x * dx + e3y * dy + e3z * dz) * first >= 0.0))
+        hits[k] = 1.0 if inside else 0.0
     weight_sum = 0.0
-    k = 0
     for c in range(ncell):
         h = 0.0
-        for s in range(_CELL_SAMPLES):
-            dx, dy, dz = _SAMPLES[k, 0], _SAMPLES[k, 1], _SAMPLES[k, 2]
-            k += 1
-            first = e0x * dx + e0y * dy + e0z * dz
-            # inside: on the same side of every plane as of the first
-            if ((e1x * dx + e1y * dy + e1z * dz) * first >= 0.0
-                    and (e2x * dx + e2y * dy + e2z * dz) * first >= 0.0
-                    and (e3x * dx + e3y * dy + e3z * dz) * first >= 0.0):
-                h += 1.0
+        for k in range(_CELL_SAMPLES * c, _CELL_SAMPLES * (c + 1)):
+            h += hits[k]
         # cells differ in share only by their sector's width
-        hits[c] = h * _SECTOR_SHARE[c % sectors]
+        hits[c] = h * share[c % sectors]
         weight_sum += hits[c]
     if weight_sum <= 0.0:
         return False
@@ -293,12 +333,10 @@ def _sector_shares(sectors):
     return np.diff(np.array(edges))
 
 
-# a constant for the compiled kernels, as _SAMPLES
-_SECTOR_SHARE = _sector_shares(SECTORS)
 
 
 @jit_serial
-def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors,
+def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout,
                     grid, cells, weights):
     """Spread an exact polygon's form factor ``value`` over the cells its image covers.
 
@@ -306,9 +344,11 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, rings,
     a fan, each fan triangle into ``m x m`` sub-triangles; each sub-triangle's
     image on the disc is weighted by its own area there, and the weights are
     scaled so that they add up to ``value`` exactly. ``grid``, ``cells`` and
-    ``weights`` are scratch arrays of ``2 * 2 * _MAX_SPLIT**2`` entries and
-    ``grid`` one of ``(_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2)``.
+    ``weights`` are scratch arrays of :func:`split_scratch_size` entries and
+    ``grid`` one of ``(_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2)``. The thresholds
+    and the size of the pieces scale with the cells (see ``_WIDE_IMAGE``).
     """
+    rings, sectors, cell_size = layout.rings, layout.sectors, layout.cell_size
     x0, y0 = _disc_point(poly[0, 0], poly[0, 1], poly[0, 2], tx, ty, tz, bx, by, bz)
     xmin, xmax, ymin, ymax = x0, x0, y0, y0
     for i in range(1, count):
@@ -318,7 +358,7 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, rings,
         ymin = min(ymin, y)
         ymax = max(ymax, y)
     extent = max(xmax - xmin, ymax - ymin)
-    if extent <= 2.0 * _SPREAD_RADIUS:
+    if extent <= _ONE_CELL_POLYGON * cell_size:
         cx = 0.0
         cy = 0.0
         cz = 0.0
@@ -329,10 +369,10 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, rings,
         x, y = _disc_point(cx, cy, cz, tx, ty, tz, bx, by, bz)
         cov[row, disc_cell(x, y, rings, sectors)] += value
         return
-    if extent > _WIDE_IMAGE and _cone_deposit(cov, row, value, poly, count, tx, ty, tz, bx, by, bz,
-                                              rings, sectors, weights):
+    if extent > _WIDE_IMAGE * cell_size and _cone_deposit(cov, row, value, poly, count, tx, ty,
+                                                          tz, bx, by, bz, layout, weights):
         return
-    m = int(math.ceil(extent / 0.15))
+    m = int(math.ceil(extent / (_SPLIT_STEP * cell_size)))
     if m > _MAX_SPLIT:
         m = _MAX_SPLIT
     n_out = 0
@@ -377,3 +417,39 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, rings,
         cov[row, cells[k]] += weights[k] * scale
 
 
+
+
+CellLayout = namedtuple("CellLayout", "rings sectors capacity directions smallest cell_size "
+                                      "samples sector_share")
+CellLayout.__doc__ = """The hemisphere cells of every receiver, as every deposit and walk
+takes them: ``rings x sectors`` cells; each cell's share of the hemisphere
+(``capacity``) and directional moment (``directions``, for bent normals); the
+smallest capacity (a receiver occluded less than that in all cannot fill any
+cell); the cell size ``sqrt(pi / (rings sectors))`` on the Nusselt disc (cells
+have equal areas but for the sectors' widths), in whose units the deposits
+spread and split; 4 sample directions per cell for the cone deposit; each
+sector's angular width."""
+
+
+@functools.lru_cache(maxsize=16)
+def cell_layout(rings=RINGS, sectors=SECTORS):
+    """The :class:`CellLayout` of ``rings x sectors`` cells (memoised)."""
+    rings, sectors = int(rings), int(sectors)
+    if rings < 1 or sectors < 4:
+        raise ValueError(f"a cell layout needs at least 1 ring and 4 sectors, got "
+                         f"{rings} x {sectors}")
+    capacity = cell_capacity(rings, sectors)
+    samples = _cell_sample_directions(rings, sectors)
+    share = _sector_shares(sectors)
+    for a in (samples, share):
+        a.flags.writeable = False
+    return CellLayout(rings, sectors, capacity, cell_directions(rings, sectors),
+                      float(capacity.min()), math.sqrt(math.pi / (rings * sectors)), samples,
+                      share)
+
+
+@jit_serial
+def split_scratch_size(rings, sectors):
+    """Entries of the scratch arrays ``cells`` and ``weights`` that
+    :func:`deposit_polygon` needs for ``rings x sectors`` cells."""
+    return max(2 * 2 * _MAX_SPLIT * _MAX_SPLIT, _CELL_SAMPLES * rings * sectors)

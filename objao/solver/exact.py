@@ -5,7 +5,7 @@ import math
 import numpy as np
 
 from .._numba import jit_parallel, jit_serial, prange
-from ..kernels import (_MAX_SPLIT, cell_capacity, deposit_polygon, falloff_weight, open_moment,
+from ..kernels import (_MAX_SPLIT, cell_layout, deposit_polygon, split_scratch_size, falloff_weight, open_moment,
                        triangle_form_factor, triangle_solid_angle)
 from .common import VIS_CELLS, VIS_SUM, _bent_arguments, _frame, _saturated, _tangent_array
 
@@ -14,7 +14,7 @@ __all__ = ["exact_occlusion_sum", "exact_winding_numbers"]
 
 @jit_serial
 def _exact_triangle(tri, f, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by, bz, local, poly,
-                    max_distance, falloff_mode, weight, visibility, cov, row, rings, sectors,
+                    max_distance, falloff_mode, weight, visibility, cov, row, layout,
                     grid, cells, weights, two_sided):
     """Exact contribution of triangle f (added to cov in cell mode); returns it."""
     above = False
@@ -35,7 +35,7 @@ def _exact_triangle(tri, f, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by, bz, loca
     if visibility == VIS_CELLS and value > 0.0:
         # the kernel left the clipped polygon in poly; recount its corners
         count = _clipped_count(local, nx, ny, nz)
-        deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors,
+        deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout,
                         grid, cells, weights)
     return value
 
@@ -51,11 +51,12 @@ def _clipped_count(local, nx, ny, nz):
 
 
 @jit_parallel
-def _exact_kernel(tri, points, normals, tangents, max_distance, falloff_mode, visibility, rings,
-                  sectors, capacity, tri_weight, two_sided, out, directions, bent):
+def _exact_kernel(tri, points, normals, tangents, max_distance, falloff_mode, visibility, layout,
+                  tri_weight, two_sided, out, directions, bent):
     n_faces = tri.shape[0]
-    ncells = rings * sectors
-    n_split = 2 * _MAX_SPLIT * _MAX_SPLIT * 2
+    ncells = layout.rings * layout.sectors
+    capacity = layout.capacity
+    n_split = split_scratch_size(layout.rings, layout.sectors)
     for r in prange(points.shape[0]):
         px, py, pz = points[r, 0], points[r, 1], points[r, 2]
         nx, ny, nz = normals[r, 0], normals[r, 1], normals[r, 2]
@@ -71,7 +72,7 @@ def _exact_kernel(tri, points, normals, tangents, max_distance, falloff_mode, vi
             for f in range(n_faces):
                 total += _exact_triangle(tri, f, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by,
                                          bz, local, poly, max_distance, falloff_mode,
-                                         tri_weight[f], visibility, cov, 0, rings, sectors, grid,
+                                         tri_weight[f], visibility, cov, 0, layout, grid,
                                          cells, weights, two_sided)
             out[r] = _saturated(cov, 0, capacity)
             if bent.shape[0] > 0:
@@ -146,8 +147,7 @@ def exact_occlusion_sum(triangles, points, normals, max_distance=0.0, falloff_mo
     _exact_kernel(tri, np.ascontiguousarray(points, dtype=np.float64),
                   np.ascontiguousarray(normals, dtype=np.float64), _tangent_array(tangents),
                   float(max_distance),
-                  int(falloff_mode), int(visibility), int(rings), int(sectors),
-                  cell_capacity(rings, sectors),
+                  int(falloff_mode), int(visibility), cell_layout(rings, sectors),
                   np.ascontiguousarray(tri_weight, dtype=np.float64), bool(two_sided), out,
                   *_bent_arguments(bent, len(points), visibility, rings, sectors))
     return out

@@ -19,10 +19,8 @@ import math
 import numpy as np
 
 from .._numba import jit_serial
-from ..kernels import (SPREAD_POINTS, atan2_nonnegative, clip_triangle_to_hemisphere,
-                       deposit_direction, deposit_polygon, falloff_weight, projected_area_from,
-                       spread_cell)
-from ..kernels.cells import _SPREAD_RADIUS as SPREAD_RADIUS
+from ..kernels import (atan2_nonnegative, clip_triangle_to_hemisphere, deposit_direction,
+                       deposit_disc, deposit_polygon, falloff_weight, projected_area_from)
 from .common import _hidden
 from .packets import LANES
 
@@ -365,7 +363,7 @@ def exact_terms(ln, corners, i, tri_weight, two_sided, max_distance, falloff_mod
 
 
 @jit_serial
-def deposit_exact(cov, ln, m, corners, i, local, poly, rings, sectors, grid, split_cells,
+def deposit_exact(cov, ln, m, corners, i, local, poly, layout, grid, split_cells,
                   split_weights):
     """Each lane's exact value (row VALUE) laid into its cells by the clipped
     polygon's image (:func:`objao.kernels.deposit_polygon`), lane by lane."""
@@ -382,11 +380,11 @@ def deposit_exact(cov, ln, m, corners, i, local, poly, rings, sectors, grid, spl
         count = clip_triangle_to_hemisphere(local, nx, ny, nz, poly)
         deposit_polygon(cov, l, v, poly, count, ln[T_X * L + l], ln[T_Y * L + l],
                         ln[T_Z * L + l], ln[B_X * L + l], ln[B_Y * L + l], ln[B_Z * L + l],
-                        rings, sectors, grid, split_cells, split_weights)
+                        layout, grid, split_cells, split_weights)
 
 
 @jit_serial
-def deposit_cells(cov, ln, m, capacity, rings, sectors, cull_hidden):
+def deposit_cells(cov, ln, m, layout, cull_hidden):
     """Each lane's VALUE laid into its cells (:func:`objao.kernels.deposit_direction`:
     direction U, spread over a disc image of radius SPREAD when that is wide),
     lane by lane. Vectorised over the lanes (the cells of a centre and six
@@ -402,17 +400,17 @@ def deposit_cells(cov, ln, m, capacity, rings, sectors, cull_hidden):
         spread = ln[SPREAD * L + l]
         tx, ty, tz = ln[T_X * L + l], ln[T_Y * L + l], ln[T_Z * L + l]
         bx, by, bz = ln[B_X * L + l], ln[B_Y * L + l], ln[B_Z * L + l]
-        if cull_hidden and _hidden(cov, l, capacity, ux, uy, uz, spread, tx, ty, tz, bx, by, bz,
-                                   rings, sectors):
+        if cull_hidden and _hidden(cov, l, layout.capacity, ux, uy, uz, spread, tx, ty, tz, bx, by,
+                                   bz, layout.rings, layout.sectors):
             continue  # behind a full cell: its spread would leak to the cells beside
-        deposit_direction(cov, l, v, ux, uy, uz, spread, tx, ty, tz, bx, by, bz, rings, sectors)
+        deposit_direction(cov, l, v, ux, uy, uz, spread, tx, ty, tz, bx, by, bz, layout)
 
 
 # Deferred cell deposits. The far-field terms of a packet (nodes and
 # point-kernel triangles) are logged per lane as (disc x, disc y, spread, value)
 # and laid into the cells afterwards, all entries of a lane in one loop that
 # SIMD runs over the entries (every lane of that loop has work, and the cells
-# of the seven points come without branches), and exact triangles as (index,
+# of the points come without branches), and exact triangles as (index,
 # value). A receiver whose whole occlusion stays below the smallest cell's
 # share cannot fill any cell, so its cells change nothing: its log is dropped.
 # A full log is laid into the cells at once, which changes nothing either (the
@@ -424,16 +422,15 @@ LOG_ENTRIES = 128
 def deposit_log(rows):
     """A packet's log: far-field entries ``(LANES, LOG_ENTRIES, 4)``, exact
     entries (triangle, value) and the count of each per lane."""
-    far = np.empty((LANES, LOG_ENTRIES, 4))
-    exact_tri = np.empty((LANES, LOG_ENTRIES), dtype=np.int64)
-    exact_value = np.empty((LANES, LOG_ENTRIES))
+    far = np.empty((LANES, rows, 4))
+    exact_tri = np.empty((LANES, rows), dtype=np.int64)
+    exact_value = np.empty((LANES, rows))
     counts = np.zeros((LANES, 2), dtype=np.int64)
-    cells = np.empty(rows * 7, dtype=np.int64)
-    return far, exact_tri, exact_value, counts, cells
+    return far, exact_tri, exact_value, counts
 
 
 @jit_serial
-def log_far(ln, m, cov, far, counts, cells, rings, sectors):
+def log_far(ln, m, cov, far, counts, layout):
     """Log each lane's far-field VALUE at its disc point (D) and SPREAD."""
     L = LANES
     for l in range(m):
@@ -442,7 +439,7 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors):
             continue
         n = counts[l, 0]
         if n == LOG_ENTRIES:
-            replay_far(cov, l, far, n, cells, rings, sectors)
+            replay_far(cov, l, far, n, layout)
             n = 0
         far[l, n, 0] = ln[D_X * L + l]
         far[l, n, 1] = ln[D_Y * L + l]
@@ -452,28 +449,16 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors):
 
 
 @jit_serial
-def replay_far(cov, l, far, n, cells, rings, sectors):
+def replay_far(cov, l, far, n, layout):
     """Lay lane ``l``'s ``n`` logged far-field entries into its cells, as
     :func:`objao.kernels.deposit_disc` would have one by one."""
     for k in range(n):
-        x = far[l, k, 0]
-        y = far[l, k, 1]
-        rho = 0.6 * min(far[l, k, 2], 1.0)
-        for j in range(SPREAD_POINTS):
-            cells[7 * k + j] = spread_cell(x, y, rho, j, rings, sectors)
-    for k in range(n):
-        v = far[l, k, 3]
-        if far[l, k, 2] <= SPREAD_RADIUS:
-            cov[l, cells[7 * k]] += v
-            continue
-        share = v / 7.0
-        for j in range(SPREAD_POINTS):
-            cov[l, cells[7 * k + j]] += share
+        deposit_disc(cov, l, far[l, k, 3], far[l, k, 0], far[l, k, 1], far[l, k, 2], layout)
 
 
 @jit_serial
-def log_exact(ln, m, i, cov, corners, exact_tri, exact_value, counts, local, poly, rings,
-              sectors, grid, split_cells, split_weights):
+def log_exact(ln, m, i, cov, corners, exact_tri, exact_value, counts, local, poly, layout,
+              grid, split_cells, split_weights):
     """Log each lane's exact VALUE of triangle ``i``."""
     L = LANES
     for l in range(m):
@@ -482,8 +467,8 @@ def log_exact(ln, m, i, cov, corners, exact_tri, exact_value, counts, local, pol
             continue
         n = counts[l, 1]
         if n == LOG_ENTRIES:
-            replay_exact(cov, ln, l, corners, exact_tri, exact_value, n, local, poly, rings,
-                         sectors, grid, split_cells, split_weights)
+            replay_exact(cov, ln, l, corners, exact_tri, exact_value, n, local, poly, layout,
+                         grid, split_cells, split_weights)
             n = 0
         exact_tri[l, n] = i
         exact_value[l, n] = v
@@ -491,8 +476,8 @@ def log_exact(ln, m, i, cov, corners, exact_tri, exact_value, counts, local, pol
 
 
 @jit_serial
-def replay_exact(cov, ln, l, corners, exact_tri, exact_value, n, local, poly, rings, sectors,
-                 grid, split_cells, split_weights):
+def replay_exact(cov, ln, l, corners, exact_tri, exact_value, n, local, poly, layout, grid,
+                 split_cells, split_weights):
     """Lay lane ``l``'s logged exact triangles into its cells by their clipped
     polygons' images (:func:`objao.kernels.deposit_polygon`)."""
     L = LANES
@@ -507,7 +492,7 @@ def replay_exact(cov, ln, l, corners, exact_tri, exact_value, n, local, poly, ri
         count = clip_triangle_to_hemisphere(local, nx, ny, nz, poly)
         deposit_polygon(cov, l, exact_value[l, k], poly, count, ln[T_X * L + l],
                         ln[T_Y * L + l], ln[T_Z * L + l], ln[B_X * L + l], ln[B_Y * L + l],
-                        ln[B_Z * L + l], rings, sectors, grid, split_cells, split_weights)
+                        ln[B_Z * L + l], layout, grid, split_cells, split_weights)
 
 
 @jit_serial

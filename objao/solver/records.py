@@ -3,17 +3,16 @@
 Each record is a namedtuple of arrays and scalars; numba takes namedtuples as
 they are, so a kernel reads ``tree.child_start[node]`` and its signature names
 four things instead of thirty-five. They are made here, from the hierarchy,
-its refitted node data and the receivers, and checked once.
+its refitted node data and the receivers; the cells' layout is
+:func:`objao.kernels.cell_layout`'s.
 """
 from collections import namedtuple
 
 import numpy as np
 
-from ..kernels import cell_capacity, cell_directions
 
-__all__ = ["Tree", "Nodes", "Elements", "Receivers", "WalkSettings", "CellLayout",
-           "tree_record", "nodes_record", "elements_record", "receivers_record",
-           "cell_layout"]
+__all__ = ["Tree", "Nodes", "Elements", "Receivers", "WalkSettings", "tree_record",
+           "nodes_record", "elements_record", "receivers_record"]
 
 Tree = namedtuple("Tree", "child_start child_count tri_start tri_count stack_size")
 Tree.__doc__ = """The tree's shape (breadth-first; children contiguous) and the
@@ -36,13 +35,6 @@ frame from the normal alone), the Morton order and packet offsets into it."""
 WalkSettings = namedtuple("WalkSettings",
                           "opening_eps zone max_distance falloff_mode visibility two_sided "
                           "cull_hidden")
-
-CellLayout = namedtuple("CellLayout", "rings sectors capacity directions smallest")
-CellLayout.__doc__ = """The hemisphere cells of every receiver: ``rings x sectors``
-cells, each cell's share of the hemisphere (``capacity``) and its directional
-moment (``directions``, for bent normals), and the smallest capacity: a
-receiver occluded less than that in all cannot fill any cell."""
-
 
 def tree_record(hierarchy):
     h = hierarchy
@@ -75,9 +67,3 @@ def receivers_record(points, normals, tangents, order, packets):
                      np.ascontiguousarray(normals, dtype=np.float64), tangents,
                      np.ascontiguousarray(order, dtype=np.int64),
                      np.ascontiguousarray(packets, dtype=np.int64))
-
-
-def cell_layout(rings=4, sectors=12):
-    capacity = cell_capacity(rings, sectors)
-    return CellLayout(int(rings), int(sectors), capacity, cell_directions(rings, sectors),
-                      float(capacity.min()))

@@ -23,15 +23,16 @@ import math
 import numpy as np
 
 from .._numba import jit_parallel, prange
-from ..kernels import _MAX_SPLIT, node_term_coefficients, open_moment
+from ..kernels import _MAX_SPLIT, node_term_coefficients, open_moment, split_scratch_size
 from .common import VIS_CELLS, _bent_arguments, _cells_argument, _frame, _saturated
 from .lanes import (LOG_ENTRIES, NEAR, TOTAL, classify, decide_node, decide_triangle,
                     deposit_cells, deposit_exact, deposit_log, exact_terms, far_terms,
                     lane_block, log_exact, log_far, packet_bound, point_terms, replay_exact,
                     replay_far)
 from .packets import LANES, morton_order, packet_starts
-from .records import (WalkSettings, cell_layout, elements_record, nodes_record,
-                      receivers_record, tree_record)
+from ..kernels import cell_layout
+from .records import (WalkSettings, elements_record, nodes_record, receivers_record,
+                      tree_record)
 
 __all__ = ["hierarchy_occlusion", "WALK_PARTS", "SKIP_NODES", "SKIP_EXACT_TRIANGLES",
            "SKIP_POINT_TRIANGLES", "SKIP_DEPOSITS"]
@@ -53,7 +54,7 @@ def _make_walk(skip):
              bent, cells_out):
         L = LANES
         ncells = cells.rings * cells.sectors
-        rings, sectors, capacity = cells.rings, cells.sectors, cells.capacity
+        capacity = cells.capacity
         eps, zone = settings.opening_eps, settings.zone
         max_distance, falloff_mode = settings.max_distance, settings.falloff_mode
         use_cells = settings.visibility == VIS_CELLS
@@ -63,7 +64,7 @@ def _make_walk(skip):
         # deposits at once
         deferred = not cull_hidden
         keep_cells = bent.shape[0] > 0 or cells_out.shape[0] > 0
-        n_split = 2 * _MAX_SPLIT * _MAX_SPLIT * 2
+        n_split = split_scratch_size(cells.rings, cells.sectors)
         n_packets = recv.packets.shape[0] - 1
         for p in prange(n_packets):
             first = recv.packets[p]
@@ -77,7 +78,7 @@ def _make_walk(skip):
             stack_row = np.empty(tree.stack_size, dtype=np.int64)
             stack_w = np.zeros(tree.stack_size * L)
             packet = np.empty(4)
-            far_log, exact_tri, exact_value, counts, log_cells = deposit_log(LOG_ENTRIES)
+            far_log, exact_tri, exact_value, counts = deposit_log(LOG_ENTRIES)
             local = np.empty((3, 3))
             poly = np.empty((4, 3))
             grid = np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2))
@@ -118,9 +119,9 @@ def _make_walk(skip):
                               nodes.weight[node], rad, two_sided, max_distance, falloff_mode)
                     if use_cells and (skip & SKIP_DEPOSITS) == 0:
                         if deferred:
-                            log_far(ln, m, cov, far_log, counts, log_cells, rings, sectors)
+                            log_far(ln, m, cov, far_log, counts, cells)
                         else:
-                            deposit_cells(cov, ln, m, capacity, rings, sectors, cull_hidden)
+                            deposit_cells(cov, ln, m, cells, cull_hidden)
                 if n_near == 0:
                     continue
                 if tree.child_count[node] > 0:
@@ -155,28 +156,27 @@ def _make_walk(skip):
                                        max_distance, falloff_mode) > 0 and use_cells and (
                                 skip & SKIP_DEPOSITS) == 0:
                             if deferred:
-                                log_far(ln, m, cov, far_log, counts, log_cells, rings, sectors)
+                                log_far(ln, m, cov, far_log, counts, cells)
                             else:
-                                deposit_cells(cov, ln, m, capacity, rings, sectors,
-                                              cull_hidden)
+                                deposit_cells(cov, ln, m, cells, cull_hidden)
                     if n_exact > 0 and (skip & SKIP_EXACT_TRIANGLES) == 0:
                         if exact_terms(ln, elems.corners, i, tri_weight, two_sided,
                                        max_distance, falloff_mode) > 0 and use_cells:
                             if deferred:
                                 log_exact(ln, m, i, cov, elems.corners, exact_tri, exact_value,
-                                          counts, local, poly, rings, sectors, grid, split_cells,
+                                          counts, local, poly, cells, grid, split_cells,
                                           split_weights)
                             else:
-                                deposit_exact(cov, ln, m, elems.corners, i, local, poly, rings,
-                                              sectors, grid, split_cells, split_weights)
+                                deposit_exact(cov, ln, m, elems.corners, i, local, poly, cells,
+                                              grid, split_cells, split_weights)
             packet_visits[p] = steps
             for l in range(m):
                 r = recv.order[first + l]
                 total = ln[TOTAL * L + l]
                 if use_cells and deferred and (keep_cells or total >= cells.smallest):
-                    replay_far(cov, l, far_log, counts[l, 0], log_cells, rings, sectors)
+                    replay_far(cov, l, far_log, counts[l, 0], cells)
                     replay_exact(cov, ln, l, elems.corners, exact_tri, exact_value, counts[l, 1],
-                                 local, poly, rings, sectors, grid, split_cells, split_weights)
+                                 local, poly, cells, grid, split_cells, split_weights)
                 if use_cells and (total >= cells.smallest or not deferred):
                     out[r] = _saturated(cov, l, capacity)
                 else:
