@@ -1,32 +1,25 @@
 """The public entry point: ``ambient_occlusion(mesh, ...)``."""
-import math
-import numbers
-
 import numpy as np
 
 from .errors import InvalidMeshError, InvalidOptionError
 from .geometry import (as_vertices_faces, bounding_diagonal, clamp_offsets, closed_triangle_mask,
                        offset_floor, offset_search_start, validate_normals, validate_vertices,
                        vertex_normals, vertex_tangents)
-from .kernels import FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP
 from .hierarchy import build_hierarchy, refit
 from .raytrace import (EmbreeOccluder, clamped_offsets, raytraced_accessibility,
                        require_embree)
 from .solver import (VIS_CELLS, VIS_SUM, exact_occlusion_sum, exact_winding_numbers,
                      hierarchy_occlusion, inside_factor, surface_above, winding_numbers)
 from .solver import bent_normals as solver_bent_normals  # the argument's name is taken
+from .validation import (DEFAULT_OPENING_EPS, VISIBILITY, check_bent, check_cull, check_distance,
+                         check_falloff, check_offset, check_positive_int, check_seed,
+                         check_visibility, checked_solver_settings)
 
 __all__ = ["ambient_occlusion", "HierarchicalAO", "METHODS", "DEFAULT_METHOD",
            "DEFAULT_OPENING_EPS", "VISIBILITY", "RECEIVER_OFFSET"]
 
 METHODS = ("hierarchy", "raytrace", "exact")
 DEFAULT_METHOD = "hierarchy"
-# the accuracy knob: a node is used whole when d^2 >= opening_eps * max(A, R^2);
-# larger is more accurate and slower (see the README's accuracy-vs-time table)
-DEFAULT_OPENING_EPS = 8.0
-# "cells": per-receiver saturating hemisphere cells; "sum": single-pass sum;
-# "bunnell": Bunnell's second pass (occluders weighted by their own first-pass AO)
-VISIBILITY = ("cells", "sum", "bunnell")
 # receivers are pushed out by this fraction of the bounding-box diagonal along
 # their normal, as the shared references were made; it keeps a receiver at a
 # concave crease from seeing its own neighbouring faces edge-on
@@ -34,54 +27,8 @@ RECEIVER_OFFSET = 1e-4
 # the inside test's ramp (0.25 to 0.75) tolerates the few percent that node
 # dipoles at this opening criterion (d > 1.4 R) leave in the winding number
 WINDING_EPS = 2.0
-_FALLOFFS = {"step": FALLOFF_STEP, "quadratic": FALLOFF_QUADRATIC}
 # receivers per chunk when a progress callback wants updates from the exact sum
 _EXACT_CHUNK = 2048
-
-
-def _check_positive_int(name, value):
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-        raise InvalidOptionError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
-
-
-def _check_distance(name, value, allow_none=True):
-    if value is None and allow_none:
-        return None
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InvalidOptionError(f"{name} must be a positive number, got {value!r}") from None
-    if not math.isfinite(x) or x <= 0:
-        raise InvalidOptionError(f"{name} must be a positive finite number, got {value!r}")
-    return x
-
-
-def _falloff_mode(falloff, max_distance):
-    """The falloff code for a checked ``max_distance`` (no limit: no falloff)."""
-    if falloff not in _FALLOFFS:
-        raise InvalidOptionError(f"unknown falloff {falloff!r}: use 'step' or 'quadratic'")
-    return _FALLOFFS[falloff] if max_distance is not None else FALLOFF_NONE
-
-
-def _check_visibility(visibility):
-    if visibility not in VISIBILITY:
-        raise InvalidOptionError(
-            f"unknown visibility {visibility!r}: use one of {', '.join(VISIBILITY)}")
-    return visibility
-
-
-def _check_offset(offset):
-    """None (the default offset) or a finite number >= 0."""
-    if offset is None:
-        return None
-    try:
-        x = float(offset)
-    except (TypeError, ValueError):
-        raise InvalidOptionError(f"offset must be a number >= 0, got {offset!r}") from None
-    if not math.isfinite(x) or x < 0:
-        raise InvalidOptionError(f"offset must be a finite number >= 0, got {offset!r}")
-    return x
 
 
 def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, rays=64,
@@ -173,24 +120,23 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
         normals = vertex_normals(vertices, faces)
     else:
         normals = validate_normals(normals, len(vertices))
-    max_distance = _check_distance("max_distance", max_distance)
-    falloff_mode = _falloff_mode(falloff, max_distance)
-    offset = _check_offset(offset)
+    max_distance = check_distance("max_distance", max_distance)
+    falloff_mode = check_falloff(falloff, max_distance)
+    offset = check_offset(offset)
     if offset is None:
         offset = RECEIVER_OFFSET * bounding_diagonal(vertices)
     if workers is not None:
-        workers = _check_positive_int("workers", workers)
+        workers = check_positive_int("workers", workers)
     if visibility is None:
         visibility = "sum" if method == "exact" and not bent_normals else "cells"
-    _check_visibility(visibility)
-    bent_normals = _check_bent(bent_normals, method, visibility)
-    cull_hidden = _check_cull(cull_hidden, method, visibility)
+    check_visibility(visibility)
+    bent_normals = check_bent(bent_normals, method, visibility)
+    cull_hidden = check_cull(cull_hidden, method, visibility)
     bent = np.empty((len(vertices), 3)) if bent_normals else None
-    opening_eps = _check_distance("opening_eps", opening_eps, allow_none=False)
+    opening_eps = check_distance("opening_eps", opening_eps, allow_none=False)
     # checked for every method: a bad value is a mistake whichever method runs
-    rays = _check_positive_int("rays", rays)
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
-        raise InvalidOptionError(f"seed must be an integer >= 0, got {seed!r}")
+    rays = check_positive_int("rays", rays)
+    check_seed(seed)
 
     require_embree()
     if method != "hierarchy":
@@ -250,41 +196,6 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
     return ao, bent.astype(np.float32)
 
 
-def _check_bent(bent_normals, method, visibility):
-    if not isinstance(bent_normals, (bool, np.bool_)):
-        raise InvalidOptionError(f"bent_normals must be True or False, got {bent_normals!r}")
-    if bent_normals and method != "raytrace" and visibility != "cells":
-        raise InvalidOptionError(
-            f"bent normals come from the hemisphere cells or from rays: use visibility='cells' "
-            f"or method='raytrace', not visibility={visibility!r}")
-    return bool(bent_normals)
-
-
-def _check_cull(cull_hidden, method, visibility):
-    if not isinstance(cull_hidden, (bool, np.bool_)):
-        raise InvalidOptionError(f"cull_hidden must be True or False, got {cull_hidden!r}")
-    if cull_hidden and (method != "hierarchy" or visibility != "cells"):
-        raise InvalidOptionError(
-            f"cull_hidden works on the hierarchy's far field in hemisphere cells: use "
-            f"method='hierarchy' with visibility='cells', not method={method!r}, "
-            f"visibility={visibility!r}")
-    return bool(cull_hidden)
-
-
-def _checked_solver_settings(*, opening_eps=DEFAULT_OPENING_EPS, visibility="cells",
-                             max_distance=None, falloff="step", offset=None, cull_hidden=False):
-    """:class:`HierarchicalAO`'s settings, checked (``InvalidOptionError`` naming
-    the bad one) and normalised, with ``falloff`` turned into its mode code."""
-    visibility = _check_visibility(visibility)
-    max_distance = _check_distance("max_distance", max_distance)
-    return {"opening_eps": _check_distance("opening_eps", opening_eps, allow_none=False),
-            "visibility": visibility,
-            "cull_hidden": _check_cull(cull_hidden, "hierarchy", visibility),
-            "max_distance": max_distance,
-            "falloff_mode": _falloff_mode(falloff, max_distance),
-            "offset": _check_offset(offset)}
-
-
 class HierarchicalAO:
     """AO of one mesh topology, solved again for each new set of positions.
 
@@ -309,7 +220,7 @@ class HierarchicalAO:
     def __init__(self, vertices, faces, *, opening_eps=DEFAULT_OPENING_EPS, visibility="cells",
                  max_distance=None, falloff="step", offset=None, zone=0.1, cull_hidden=False):
         self.vertices, self.faces = as_vertices_faces(vertices, faces)
-        settings = _checked_solver_settings(opening_eps=opening_eps, visibility=visibility,
+        settings = checked_solver_settings(opening_eps=opening_eps, visibility=visibility,
                                             max_distance=max_distance, falloff=falloff,
                                             offset=offset, cull_hidden=cull_hidden)
         self.opening_eps = settings["opening_eps"]
@@ -338,7 +249,7 @@ class HierarchicalAO:
         -------
         (V,) float32, or a tuple with the (V, 3) float32 bent normals
         """
-        bent_normals = _check_bent(bent_normals, "hierarchy", self.visibility)
+        bent_normals = check_bent(bent_normals, "hierarchy", self.visibility)
         if vertices is None:
             vertices = self.vertices
         else:

@@ -18,13 +18,15 @@ from .assets import FAMILIES, read_asset
 from .assets.common import check_colors
 from .errors import InvalidOptionError, MeshFileError
 from .geometry import validate_faces, validate_vertices, vertex_normals
-from .io import AO_FORMATS, load_mesh, save_ao
+from .io import load_mesh, save_ao
+from .io.formats import ao_format, ao_formats, keeping_formats, require_bent_normals
+from .validation import check_choice, check_flag
 
 __all__ = ["bake_file", "BAKE_FORMATS", "NORMAL_CHOICES"]
 
 # what a bake writes: an asset kept (.glb, .gltf, .ply, .obj from the same
-# family), or a new mesh (.ply, .glb) or the bare array (.npy)
-BAKE_FORMATS = (".ply", ".glb", ".gltf", ".obj", ".npy")
+# family), or a new mesh (.ply, .glb) or the bare array (.npy): every AO format
+BAKE_FORMATS = ao_formats()
 NORMAL_CHOICES = ("auto", "angle", "area")
 
 
@@ -45,20 +47,22 @@ def _receiver_normals(parts, vertices, faces, choice):
 
 
 def _check_output(input_path, output_path):
-    """(output extension, whether the input's asset is kept in it)."""
-    out_ext = os.path.splitext(os.fspath(output_path))[1].lower()
-    if out_ext not in BAKE_FORMATS:
+    """(output's AO format, whether the input's asset is kept in it)."""
+    out = ao_format(output_path)
+    if out is None:
         raise InvalidOptionError(f"output {os.fspath(output_path)!r} must end in one of "
                                  f"{', '.join(BAKE_FORMATS)}")
     in_family = FAMILIES.get(os.path.splitext(os.fspath(input_path))[1].lower())
-    kept = in_family is not None and FAMILIES.get(out_ext) == in_family
-    if out_ext in (".gltf", ".obj") and not kept:
+    kept = in_family is not None and out.keeps == in_family
+    if out.write is None and not kept:
+        # a format written only by keeping an input's asset
+        keeping = keeping_formats(out.keeps)
         raise InvalidOptionError(
-            f"{out_ext} output keeps a {out_ext} input's asset"
-            + (" (a .glb or .gltf one)" if out_ext == ".gltf" else "")
+            f"{out.extension} output keeps a {out.extension} input's asset"
+            + (f" (a {' or '.join(keeping)} one)" if len(keeping) > 1 else "")
             + f"; for {os.path.basename(os.fspath(input_path))} write one of "
-            + ", ".join(e for e in AO_FORMATS))
-    return out_ext, kept
+            + ", ".join(ao_formats(writable=True)))
+    return out, kept
 
 
 def bake_file(input_path, output_path, *, colors="auto", normals="auto", bent_normals=False,
@@ -117,15 +121,13 @@ def _bake(input_path, output_path, *, colors="auto", normals="auto", bent_normal
     """:func:`bake_file`'s record, and (vertices, faces, ao) of the joined mesh."""
     input_path, output_path = os.fspath(input_path), os.fspath(output_path)
     colors = check_colors(colors)
-    if normals not in NORMAL_CHOICES:
-        raise InvalidOptionError(f"normals must be one of {', '.join(NORMAL_CHOICES)}, got "
-                                 f"{normals!r}")
+    bent_normals = check_flag("bent_normals", bent_normals)
+    check_choice("normals", normals, NORMAL_CHOICES)
     if "normals" in options:
         raise InvalidOptionError("normals is a choice here: 'auto', 'angle' or 'area'")
-    out_ext, kept = _check_output(input_path, output_path)
-    if bent_normals and out_ext in (".npy", ".obj"):
-        raise InvalidOptionError(f"bent normals have no place in {out_ext}: write .ply, .glb "
-                                 "or .gltf")
+    out, kept = _check_output(input_path, output_path)
+    if bent_normals:
+        require_bent_normals(output_path, BAKE_FORMATS)
     if not os.path.exists(input_path):
         raise FileNotFoundError(f"mesh file not found: {input_path}")
     asset = None
@@ -150,17 +152,16 @@ def _bake(input_path, output_path, *, colors="auto", normals="auto", bent_normal
                                                   "area" if normals == "area" else "angle"), 0)
     t0 = time.perf_counter()
     result = ambient_occlusion(vertices, faces, normals=receiver_normals,
-                               bent_normals=bool(bent_normals), progress=progress, **options)
+                               bent_normals=bent_normals, progress=progress, **options)
     seconds = time.perf_counter() - t0
     ao, bent = result if bent_normals else (result, None)
     summary = {"colored": 0}
     if kept:
         summary = asset.write(output_path, ao, colors=colors, bent_normals=bent)
-    elif out_ext == ".npy":
-        save_ao(output_path, vertices, ao, faces)
     else:
-        save_ao(output_path, vertices, ao, faces, colors=colors is not False, bent_normals=bent)
-        summary = {"colored": int(colors is not False)}
+        grey = colors is not False and out.colors
+        save_ao(output_path, vertices, ao, faces, colors=grey, bent_normals=bent)
+        summary = {"colored": int(grey)}
     record = {"input": input_path, "output": output_path, "vertices": int(len(vertices)),
               "parts": len(sizes), "seconds": seconds, "mean_ao": float(ao.mean()),
               "kept": kept, "colored": summary.get("colored", 0), "file_normals": from_file}

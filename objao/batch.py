@@ -26,13 +26,13 @@ import time
 
 import numpy as np
 
-from .api import (HierarchicalAO, _check_positive_int, ambient_occlusion,
-                  _checked_solver_settings)
-from .assets import FAMILIES
+from .api import HierarchicalAO, ambient_occlusion
 from .assets.common import check_colors, temporary_prefix
 from .bake import BAKE_FORMATS, NORMAL_CHOICES, _check_output, bake_file
 from .errors import BackendUnavailableError, BatchError, InvalidMeshError, InvalidOptionError
 from .geometry import as_vertices_faces
+from .io.formats import ao_format, require_bent_normals
+from .validation import check_choice, check_flag, check_positive_int, checked_solver_settings
 
 __all__ = ["solve_frames", "bake_files", "FramesResult", "BATCH_FORMATS"]
 
@@ -41,7 +41,8 @@ __all__ = ["solve_frames", "bake_files", "FramesResult", "BATCH_FORMATS"]
 BATCH_FORMATS = BAKE_FORMATS + ("same",)
 _ERRORS = ("raise", "collect")
 
-_SOLVER_OPTIONS = ("opening_eps", "visibility", "max_distance", "falloff", "offset")
+_SOLVER_OPTIONS = ("opening_eps", "visibility", "max_distance", "falloff", "offset",
+                   "cull_hidden")
 
 
 class FramesResult:
@@ -79,7 +80,7 @@ def _check_solver_options(options):
         raise InvalidOptionError(f"unknown option(s) {', '.join(unknown)}: solve_frames takes "
                                  f"{', '.join(_SOLVER_OPTIONS)}")
     # checked here, before any work is sent out, as each task's solver will
-    _checked_solver_settings(**options)
+    checked_solver_settings(**options)
 
 
 def _as_frames(frames, vertex_count):
@@ -236,8 +237,8 @@ def solve_frames(vertices, faces, frames, *, client=None, chunk_frames=None, ben
     progress : callable, optional
         Called with a number of frames as each task ends.
     **options
-        ``opening_eps``, ``visibility``, ``max_distance``, ``falloff`` and
-        ``offset``, as for :class:`objao.HierarchicalAO`.
+        ``opening_eps``, ``visibility``, ``max_distance``, ``falloff``,
+        ``offset`` and ``cull_hidden``, as for :class:`objao.HierarchicalAO`.
 
     Returns
     -------
@@ -247,12 +248,11 @@ def solve_frames(vertices, faces, frames, *, client=None, chunk_frames=None, ben
     """
     vertices, faces = as_vertices_faces(vertices, faces)
     _check_solver_options(options)
-    if not isinstance(bent_normals, (bool, np.bool_)):
-        raise InvalidOptionError(f"bent_normals must be True or False, got {bent_normals!r}")
+    bent_normals = check_flag("bent_normals", bent_normals)
     if threads_per_task is not None:
-        threads_per_task = _check_positive_int("threads_per_task", threads_per_task)
+        threads_per_task = check_positive_int("threads_per_task", threads_per_task)
     if chunk_frames is not None:
-        chunk_frames = _check_positive_int("chunk_frames", chunk_frames)
+        chunk_frames = check_positive_int("chunk_frames", chunk_frames)
     arr = _as_frames(frames, len(vertices))
     count = len(arr)
     with _connected(client) as cluster:
@@ -263,7 +263,7 @@ def solve_frames(vertices, faces, frames, *, client=None, chunk_frames=None, ben
                 workers = max(1, sum(cluster.nthreads().values()))
                 chunk_frames = max(1, math.ceil(count / (4 * workers)))
         spans = _chunks(count, chunk_frames)
-        task_args = [(arr[s:e], options, bool(bent_normals), threads_per_task)
+        task_args = [(arr[s:e], options, bent_normals, threads_per_task)
                      for s, e in spans]
         results = _run_tasks(cluster, _solve_chunk, task_args, [e - s for s, e in spans],
                              progress, shared=(vertices, faces))
@@ -316,9 +316,10 @@ def _check_bake_options(options, bent_normals):
 
 
 def _output_path(path, output_dir, suffix, fmt):
-    ext = os.path.splitext(path)[1].lower()
     if fmt == "same":
-        fmt = ext if ext in FAMILIES else ".ply"
+        # the input's own format where a bake keeps its asset, else a new PLY
+        own = ao_format(path)
+        fmt = own.extension if own is not None and own.keeps is not None else ".ply"
     return os.path.join(output_dir, os.path.splitext(os.path.basename(path))[0] + suffix + fmt)
 
 
@@ -383,11 +384,10 @@ def bake_files(paths, output_dir, *, format=".ply", suffix="_ao", client=None, e
     if errors not in _ERRORS:
         raise InvalidOptionError(f"errors must be 'raise' or 'collect', got {errors!r}")
     check_colors(colors)
-    if normals not in NORMAL_CHOICES:
-        raise InvalidOptionError(f"normals must be one of {', '.join(NORMAL_CHOICES)}, got "
-                                 f"{normals!r}")
+    check_choice("normals", normals, NORMAL_CHOICES)
+    bent_normals = check_flag("bent_normals", bent_normals)
     if threads_per_task is not None:
-        threads_per_task = _check_positive_int("threads_per_task", threads_per_task)
+        threads_per_task = check_positive_int("threads_per_task", threads_per_task)
     outputs = [_output_path(p, output_dir, suffix, fmt) for p in paths]
     seen = {}
     for p, o in zip(paths, outputs):
@@ -395,13 +395,12 @@ def bake_files(paths, output_dir, *, format=".ply", suffix="_ao", client=None, e
             raise InvalidOptionError(f"{seen[o]} and {p} would both be written to {o}")
         seen[o] = p
         _check_output(p, o)
-        if bent_normals and os.path.splitext(o)[1] in (".npy", ".obj"):
-            raise InvalidOptionError(f"bent normals have no place in {os.path.splitext(o)[1]} "
-                                     "(write .ply, .glb or .gltf)")
-    _check_bake_options(options, bool(bent_normals))
+        if bent_normals:
+            require_bent_normals(o, BAKE_FORMATS)
+    _check_bake_options(options, bent_normals)
     created = not os.path.isdir(output_dir)
     os.makedirs(output_dir, exist_ok=True)  # only once the batch is known to be sound
-    bake_options = dict(options, colors=colors, normals=normals, bent_normals=bool(bent_normals))
+    bake_options = dict(options, colors=colors, normals=normals, bent_normals=bent_normals)
     task_args = [(p, o, bake_options, threads_per_task) for p, o in zip(paths, outputs)]
     try:
         with _connected(client) as cluster:

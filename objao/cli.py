@@ -8,7 +8,6 @@ and exits with status 1 (2 stays for a command that could not run at all).
 """
 import argparse
 import contextlib
-import importlib.util
 import os
 import sys
 import time
@@ -19,6 +18,7 @@ from .errors import ObjaoError
 from .assets import FAMILIES
 from .bake import BAKE_FORMATS, _bake
 from .io import bundled_file, load_mesh, save_ao
+from .io.formats import animation_format, animation_formats, ao_format, keeping_formats, one_of
 
 __all__ = ["main"]
 
@@ -174,8 +174,9 @@ def _kept_note(input_path, output_path, record):
     if record["kept"]:
         return " (the asset kept, AO added)"
     family = FAMILIES.get(os.path.splitext(input_path)[1].lower())
-    if family and not output_path.lower().endswith(".npy"):
-        keep = ".glb or .gltf" if family == "gltf" else "." + family
+    out = ao_format(output_path)
+    if family and out is not None and out.mesh:
+        keep = " or ".join(keeping_formats(family))
         return f" (a new mesh: positions, faces and AO; write {keep} to keep the asset)"
     return ""
 
@@ -226,15 +227,14 @@ def _cmd_animate(args):
     import numpy as np
 
     from .api import HierarchicalAO
-    from .io import USD_FORMATS, save_frames_ao, write_usd_animation
 
-    ext = os.path.splitext(args.output)[1].lower()
-    if ext != ".npz" and ext not in USD_FORMATS:
-        raise _CliError(f"output {args.output!r} must end in .npz or one of "
-                        f"{', '.join(USD_FORMATS)}")
+    out_format = animation_format(args.output)
+    if out_format is None:
+        raise _CliError(f"output {args.output!r} must end in "
+                        f"{one_of(animation_formats())}")
     # checked before hours of frames, not after them
-    if ext in USD_FORMATS and importlib.util.find_spec("pxr") is None:
-        raise _CliError("USD output needs usd-core: pip install 'objao[usd]'")
+    if out_format.missing() is not None:
+        raise _CliError(out_format.missing())
     if args.every < 1 or (args.limit is not None and args.limit < 1):
         raise _CliError("--every and --limit must be positive")
     mesh = load_mesh(args.mesh)
@@ -260,17 +260,12 @@ def _cmd_animate(args):
                     result, b = result
                     bent.append(b)
                 out.append(result)
-                if ext != ".npz":
+                if out_format.positions:
                     positions.append(np.asarray(frame, dtype=np.float32))
                 bar.update(1)
-    index = np.arange(count) * args.every
-    if ext == ".npz":
-        save_frames_ao(args.output, np.stack(out), index,
-                       bent_normals=np.stack(bent) if bent else None)
-    else:
-        write_usd_animation(args.output, mesh.faces, np.stack(positions), np.stack(out),
-                            fps=args.fps, frame_index=index,
-                            bent_normals=np.stack(bent) if bent else None)
+    out_format.write(args.output, mesh.faces,
+                     np.stack(positions) if out_format.positions else None, np.stack(out),
+                     args.fps, np.arange(count) * args.every, np.stack(bent) if bent else None)
     if not args.quiet:
         if args.workers or args.scheduler:
             first, rest = times

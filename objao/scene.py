@@ -41,8 +41,7 @@ import math
 
 import numpy as np
 
-from .api import (DEFAULT_OPENING_EPS, RECEIVER_OFFSET, WINDING_EPS, _check_cull,
-                  _check_distance, _falloff_mode)
+from .api import DEFAULT_OPENING_EPS, RECEIVER_OFFSET, WINDING_EPS
 from .errors import InvalidMeshError, InvalidOptionError
 from .geometry import (as_vertices_faces, bounding_diagonal, clamp_offsets, offset_floor,
                        offset_search_start, validate_vertices, vertex_normals, vertex_tangents)
@@ -50,29 +49,11 @@ from .hierarchy import build_hierarchy, refit
 from .kernels import cell_capacity, cell_directions
 from .solver import VIS_CELLS, hierarchy_occlusion, inside_factor, surface_above, winding_numbers
 from .solver import bent_normals as bent_normals_from_moments  # the option's name is taken
+from .validation import check_cull, check_distance, check_falloff, check_flag, check_transform
 
 __all__ = ["Scene", "SceneObject", "MOTIONS"]
 
 MOTIONS = ("static", "rigid", "deforming")
-
-
-def _check_transform(transform):
-    try:
-        t = np.asarray(transform, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InvalidOptionError("transform must be a numeric 4 x 4 matrix") from None
-    if t.shape != (4, 4):
-        raise InvalidOptionError(f"transform must be a 4 x 4 matrix, got shape {t.shape}")
-    if not np.isfinite(t).all():
-        raise InvalidOptionError("transform holds NaN or inf")
-    if not np.allclose(t[3], [0, 0, 0, 1]):
-        raise InvalidOptionError("transform's last row must be (0, 0, 0, 1): no projections")
-    rot = t[:3, :3]
-    if not np.allclose(rot.T @ rot, np.eye(3), atol=1e-6) or np.linalg.det(rot) < 0:
-        raise InvalidOptionError(
-            "a rigid transform must be a rotation and a translation (orthonormal, det +1); "
-            "for scaled or deformed shapes give vertices to a 'deforming' object")
-    return t
 
 
 def _rounded_pose(t):
@@ -204,14 +185,14 @@ class Scene:
 
     def __init__(self, *, opening_eps=DEFAULT_OPENING_EPS, max_distance=None, falloff="step",
                  cull_factor=1e-3, offset=None, cull_hidden=False):
-        self.opening_eps = _check_distance("opening_eps", opening_eps, allow_none=False)
-        self.cull_hidden = _check_cull(cull_hidden, "hierarchy", "cells")
-        self.max_distance = _check_distance("max_distance", max_distance)
-        self.falloff_mode = _falloff_mode(falloff, self.max_distance)
+        self.opening_eps = check_distance("opening_eps", opening_eps, allow_none=False)
+        self.cull_hidden = check_cull(cull_hidden, "hierarchy", "cells")
+        self.max_distance = check_distance("max_distance", max_distance)
+        self.falloff_mode = check_falloff(falloff, self.max_distance)
         self.cull_factor = float(cull_factor)
         if not (self.cull_factor >= 0):
             raise InvalidOptionError(f"cull_factor must be >= 0, got {cull_factor!r}")
-        self.offset = None if offset is None else _check_distance("offset", offset)
+        self.offset = None if offset is None else check_distance("offset", offset)
         self.objects = []
         self._cache = {}
         self._hit_cache = {}
@@ -234,7 +215,7 @@ class Scene:
         if motion not in MOTIONS:
             raise InvalidOptionError(f"unknown motion {motion!r}: use one of {', '.join(MOTIONS)}")
         v, f = as_vertices_faces(mesh, faces)
-        t = None if transform is None else _check_transform(transform)
+        t = None if transform is None else check_transform(transform)
         if t is not None and motion == "deforming":
             raise InvalidOptionError("a deforming object takes vertices, not a transform")
         obj = SceneObject(len(self.objects), v, f, motion, t, name)
@@ -260,7 +241,7 @@ class Scene:
             if obj.motion != "rigid":
                 raise InvalidOptionError(
                     f"{obj.name} is {obj.motion}: only rigid objects take a transform")
-            transform = _check_transform(transform)
+            transform = check_transform(transform)
             if obj.transform is not None and np.array_equal(transform, obj.transform):
                 return  # the same pose again: nothing to refit, every term stays valid
             obj.transform = transform
@@ -436,8 +417,7 @@ class Scene:
         SceneResult (a dict)
             ``result[obj]`` -> (V,) float32 for each object (also by name).
         """
-        if not isinstance(bent_normals, (bool, np.bool_)):
-            raise InvalidOptionError(f"bent_normals must be True or False, got {bent_normals!r}")
+        bent_normals = check_flag("bent_normals", bent_normals)
         if not self.objects:
             return {}
         stats = {"pairs": 0, "computed": 0, "reused": 0, "culled": 0, "self_computed": 0,

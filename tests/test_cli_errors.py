@@ -41,7 +41,7 @@ CASES = [
     (["bake", KNIGHT, "-o", "{t}/out.ply", "--seed", "-3"], "seed"),
     (["animate", KNIGHT, "{t}/lie.pc2", "-o", "{t}/out.npz"], "states 2 frames of 9999"),
     (["animate", KNIGHT, "{t}/small.pc2", "-o", "{t}/out.npz"], "10 vertices but the mesh"),
-    (["animate", KNIGHT, "{t}/ok.pc2", "-o", "{t}/out.ply"], "must end in .npz or one of"),
+    (["animate", KNIGHT, "{t}/ok.pc2", "-o", "{t}/out.ply"], "must end in .npz, .usd"),
     (["animate", KNIGHT, "{t}/ok.pc2", "-o", "{t}/out.npz", "--every", "0"], "positive"),
     (["animate", KNIGHT, "{t}/none_*.obj", "-o", "{t}/out.npz"], "no files match"),
     (["bench", "--mesh", "{t}/missing.obj", "--csv", "{t}/b.csv"], "missing.obj"),
