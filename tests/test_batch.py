@@ -1,6 +1,7 @@
 """Frames and files in batches, here and on a real Dask cluster on localhost."""
 import logging
 import os
+import time
 
 import numpy as np
 import pytest
@@ -47,11 +48,17 @@ def _loop(v, f, frames, **kw):
 def test_frames_here_equal_a_plain_loop(clip):
     v, f, frames = clip
     seen = []
+    t0 = time.perf_counter()
     result = solve_frames(v, f, frames, chunk_frames=3, opening_eps=4.0, progress=seen.append)
+    wall = time.perf_counter() - t0
     np.testing.assert_array_equal(result.ao, _loop(v, f, frames, opening_eps=4.0))
     assert seen == [3, 3, 1] and len(result.build_seconds) == 3
     assert result.first_frames.tolist() == [True, False, False, True, False, False, True]
-    assert result.ao.dtype == np.float32 and np.all(result.frame_seconds >= 0)
+    assert result.ao.dtype == np.float32 and result.frame_seconds.shape == (len(frames),)
+    # the timings against the call they were measured in: every frame and
+    # build took some time, and all of them ran inside this call
+    assert np.all(result.frame_seconds > 0) and all(b > 0 for b in result.build_seconds)
+    assert result.frame_seconds.sum() + sum(result.build_seconds) <= wall
 
 
 def test_frames_on_a_cluster_equal_frames_here(clip, client):
