@@ -1,4 +1,4 @@
-"""Command line: ``objao bake | demo | animate | batch | bench``.
+"""Command line: ``objao bake | demo | animate | batch | bench <study>``.
 
 Errors end the program with one readable line on stderr and exit status 2,
 never a traceback; outputs are written atomically, so a failed run leaves no
@@ -445,7 +445,10 @@ def build_parser():
 
     from .bench import add_arguments
 
-    bench = sub.add_parser("bench", help="accuracy-vs-time benchmark, table and CSV")
+    bench = sub.add_parser("bench", help="the studies: accuracy against time, costs, "
+                                         "animation, scenes, HBAO, SIMD; tables and CSV",
+                           description="objao's studies, one subcommand each: every speed or "
+                                       "accuracy claim, reproducible in one command.")
     add_arguments(bench)
     bench.set_defaults(run=_cmd_bench)
     return parser

@@ -1,10 +1,14 @@
 import csv
+import json
 import os
+import time
 
 import numpy as np
+import pytest
 
 import objao
 from objao.bench import run_benchmark, write_rows
+from objao.solver.packets import LANES
 from conftest import DATA
 
 
@@ -12,12 +16,22 @@ def test_bench_rows_and_csv(tmp_path):
     knight = os.path.join(DATA, "knight.off")
     ref = tmp_path / "ref.npy"
     np.save(ref, objao.ambient_occlusion(objao.load_mesh(knight), rays=1024, seed=99))
-    rows = run_benchmark([knight], ["raytrace:16", "raytrace:256", "embree-plain:16", "exact"],
-                         repeats=1, reference=str(ref), out=None)
+    t0 = time.perf_counter()
+    rows = run_benchmark([knight], ["raytrace:16", "raytrace:256", "embree-plain:16", "exact",
+                                    "hierarchy:4"], repeats=1, reference=str(ref), out=None)
+    wall = time.perf_counter() - t0
     by = {r["method"]: r for r in rows}
     assert by["raytrace:256"]["mae"] < by["raytrace:16"]["mae"]
     assert by["embree-plain:16"]["mae"] > by["raytrace:16"]["mae"]  # random vs stratified
-    assert all(r["seconds"] > 0 and r["compile_s"] >= 0 for r in rows)
+    # the timings against what was measured around them: every call (the first
+    # and the repeats) ran inside the study's wall time, and the hierarchy's
+    # build and walk inside its call
+    assert all(r["seconds"] > 0 and r["first_call_s"] > 0 for r in rows)
+    assert sum(r["first_call_s"] + r["repeats"] * r["seconds"] for r in rows) <= wall
+    hierarchy = by["hierarchy:4"]
+    assert 0 < hierarchy["build_s"] and 0 < hierarchy["solve_s"]
+    assert hierarchy["build_s"] + hierarchy["solve_s"] <= hierarchy["seconds"]
+    assert hierarchy["compile_s"] == max(0.0, hierarchy["first_call_s"] - hierarchy["seconds"])
     write_rows(rows, tmp_path / "b.csv", tmp_path / "b.json")
     with open(tmp_path / "b.csv") as fh:
         back = list(csv.DictReader(fh))
@@ -52,8 +66,139 @@ def test_cost_floor_parts_switch_off():
     # deposits off: cells get nothing from far nodes, so less cover, never more
     fewer, _ = hierarchy_occlusion(h, d, points, n, opening_eps=4.0, _skip=SKIP_DEPOSITS)
     assert np.all(fewer <= full + 1e-12) and fewer.mean() < full.mean()
+    t0 = time.perf_counter()
     rows = cost_floor_study([os.path.join(DATA, "knight.off")], eps_values=(2.0,), repeats=1,
                             out=None)
+    wall = time.perf_counter() - t0
     assert [r["part"] for r in rows][0] == "whole walk" and len(rows) == 6
-    assert all(r["seconds"] > 0 and r["visits_per_receiver"] == rows[0]["visits_per_receiver"]
+    # every part makes the same decisions: the same lane visits and packet steps
+    whole = rows[0]
+    assert all(r["seconds"] > 0 and r["visits_per_receiver"] == whole["visits_per_receiver"]
+               and r["packet_steps_per_receiver"] == whole["packet_steps_per_receiver"]
                for r in rows)
+    # the walk's statistics, as a walk of the study's receivers here counts them
+    from objao.api import RECEIVER_OFFSET
+    from objao.raytrace import clamped_offsets
+    offset = clamped_offsets(v[f], v, n, RECEIVER_OFFSET * objao.geometry.bounding_diagonal(v))
+    stats = {}
+    _, visits = hierarchy_occlusion(h, refit(h, v), v + offset[:, None] * n, n, opening_eps=2.0,
+                                    stats=stats)
+    assert whole["visits_per_receiver"] == visits.mean()
+    assert whole["packet_steps_per_receiver"] == stats["walk"].packet_visits.sum() / len(v)
+    assert whole["packets"] == len(stats["walk"].packet_visits) == -(-len(v) // LANES)
+    assert 0 < whole["lane_occupancy"] <= 1
+    # a packet steps at most once per node or triangle its busiest lane visits,
+    # and at least once for every visit of a lane (16 lanes share a step)
+    steps = whole["packet_steps_per_receiver"] * len(v)
+    assert whole["visits_per_receiver"] * len(v) <= steps * LANES
+    assert whole["lane_occupancy"] == pytest.approx(
+        whole["visits_per_receiver"] * len(v) / (steps * LANES), rel=1e-12)
+    assert whole["visits_per_s"] == pytest.approx(
+        whole["visits_per_receiver"] * len(v) / whole["seconds"], rel=1e-12)
+    import numba
+    assert all(r["threads"] == numba.get_num_threads() for r in rows)
+    # every timed walk and solve ran inside the study's wall time
+    assert sum(r["seconds"] for r in rows) + whole["solve_s"] <= wall
+
+
+def test_cost_floor_solve_is_the_solvers():
+    """The cost study's whole solve, built from the solver's public parts, gives
+    HierarchicalAO's AO bit for bit (so its time is the solver's)."""
+    from objao.bench.cost_floor import solve_cells
+    from objao.hierarchy import build_hierarchy
+    mesh = objao.load_mesh(os.path.join(DATA, "knight.off"))
+    v, f = np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces)
+    n = objao.geometry.vertex_normals(v, f)
+    h = build_hierarchy(v, f)
+    ao, data = solve_cells(h, None, v, f, n, 4.0)
+    again, _ = solve_cells(h, data, v, f, n, 4.0)  # the refit reuses its arrays
+    expected = objao.HierarchicalAO(v, f, opening_eps=4.0).solve(normals=n)
+    assert ao.dtype == np.float32
+    np.testing.assert_array_equal(ao, expected)
+    np.testing.assert_array_equal(again, expected)
+
+
+def test_bench_subcommands_and_their_defaults():
+    """One subcommand per study, each with its own defaults, which can also be
+    given by hand; two studies at once cannot be asked for."""
+    from objao.bench import cost_floor, hierarchy_error, study
+    from objao.cli import build_parser
+    parser = build_parser()
+    args = parser.parse_args(["bench", "cost-floor"])
+    assert args.mesh == list(cost_floor.DEFAULT_MESHES) and args.eps == list(cost_floor.DEFAULT_EPS)
+    assert args.bench_run is cost_floor.run and args.csv == "cost_floor.csv"
+    explicit = parser.parse_args(["bench", "hierarchy-error", "--mesh",
+                                  *hierarchy_error.DEFAULT_MESHES])
+    assert explicit.mesh == parser.parse_args(["bench", "hierarchy-error"]).mesh
+    args = parser.parse_args(["bench", "study"])
+    assert args.mesh == list(study.STUDY_MESHES) and args.method == list(study.STUDY_METHODS)
+    assert args.plot == "accuracy_vs_time.png"
+    assert parser.parse_args(["bench", "hbao"]).plot == "hbao_comparison.png"
+    for argv in (["bench"], ["bench", "scene", "animation"], ["bench", "scene", "--animation"],
+                 ["bench", "--study"]):
+        with pytest.raises(SystemExit):
+            parser.parse_args(argv)
+
+
+def test_bench_compare_cli_writes_csv_and_json(tmp_path, capsys):
+    from objao.cli import main
+    knight = os.path.join(DATA, "knight.off")
+    ref = tmp_path / "ref.npy"
+    np.save(ref, objao.ambient_occlusion(objao.load_mesh(knight), method="exact"))
+    assert main(["bench", "compare", "--mesh", knight, "--method", "exact", "hierarchy:4",
+                 "--repeats", "0", "--reference", str(ref), "--csv", str(tmp_path / "c.csv"),
+                 "--json", str(tmp_path / "c.json")]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[0].split()[:3] == ["method", "mesh", "vertices"] and len(printed) == 4
+    with open(tmp_path / "c.csv") as fh:
+        back = list(csv.DictReader(fh))
+    rows = json.loads((tmp_path / "c.json").read_text())
+    assert [r["method"] for r in back] == [r["method"] for r in rows] == ["exact", "hierarchy:4"]
+    # the reference is exact's own AO: its error is zero, the hierarchy's is not
+    assert rows[0]["mae"] == 0.0 and 0 < rows[1]["mae"] < 0.05
+    assert float(back[1]["mae"]) == rows[1]["mae"]
+
+
+def test_bench_scene_cli(tmp_path, capsys):
+    from objao.cli import main
+    assert main(["bench", "scene", "--objects", "3", "--moving", "1", "--frames", "1",
+                 "--csv", str(tmp_path / "s.csv")]) == 0
+    out = capsys.readouterr().out
+    assert "max_abs_difference" in out and "wrote" in out
+    with open(tmp_path / "s.csv") as fh:
+        row, = csv.DictReader(fh)
+    # a cached frame is the full recompute's, bit for bit
+    assert int(row["objects"]) == 4 and float(row["max_abs_difference"]) == 0.0
+
+
+def test_instruction_counts_of_assembly():
+    from objao.bench.simd import instruction_counts
+    asm = """
+_kernel:
+	.p2align 4
+	vmulpd	%ymm1, %ymm2, %ymm3
+	vaddpd	(%rax), %zmm0, %zmm0
+	vmovupd	%ymm0, 32(%rdi)
+	vxorps	%xmm0, %xmm0, %xmm0
+	vxorps	%ymm4, %ymm4, %ymm4
+	vaddsd	%xmm1, %xmm2, %xmm3
+	vbroadcastsd	%xmm0, %ymm1
+LBB0_2:
+	retq
+"""
+    assert instruction_counts(asm) == {"instructions": 8, "packed_double_ymm": 2,
+                                       "packed_double_zmm": 1, "packed_single": 1,
+                                       "scalar_double": 1}
+
+
+@pytest.mark.skipif(os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"),
+                    reason="counts compiled code")
+def test_lane_loops_are_simd():
+    """The occlusion walk's decision and far-field loops over a packet's lanes
+    compile to packed double instructions (ymm or zmm), as lanes.py intends."""
+    from objao.bench.simd import simd_study
+    rows = {r["kernel"]: r for r in simd_study("lanes", out=None)}
+    for kernel in ("decide_node", "decide_triangle", "far_terms"):
+        assert kernel in rows, sorted(rows)
+        assert rows[kernel]["packed_double_ymm"] + rows[kernel]["packed_double_zmm"] >= 16, \
+            rows[kernel]

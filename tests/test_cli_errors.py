@@ -44,7 +44,7 @@ CASES = [
     (["animate", KNIGHT, "{t}/ok.pc2", "-o", "{t}/out.ply"], "must end in .npz, .usd"),
     (["animate", KNIGHT, "{t}/ok.pc2", "-o", "{t}/out.npz", "--every", "0"], "positive"),
     (["animate", KNIGHT, "{t}/none_*.obj", "-o", "{t}/out.npz"], "no files match"),
-    (["bench", "--mesh", "{t}/missing.obj", "--csv", "{t}/b.csv"], "missing.obj"),
+    (["bench", "compare", "--mesh", "{t}/missing.obj", "--csv", "{t}/b.csv"], "missing.obj"),
     (["bake", KNIGHT, "-o", "{t}/out.gltf"], "keeps a .gltf input"),
     (["bake", KNIGHT, "-o", "{t}/out.ply", "--colors", "always", "--no-colors"], "different"),
     (["batch", KNIGHT, KNIGHT, "-o", "{t}/baked"], "both be written"),
