@@ -11,9 +11,10 @@ from .solver import (VIS_CELLS, VIS_SUM, exact_occlusion_sum, exact_winding_numb
 from .solver.receivers import (RECEIVER_OFFSET, WINDING_EPS, combine_cells, default_offset,
                                prepare_receivers, tree_hits)
 from .solver import bent_normals as solver_bent_normals  # the argument's name is taken
-from .validation import (DEFAULT_OPENING_EPS, VISIBILITY, check_bent, check_cull, check_distance,
-                         check_falloff, check_offset, check_positive_int, check_seed,
-                         check_visibility, checked_solver_settings)
+from .validation import (DEFAULT_CELL_LAYOUT, DEFAULT_OPENING_EPS, VISIBILITY, check_bent,
+                         check_cell_layout, check_cull, check_distance, check_falloff,
+                         check_offset, check_positive_int, check_seed, check_visibility,
+                         checked_solver_settings)
 
 __all__ = ["ambient_occlusion", "HierarchicalAO", "warm_up", "METHODS", "DEFAULT_METHOD",
            "DEFAULT_OPENING_EPS", "VISIBILITY", "RECEIVER_OFFSET"]
@@ -27,7 +28,8 @@ _EXACT_CHUNK = 2048
 def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, rays=64,
                       seed=0, max_distance=None, falloff="step", offset=None,
                       opening_eps=DEFAULT_OPENING_EPS, visibility=None,
-                      workers=None, progress=None, bent_normals=False, cull_hidden=False):
+                      workers=None, progress=None, bent_normals=False, cull_hidden=False,
+                      cell_layout=DEFAULT_CELL_LAYOUT):
     """Per-vertex ambient occlusion (accessibility) of a triangle mesh.
 
     Parameters
@@ -90,6 +92,11 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
         and about 8 % faster (README), while the default matches ``"exact"``
         more closely on single meshes.
 
+    cell_layout : (int, int)
+        ``(rings, sectors)`` of every receiver's hemisphere cells (``"cells"``
+        visibility): finer cells count stacked occluders more exactly and cost
+        more (README: the cell layout beside ``opening_eps``).
+
     Returns
     -------
     (V,) float32
@@ -123,6 +130,7 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
     check_visibility(visibility)
     bent_normals = check_bent(bent_normals, method, visibility)
     cull_hidden = check_cull(cull_hidden, method, visibility)
+    rings, sectors = check_cell_layout(cell_layout)
     bent = np.empty((len(vertices), 3)) if bent_normals else None
     opening_eps = check_distance("opening_eps", opening_eps, allow_none=False)
     # checked for every method: a bad value is a mistake whichever method runs
@@ -149,13 +157,13 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
         def solve(vis, tri_weight=None):
             if progress is None:
                 return exact_occlusion_sum(triangles, points, normals, limit, falloff_mode,
-                                           vis, tri_weight=tri_weight, tangents=tangents,
-                                           bent=bent)
+                                           vis, rings, sectors, tri_weight=tri_weight,
+                                           tangents=tangents, bent=bent)
             occlusion = np.empty(len(points))
             for s in range(0, len(points), _EXACT_CHUNK):
                 e = min(s + _EXACT_CHUNK, len(points))
                 occlusion[s:e] = exact_occlusion_sum(triangles, points[s:e], normals[s:e],
-                                                     limit, falloff_mode, vis,
+                                                     limit, falloff_mode, vis, rings, sectors,
                                                      tri_weight=tri_weight,
                                                      tangents=tangents[s:e],
                                                      bent=None if bent is None else bent[s:e])
@@ -173,7 +181,8 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
     else:
         solver = HierarchicalAO(vertices, faces, opening_eps=opening_eps,
                                 visibility=visibility, max_distance=max_distance,
-                                falloff=falloff, offset=offset, cull_hidden=cull_hidden)
+                                falloff=falloff, offset=offset, cull_hidden=cull_hidden,
+                                cell_layout=(rings, sectors))
         result = solver.solve(normals=normals, bent_normals=bent_normals)
         if progress is not None:
             progress(len(vertices))
@@ -255,14 +264,17 @@ class HierarchicalAO:
     """
 
     def __init__(self, vertices, faces, *, opening_eps=DEFAULT_OPENING_EPS, visibility="cells",
-                 max_distance=None, falloff="step", offset=None, zone=0.1, cull_hidden=False):
+                 max_distance=None, falloff="step", offset=None, zone=0.1, cull_hidden=False,
+                 cell_layout=DEFAULT_CELL_LAYOUT):
         self.vertices, self.faces = as_vertices_faces(vertices, faces)
         settings = checked_solver_settings(opening_eps=opening_eps, visibility=visibility,
                                             max_distance=max_distance, falloff=falloff,
-                                            offset=offset, cull_hidden=cull_hidden)
+                                            offset=offset, cull_hidden=cull_hidden,
+                                            cell_layout=cell_layout)
         self.opening_eps = settings["opening_eps"]
         self.visibility = settings["visibility"]
         self.cull_hidden = settings["cull_hidden"]
+        self.cell_layout = settings["cell_layout"]
         self.max_distance = settings["max_distance"]
         self.falloff_mode = settings["falloff_mode"]
         self.offset = settings["offset"]
@@ -297,7 +309,7 @@ class HierarchicalAO:
             normals = validate_normals(normals, len(vertices))
         last = self._last
         settings = (self.opening_eps, self.visibility, self.max_distance, self.falloff_mode,
-                    self.offset, self.zone, self.cull_hidden, bent_normals)
+                    self.offset, self.zone, self.cull_hidden, self.cell_layout, bent_normals)
         if (last is not None and last[2] == settings and np.array_equal(last[0], vertices)
                 and _same_or_both_none(last[1], normals)):
             # the frame of the last call again (a held pose): its result, not a walk
@@ -323,7 +335,8 @@ class HierarchicalAO:
                                               zone=self.zone, max_distance=limit,
                                               falloff_mode=self.falloff_mode, visibility=vis,
                                               node_weight=node_weight, tri_weight=tri_weight,
-                                              tangents=tangents,
+                                              tangents=tangents, rings=self.cell_layout[0],
+                                              sectors=self.cell_layout[1],
                                               bent=bent if vis == VIS_CELLS else None,
                                               cull_hidden=self.cull_hidden and vis == VIS_CELLS)
             self.last_visits = visits

@@ -2,8 +2,9 @@
 
 Each object keeps its hierarchy (built once, when it is added) and its rest
 geometry. A pair term ``T_ij`` holds what object j does to object i's
-vertices: the unsaturated coverage of each vertex's 48 hemisphere cells (the
-walk of j's hierarchy from i's vertices) and j's winding number there. AO at
+vertices: the unsaturated coverage of each vertex's hemisphere cells (48 at
+the default 4 x 12; the walk of j's hierarchy from i's vertices) and j's
+winding number there. AO at
 i's vertices adds the covers of every object, saturates each cell once and
 applies the inside test to the summed winding numbers, exactly as one walk
 over all the objects joined into one mesh would. (DESIGN.md section 2 proposes
@@ -23,8 +24,8 @@ inputs changed:
   of i's vertices is below ``cull_factor`` are skipped whole, and so is
   everything beyond ``max_distance``.
 
-The cost of keeping covers is memory: 48 float32 per vertex and kept pair
-term (a 1000-vertex object near 30 others: 5.8 MB).
+The cost of keeping covers is memory: a float32 per cell, vertex and kept pair
+term (a 1000-vertex object near 30 others, 4 x 12 cells: 5.8 MB).
 
 :attr:`Scene.stats` counts what the last :meth:`Scene.solve` computed, reused
 and culled. A cached frame equals a full recompute (``solve(cache=False)``)
@@ -50,7 +51,8 @@ from .kernels import cell_capacity, cell_directions
 from .solver import VIS_CELLS, hierarchy_occlusion, surface_above, winding_numbers
 from .solver.receivers import combine_cells
 from .solver import bent_normals as bent_normals_from_moments  # the option's name is taken
-from .validation import check_cull, check_distance, check_falloff, check_flag, check_transform
+from .validation import (DEFAULT_CELL_LAYOUT, check_cell_layout, check_cull, check_distance,
+                         check_falloff, check_flag, check_transform)
 
 __all__ = ["Scene", "SceneObject", "MOTIONS"]
 
@@ -67,9 +69,6 @@ def _pose_bytes(t):
     return _rounded_pose(t).tobytes()
 
 
-# the hemisphere cells of every pair term (the solver's default layout)
-_RINGS = 4
-_SECTORS = 12
 
 
 class SceneResult(dict):
@@ -172,6 +171,10 @@ class Scene:
         As for :func:`objao.ambient_occlusion`, within each pair term: a far
         node of one object behind a cell that the same object already filled
         adds no cover (covers of different objects are added afterwards).
+    cell_layout : (int, int)
+        ``(rings, sectors)`` of every receiver's hemisphere cells, as for
+        :func:`objao.ambient_occlusion`; each kept pair term holds that many
+        float32 covers per vertex.
 
     Examples
     --------
@@ -185,8 +188,10 @@ class Scene:
     """
 
     def __init__(self, *, opening_eps=DEFAULT_OPENING_EPS, max_distance=None, falloff="step",
-                 cull_factor=1e-3, offset=None, cull_hidden=False):
+                 cull_factor=1e-3, offset=None, cull_hidden=False,
+                 cell_layout=DEFAULT_CELL_LAYOUT):
         self.opening_eps = check_distance("opening_eps", opening_eps, allow_none=False)
+        self.cell_layout = check_cell_layout(cell_layout)
         self.cull_hidden = check_cull(cull_hidden, "hierarchy", "cells")
         self.max_distance = check_distance("max_distance", max_distance)
         self.falloff_mode = check_falloff(falloff, self.max_distance)
@@ -394,11 +399,12 @@ class Scene:
         (va, na, ta), data, _, _ = self._geometry(a, b, memo)
         points = va + offset[:, None] * na
         limit = self.max_distance if self.max_distance is not None else 0.0
-        cells = np.empty((len(points), _RINGS * _SECTORS), dtype=np.float32)
+        rings, sectors = self.cell_layout
+        cells = np.empty((len(points), rings * sectors), dtype=np.float32)
         hierarchy_occlusion(b.hierarchy, data, points, na, opening_eps=self.opening_eps,
                             max_distance=limit, falloff_mode=self.falloff_mode,
                             visibility=VIS_CELLS, tangents=ta, cells_out=cells,
-                            rings=_RINGS, sectors=_SECTORS, cull_hidden=self.cull_hidden)
+                            rings=rings, sectors=sectors, cull_hidden=self.cull_hidden)
         winding = winding_numbers(b.hierarchy, data, points, opening_eps=WINDING_EPS)
         return cells, winding
 
@@ -427,9 +433,9 @@ class Scene:
         offsets = self._offsets(cache, stats, memo)
         fresh = {}
         result = SceneResult()
-        capacity = cell_capacity(_RINGS, _SECTORS)
+        capacity = cell_capacity(*self.cell_layout)
         for a in self.objects:
-            cover = np.zeros((len(a.vertices), _RINGS * _SECTORS))
+            cover = np.zeros((len(a.vertices), len(capacity)))
             winding = np.zeros(len(a.vertices))
             for b in self.objects:
                 stats["pairs"] += 1
@@ -460,7 +466,7 @@ class Scene:
             result[a.name] = out
             if bent_normals:
                 open_fraction = 1.0 - saturated / capacity
-                moment = open_fraction @ cell_directions(_RINGS, _SECTORS)
+                moment = open_fraction @ cell_directions(*self.cell_layout)
                 bent = bent_normals_from_moments(moment, a.normals, a.tangents)
                 result.bent_normals[a] = result.bent_normals[a.name] = bent.astype(np.float32)
         if cache:

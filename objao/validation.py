@@ -23,7 +23,7 @@ from .kernels import FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP
 __all__ = ["VISIBILITY", "FALLOFFS", "DEFAULT_OPENING_EPS", "check_positive_int",
            "check_seed", "check_distance", "check_offset", "check_visibility", "check_falloff",
            "check_flag", "check_bent", "check_cull", "checked_solver_settings",
-           "check_transform", "check_choice"]
+           "check_transform", "check_choice", "check_cell_layout", "DEFAULT_CELL_LAYOUT"]
 
 # "cells": per-receiver saturating hemisphere cells; "sum": single-pass sum;
 # "bunnell": Bunnell's second pass (occluders weighted by their own first-pass AO)
@@ -31,6 +31,8 @@ VISIBILITY = ("cells", "sum", "bunnell")
 # the accuracy knob: a node is used whole when d^2 >= opening_eps * max(A, R^2);
 # larger is more accurate and slower (see the README's accuracy-vs-time table)
 DEFAULT_OPENING_EPS = 8.0
+# the hemisphere cells of every receiver: rings x sectors (see objao.kernels.cells)
+DEFAULT_CELL_LAYOUT = (4, 12)
 # weightings inside max_distance, and the kernels' code for each
 FALLOFFS = {"step": FALLOFF_STEP, "quadratic": FALLOFF_QUADRATIC}
 
@@ -118,8 +120,24 @@ def check_cull(cull_hidden, method, visibility):
     return cull_hidden
 
 
+def check_cell_layout(cell_layout):
+    """``(rings, sectors)`` of the hemisphere cells: at least 1 ring and 4 sectors."""
+    try:
+        rings, sectors = cell_layout
+    except (TypeError, ValueError):
+        raise InvalidOptionError(
+            f"cell_layout must be a pair (rings, sectors), got {cell_layout!r}") from None
+    rings = check_positive_int("cell_layout's rings", rings)
+    sectors = check_positive_int("cell_layout's sectors", sectors)
+    if sectors < 4 or rings * sectors > 4096:
+        raise InvalidOptionError(f"cell_layout needs 4 to 4096 cells with at least 4 sectors, "
+                                 f"got {rings} x {sectors}")
+    return rings, sectors
+
+
 def checked_solver_settings(*, opening_eps=DEFAULT_OPENING_EPS, visibility="cells",
-                            max_distance=None, falloff="step", offset=None, cull_hidden=False):
+                            max_distance=None, falloff="step", offset=None, cull_hidden=False,
+                            cell_layout=DEFAULT_CELL_LAYOUT):
     """:class:`objao.HierarchicalAO`'s settings, checked (``InvalidOptionError``
     naming the bad one) and normalised, with ``falloff`` turned into its mode code."""
     visibility = check_visibility(visibility)
@@ -129,7 +147,8 @@ def checked_solver_settings(*, opening_eps=DEFAULT_OPENING_EPS, visibility="cell
             "cull_hidden": check_cull(cull_hidden, "hierarchy", visibility),
             "max_distance": max_distance,
             "falloff_mode": check_falloff(falloff, max_distance),
-            "offset": check_offset(offset)}
+            "offset": check_offset(offset),
+            "cell_layout": check_cell_layout(cell_layout)}
 
 
 def check_transform(transform):

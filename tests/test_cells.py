@@ -1,0 +1,155 @@
+"""Hemisphere cells of any layout: deposits sized to the cells, and the exact
+method converging to the rays as the cells get finer."""
+import math
+
+import numpy as np
+import pytest
+
+import objao
+from objao.errors import InvalidOptionError
+from objao.kernels import cell_layout, deposit_disc, deposit_polygon, triangle_form_factor
+from objao.kernels.cells import _MAX_SPLIT, split_scratch_size
+from objao.procedural import stacked_plates
+
+from conftest import shared_mesh
+
+
+def _polygon_cover(layout, corners):
+    """The cells' cover of one exact polygon (above the receiver at the origin,
+    normal +z, frame x, y) deposited with its exact form factor."""
+    tri = np.asarray(corners, dtype=np.float64)
+    poly = np.empty((4, 3))
+    value, _ = triangle_form_factor(tri, 0.0, 0.0, 1.0, poly, True)  # either winding
+    n = split_scratch_size(layout.rings, layout.sectors)
+    cov = np.zeros((1, layout.rings * layout.sectors))
+    deposit_polygon(cov, 0, value, tri, 3, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, layout,
+                    np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2)), np.empty(n, dtype=np.int64),
+                    np.empty(n))
+    return value, cov[0]
+
+
+@pytest.mark.parametrize("layout", [(4, 12), (8, 24), (12, 36)])
+def test_a_large_polygon_fills_its_cells_without_overfilling_them(layout):
+    # a triangle overhead covering most of the hemisphere: the cells wholly
+    # behind it are full, and a deposit sized to the cells puts about their
+    # capacity in each (the old pieces, sized for 4 x 12, put a whole piece into
+    # one small cell: 2-3 capacities, which saturation then threw away)
+    cells = cell_layout(*layout)
+    value, cov = _polygon_cover(cells, [[-4.0, -3.0, 1.0], [4.0, -3.0, 1.0], [0.0, 5.0, 1.0]])
+    assert cov.sum() == pytest.approx(value, rel=1e-12)  # every bit of the value laid in
+    # the zenith cells lie well inside the triangle's image
+    inner = cells.capacity[:cells.sectors]
+    fill = cov[:cells.sectors] / inner
+    # 16 samples per cell: a cell wholly inside gets exactly its share (1), up to
+    # the normalisation over the cells the edge cuts (the value over the hits)
+    assert np.all(np.abs(fill - 1.0) < 0.1)
+    assert (cov / cells.capacity).max() < 1.15
+
+
+@pytest.mark.parametrize("layout", [(4, 12), (8, 24), (12, 36)])
+def test_a_mid_sized_polygon_is_cut_to_the_cells(layout):
+    # an image a few cells across goes into pieces of at most 0.3 cell sizes,
+    # so that no cell gets more than about its share of the polygon
+    cells = cell_layout(*layout)
+    h = cells.cell_size
+    c = np.array([0.45, 0.1, 0.8])
+    c /= np.linalg.norm(c)
+    u = np.cross(c, [0.0, 0.0, 1.0])
+    u /= np.linalg.norm(u)
+    w = np.cross(c, u)
+    size = 1.5 * h  # the image's extent, in disc units
+    tri = np.array([c + size * (math.cos(a) * u + math.sin(a) * w)
+                    for a in (0.0, 2.1, 4.2)])
+    value, cov = _polygon_cover(cells, tri)
+    assert cov.sum() == pytest.approx(value, rel=1e-12)
+    assert np.count_nonzero(cov) >= 3  # spread, not dumped into one cell
+    assert (cov / cells.capacity).max() <= 1.2
+
+
+@pytest.mark.parametrize("layout", [(4, 12), (8, 24), (12, 36)])
+def test_a_spread_far_field_deposit_follows_the_cells(layout):
+    cells = cell_layout(*layout)
+    spread = 0.35
+    cov = np.zeros((1, cells.rings * cells.sectors))
+    # a disc image of radius 0.35 at disc point (0.3, 0.2), its value its area
+    # share of the disc (pi 0.35^2 / pi): a wholly covered patch
+    value = spread * spread
+    deposit_disc(cov, 0, value, 0.3, 0.2, spread, cells)
+    assert cov.sum() == pytest.approx(value, rel=1e-12)
+    # the points are spaced at most 0.87 cell sizes: finer cells get more of
+    # them, so the cover spreads over about as many cells as the image covers
+    image_cells = math.pi * spread ** 2 / (math.pi / (cells.rings * cells.sectors))
+    assert np.count_nonzero(cov) >= 0.3 * image_cells
+    assert (cov[0] / cells.capacity).max() < 2.5
+
+
+def _exact_cells_mae(v, f, reference, receivers, layouts):
+    from objao.geometry import closed_triangle_mask, vertex_tangents
+    from objao.raytrace import clamped_offsets
+    from objao.solver import VIS_CELLS, exact_occlusion_sum, exact_winding_numbers, inside_factor
+
+    n = objao.vertex_normals(v, f)
+    t = vertex_tangents(v, f, n)
+    off = clamped_offsets(v[f], v, n, 1e-4 * np.linalg.norm(np.ptp(v, axis=0)))
+    p = v[receivers] + off[receivers, None] * n[receivers]
+    inside = inside_factor(exact_winding_numbers(v[f][closed_triangle_mask(v, f)], p))
+    out = {}
+    for rings, sectors in layouts:
+        cover = exact_occlusion_sum(v[f], p, n[receivers], visibility=VIS_CELLS, rings=rings,
+                                    sectors=sectors, tangents=t[receivers])
+        err = np.clip((1.0 - cover) * inside, 0.0, 1.0) - reference
+        out[rings, sectors] = (float(np.abs(err).mean()), float(err.mean()))
+    return out
+
+
+LAYOUTS = [(4, 12), (8, 24), (12, 36)]
+
+
+def test_exact_cells_converge_on_a_closed_mesh():
+    # fandisk, 1200 receivers against the shared 2 x 2048-ray reference:
+    # measured MAE 0.0015 / 0.0007 / 0.0006 (bias -0.0013 / -0.0001 / +0.0002);
+    # the deposits sized for 4 x 12 gave 0.0017 / 0.0055 / 0.0100 (+0.0099)
+    path, ref = shared_mesh("fandisk.obj")
+    m = objao.load_mesh(path)
+    v, f = np.asarray(m.vertices), np.asarray(m.faces)
+    pick = np.sort(np.random.default_rng(0).choice(len(v), 1200, replace=False))
+    err = _exact_cells_mae(v, f, np.load(ref)[pick], pick, LAYOUTS)
+    assert err[8, 24][0] < 0.7 * err[4, 12][0]
+    assert err[12, 36][0] < 1.2 * err[8, 24][0]
+    assert err[12, 36][0] < 0.0012 and abs(err[12, 36][1]) < 0.0008
+
+
+def test_exact_cells_converge_on_stacked_plates():
+    # plates stacked closely: every receiver between two plates sees layers
+    # behind layers; 400 receivers against 2048 stratified rays (noise about
+    # 0.006 per receiver, 0.0003 in the mean). Measured MAE 4x12 / 8x24 /
+    # 12x36: 0.0140 / 0.0056 / 0.0030; the deposits sized for 4 x 12 gave
+    # 0.0149 / 0.0130 / 0.0237 (bias +0.0229: too little occlusion)
+    v, f = stacked_plates()
+    pick = np.sort(np.random.default_rng(1).choice(len(v), 400, replace=False))
+    ref = objao.ambient_occlusion(v, f, method="raytrace", rays=2048, seed=5)[pick]
+    err = _exact_cells_mae(v, f, ref, pick, LAYOUTS)
+    assert err[8, 24][0] < 0.6 * err[4, 12][0]
+    assert err[12, 36][0] < 0.8 * err[8, 24][0]
+    assert err[12, 36][0] < 0.005 and abs(err[12, 36][1]) < 0.003
+
+
+def test_cell_layout_is_an_option_everywhere():
+    mesh = objao.load_mesh(objao.bundled_file("knight.off"))
+    coarse = objao.ambient_occlusion(mesh)
+    fine = objao.ambient_occlusion(mesh, cell_layout=(8, 24))
+    assert fine.shape == coarse.shape and np.isfinite(fine).all()
+    assert 0 < np.abs(fine - coarse).mean() < 0.02  # the same AO, counted in other cells
+    solver = objao.HierarchicalAO(mesh.vertices, mesh.faces, cell_layout=(8, 24))
+    assert np.array_equal(solver.solve(), fine)
+    ao, bent = objao.ambient_occlusion(mesh, cell_layout=(6, 18), bent_normals=True)
+    np.testing.assert_allclose(np.linalg.norm(bent, axis=1), 1.0, atol=1e-5)
+    exact = objao.ambient_occlusion(mesh, method="exact", visibility="cells",
+                                    cell_layout=(8, 24))
+    assert np.abs(exact - fine).mean() < 0.01
+    scene = objao.Scene(cell_layout=(8, 24))
+    obj = scene.add(mesh)
+    np.testing.assert_allclose(scene.solve()[obj], fine, atol=2e-6)  # float32 covers
+    for bad in ((0, 12), (4, 3), (4,), "4x12", (4.5, 12)):
+        with pytest.raises(InvalidOptionError, match="cell_layout"):
+            objao.ambient_occlusion(mesh, cell_layout=bad)
