@@ -5,7 +5,7 @@
 >>> ao = objao.ambient_occlusion(mesh)   # (V,) float32, 1 = open
 """
 from .api import (DEFAULT_METHOD, DEFAULT_OPENING_EPS, METHODS, HierarchicalAO, ambient_occlusion,
-                  warm_up)
+                  ambient_occlusion_at, warm_up)
 from .errors import (BackendUnavailableError, BatchError, InvalidMeshError, InvalidOptionError,
                      MeshFileError, ObjaoError)
 from .geometry import vertex_normals
@@ -21,7 +21,7 @@ from .view import show
 __version__ = "0.2.0"
 
 __all__ = [
-    "ambient_occlusion", "HierarchicalAO", "warm_up", "METHODS", "DEFAULT_METHOD", "DEFAULT_OPENING_EPS", "vertex_normals",
+    "ambient_occlusion", "ambient_occlusion_at", "HierarchicalAO", "warm_up", "METHODS", "DEFAULT_METHOD", "DEFAULT_OPENING_EPS", "vertex_normals",
     "load_mesh", "save_ao", "read_ao", "read_bent_normals", "bundled_file", "skin", "Scene",
     "load_frames", "save_frames_ao", "read_pc2", "write_pc2", "read_mdd", "write_mdd",
     "write_usd_animation", "read_usd_animation", "solve_frames", "bake_files", "bake_file",

@@ -9,14 +9,14 @@ from .raytrace import EmbreeOccluder, raytraced_accessibility, require_embree
 from .solver import (VIS_CELLS, VIS_SUM, exact_occlusion_sum, exact_winding_numbers,
                      hierarchy_occlusion, winding_numbers)
 from .solver.receivers import (RECEIVER_OFFSET, WINDING_EPS, combine_cells, default_offset,
-                               prepare_receivers, tree_hits)
+                               point_receivers, prepare_receivers, tree_hits)
 from .solver import bent_normals as solver_bent_normals  # the argument's name is taken
 from .validation import (DEFAULT_CELL_LAYOUT, DEFAULT_OPENING_EPS, VISIBILITY, check_bent,
                          check_cell_layout, check_cull, check_distance, check_falloff,
                          check_offset, check_positive_int, check_seed, check_visibility,
                          checked_solver_settings)
 
-__all__ = ["ambient_occlusion", "HierarchicalAO", "warm_up", "METHODS", "DEFAULT_METHOD",
+__all__ = ["ambient_occlusion", "ambient_occlusion_at", "HierarchicalAO", "warm_up", "METHODS", "DEFAULT_METHOD",
            "DEFAULT_OPENING_EPS", "VISIBILITY", "RECEIVER_OFFSET"]
 
 METHODS = ("hierarchy", "raytrace", "exact")
@@ -193,6 +193,94 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
     if method == "exact":  # open moments in the cell frames, not yet directions
         bent = solver_bent_normals(bent, normals, tangents)
     return ao, bent.astype(np.float32)
+
+
+def ambient_occlusion_at(mesh, points, normals, faces=None, *, method=DEFAULT_METHOD,
+                         tangents=None, rays=64, seed=0, max_distance=None, falloff="step",
+                         offset=None, opening_eps=DEFAULT_OPENING_EPS, visibility="cells",
+                         cell_layout=DEFAULT_CELL_LAYOUT, workers=None, progress=None):
+    """AO at given points on (or near) a mesh's surface, with given normals:
+    the texels of an AO map, say. The mesh is the occluder; every method and
+    option works as in :func:`ambient_occlusion`, whose receivers are the
+    vertices.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh or (V, 3) array_like
+        The occluders (with ``faces`` when an array).
+    points : (P, 3) array_like
+        Receivers, pushed out along their normals by ``offset`` (default 1e-4
+        of the mesh's bounding-box diagonal) and clamped below any surface just
+        above them, as vertices are.
+    normals : (P, 3) array_like
+        Their normals (normalised here).
+    tangents : (P, 3) array_like, optional
+        Unit tangents orienting the hemisphere cells; default: a frame from
+        each normal alone (equal normals give equal frames, so that a point
+        seen twice, as two texels across a UV seam, gets one AO).
+
+    Returns
+    -------
+    (P,) float32
+        AO in [0, 1], 1 = open, in the order of ``points``.
+    """
+    vertices, faces = as_vertices_faces(mesh, faces)
+    if method not in METHODS:
+        raise InvalidOptionError(f"unknown method {method!r}: choose one of {', '.join(METHODS)}")
+    points = validate_vertices(points, name="points")
+    normals = validate_normals(normals, len(points))
+    if tangents is not None:
+        tangents = validate_normals(tangents, len(points))
+    max_distance = check_distance("max_distance", max_distance)
+    falloff_mode = check_falloff(falloff, max_distance)
+    offset = default_offset(vertices, check_offset(offset))
+    visibility = check_visibility(visibility)
+    if visibility == "bunnell":
+        raise InvalidOptionError("visibility='bunnell' needs AO at the mesh's own vertices: "
+                                 "use 'cells' or 'sum' at other points")
+    opening_eps = check_distance("opening_eps", opening_eps, allow_none=False)
+    rings, sectors = check_cell_layout(cell_layout)
+    rays = check_positive_int("rays", rays)
+    check_seed(seed)
+    if workers is not None:
+        workers = check_positive_int("workers", workers)
+    limit = max_distance if max_distance is not None else 0.0
+    corners = vertices[np.unique(faces)]
+    if method == "hierarchy":
+        h = build_hierarchy(vertices, faces)
+        d = refit(h, vertices)
+        receivers = point_receivers(points, normals, offset, tree_hits(h, d), corners, tangents)
+        vis = VIS_CELLS if visibility == "cells" else VIS_SUM
+        occ, _ = hierarchy_occlusion(h, d, receivers.points, normals, opening_eps=opening_eps,
+                                     max_distance=limit, falloff_mode=falloff_mode,
+                                     visibility=vis, rings=rings, sectors=sectors,
+                                     tangents=receivers.tangents)
+        winding = (winding_numbers(h, d, receivers.points, opening_eps=WINDING_EPS)
+                   if vis == VIS_CELLS else None)
+        ao = combine_cells(occ, winding)
+        if progress is not None:
+            progress(len(points))
+        return ao
+    require_embree()
+    triangles = vertices[faces]
+    occluder = EmbreeOccluder(triangles)
+    receivers = point_receivers(points, normals, offset, occluder.surface_hits, corners, tangents)
+    if method == "raytrace":
+        ao = raytraced_accessibility(triangles, points, normals, rays=rays, seed=int(seed),
+                                     offset=receivers.offsets, max_distance=max_distance,
+                                     falloff_mode=falloff_mode, workers=workers,
+                                     progress=progress, occluder=occluder)
+        return np.clip(ao, 0.0, 1.0).astype(np.float32)
+    vis = VIS_CELLS if visibility == "cells" else VIS_SUM
+    occ = exact_occlusion_sum(triangles, receivers.points, normals, limit, falloff_mode, vis,
+                              rings, sectors, tangents=receivers.tangents)
+    winding = None
+    if vis == VIS_CELLS:
+        closed = closed_triangle_mask(vertices, faces)
+        winding = exact_winding_numbers(triangles[closed], receivers.points)
+    if progress is not None:
+        progress(len(points))
+    return combine_cells(occ, winding)
 
 
 def warm_up(method=DEFAULT_METHOD, **options):

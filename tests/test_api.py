@@ -155,3 +155,27 @@ def test_normals_override_and_weighting():
     # receivers facing into a closed sphere from its surface see the whole inside
     ao = objao.ambient_occlusion(m, method="raytrace", normals=flipped, offset=0.0)
     assert ao.max() < 0.05
+
+
+def test_ao_at_points_equals_the_vertices_own_ao_there():
+    # ambient_occlusion_at at a mesh's own vertices, with their normals and
+    # tangents, is ambient_occlusion, bit for bit, for every method
+    from objao.geometry import vertex_tangents
+    m = objao.load_mesh(objao.bundled_file("knight.off"))
+    v, f = np.asarray(m.vertices), np.asarray(m.faces)
+    n = objao.vertex_normals(v, f)
+    t = vertex_tangents(v, f, n)
+    for method, kw in (("hierarchy", {}), ("exact", {"visibility": "cells"}),
+                       ("exact", {"visibility": "sum"}), ("raytrace", {"rays": 32})):
+        own = objao.ambient_occlusion(m, method=method, **kw)
+        at = objao.ambient_occlusion_at(m, v, n, method=method, tangents=t, **kw)
+        assert np.array_equal(own, at), method
+    # points halfway along edges, with the mean normal of the edge's ends: AO
+    # between the two vertices' (a smooth surface), not off on its own
+    e = f[:, :2]
+    mid = 0.5 * (v[e[:, 0]] + v[e[:, 1]])
+    nm = n[e[:, 0]] + n[e[:, 1]]
+    ok = np.linalg.norm(nm, axis=1) > 1.0
+    at = objao.ambient_occlusion_at(m, mid[ok], nm[ok])
+    ends = objao.ambient_occlusion(m)[e[ok]]
+    assert np.mean((at >= ends.min(axis=1) - 0.05) & (at <= ends.max(axis=1) + 0.05)) > 0.95

@@ -19,7 +19,8 @@ from .segments import surface_above
 from .winding import inside_factor
 
 __all__ = ["RECEIVER_OFFSET", "WINDING_EPS", "ReceiverGeometry", "default_offset",
-           "prepare_receivers", "tree_hits", "combine_cells"]
+           "prepare_receivers", "point_receivers", "normal_tangents", "tree_hits",
+           "combine_cells"]
 
 # receivers are pushed out by this fraction of the bounding-box diagonal along
 # their normal, as the shared references were made; it keeps a receiver at a
@@ -73,16 +74,37 @@ def prepare_receivers(vertices, faces, normals, offset, hits, corners=None):
     -------
     ReceiverGeometry
     """
-    n = len(vertices)
-    offsets = np.full(n, float(offset))
-    if hits is not None and offset > 0:
-        if corners is None:
-            corners = vertices[np.unique(faces)]
-        floor = offset_floor(vertices, corners)
+    if corners is None:
+        corners = vertices[np.unique(faces)]
+    return point_receivers(vertices, normals, offset, hits, corners,
+                           vertex_tangents(vertices, faces, normals))
+
+
+def point_receivers(points, normals, offset, hits, corners, tangents=None):
+    """Receivers at surface points (texels of an AO map, say): as
+    :func:`prepare_receivers`, with the tangents given, or (None) a frame from
+    each normal alone, which is the same for equal normals (so that two texels
+    of one point on either side of a UV seam orient their cells alike)."""
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    normals = np.ascontiguousarray(normals, dtype=np.float64)
+    offsets = np.full(len(points), float(offset))
+    if hits is not None and offset > 0 and len(points):
+        floor = offset_floor(points, corners)
         start = offset_search_start(offset, floor)
-        offsets = clamp_offsets(offsets, hits(vertices, normals, start, 2.0 * offsets), floor)
-    points = vertices + offsets[:, None] * normals
-    return ReceiverGeometry(points, normals, vertex_tangents(vertices, faces, normals), offsets)
+        offsets = clamp_offsets(offsets, hits(points, normals, start, 2.0 * offsets), floor)
+    if tangents is None:
+        tangents = normal_tangents(normals)
+    return ReceiverGeometry(points + offsets[:, None] * normals, normals, tangents, offsets)
+
+
+def normal_tangents(normals):
+    """A unit tangent per normal from the normal alone (Duff et al.'s frame),
+    as the walks use when no tangents are given."""
+    n = np.asarray(normals, dtype=np.float64)
+    sign = np.where(n[:, 2] >= 0.0, 1.0, -1.0)
+    a = -1.0 / (sign + n[:, 2])
+    b = n[:, 0] * n[:, 1] * a
+    return np.column_stack([1.0 + sign * n[:, 0] * n[:, 0] * a, sign * b, -sign * n[:, 0]])
 
 
 def combine_cells(occlusion, winding=None):
