@@ -170,12 +170,15 @@ def test_ao_at_points_equals_the_vertices_own_ao_there():
         own = objao.ambient_occlusion(m, method=method, **kw)
         at = objao.ambient_occlusion_at(m, v, n, method=method, tangents=t, **kw)
         assert np.array_equal(own, at), method
-    # points halfway along edges, with the mean normal of the edge's ends: AO
-    # between the two vertices' (a smooth surface), not off on its own
-    e = f[:, :2]
-    mid = 0.5 * (v[e[:, 0]] + v[e[:, 1]])
-    nm = n[e[:, 0]] + n[e[:, 1]]
-    ok = np.linalg.norm(nm, axis=1) > 1.0
-    at = objao.ambient_occlusion_at(m, mid[ok], nm[ok])
-    ends = objao.ambient_occlusion(m)[e[ok]]
-    assert np.mean((at >= ends.min(axis=1) - 0.05) & (at <= ends.max(axis=1) + 0.05)) > 0.95
+    # random points inside the triangles, with interpolated normals (as AO-map
+    # texels are): against 2048 rays at the same points (noise about 0.01 per
+    # point, 0.0004 in the mean), the hierarchy is as good as at the vertices.
+    # Measured MAE 0.0092 (vertices 0.0084); occlusion scaled by 0.85 gives 0.022
+    rng = np.random.default_rng(2)
+    tri = rng.integers(0, len(f), 800)
+    bary = rng.dirichlet([1.0, 1.0, 1.0], 800)
+    points = np.einsum("ij,ijk->ik", bary, v[f[tri]])
+    normals = np.einsum("ij,ijk->ik", bary, n[f[tri]])
+    at = objao.ambient_occlusion_at(m, points, normals)
+    rays = objao.ambient_occlusion_at(m, points, normals, method="raytrace", rays=2048, seed=3)
+    assert np.abs(at - rays).mean() < 0.013
