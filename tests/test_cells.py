@@ -74,7 +74,7 @@ def test_a_spread_far_field_deposit_follows_the_cells(layout):
     # a disc image of radius 0.35 at disc point (0.3, 0.2), its value its area
     # share of the disc (pi 0.35^2 / pi): a wholly covered patch
     value = spread * spread
-    deposit_disc(cov, 0, value, 0.3, 0.2, spread, cells)
+    deposit_disc(cov, 0, value, 0.3, 0.2, spread, cells.rings, cells.sectors, cells.cell_size)
     assert cov.sum() == pytest.approx(value, rel=1e-12)
     # the points are spaced at most 0.87 cell sizes: finer cells get more of
     # them, so the cover spreads over about as many cells as the image covers

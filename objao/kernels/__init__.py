@@ -4,7 +4,8 @@ far-field node terms (:mod:`.far_field`)."""
 from .cells import (_MAX_SPLIT, RINGS, SECTORS, SPREAD_POINTS, CellLayout, _cone_deposit,
                     _disc_cells, cell_capacity, cell_directions, cell_layout, deposit_direction,
                     deposit_disc, deposit_polygon, diamond_angle, disc_cell, open_moment,
-                    split_scratch_size, spread_cell, spread_rings)
+                    one_ring_limit, ring1_cell, split_scratch_size, spread_cell,
+                    spread_rings)
 from .far_field import (FLAT_SHARE_SCALE, SH_CLAMPED_COSINE, SH_COEFFICIENTS,
                         add_clamped_cosine_sh, flat_share, node_projected_area,
                         node_term_coefficients, projected_area_from, sh_basis,

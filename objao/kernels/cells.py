@@ -10,7 +10,7 @@ from .._numba import jit_serial
 
 __all__ = ["cell_capacity", "cell_directions", "cell_layout", "CellLayout", "open_moment",
            "disc_cell", "diamond_angle", "deposit_direction", "deposit_disc", "deposit_polygon",
-           "spread_cell", "spread_rings", "split_scratch_size", "RINGS", "SECTORS",
+           "spread_cell", "ring1_cell", "spread_rings", "one_ring_limit", "split_scratch_size", "RINGS", "SECTORS",
            "SPREAD_POINTS"]
 
 # ---------------------------------------------------------------------------
@@ -158,13 +158,19 @@ def _spread_pattern(rings_of_points):
 # (the mean squared distance of a uniform disc's points from its centre is
 # rho^2 / 2). k grows with the image against the cells, so that no point
 # carries more of the image than about a cell's worth: D at most 0.87 cell
-# sizes (4 x 12 cells: one ring up to rho = 0.37, the widest a far node is at
-# opening_eps 8). An element narrower than 0.47 cell sizes goes into one cell.
+# sizes (4 x 12 cells: one ring up to rho = 0.384, past the widest a far node is
+# at opening_eps 8, 1 / sqrt(0.9 * 8) = 0.373). An element narrower than 0.47 cell sizes goes into one cell.
 SPREAD_RINGS_MAX = 4
 _SPREAD_X, _SPREAD_Y, _SPREAD_RING = _spread_pattern(SPREAD_RINGS_MAX)
 SPREAD_POINTS = 7   # the points of one ring (k = 1)
 _ONE_CELL = 0.47    # in cell sizes: the element goes whole into one cell
-_SPREAD_SPACING = 0.87  # in cell sizes: the largest spacing of the points
+_SPREAD_SPACING = 0.9  # in cell sizes: the largest spacing of the points
+
+
+@jit_serial(inline=True)
+def one_ring_limit(cell_size):
+    """The widest spread that one ring of points covers (k = 1)."""
+    return 1.5 * _SPREAD_SPACING * cell_size / 0.9
 
 
 @jit_serial(inline=True)
@@ -173,6 +179,17 @@ def spread_rings(spread, cell_size):
     rho = min(spread, 1.0)
     k = int(math.ceil(0.9 * rho / (_SPREAD_SPACING * cell_size) - 0.5))
     return min(max(k, 1), SPREAD_RINGS_MAX)
+
+
+# the first ring alone (k = 1: the common case), a short table that loops unroll
+_RING1_X = _SPREAD_X[:SPREAD_POINTS]
+_RING1_Y = _SPREAD_Y[:SPREAD_POINTS]
+
+
+@jit_serial(inline=True)
+def ring1_cell(x, y, step, k, rings, sectors):
+    """:func:`spread_cell` for the seven points of one ring (``k < 7``)."""
+    return disc_cell(x + step * _RING1_X[k], y + step * _RING1_Y[k], rings, sectors)
 
 
 @jit_serial(inline=True)
@@ -186,15 +203,14 @@ def spread_cell(x, y, step, k, rings, sectors):
 
 
 @jit_serial
-def deposit_disc(cov, row, value, x, y, spread, layout):
+def deposit_disc(cov, row, value, x, y, spread, rings, sectors, cell_size):
     """Add ``value`` of form factor at disc point (x, y) to ``cov[row]``, spread
     over a disc image of radius ``spread`` (an element's angular radius) when
     that is wide against the cells (see above); every point takes an equal share."""
-    rings, sectors = layout.rings, layout.sectors
-    if spread <= _ONE_CELL * layout.cell_size:
+    if spread <= _ONE_CELL * cell_size:
         cov[row, disc_cell(x, y, rings, sectors)] += value
         return
-    k = spread_rings(spread, layout.cell_size)
+    k = spread_rings(spread, cell_size)
     points = 1 + 3 * k * (k + 1)
     step = 0.9 * min(spread, 1.0) / (k + 0.5)
     share = value / points
@@ -207,7 +223,7 @@ def deposit_direction(cov, row, value, dx, dy, dz, spread, tx, ty, tz, bx, by, b
     """:func:`deposit_disc` of unit direction d, projected onto the receiver's
     Nusselt disc by its tangent frame (t, b)."""
     deposit_disc(cov, row, value, dx * tx + dy * ty + dz * tz, dx * bx + dy * by + dz * bz,
-                 spread, layout)
+                 spread, layout.rings, layout.sectors, layout.cell_size)
 
 
 @jit_serial
@@ -217,33 +233,45 @@ def _disc_point(px, py, pz, tx, ty, tz, bx, by, bz):
 
 
 _MAX_SPLIT = 8
-# an exact polygon's image wider than this many cell sizes is laid into the
-# cells by testing sample directions of every cell against the polygon's cone,
-# one narrower than _ONE_CELL_POLYGON goes whole into one cell, and between the
-# two it is cut into pieces of at most _SPLIT_STEP cell sizes (so at most
-# ceil(2.35 / 0.586) = 5 per side: within _MAX_SPLIT on every layout). At
-# 4 x 12 cells (cell size 0.256) these are 0.6, 0.24 and 0.15.
+# An exact polygon's image wider than WIDE cell sizes is laid into the cells by
+# testing sample directions of every cell against the polygon's cone (side x
+# side samples per cell), one narrower than ONE_CELL goes whole into one cell,
+# and between the two it is cut into pieces of at most STEP cell sizes (at most
+# _MAX_SPLIT per side). How finely, the layout says (:func:`polygon_pieces`):
+# finer layouts need pieces small against their cells to converge (measured,
+# the exact method at 12 x 36 on rocker-arm: MAE 0.0046 with 0.94 / 0.586 /
+# 2 x 2, 0.0014 with 0.3 / 0.3 / 4 x 4), while at the default 4 x 12 the
+# coarser pieces give the hierarchy the same MAE to four decimals on fandisk,
+# rocker-arm and the bunny and cost a fifth less time (the exact method: 0.0026
+# against 0.0023 on rocker-arm).
 _WIDE_IMAGE = 2.35
-_ONE_CELL_POLYGON = 0.3
-_SPLIT_STEP = 0.3
-_CELL_SIDE = 4     # samples per cell: a 4 x 4 pattern within the cell
-_CELL_SAMPLES = _CELL_SIDE * _CELL_SIDE
+COARSE_PIECES = (0.94, 0.586, 2)   # one cell, step, samples per side
+FINE_PIECES = (0.3, 0.3, 4)
+_MAX_SIDE = 4
+
+
+def polygon_pieces(rings, sectors):
+    """(one-cell threshold, split step, cone samples per side) for a layout:
+    the coarse pieces up to 48 cells (the default 4 x 12), the fine ones above."""
+    return COARSE_PIECES if rings * sectors <= 48 else FINE_PIECES
 
 
 RINGS = 4
 SECTORS = 12
 
 
-def _cell_sample_directions(rings, sectors):
-    """Local directions (z along the normal) of the samples of each cell, cell-major."""
-    out = np.empty((rings * sectors * _CELL_SAMPLES, 3))
+def _cell_sample_directions(rings, sectors, side):
+    """Local directions (z along the normal) of ``side x side`` samples in each
+    cell, cell-major."""
+    count = side * side
+    out = np.empty((rings * sectors * count, 3))
     k = 0
     for c in range(rings * sectors):
         ring, sector = divmod(c, sectors)
-        for s in range(_CELL_SAMPLES):
-            i, j = divmod(s, _CELL_SIDE)
-            fr = (ring + (i + 0.5) / _CELL_SIDE) / rings
-            p4 = 4.0 * (sector + (j + 0.5) / _CELL_SIDE) / sectors
+        for s in range(count):
+            i, j = divmod(s, side)
+            fr = (ring + (i + 0.5) / side) / rings
+            p4 = 4.0 * (sector + (j + 0.5) / side) / sectors
             q = min(int(p4), 3)
             f = p4 - q
             ang = q * 0.5 * math.pi + math.atan2(f, 1.0 - f)
@@ -266,6 +294,7 @@ def _cone_deposit(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout, 
     """
     samples, share = layout.samples, layout.sector_share
     sectors = layout.sectors
+    per_cell = layout.samples.shape[0] // (layout.rings * sectors)
     nx = ty * bz - tz * by
     ny = tz * bx - tx * bz
     nz = tx * by - ty * bx
@@ -287,7 +316,7 @@ def _cone_deposit(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout, 
     ncell = layout.rings * sectors
     # every sample against the cone, in one loop without branches (SIMD), then
     # the hits summed per cell (4 samples each, cell-major)
-    for k in range(ncell * _CELL_SAMPLES):
+    for k in range(ncell * per_cell):
         dx, dy, dz = samples[k, 0], samples[k, 1], samples[k, 2]
         first = e0x * dx + e0y * dy + e0z * dz
         # inside: on the same side of every plane as of the first
@@ -298,7 +327,7 @@ def _cone_deposit(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout, 
     weight_sum = 0.0
     for c in range(ncell):
         h = 0.0
-        for k in range(_CELL_SAMPLES * c, _CELL_SAMPLES * (c + 1)):
+        for k in range(per_cell * c, per_cell * (c + 1)):
             h += hits[k]
         # cells differ in share only by their sector's width
         hits[c] = h * share[c % sectors]
@@ -349,6 +378,7 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
     and the size of the pieces scale with the cells (see ``_WIDE_IMAGE``).
     """
     rings, sectors, cell_size = layout.rings, layout.sectors, layout.cell_size
+    one_cell, step = layout.one_cell_polygon, layout.polygon_step
     x0, y0 = _disc_point(poly[0, 0], poly[0, 1], poly[0, 2], tx, ty, tz, bx, by, bz)
     xmin, xmax, ymin, ymax = x0, x0, y0, y0
     for i in range(1, count):
@@ -358,7 +388,7 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
         ymin = min(ymin, y)
         ymax = max(ymax, y)
     extent = max(xmax - xmin, ymax - ymin)
-    if extent <= _ONE_CELL_POLYGON * cell_size:
+    if extent <= one_cell * cell_size:
         cx = 0.0
         cy = 0.0
         cz = 0.0
@@ -372,7 +402,7 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
     if extent > _WIDE_IMAGE * cell_size and _cone_deposit(cov, row, value, poly, count, tx, ty,
                                                           tz, bx, by, bz, layout, weights):
         return
-    m = int(math.ceil(extent / (_SPLIT_STEP * cell_size)))
+    m = int(math.ceil(extent / (step * cell_size)))
     if m > _MAX_SPLIT:
         m = _MAX_SPLIT
     n_out = 0
@@ -420,15 +450,16 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
 
 
 CellLayout = namedtuple("CellLayout", "rings sectors capacity directions smallest cell_size "
-                                      "samples sector_share")
+                                      "samples sector_share one_cell_polygon polygon_step")
 CellLayout.__doc__ = """The hemisphere cells of every receiver, as every deposit and walk
 takes them: ``rings x sectors`` cells; each cell's share of the hemisphere
 (``capacity``) and directional moment (``directions``, for bent normals); the
 smallest capacity (a receiver occluded less than that in all cannot fill any
 cell); the cell size ``sqrt(pi / (rings sectors))`` on the Nusselt disc (cells
 have equal areas but for the sectors' widths), in whose units the deposits
-spread and split; 4 sample directions per cell for the cone deposit; each
-sector's angular width."""
+spread and split; sample directions in each cell for the cone deposit; each
+sector's angular width; and how finely exact polygons are cut
+(:func:`polygon_pieces`)."""
 
 
 @functools.lru_cache(maxsize=16)
@@ -439,17 +470,18 @@ def cell_layout(rings=RINGS, sectors=SECTORS):
         raise ValueError(f"a cell layout needs at least 1 ring and 4 sectors, got "
                          f"{rings} x {sectors}")
     capacity = cell_capacity(rings, sectors)
-    samples = _cell_sample_directions(rings, sectors)
+    pieces = polygon_pieces(rings, sectors)
+    samples = _cell_sample_directions(rings, sectors, pieces[2])
     share = _sector_shares(sectors)
     for a in (samples, share):
         a.flags.writeable = False
     return CellLayout(rings, sectors, capacity, cell_directions(rings, sectors),
                       float(capacity.min()), math.sqrt(math.pi / (rings * sectors)), samples,
-                      share)
+                      share, float(pieces[0]), float(pieces[1]))
 
 
 @jit_serial
 def split_scratch_size(rings, sectors):
     """Entries of the scratch arrays ``cells`` and ``weights`` that
     :func:`deposit_polygon` needs for ``rings x sectors`` cells."""
-    return max(2 * 2 * _MAX_SPLIT * _MAX_SPLIT, _CELL_SAMPLES * rings * sectors)
+    return max(2 * 2 * _MAX_SPLIT * _MAX_SPLIT, _MAX_SIDE * _MAX_SIDE * rings * sectors)

@@ -54,6 +54,7 @@ def _make_walk(skip):
              bent, cells_out):
         L = LANES
         ncells = cells.rings * cells.sectors
+        rings, sectors, cell_size = cells.rings, cells.sectors, cells.cell_size
         capacity = cells.capacity
         eps, zone = settings.opening_eps, settings.zone
         max_distance, falloff_mode = settings.max_distance, settings.falloff_mode
@@ -78,7 +79,7 @@ def _make_walk(skip):
             stack_row = np.empty(tree.stack_size, dtype=np.int64)
             stack_w = np.zeros(tree.stack_size * L)
             packet = np.empty(4)
-            far_log, exact_tri, exact_value, counts = deposit_log(LOG_ENTRIES)
+            far_log, exact_tri, exact_value, counts, log_cells = deposit_log(LOG_ENTRIES)
             local = np.empty((3, 3))
             poly = np.empty((4, 3))
             grid = np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2))
@@ -119,7 +120,8 @@ def _make_walk(skip):
                               nodes.weight[node], rad, two_sided, max_distance, falloff_mode)
                     if use_cells and (skip & SKIP_DEPOSITS) == 0:
                         if deferred:
-                            log_far(ln, m, cov, far_log, counts, cells)
+                            log_far(ln, m, cov, far_log, counts, log_cells, rings, sectors,
+                                    cell_size)
                         else:
                             deposit_cells(cov, ln, m, cells, cull_hidden)
                 if n_near == 0:
@@ -156,7 +158,8 @@ def _make_walk(skip):
                                        max_distance, falloff_mode) > 0 and use_cells and (
                                 skip & SKIP_DEPOSITS) == 0:
                             if deferred:
-                                log_far(ln, m, cov, far_log, counts, cells)
+                                log_far(ln, m, cov, far_log, counts, log_cells, rings, sectors,
+                                    cell_size)
                             else:
                                 deposit_cells(cov, ln, m, cells, cull_hidden)
                     if n_exact > 0 and (skip & SKIP_EXACT_TRIANGLES) == 0:
@@ -174,7 +177,8 @@ def _make_walk(skip):
                 r = recv.order[first + l]
                 total = ln[TOTAL * L + l]
                 if use_cells and deferred and (keep_cells or total >= cells.smallest):
-                    replay_far(cov, l, far_log, counts[l, 0], cells)
+                    replay_far(cov, l, far_log, counts[l, 0], log_cells, rings, sectors,
+                               cell_size)
                     replay_exact(cov, ln, l, elems.corners, exact_tri, exact_value, counts[l, 1],
                                  local, poly, cells, grid, split_cells, split_weights)
                 if use_cells and (total >= cells.smallest or not deferred):
