@@ -1,9 +1,10 @@
 """The public entry point: ``ambient_occlusion(mesh, ...)``."""
 import numpy as np
 
-from .errors import InvalidMeshError, InvalidOptionError
+from .errors import InvalidOptionError
 from .geometry import (as_vertices_faces, closed_triangle_mask, validate_normals,
                        validate_vertices, vertex_normals)
+from .hierarchical import HierarchicalAO
 from .hierarchy import build_hierarchy, refit
 from .raytrace import EmbreeOccluder, raytraced_accessibility, require_embree
 from .solver import (VIS_CELLS, VIS_SUM, exact_occlusion_sum, exact_winding_numbers,
@@ -13,8 +14,7 @@ from .solver.receivers import (RECEIVER_OFFSET, WINDING_EPS, combine_cells, defa
 from .solver import bent_normals as solver_bent_normals  # the argument's name is taken
 from .validation import (DEFAULT_CELL_LAYOUT, DEFAULT_OPENING_EPS, VISIBILITY, check_bent,
                          check_cell_layout, check_cull, check_distance, check_falloff,
-                         check_offset, check_positive_int, check_seed, check_visibility,
-                         checked_solver_settings)
+                         check_offset, check_positive_int, check_seed, check_visibility)
 
 __all__ = ["ambient_occlusion", "ambient_occlusion_at", "HierarchicalAO", "warm_up", "METHODS", "DEFAULT_METHOD",
            "DEFAULT_OPENING_EPS", "VISIBILITY", "RECEIVER_OFFSET"]
@@ -328,157 +328,3 @@ def warm_up(method=DEFAULT_METHOD, **options):
     seconds = time.perf_counter() - t0
     compiled = misses() > before
     return seconds, compiled
-
-
-class HierarchicalAO:
-    """AO of one mesh topology, solved again for each new set of positions.
-
-    The occluder hierarchy is built once in the constructor; each call of
-    :meth:`solve` refits it to the given positions (O(N)) and walks it.
-
-    Parameters
-    ----------
-    vertices : (V, 3) array_like
-        Rest positions (they also serve as the first frame).
-    faces : (F, 3) array_like of int
-    opening_eps, visibility, max_distance, falloff, offset, cull_hidden
-        As for :func:`ambient_occlusion`.
-
-    Examples
-    --------
-    >>> solver = HierarchicalAO(rest_vertices, faces)      # doctest: +SKIP
-    >>> for frame in frames:                               # doctest: +SKIP
-    ...     ao = solver.solve(frame)
-    """
-
-    def __init__(self, vertices, faces, *, opening_eps=DEFAULT_OPENING_EPS, visibility="cells",
-                 max_distance=None, falloff="step", offset=None, zone=0.1, cull_hidden=False,
-                 cell_layout=DEFAULT_CELL_LAYOUT):
-        self.vertices, self.faces = as_vertices_faces(vertices, faces)
-        settings = checked_solver_settings(opening_eps=opening_eps, visibility=visibility,
-                                            max_distance=max_distance, falloff=falloff,
-                                            offset=offset, cull_hidden=cull_hidden,
-                                            cell_layout=cell_layout)
-        self.opening_eps = settings["opening_eps"]
-        self.visibility = settings["visibility"]
-        self.cull_hidden = settings["cull_hidden"]
-        self.cell_layout = settings["cell_layout"]
-        self.max_distance = settings["max_distance"]
-        self.falloff_mode = settings["falloff_mode"]
-        self.offset = settings["offset"]
-        self.zone = float(zone)
-        self.hierarchy = build_hierarchy(self.vertices, self.faces)
-        self._corner_vertices = np.unique(self.faces)
-        self._data = None
-        self.last_visits = None
-        self._last = None   # (vertices, normals given, settings, result) of the last solve
-
-    def solve(self, vertices=None, normals=None, bent_normals=False):
-        """AO for positions ``vertices`` (default: the rest positions).
-
-        With ``bent_normals=True`` (visibility ``"cells"`` only) the unit bent
-        normals come too, as for :func:`ambient_occlusion`.
-
-        The same positions (and normals) as the last call give its result again
-        without a walk: a held pose in an animation costs an O(V) comparison.
-
-        Returns
-        -------
-        (V,) float32, or a tuple with the (V, 3) float32 bent normals
-        """
-        bent_normals = check_bent(bent_normals, "hierarchy", self.visibility)
-        if vertices is None:
-            vertices = self.vertices
-        else:
-            vertices = validate_vertices(vertices)
-            if len(vertices) != len(self.vertices):
-                raise _frame_size_error(len(vertices), len(self.vertices))
-        if normals is not None:
-            normals = validate_normals(normals, len(vertices))
-        last = self._last
-        settings = (self.opening_eps, self.visibility, self.max_distance, self.falloff_mode,
-                    self.offset, self.zone, self.cull_hidden, self.cell_layout, bent_normals)
-        if (last is not None and last[2] == settings and np.array_equal(last[0], vertices)
-                and _same_or_both_none(last[1], normals)):
-            # the frame of the last call again (a held pose): its result, not a walk
-            return _copied(last[3])
-        given_normals = None if normals is None else normals.copy()
-        if normals is None:
-            normals = vertex_normals(vertices, self.faces)
-        self._data = refit(self.hierarchy, vertices, self._data)
-        h, d = self.hierarchy, self._data
-        # the offset clamped as the ray methods clamp it, found on the refitted
-        # tree: a short segment per vertex, no BVH built per frame; the floor from
-        # the triangles' corners, without gathering all 3F of them each frame
-        receivers = prepare_receivers(vertices, self.faces, normals,
-                                      default_offset(vertices, self.offset), tree_hits(h, d),
-                                      corners=vertices[self._corner_vertices])
-        points, tangents = receivers.points, receivers.tangents
-        limit = self.max_distance if self.max_distance is not None else 0.0
-
-        bent = np.empty((len(vertices), 3)) if bent_normals else None
-
-        def walk(vis, node_weight=None, tri_weight=None):
-            occ, visits = hierarchy_occlusion(h, d, points, normals, opening_eps=self.opening_eps,
-                                              zone=self.zone, max_distance=limit,
-                                              falloff_mode=self.falloff_mode, visibility=vis,
-                                              node_weight=node_weight, tri_weight=tri_weight,
-                                              tangents=tangents, rings=self.cell_layout[0],
-                                              sectors=self.cell_layout[1],
-                                              bent=bent if vis == VIS_CELLS else None,
-                                              cull_hidden=self.cull_hidden and vis == VIS_CELLS)
-            self.last_visits = visits
-            return occ
-
-        if self.visibility == "bunnell":
-            first = np.clip(1.0 - walk(VIS_SUM), 0.0, 1.0)  # each triangle's own accessibility
-            tri_w = first[self.faces[h.tri_order]].mean(axis=1)
-            node_w = node_average(h, d.tri_area, tri_w)
-            ao = combine_cells(walk(VIS_SUM, node_w, tri_w))
-        elif self.visibility == "cells":
-            ao = combine_cells(walk(VIS_CELLS),
-                               winding_numbers(h, d, points, opening_eps=WINDING_EPS))
-        else:
-            ao = combine_cells(walk(VIS_SUM))
-        result = ao if not bent_normals else (
-            ao, solver_bent_normals(bent, normals, tangents).astype(np.float32))
-        # copies both ways: neither the caller nor the next call may change the other's
-        self._last = (np.array(vertices, copy=True), given_normals, settings, _copied(result))
-        return result
-
-
-def _same_or_both_none(a, b):
-    if a is None or b is None:
-        return a is None and b is None
-    return np.array_equal(a, b)
-
-
-def _copied(result):
-    """A copy of a solve's result: an array, or a tuple of arrays."""
-    return tuple(a.copy() for a in result) if isinstance(result, tuple) else result.copy()
-
-
-def _frame_size_error(got, expected):
-    return InvalidMeshError(
-        f"frame has {got} vertices but the mesh has {expected}: a frame must keep the topology")
-
-
-def node_average(hierarchy, tri_area, tri_value):
-    """Area-weighted mean of a per-triangle value (in ``tri_order``) for every node."""
-    h = hierarchy
-    n = h.node_count
-    total = np.zeros(n)
-    weight = np.zeros(n)
-    bottom = np.flatnonzero(h.child_count == 0)
-    cum_v = np.concatenate([[0.0], np.cumsum(tri_area * tri_value)])
-    cum_a = np.concatenate([[0.0], np.cumsum(tri_area)])
-    s, e = h.tri_start[bottom], h.tri_start[bottom] + h.tri_count[bottom]
-    total[bottom] = cum_v[e] - cum_v[s]
-    weight[bottom] = cum_a[e] - cum_a[s]
-    for k in range(n - 1, -1, -1):
-        c = h.child_count[k]
-        if c:
-            sl = slice(h.child_start[k], h.child_start[k] + c)
-            total[k] = total[sl].sum()
-            weight[k] = weight[sl].sum()
-    return np.where(weight > 0, total / np.where(weight > 0, weight, 1), 1.0)

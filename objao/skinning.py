@@ -9,7 +9,7 @@ import numpy as np
 from ._numba import jit_parallel, prange
 from .errors import InvalidMeshError
 
-__all__ = ["skin"]
+__all__ = ["skin", "validate_skin_weights", "validate_bone_matrices"]
 
 
 @jit_parallel
@@ -44,6 +44,28 @@ def _check_array(x, name, ndim):
     return np.ascontiguousarray(arr)
 
 
+def validate_skin_weights(weights, vertex_count):
+    """Skinning weights as a float64 ``(V, B)`` array of one row per vertex."""
+    w = _check_array(weights, "weights", 2)
+    if w.shape[0] != vertex_count:
+        raise InvalidMeshError(
+            f"weights must have one row per vertex: got {w.shape[0]} rows for {vertex_count} "
+            "vertices")
+    return w
+
+
+def validate_bone_matrices(bone_matrices, bone_count):
+    """One frame's bone transforms as a float64 ``(B, 3, 4)`` array."""
+    bones = _check_array(bone_matrices, "bone_matrices", 3)
+    if bones.shape[1:] not in ((3, 4), (4, 4)):
+        raise InvalidMeshError(
+            f"bone_matrices must have shape (B, 3, 4) or (B, 4, 4), got {bones.shape}")
+    if bones.shape[0] != bone_count:
+        raise InvalidMeshError(
+            f"weights name {bone_count} bones but bone_matrices holds {bones.shape[0]}")
+    return np.ascontiguousarray(bones[:, :3, :])
+
+
 def skin(rest_vertices, weights, bone_matrices, out=None):
     """Linear blend skinning of one frame.
 
@@ -66,19 +88,9 @@ def skin(rest_vertices, weights, bone_matrices, out=None):
     rest = _check_array(rest_vertices, "rest_vertices", 2)
     if rest.shape[1] != 3:
         raise InvalidMeshError(f"rest_vertices must have shape (V, 3), got {rest.shape}")
-    w = _check_array(weights, "weights", 2)
-    if w.shape[0] != rest.shape[0]:
-        raise InvalidMeshError(
-            f"weights must have one row per vertex: got {w.shape[0]} rows for {rest.shape[0]} "
-            "vertices")
-    bones = _check_array(bone_matrices, "bone_matrices", 3)
-    if bones.shape[1:] not in ((3, 4), (4, 4)):
-        raise InvalidMeshError(
-            f"bone_matrices must have shape (B, 3, 4) or (B, 4, 4), got {bones.shape}")
-    if bones.shape[0] != w.shape[1]:
-        raise InvalidMeshError(
-            f"weights name {w.shape[1]} bones but bone_matrices holds {bones.shape[0]}")
+    w = validate_skin_weights(weights, rest.shape[0])
+    bones = validate_bone_matrices(bone_matrices, w.shape[1])
     if out is None:
         out = np.empty_like(rest)
-    _skin_kernel(rest, w, np.ascontiguousarray(bones[:, :3, :]), out)
+    _skin_kernel(rest, w, bones, out)
     return out

@@ -23,7 +23,7 @@ from .kernels import FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP
 __all__ = ["VISIBILITY", "FALLOFFS", "DEFAULT_OPENING_EPS", "check_positive_int",
            "check_seed", "check_distance", "check_offset", "check_visibility", "check_falloff",
            "check_flag", "check_bent", "check_cull", "checked_solver_settings",
-           "check_transform", "check_choice", "check_cell_layout", "DEFAULT_CELL_LAYOUT"]
+           "check_transform", "check_choice", "check_cell_layout", "DEFAULT_CELL_LAYOUT", "check_fraction"]
 
 # "cells": per-receiver saturating hemisphere cells; "sum": single-pass sum;
 # "bunnell": Bunnell's second pass (occluders weighted by their own first-pass AO)
@@ -118,6 +118,17 @@ def check_cull(cull_hidden, method, visibility):
             f"method='hierarchy' with visibility='cells', not method={method!r}, "
             f"visibility={visibility!r}")
     return cull_hidden
+
+
+def check_fraction(name, value):
+    """A number in (0, 1]."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InvalidOptionError(f"{name} must be a number in (0, 1], got {value!r}") from None
+    if not (0.0 < x <= 1.0):
+        raise InvalidOptionError(f"{name} must be a number in (0, 1], got {value!r}")
+    return x
 
 
 def check_cell_layout(cell_layout):

@@ -25,4 +25,5 @@ __all__ = ["clip_triangle_to_hemisphere", "polygon_form_factor", "triangle_form_
            "SPREAD_POINTS",
            "sh_basis", "add_clamped_cosine_sh", "sh_projected_area", "node_projected_area",
            "flat_share", "node_term_coefficients", "projected_area_from", "SH_CLAMPED_COSINE",
-           "SH_COEFFICIENTS", "FLAT_SHARE_SCALE"]
+           "SH_COEFFICIENTS", "FLAT_SHARE_SCALE", "one_ring_limit", "ring1_cell", "INV_TWO_PI",
+           "_MAX_SPLIT", "_cone_deposit", "_disc_cells"]

@@ -20,4 +20,4 @@ from .winding import INSIDE_RAMP, inside_factor, winding_numbers
 __all__ = ["exact_occlusion_sum", "exact_winding_numbers", "hierarchy_occlusion",
            "winding_numbers", "inside_factor", "INSIDE_RAMP", "bent_normals", "surface_above",
            "VIS_SUM", "VIS_CELLS", "HIDDEN_RADIUS", "WalkStats", "SKIP_NODES",
-           "SKIP_EXACT_TRIANGLES", "SKIP_POINT_TRIANGLES", "SKIP_DEPOSITS", "WALK_PARTS"]
+           "SKIP_EXACT_TRIANGLES", "SKIP_POINT_TRIANGLES", "SKIP_DEPOSITS", "WALK_PARTS", "_hidden"]

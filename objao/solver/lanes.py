@@ -28,8 +28,16 @@ from .packets import LANES
 
 # rows of the lane block: receiver data, then the current node's or triangle's
 P_X, P_Y, P_Z, N_X, N_Y, N_Z, T_X, T_Y, T_Z, B_X, B_Y, B_Z = range(12)
-V_X, V_Y, V_Z, D2, FAR, NEAR, VALUE, U_X, U_Y, U_Z, DIST, TOTAL, W, SPREAD, D_X, D_Y = range(12, 28)
-LANE_ROWS = 28
+(V_X, V_Y, V_Z, D2, FAR, NEAR, VALUE, U_X, U_Y, U_Z, DIST, TOTAL, W, SPREAD, D_X, D_Y, TRI_W,
+ PIECE) = range(12, 30)
+LANE_ROWS = 30
+
+# which occluders a lane takes, by the rigid piece they ride (see pieces.py):
+# all; all but its own piece's (a frame of an animation, the own piece's term
+# kept); or its own piece's alone (that kept term)
+ALL_PIECES = 0
+OTHER_PIECES = 1
+OWN_PIECE = 2
 
 # how a node or triangle stands to a whole packet, from the packet's bound
 MIXED = 0      # lanes decide one by one
@@ -134,11 +142,53 @@ def decide_node(ln, weights, offset, count, cx, cy, cz, rad, lo, band, kind, fal
 
 
 @jit_serial
-def decide_triangle(ln, count, ex, ey, ez, t2, lo, band, kind):
-    """One triangle of an opened bottom cluster, every lane (weight: NEAR):
-    the vector to its centre (V, D2) and the share taken by the point kernel
-    (FAR; the rest is exact). Counts the lane's visit. Returns the number of
-    lanes with a point share and with an exact share."""
+def restrict_to_pieces(ln, mask, piece_mode, rad, falloff_mode, max_distance):
+    """After :func:`decide_node`, for walks that take only some rigid pieces'
+    occluders: a lane leaves out a node that holds nothing it takes (mask: the
+    pieces whose occluders the node holds, bit 63 for occluders riding none),
+    and opens rather than takes whole a node that holds both what it takes and
+    what it leaves out. Returns the lanes taking some of it whole and opening it."""
+    L = LANES
+    n_far = 0
+    n_near = 0
+    for l in range(L):
+        b = int(ln[PIECE * L + l])
+        bit = np.int64(1) << np.int64(b if b >= 0 else 62)
+        own = (b >= 0) & ((mask & bit) != 0)
+        only_own = (b >= 0) & (mask == bit)
+        if piece_mode == OTHER_PIECES:
+            skip = only_own
+            mixed = own & (not only_own)
+        else:
+            skip = not own
+            mixed = own & (not only_own)
+        w = ln[W * L + l]
+        above = (ln[V_X * L + l] * ln[N_X * L + l] + ln[V_Y * L + l] * ln[N_Y * L + l]
+                 + ln[V_Z * L + l] * ln[N_Z * L + l]) >= -rad
+        live = (w > 0.0) & above
+        if falloff_mode != 0:
+            live = live & (math.sqrt(ln[D2 * L + l]) - rad < max_distance)
+        far = ln[FAR * L + l]
+        near = ln[NEAR * L + l]
+        # a node holding both must be opened: what the lane took whole goes down
+        near = (w if live else 0.0) if mixed else near
+        far = 0.0 if (mixed | skip) else far
+        near = 0.0 if skip else near
+        ln[FAR * L + l] = far
+        ln[NEAR * L + l] = near
+        n_far += (far > 0.0) & (w > 0.0)
+        n_near += near > 0.0
+    return n_far, n_near
+
+
+@jit_serial
+def decide_triangle(ln, count, ex, ey, ez, t2, lo, band, kind, piece, piece_mode):
+    """One triangle of an opened bottom cluster (riding rigid piece ``piece``,
+    -1: none), every lane: its weight (TRI_W: NEAR, or 0 where the lane's
+    ``piece_mode`` leaves the triangle out), the vector to its centre (V, D2)
+    and the share taken by the point kernel (FAR; the rest is exact). Counts
+    the lane's visit. Returns the number of lanes with a point share and with
+    an exact share."""
     L = LANES
     inv_band = 1.0 / band if band > 0.0 else 0.0
     n_point = 0
@@ -146,6 +196,11 @@ def decide_triangle(ln, count, ex, ey, ez, t2, lo, band, kind):
     for l in range(L):
         near = ln[NEAR * L + l]
         count[l] += near > 0.0
+        own = (piece >= 0) & (ln[PIECE * L + l] == piece)
+        keep = (piece_mode == ALL_PIECES) | ((piece_mode == OTHER_PIECES) & (not own)) | (
+            (piece_mode == OWN_PIECE) & own)
+        near = near if keep else 0.0
+        ln[TRI_W * L + l] = near
         vx = ex - ln[P_X * L + l]
         vy = ey - ln[P_Y * L + l]
         vz = ez - ln[P_Z * L + l]
@@ -223,7 +278,7 @@ def point_terms(ln, area, enx, eny, enz, t2, tri_weight, two_sided, max_distance
         cos_e = -(enx * vx + eny * vy + enz * vz) * inv_e
         cos_e = abs(cos_e) if two_sided else cos_e
         cos_r = (ln[N_X * L + l] * vx + ln[N_Y * L + l] * vy + ln[N_Z * L + l] * vz) * inv_e
-        tw = ln[NEAR * L + l] * tri_weight
+        tw = ln[TRI_W * L + l] * tri_weight
         tfar = ln[FAR * L + l]
         v = (scale * cos_e * cos_r * (inv_e * inv_e) * tw * tfar
              * falloff_weight(e, max_distance, falloff_mode))
@@ -354,8 +409,8 @@ def exact_terms(ln, corners, i, tri_weight, two_sided, max_distance, falloff_mod
             mz += (c01z if k01 else 0.0) + (c12z if k12 else 0.0) + (c20z if k20 else 0.0)
             dist = math.sqrt(mx * mx + my * my + mz * mz) / max(count, 1.0)
             factor *= falloff_weight(dist, max_distance, falloff_mode)
-        tw = ln[NEAR * L + l] * tri_weight * (1.0 - ln[FAR * L + l])
-        ok = ((ln[NEAR * L + l] > 0.0) & (ln[FAR * L + l] < 1.0) & (glen > 0.0)
+        tw = ln[TRI_W * L + l] * tri_weight * (1.0 - ln[FAR * L + l])
+        ok = ((ln[TRI_W * L + l] > 0.0) & (ln[FAR * L + l] < 1.0) & (glen > 0.0)
               & (height > 1e-12 * scale) & (a0 | a1 | a2))
         v = factor * tw if ok else 0.0
         ln[VALUE * L + l] = v

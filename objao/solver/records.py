@@ -19,22 +19,26 @@ Tree.__doc__ = """The tree's shape (breadth-first; children contiguous) and the
 walk stack's size: a depth-first walk holds at most one node's children per
 level below the root."""
 
-Nodes = namedtuple("Nodes", "area centre radius flat_normal sh_residual weight")
+Nodes = namedtuple("Nodes", "area centre radius flat_normal sh_residual weight piece_mask")
 Nodes.__doc__ = """Per-frame far-field data of every node (see
 :func:`objao.kernels.node_projected_area`) and a factor on its contribution
-(1, or the first pass's accessibility for Bunnell's second pass)."""
+(1, or the first pass's accessibility for Bunnell's second pass), and which
+rigid pieces' occluders it holds (a bit each, bit 63 for occluders riding
+none; empty when the walk takes every occluder alike)."""
 
-Elements = namedtuple("Elements", "corners area normal centre radius2 weight")
+Elements = namedtuple("Elements", "corners area normal centre radius2 weight piece")
 Elements.__doc__ = """The occluder triangles in tree order: corners ``(F, 3, 3)``,
-area, unit normal, centre, squared bound around the centre, and a factor."""
+area, unit normal, centre, squared bound around the centre, a factor, and the
+rigid piece each rides (-1: none; empty when the walk takes every occluder alike)."""
 
-Receivers = namedtuple("Receivers", "points normals tangents order packets")
+Receivers = namedtuple("Receivers", "points normals tangents order packets piece")
 Receivers.__doc__ = """Receiver points, unit normals and tangents (``(0, 3)``: a
-frame from the normal alone), the Morton order and packet offsets into it."""
+frame from the normal alone), the Morton order and packet offsets into it, and
+the rigid piece each receiver rides (-1: none; empty: no pieces)."""
 
 WalkSettings = namedtuple("WalkSettings",
                           "opening_eps zone max_distance falloff_mode visibility two_sided "
-                          "cull_hidden")
+                          "cull_hidden piece_mode")
 
 def tree_record(hierarchy):
     h = hierarchy
@@ -48,22 +52,29 @@ def _weights(values, count):
     return np.ascontiguousarray(values, dtype=np.float64)
 
 
-def nodes_record(data, node_weight=None):
+_NO_PIECES = np.zeros(0, dtype=np.int64)
+
+
+def _pieces(values):
+    return _NO_PIECES if values is None else np.ascontiguousarray(values, dtype=np.int64)
+
+
+def nodes_record(data, node_weight=None, piece_mask=None):
     d = data
     return Nodes(d.area, d.centre, d.radius, d.flat_normal, d.sh_residual,
-                 _weights(node_weight, len(d.area)))
+                 _weights(node_weight, len(d.area)), _pieces(piece_mask))
 
 
-def elements_record(data, tri_weight=None):
+def elements_record(data, tri_weight=None, tri_piece=None):
     d = data
     return Elements(d.tri, d.tri_area, d.tri_normal, d.tri_centre, d.tri_radius2,
-                    _weights(tri_weight, len(d.tri_area)))
+                    _weights(tri_weight, len(d.tri_area)), _pieces(tri_piece))
 
 
-def receivers_record(points, normals, tangents, order, packets):
+def receivers_record(points, normals, tangents, order, packets, piece=None):
     tangents = (np.zeros((0, 3)) if tangents is None
                 else np.ascontiguousarray(tangents, dtype=np.float64))
     return Receivers(np.ascontiguousarray(points, dtype=np.float64),
                      np.ascontiguousarray(normals, dtype=np.float64), tangents,
                      np.ascontiguousarray(order, dtype=np.int64),
-                     np.ascontiguousarray(packets, dtype=np.int64))
+                     np.ascontiguousarray(packets, dtype=np.int64), _pieces(piece))

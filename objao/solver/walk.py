@@ -18,14 +18,14 @@ visited; across ``(1 +- zone)`` times the threshold the two are blended so that
 AO changes continuously as geometry moves. Bottom clusters are opened into
 their triangles, each taken by the point kernel or exactly by the same rule.
 """
-import math
 
 import numpy as np
 
 from .._numba import jit_parallel, prange
 from ..kernels import _MAX_SPLIT, node_term_coefficients, open_moment, split_scratch_size
 from .common import VIS_CELLS, _bent_arguments, _cells_argument, _frame, _saturated
-from .lanes import (LOG_ENTRIES, NEAR, TOTAL, classify, decide_node, decide_triangle,
+from .lanes import (ALL_PIECES, LOG_ENTRIES, NEAR, PIECE, TOTAL, classify, decide_node,
+                    decide_triangle, restrict_to_pieces,
                     deposit_cells, deposit_exact, deposit_log, exact_terms, far_terms,
                     lane_block, log_exact, log_far, packet_bound, point_terms, replay_exact,
                     replay_far)
@@ -64,6 +64,8 @@ def _make_walk(skip):
         # one; a culled deposit depends on the cells at its time, so culling
         # deposits at once
         deferred = not cull_hidden
+        piece_mode = settings.piece_mode
+        use_pieces = piece_mode != ALL_PIECES
         keep_cells = bent.shape[0] > 0 or cells_out.shape[0] > 0
         n_split = split_scratch_size(cells.rings, cells.sectors)
         n_packets = recv.packets.shape[0] - 1
@@ -94,6 +96,7 @@ def _make_walk(skip):
                                            tx, ty, tz, bx, by, bz)):
                     ln[k * L + l] = value
                 stack_w[l] = 1.0
+                ln[PIECE * L + l] = float(recv.piece[r]) if use_pieces else -1.0
             packet_bound(ln, m, packet)
             stack[0] = 0
             stack_row[0] = 0
@@ -114,6 +117,9 @@ def _make_walk(skip):
                 kind = classify(cx, cy, cz, rad * rad, lo, lo + band, packet)
                 n_far, n_near = decide_node(ln, stack_w, row * L, count, cx, cy, cz, rad, lo, band,
                                             kind, falloff_mode, max_distance)
+                if use_pieces:
+                    n_far, n_near = restrict_to_pieces(ln, nodes.piece_mask[node], piece_mode,
+                                                       rad, falloff_mode, max_distance)
                 if n_far > 0 and (skip & SKIP_NODES) == 0:
                     far_terms(ln, node_term_coefficients(nodes.sh_residual, nodes.flat_normal,
                                                          node),
@@ -146,9 +152,9 @@ def _make_walk(skip):
                     t_band = 2.0 * zone * t_threshold
                     t_kind = classify(elems.centre[i, 0], elems.centre[i, 1], elems.centre[i, 2],
                                       t2, t_lo, t_lo + t_band, packet)
-                    n_point, n_exact = decide_triangle(ln, count, elems.centre[i, 0],
-                                                       elems.centre[i, 1], elems.centre[i, 2],
-                                                       t2, t_lo, t_band, t_kind)
+                    n_point, n_exact = decide_triangle(
+                        ln, count, elems.centre[i, 0], elems.centre[i, 1], elems.centre[i, 2], t2,
+                        t_lo, t_band, t_kind, elems.piece[i] if use_pieces else -1, piece_mode)
                     if a <= 0.0:
                         continue
                     tri_weight = elems.weight[i]
@@ -227,7 +233,7 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
                         max_distance=0.0, falloff_mode=0, visibility=VIS_CELLS, rings=4,
                         sectors=12, node_weight=None, tri_weight=None, two_sided=False,
                         tangents=None, bent=None, cells_out=None, cull_hidden=False,
-                        order=None, stats=None, _skip=0):
+                        order=None, stats=None, pieces=None, _skip=0):
     """Occlusion at each receiver by a packet walk of the hierarchy.
 
     Parameters
@@ -262,6 +268,10 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
         The receivers' packet order (default: their Morton order).
     stats : dict, optional
         Filled with ``"walk"``: a :class:`WalkStats`.
+    pieces : (mode, node masks, triangle pieces, receiver pieces), optional
+        Walks that take only some rigid pieces' occluders (:mod:`objao.solver.pieces`):
+        ``mode`` ``OTHER_PIECES`` (each receiver leaves out the occluders of
+        the piece it rides) or ``OWN_PIECE`` (it takes those alone).
     _skip : int
         A mask of ``SKIP_*`` parts left out, for cost measurements only (the
         result is then not AO).
@@ -279,13 +289,16 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
         return out, visits
     if order is None:
         order = morton_order(points)
-    recv = receivers_record(points, normals, tangents, order, packet_starts(n))
+    mode, masks, tri_piece, receiver_piece = pieces if pieces is not None else (
+        ALL_PIECES, None, None, None)
+    recv = receivers_record(points, normals, tangents, order, packet_starts(n), receiver_piece)
     settings = WalkSettings(float(opening_eps), float(zone), float(max_distance),
-                            int(falloff_mode), int(visibility), bool(two_sided), bool(cull_hidden))
+                            int(falloff_mode), int(visibility), bool(two_sided), bool(cull_hidden),
+                            int(mode))
     packet_visits = np.zeros(len(recv.packets) - 1, dtype=np.int64)
     directions, bent_arr = _bent_arguments(bent, n, visibility, rings, sectors)
-    _walk_for(int(_skip))(tree_record(hierarchy), nodes_record(data, node_weight),
-                          elements_record(data, tri_weight), recv, settings,
+    _walk_for(int(_skip))(tree_record(hierarchy), nodes_record(data, node_weight, masks),
+                          elements_record(data, tri_weight, tri_piece), recv, settings,
                           cell_layout(rings, sectors), out, visits, packet_visits,
                           directions, bent_arr,
                           _cells_argument(cells_out, n, visibility, rings, sectors))

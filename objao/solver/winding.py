@@ -13,8 +13,7 @@ import numpy as np
 
 from .._numba import jit_parallel, jit_serial, prange
 from ..kernels import atan2_branchless
-from .lanes import (ALL_FAR, D2, LANE_ROWS, MIXED, NEAR, P_X, P_Y, P_Z, TOTAL, V_X, V_Y, V_Z,
-                    W, classify, packet_bound)
+from .lanes import (ALL_FAR, LANE_ROWS, MIXED, NEAR, P_X, P_Y, P_Z, TOTAL, classify, packet_bound)
 from .packets import LANES, morton_order, packet_starts
 from .records import tree_record
 

@@ -1,0 +1,284 @@
+"""The hierarchy's solver for one mesh topology, solved again for each frame.
+
+:class:`HierarchicalAO` builds the occluder tree once and, per frame, refits
+it (O(N)) and walks it. Given skinning weights, it keeps what each rigid piece
+does to its own receivers (:mod:`objao.solver.pieces`) and walks only the rest
+per frame.
+"""
+import numpy as np
+
+from .errors import InvalidMeshError, InvalidOptionError
+from .geometry import (as_vertices_faces, validate_normals, validate_vertices, vertex_normals,
+                       vertex_tangents)
+from .hierarchy import build_hierarchy, refit
+from .kernels import cell_capacity, cell_directions
+from .skinning import skin, validate_bone_matrices, validate_skin_weights
+from .solver import VIS_CELLS, VIS_SUM, hierarchy_occlusion, winding_numbers
+from .solver import bent_normals as solver_bent_normals  # the argument's name is taken
+from .solver.pieces import (OTHER_PIECES, OWN_PIECE, node_piece_masks, rigid_pieces,
+                            triangle_pieces)
+from .solver.receivers import (WINDING_EPS, combine_cells, default_offset, point_receivers,
+                               prepare_receivers, tree_hits)
+from .validation import (DEFAULT_CELL_LAYOUT, DEFAULT_OPENING_EPS, check_bent, check_fraction,
+                         checked_solver_settings)
+
+__all__ = ["HierarchicalAO", "node_average"]
+
+
+class HierarchicalAO:
+    """AO of one mesh topology, solved again for each new set of positions.
+
+    The occluder hierarchy is built once in the constructor; each call of
+    :meth:`solve` refits it to the given positions (O(N)) and walks it.
+
+    Parameters
+    ----------
+    vertices : (V, 3) array_like
+        Rest positions (they also serve as the first frame).
+    faces : (F, 3) array_like of int
+    opening_eps, visibility, max_distance, falloff, offset, cull_hidden, cell_layout
+        As for :func:`ambient_occlusion`.
+    weights : (V, B) array_like, optional
+        Skinning weights (``vertices`` the rest pose). Then ``solve(bone_matrices=B)``
+        poses the mesh by linear blend skinning, and what each rigid piece (the
+        vertices whose dominant weight reaches ``rigid_weight``, and the
+        triangles on them) does to its own receivers is computed once and kept:
+        each frame walks only the other occluders (visibility ``"cells"``).
+    rigid_weight : float
+        The dominant weight at which a vertex rides its bone rigidly. Below 1
+        a kept term is the rest pose's while the vertex moves a little apart
+        from its bone (README: the error it costs on the elephant clip).
+
+    Examples
+    --------
+    >>> solver = HierarchicalAO(rest_vertices, faces)      # doctest: +SKIP
+    >>> for frame in frames:                               # doctest: +SKIP
+    ...     ao = solver.solve(frame)
+    >>> skinned = HierarchicalAO(rest_vertices, faces, weights=w)      # doctest: +SKIP
+    >>> for bones in bone_matrices:                                    # doctest: +SKIP
+    ...     ao = skinned.solve(bone_matrices=bones)
+    """
+
+    def __init__(self, vertices, faces, *, opening_eps=DEFAULT_OPENING_EPS, visibility="cells",
+                 max_distance=None, falloff="step", offset=None, zone=0.1, cull_hidden=False,
+                 cell_layout=DEFAULT_CELL_LAYOUT, weights=None, rigid_weight=0.99):
+        self.vertices, self.faces = as_vertices_faces(vertices, faces)
+        settings = checked_solver_settings(opening_eps=opening_eps, visibility=visibility,
+                                            max_distance=max_distance, falloff=falloff,
+                                            offset=offset, cull_hidden=cull_hidden,
+                                            cell_layout=cell_layout)
+        self.opening_eps = settings["opening_eps"]
+        self.visibility = settings["visibility"]
+        self.cull_hidden = settings["cull_hidden"]
+        self.cell_layout = settings["cell_layout"]
+        self.max_distance = settings["max_distance"]
+        self.falloff_mode = settings["falloff_mode"]
+        self.offset = settings["offset"]
+        self.zone = float(zone)
+        self.hierarchy = build_hierarchy(self.vertices, self.faces)
+        self._corner_vertices = np.unique(self.faces)
+        self._data = None
+        self.last_visits = None
+        self._last = None   # (vertices, normals given, settings, result) of the last solve
+        self.weights = None
+        self._pieces = None
+        if weights is not None:
+            self._set_pieces(weights, rigid_weight)
+
+    def _set_pieces(self, weights, rigid_weight):
+        w = validate_skin_weights(weights, len(self.vertices))
+        threshold = check_fraction("rigid_weight", rigid_weight)
+        if self.visibility != "cells":
+            raise InvalidOptionError("kept rigid-piece terms are hemisphere cells: use "
+                                     "visibility='cells' with weights")
+        vertex_piece, bones = rigid_pieces(w, threshold)
+        h = self.hierarchy
+        tri_piece = triangle_pieces(self.faces, vertex_piece)[h.tri_order]
+        self.weights = w
+        self.rigid_weight = threshold
+        self._pieces = {"vertex": vertex_piece, "bone": bones, "tri": tri_piece,
+                        "masks": node_piece_masks(h, tri_piece), "kept": None}
+
+    def _walk(self, points, normals, tangents, vis, data, bent=None, cells_out=None,
+              node_weight=None, tri_weight=None, pieces=None):
+        occ, visits = hierarchy_occlusion(
+            self.hierarchy, data, points, normals, opening_eps=self.opening_eps, zone=self.zone,
+            max_distance=self.max_distance if self.max_distance is not None else 0.0,
+            falloff_mode=self.falloff_mode, visibility=vis, node_weight=node_weight,
+            tri_weight=tri_weight, tangents=tangents, rings=self.cell_layout[0],
+            sectors=self.cell_layout[1], bent=bent, cells_out=cells_out,
+            cull_hidden=self.cull_hidden and vis == VIS_CELLS, pieces=pieces)
+        self.last_visits = visits
+        return occ
+
+    def _kept_terms(self):
+        """The rest pose's receivers and each one's cover by its own piece."""
+        pieces = self._pieces
+        if pieces["kept"] is None:
+            v = self.vertices
+            data = refit(self.hierarchy, v)
+            normals = vertex_normals(v, self.faces)
+            receivers = prepare_receivers(v, self.faces, normals,
+                                          default_offset(v, self.offset),
+                                          tree_hits(self.hierarchy, data),
+                                          corners=v[self._corner_vertices])
+            cover = np.zeros((len(v), self.cell_layout[0] * self.cell_layout[1]),
+                             dtype=np.float32)
+            self._walk(receivers.points, normals, receivers.tangents, VIS_CELLS, data,
+                       cells_out=cover, pieces=(OWN_PIECE, pieces["masks"], pieces["tri"],
+                                                pieces["vertex"]))
+            pieces["kept"] = (normals, receivers.tangents, receivers.offsets, cover)
+        return pieces["kept"]
+
+    def _skinned_solve(self, bone_matrices, bent_normals):
+        """A posed frame: the kept own-piece covers plus a walk of the rest."""
+        pieces = self._pieces
+        rest_normals, rest_tangents, rest_offsets, kept = self._kept_terms()
+        bones = np.asarray(bone_matrices, dtype=np.float64)
+        vertices = skin(self.vertices, self.weights, bones)
+        self._data = refit(self.hierarchy, vertices, self._data)
+        h, d = self.hierarchy, self._data
+        normals = vertex_normals(vertices, self.faces)
+        rigid = pieces["vertex"] >= 0
+        # a rigid receiver's normal and tangent turn with its bone, as its kept
+        # term's cells do
+        rot = bones[pieces["bone"][pieces["vertex"][rigid]], :3, :3]
+        turned_n = np.einsum("vij,vj->vi", rot, rest_normals[rigid])
+        turned_n /= np.linalg.norm(turned_n, axis=1, keepdims=True)
+        normals[rigid] = turned_n
+        tangents = vertex_tangents(vertices, self.faces, normals)
+        turned_t = np.einsum("vij,vj->vi", rot, rest_tangents[rigid])
+        turned_t -= np.einsum("vi,vi->v", turned_t, turned_n)[:, None] * turned_n
+        tangents[rigid] = turned_t / np.linalg.norm(turned_t, axis=1, keepdims=True)
+        # the rest pose's offset (the kept terms were made with it), clamped anew
+        receivers = point_receivers(vertices, normals, default_offset(self.vertices, self.offset),
+                                    tree_hits(h, d), vertices[self._corner_vertices], tangents)
+        # a receiver whose offset the frame clamped otherwise than the rest pose
+        # did has no valid kept term: it walks everything
+        frame_piece = np.where(receivers.offsets == rest_offsets, pieces["vertex"], -1)
+        cover = np.zeros((len(vertices), kept.shape[1]), dtype=np.float32)
+        self._walk(receivers.points, normals, tangents, VIS_CELLS, d, cells_out=cover,
+                   pieces=(OTHER_PIECES, pieces["masks"], pieces["tri"], frame_piece))
+        reused = frame_piece >= 0
+        cover[reused] += kept[reused]
+        self.last_reuse = float(reused.mean())
+        capacity = cell_capacity(*self.cell_layout)
+        saturated = np.minimum(cover, capacity)
+        winding = winding_numbers(h, d, receivers.points, opening_eps=WINDING_EPS)
+        ao = combine_cells(saturated.sum(axis=1), winding)
+        if not bent_normals:
+            return ao
+        moments = (1.0 - saturated / capacity) @ cell_directions(*self.cell_layout)
+        return ao, solver_bent_normals(moments, normals, tangents).astype(np.float32)
+
+    def solve(self, vertices=None, normals=None, bent_normals=False, bone_matrices=None):
+        """AO for positions ``vertices`` (default: the rest positions), or for
+        the pose of ``bone_matrices`` ((B, 3, 4) or (B, 4, 4); needs ``weights``).
+
+        With ``bent_normals=True`` (visibility ``"cells"`` only) the unit bent
+        normals come too, as for :func:`ambient_occlusion`.
+
+        The same positions (and normals) as the last call give its result again
+        without a walk: a held pose in an animation costs an O(V) comparison.
+
+        Returns
+        -------
+        (V,) float32, or a tuple with the (V, 3) float32 bent normals
+        """
+        bent_normals = check_bent(bent_normals, "hierarchy", self.visibility)
+        if bone_matrices is not None:
+            if self._pieces is None:
+                raise InvalidOptionError("bone_matrices pose a skinned mesh: give the solver "
+                                         "weights= first")
+            if vertices is not None or normals is not None:
+                raise InvalidOptionError("give either bone_matrices or vertices (and normals), "
+                                         "not both")
+            return self._skinned_solve(validate_bone_matrices(bone_matrices,
+                                                              self.weights.shape[1]),
+                                       bent_normals)
+        if vertices is None:
+            vertices = self.vertices
+        else:
+            vertices = validate_vertices(vertices)
+            if len(vertices) != len(self.vertices):
+                raise _frame_size_error(len(vertices), len(self.vertices))
+        if normals is not None:
+            normals = validate_normals(normals, len(vertices))
+        last = self._last
+        settings = (self.opening_eps, self.visibility, self.max_distance, self.falloff_mode,
+                    self.offset, self.zone, self.cull_hidden, self.cell_layout, bent_normals)
+        if (last is not None and last[2] == settings and np.array_equal(last[0], vertices)
+                and _same_or_both_none(last[1], normals)):
+            # the frame of the last call again (a held pose): its result, not a walk
+            return _copied(last[3])
+        given_normals = None if normals is None else normals.copy()
+        if normals is None:
+            normals = vertex_normals(vertices, self.faces)
+        self._data = refit(self.hierarchy, vertices, self._data)
+        h, d = self.hierarchy, self._data
+        # the offset clamped as the ray methods clamp it, found on the refitted
+        # tree: a short segment per vertex, no BVH built per frame; the floor from
+        # the triangles' corners, without gathering all 3F of them each frame
+        receivers = prepare_receivers(vertices, self.faces, normals,
+                                      default_offset(vertices, self.offset), tree_hits(h, d),
+                                      corners=vertices[self._corner_vertices])
+        points, tangents = receivers.points, receivers.tangents
+        bent = np.empty((len(vertices), 3)) if bent_normals else None
+
+        def walk(vis, node_weight=None, tri_weight=None):
+            return self._walk(points, normals, tangents, vis, d,
+                              bent=bent if vis == VIS_CELLS else None, node_weight=node_weight,
+                              tri_weight=tri_weight)
+
+        if self.visibility == "bunnell":
+            first = np.clip(1.0 - walk(VIS_SUM), 0.0, 1.0)  # each triangle's own accessibility
+            tri_w = first[self.faces[h.tri_order]].mean(axis=1)
+            node_w = node_average(h, d.tri_area, tri_w)
+            ao = combine_cells(walk(VIS_SUM, node_w, tri_w))
+        elif self.visibility == "cells":
+            ao = combine_cells(walk(VIS_CELLS),
+                               winding_numbers(h, d, points, opening_eps=WINDING_EPS))
+        else:
+            ao = combine_cells(walk(VIS_SUM))
+        result = ao if not bent_normals else (
+            ao, solver_bent_normals(bent, normals, tangents).astype(np.float32))
+        # copies both ways: neither the caller nor the next call may change the other's
+        self._last = (np.array(vertices, copy=True), given_normals, settings, _copied(result))
+        return result
+
+
+def _same_or_both_none(a, b):
+    if a is None or b is None:
+        return a is None and b is None
+    return np.array_equal(a, b)
+
+
+def _copied(result):
+    """A copy of a solve's result: an array, or a tuple of arrays."""
+    return tuple(a.copy() for a in result) if isinstance(result, tuple) else result.copy()
+
+
+def _frame_size_error(got, expected):
+    return InvalidMeshError(
+        f"frame has {got} vertices but the mesh has {expected}: a frame must keep the topology")
+
+
+def node_average(hierarchy, tri_area, tri_value):
+    """Area-weighted mean of a per-triangle value (in ``tri_order``) for every node."""
+    h = hierarchy
+    n = h.node_count
+    total = np.zeros(n)
+    weight = np.zeros(n)
+    bottom = np.flatnonzero(h.child_count == 0)
+    cum_v = np.concatenate([[0.0], np.cumsum(tri_area * tri_value)])
+    cum_a = np.concatenate([[0.0], np.cumsum(tri_area)])
+    s, e = h.tri_start[bottom], h.tri_start[bottom] + h.tri_count[bottom]
+    total[bottom] = cum_v[e] - cum_v[s]
+    weight[bottom] = cum_a[e] - cum_a[s]
+    for k in range(n - 1, -1, -1):
+        c = h.child_count[k]
+        if c:
+            sl = slice(h.child_start[k], h.child_start[k] + c)
+            total[k] = total[sl].sum()
+            weight[k] = weight[sl].sum()
+    return np.where(weight > 0, total / np.where(weight > 0, weight, 1), 1.0)
