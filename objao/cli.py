@@ -213,7 +213,9 @@ def _cmd_demo(args):
 
 
 def _frames_for(mesh, source, every, limit):
-    """Frames from a point cache, an npz of frames, a pattern of meshes, or skinning data."""
+    """Frames from a point cache, an npz of frames, a pattern of meshes, or
+    skinning data; and the skinning data itself, (rest, weights, bone matrices)
+    or None, so that a solver can keep its rigid pieces' terms."""
     import numpy as np
 
     from .io import load_frames
@@ -231,11 +233,12 @@ def _frames_for(mesh, source, every, limit):
                 if len(rest) != n:
                     raise _CliError(f"{source}: skinning data has {len(rest)} vertices, the "
                                     f"mesh {n}")
-                return (skin(rest, weights, b) for b in bones), len(bones)
+                return ((skin(rest, weights, b) for b in bones), len(bones),
+                        (rest, weights, bones))
     frames = load_frames(source, vertex_count=n)[::every]
     if limit:
         frames = frames[:limit]
-    return iter(frames), len(frames)
+    return iter(frames), len(frames), None
 
 
 def _cmd_animate(args):
@@ -253,7 +256,7 @@ def _cmd_animate(args):
     if args.every < 1 or (args.limit is not None and args.limit < 1):
         raise _CliError("--every and --limit must be positive")
     mesh = load_mesh(args.mesh)
-    frames, count = _frames_for(mesh, args.frames, args.every, args.limit)
+    frames, count, skinning = _frames_for(mesh, args.frames, args.every, args.limit)
     from tqdm import tqdm
 
     bar = tqdm(total=count, desc="frames", unit="frame", leave=False,
@@ -265,12 +268,22 @@ def _cmd_animate(args):
         else:
             _warm_up(args)
             t0 = time.perf_counter()
-            solver = HierarchicalAO(mesh.vertices, mesh.faces, opening_eps=args.eps)
+            if skinning is not None:
+                # skinning data: the rigid pieces keep their own terms between frames
+                rest, weights, bone_frames = skinning
+                solver = HierarchicalAO(rest, mesh.faces, opening_eps=args.eps, weights=weights)
+                frames = zip(frames, bone_frames)
+            else:
+                solver = HierarchicalAO(mesh.vertices, mesh.faces, opening_eps=args.eps)
+                frames = ((frame, None) for frame in frames)
             build = time.perf_counter() - t0
             out, times, positions, bent = [], [], [], []
-            for frame in frames:
+            for frame, bones in frames:
                 t0 = time.perf_counter()
-                result = solver.solve(frame, bent_normals=args.bent_normals)
+                if bones is not None:
+                    result = solver.solve(bone_matrices=bones, bent_normals=args.bent_normals)
+                else:
+                    result = solver.solve(frame, bent_normals=args.bent_normals)
                 times.append(time.perf_counter() - t0)
                 if args.bent_normals:
                     result, b = result
