@@ -35,27 +35,38 @@ def load_clip():
             {key: gt[key] for key in sorted(gt.files)})
 
 
-def time_reference_frames(solver, rest, faces, weights, bones, frames):
+def time_reference_frames(solver, rest, faces, weights, bones, frames, skinned=None):
     """Per reference frame (``frame_NNN`` keys): objao's and Embree's (64 rays,
-    BVH rebuilt) AO and seconds, the two alternating."""
+    BVH rebuilt) AO and seconds, the two alternating; and, given a solver
+    built with the skinning weights, its AO, seconds and share of receivers
+    reusing kept terms."""
     out = []
     for key in frames:
         f = int(key.split("_")[1])
         v = skin(rest, weights, bones[f])
         ao, objao_s = timed(solver.solve, v)
         rt, embree_s = timed(ambient_occlusion, v, faces, method="raytrace", rays=64, seed=f)
-        out.append((key, ao, objao_s, rt, embree_s))
+        row = (key, ao, objao_s, rt, embree_s)
+        if skinned is not None:
+            kept, kept_s = timed(skinned.solve, bone_matrices=bones[f])
+            row += (kept, kept_s, skinned.last_reuse)
+        out.append(row)
     return out
 
 
-def flicker_sequences(solver, rest, faces, weights, bones, first, count):
-    """AO of ``count`` consecutive frames from ``first``: objao's, 16 and 64 rays
-    with a fixed seed and with a seed per frame, and a 1024-ray reference."""
+def flicker_sequences(solver, rest, faces, weights, bones, first, count, skinned=None):
+    """AO of ``count`` consecutive frames from ``first``: objao's (and with kept
+    rigid-piece terms, given ``skinned``), 16 and 64 rays with a fixed seed and
+    with a seed per frame, and a 1024-ray reference."""
     seqs = {"objao": [], "rays16-fixed": [], "rays16-per-frame": [], "rays64-fixed": [],
             "rays64-per-frame": [], "reference": []}
+    if skinned is not None:
+        seqs["objao-kept"] = []
     for k, f in enumerate(range(first, first + count)):
         v = skin(rest, weights, bones[f])
         seqs["objao"].append(solver.solve(v))
+        if skinned is not None:
+            seqs["objao-kept"].append(skinned.solve(bone_matrices=bones[f]))
         seqs["reference"].append(ambient_occlusion(v, faces, method="raytrace", rays=1024, seed=1))
         for rays in (16, 64):
             seqs[f"rays{rays}-fixed"].append(ambient_occlusion(v, faces, method="raytrace",
@@ -78,7 +89,9 @@ def animation_study(first=100, count=20, repeats=1, eps=None, out=sys.stdout):
     eps = DEFAULT_OPENING_EPS if eps is None else eps
     solver, build = timed(HierarchicalAO, rest, faces, opening_eps=eps)
     _, first_call = timed(solver.solve, skin(rest, weights, bones[0]))
-    timed_frames = time_reference_frames(solver, rest, faces, weights, bones, gt)
+    skinned, skinned_build = timed(HierarchicalAO, rest, faces, opening_eps=eps, weights=weights)
+    _, kept_first = timed(skinned.solve, bone_matrices=bones[0])  # makes the kept terms
+    timed_frames = time_reference_frames(solver, rest, faces, weights, bones, gt, skinned)
     objao_t = [t for _, _, t, _, _ in timed_frames]
     embree_t = [t for _, _, _, _, t in timed_frames]
     maes = [float(np.abs(ao - gt[key]).mean()) for key, ao, _, _, _ in timed_frames]
@@ -89,7 +102,17 @@ def animation_study(first=100, count=20, repeats=1, eps=None, out=sys.stdout):
                "ratio": statistics.median(objao_t) / statistics.median(embree_t),
                "objao_mae_mean": float(np.mean(maes)), "objao_mae_max": float(np.max(maes)),
                "embree64_mae_mean": float(np.mean(maes64))}
-    seqs = flicker_sequences(solver, rest, faces, weights, bones, first, count)
+    kept_t = [row[6] for row in timed_frames]
+    kept_maes = [float(np.abs(row[5] - gt[row[0]]).mean()) for row in timed_frames]
+    summary.update({
+        "kept_first_call_s": kept_first,
+        "kept_ms_median": 1e3 * statistics.median(kept_t),
+        "kept_ratio": statistics.median(kept_t) / statistics.median(embree_t),
+        "kept_reuse_share": float(np.mean([row[7] for row in timed_frames])),
+        "kept_mae_mean": float(np.mean(kept_maes)), "kept_mae_max": float(np.max(kept_maes)),
+        "kept_vs_full_mean": float(np.mean([np.abs(row[5] - row[1]).mean()
+                                            for row in timed_frames]))})
+    seqs = flicker_sequences(solver, rest, faces, weights, bones, first, count, skinned)
     ref = seqs.pop("reference")
     for name, seq in seqs.items():
         summary[f"flicker_{name}"] = flicker(seq, ref)
