@@ -21,6 +21,7 @@ __all__ = [
     "vertex_normals",
     "bounding_diagonal",
     "vertex_tangents",
+    "mesh_parts",
 ]
 
 
@@ -281,8 +282,20 @@ def vertex_tangents(vertices, faces, normals):
     return tangent / length[:, None]
 
 
-def closed_triangle_mask(vertices, faces, tolerance=0.01):
-    """Which triangles belong to a closed part.
+def _weld_labels(vertices):
+    """One label per distinct position (lexicographic order; 2.5x faster than
+    ``np.unique(axis=0)``, and -0.0 equals 0.0)."""
+    order = np.lexsort((vertices[:, 2], vertices[:, 1], vertices[:, 0]))
+    ranked = vertices[order]
+    new = np.ones(len(vertices), dtype=bool)
+    new[1:] = (ranked[1:] != ranked[:-1]).any(axis=1)
+    label = np.empty(len(vertices), dtype=np.int64)
+    label[order] = np.cumsum(new) - 1
+    return label
+
+
+def mesh_parts(vertices, faces, tolerance=0.01, face_vector_area=None):
+    """The mesh's parts and which of them are closed.
 
     Parts are the connected components after welding coincident vertices
     (for this analysis only; the caller's vertices are untouched). A part is
@@ -292,32 +305,65 @@ def closed_triangle_mask(vertices, faces, tolerance=0.01):
     part (a small hole) counts as closed, and its winding number inside is
     then nearly 1.
 
+    ``face_vector_area`` may give the faces' vector areas ``A_i n_i`` (in any
+    frame that differs from the vertices' by a rotation, translation and
+    uniform scale), when the caller has them.
+
     Returns
     -------
-    (F,) bool
+    face_part : (F,) int64
+        Each face's part, numbered in the order of their first faces.
+    part_closed : (P,) bool
     """
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
-    _, weld = np.unique(vertices, axis=0, return_inverse=True)
-    weld = weld.reshape(-1)
+    if len(faces) == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=bool)
+    weld = _weld_labels(vertices)
     f = weld[faces]
     n = int(weld.max()) + 1
     edges = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
     graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
-    count, label = connected_components(graph, directed=False)
-    face_label = label[f[:, 0]]
-    tri = vertices[faces]
-    cross = 0.5 * np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    _, label = connected_components(graph, directed=False)
+    # renumber the parts in the order of their first faces (independent of how
+    # scipy names components)
+    component = label[f[:, 0]]
+    # components without faces (unreferenced vertices) are no parts
+    used = np.zeros(int(label.max()) + 1, dtype=bool)
+    used[component] = True
+    component = (np.cumsum(used) - 1)[component]
+    count = int(used.sum())
+    first = np.full(count, len(faces), dtype=np.int64)
+    np.minimum.at(first, component, np.arange(len(faces)))
+    rank = np.empty(count, dtype=np.int64)
+    rank[np.argsort(first, kind="stable")] = np.arange(count)
+    face_part = rank[component]
+    if face_vector_area is None:
+        tri = vertices[faces]
+        cross = 0.5 * np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    else:
+        cross = np.asarray(face_vector_area, dtype=np.float64)
     area = np.linalg.norm(cross, axis=1)
-    total = np.bincount(face_label, weights=area, minlength=count)
-    vec = np.column_stack([np.bincount(face_label, weights=cross[:, k], minlength=count)
+    total = np.bincount(face_part, weights=area, minlength=count)
+    vec = np.column_stack([np.bincount(face_part, weights=cross[:, k], minlength=count)
                            for k in range(3)])
     closed = np.linalg.norm(vec, axis=1) <= tolerance * np.maximum(total, 1e-300)
     closed &= total > 0
-    return closed[face_label]
+    return face_part.astype(np.int64), closed
+
+
+def closed_triangle_mask(vertices, faces, tolerance=0.01):
+    """Which triangles belong to a closed part (see :func:`mesh_parts`).
+
+    Returns
+    -------
+    (F,) bool
+    """
+    face_part, closed = mesh_parts(vertices, faces, tolerance)
+    return closed[face_part]
 
 
 def offset_floor(points, corners):

@@ -541,7 +541,8 @@ def surface_above(hierarchy, data, points, normals, start, length):
 
 @jit_parallel
 def _winding_kernel(child_start, child_count, tri_start, tri_count, area, centre, radius,
-                    normal_sum, tri_closed, tri, points, opening_eps, stack_size, out):
+                    normal_sum, tri_closed, tri, points, opening_eps, stack_size, out,
+                    closed_part_root):
     inv_4pi = 0.25 / math.pi
     for r in prange(points.shape[0]):
         px, py, pz = points[r, 0], points[r, 1], points[r, 2]
@@ -560,6 +561,8 @@ def _winding_kernel(child_start, child_count, tri_start, tri_count, area, centre
             rad = radius[node]
             if area[node] <= 0.0:
                 continue  # no closed part below this node
+            if closed_part_root[node] and d2 > rad * rad:
+                continue  # outside a closed part's bound its winding number is 0
             if d2 > rad * rad and d2 >= opening_eps * max(area[node], rad * rad):
                 # far: the node's dipole, sum A_i n_i, seen from the receiver
                 d3 = d2 * math.sqrt(d2)
@@ -585,8 +588,9 @@ def _winding_kernel(child_start, child_count, tri_start, tri_count, area, centre
 def winding_numbers(hierarchy, data, points, *, opening_eps=4.0):
     """Winding number of the mesh's closed parts at each point (1 inside a closed
     part with outward normals, 0 outside), by the same hierarchy: exact solid
-    angles near, node dipoles far (Barill et al. 2018, fast winding numbers).
-    Open parts are left out: they have no inside."""
+    angles near, node dipoles far (Barill et al. 2018, fast winding numbers);
+    a closed part is skipped whole at points outside its bound, where its
+    winding number is 0. Open parts are left out: they have no inside."""
     h, d = hierarchy, data
     out = np.zeros(len(points))
     if len(points) == 0:
@@ -595,7 +599,7 @@ def winding_numbers(hierarchy, data, points, *, opening_eps=4.0):
     _winding_kernel(h.child_start, h.child_count, h.tri_start, h.tri_count, d.closed_area,
                     d.centre, d.radius, d.closed_normal_sum, h.tri_closed, d.tri,
                     np.ascontiguousarray(points, dtype=np.float64),
-                    float(opening_eps), stack_size, out)
+                    float(opening_eps), stack_size, out, h.closed_part_root)
     return out
 
 

@@ -1,7 +1,8 @@
 """Per-frame node geometry of the occluder tree (numba, O(N) every frame).
 
-Refit (:func:`refit`): triangle corners, areas, normals and centres from the
-frame's vertices; per node, bottom up: area, area-weighted centre, bounding
+Refit (:func:`refit`): element corners (faces, or pieces of faces through
+their barycentric coordinates), areas, normals and centres from the frame's
+vertices; per node, bottom up: area, area-weighted centre, bounding
 radius, summed area-weighted normal, and 9 spherical-harmonic coefficients of
 the projected area ``P(w) = sum_i A_i max(0, -n_i . w)``, the directional area
 the node presents to a receiver looking along ``w``. The tree's shape never
@@ -21,7 +22,7 @@ class NodeData:
 
     def __init__(self, tri, tri_area, tri_normal, tri_centre, area, centre, radius,
                  normal_sum, sh, closed_area, closed_normal_sum, tri_radius2):
-        self.tri = tri                # (F, 3, 3) corners, in tri_order
+        self.tri = tri                # (E, 3, 3) element corners, in tree order
         self.tri_area = tri_area      # (F,)
         self.tri_normal = tri_normal  # (F, 3) unit (0 for degenerate)
         self.tri_centre = tri_centre  # (F, 3)
@@ -50,9 +51,9 @@ def sh_basis(x, y, z, out):
 
 
 @jit_serial
-def _refit_kernel(vertices, faces, tri_order, child_start, child_count, tri_start, tri_count,
-                  tri_closed, tri, tri_area, tri_normal, tri_centre, area, centre, radius,
-                  normal_sum, sh, closed_area, closed_normal_sum, tri_radius2):
+def _refit_kernel(vertices, faces, tri_order, tri_bary, child_start, child_count, tri_start,
+                  tri_count, tri_closed, tri, tri_area, tri_normal, tri_centre, area, centre,
+                  radius, normal_sum, sh, closed_area, closed_normal_sum, tri_radius2):
     n_tri = tri_order.shape[0]
     basis = np.empty(9)
     a0 = math.pi
@@ -61,9 +62,17 @@ def _refit_kernel(vertices, faces, tri_order, child_start, child_count, tri_star
     band = np.array([a0, a1, a1, a1, a2, a2, a2, a2, a2])
     for i in range(n_tri):
         t = tri_order[i]
-        for c in range(3):
-            for k in range(3):
-                tri[i, c, k] = vertices[faces[t, c], k]
+        if tri_bary.shape[0] == 0:  # every element is its whole face
+            for c in range(3):
+                for k in range(3):
+                    tri[i, c, k] = vertices[faces[t, c], k]
+        else:  # a piece of a face: its corners through their barycentric coordinates
+            for c in range(3):
+                b0, b1, b2 = tri_bary[i, c, 0], tri_bary[i, c, 1], tri_bary[i, c, 2]
+                for k in range(3):
+                    tri[i, c, k] = (b0 * vertices[faces[t, 0], k]
+                                    + b1 * vertices[faces[t, 1], k]
+                                    + b2 * vertices[faces[t, 2], k])
         ex = tri[i, 1, 0] - tri[i, 0, 0]
         ey = tri[i, 1, 1] - tri[i, 0, 1]
         ez = tri[i, 1, 2] - tri[i, 0, 2]
@@ -219,8 +228,8 @@ def refit(hierarchy, vertices, out=None):
                        np.empty((n_tri, 3)), np.empty(n_nodes), np.empty((n_nodes, 3)),
                        np.empty(n_nodes), np.empty((n_nodes, 3)), np.empty((n_nodes, 9)),
                        np.empty(n_nodes), np.empty((n_nodes, 3)), np.empty(n_tri))
-    _refit_kernel(vertices, h.faces, h.tri_order, h.child_start, h.child_count, h.tri_start,
-                  h.tri_count, h.tri_closed, out.tri, out.tri_area, out.tri_normal,
+    _refit_kernel(vertices, h.faces, h.tri_order, h.tri_bary, h.child_start, h.child_count,
+                  h.tri_start, h.tri_count, h.tri_closed, out.tri, out.tri_area, out.tri_normal,
                   out.tri_centre, out.area, out.centre, out.radius, out.normal_sum, out.sh,
                   out.closed_area, out.closed_normal_sum, out.tri_radius2)
     return out

@@ -1,0 +1,82 @@
+"""What the hierarchy walk does per receiver, counted in numpy (no objao kernels).
+
+:func:`walk_counts` replays ``objao.solver.hierarchy_occlusion``'s opening
+rule (horizon cull, blend zone, bottom clusters opened into their elements)
+breadth-first for all receivers at once, and counts per receiver: nodes
+visited, elements visited (the two add up to the kernel's ``visits``), far
+nodes evaluated, elements taken by the point kernel and elements evaluated
+exactly (those with a corner above the receiver's tangent plane, where the
+clipped form factor is computed). A test checks the visits against the kernel.
+"""
+import numpy as np
+
+
+def _blend(d2, threshold, zone):
+    lo = (1.0 - zone) * threshold
+    if zone <= 0.0:
+        return np.where(d2 <= lo, 0.0, 1.0)
+    w = (d2 - lo) / (2.0 * zone * threshold)
+    return np.where(d2 <= lo, 0.0, np.minimum(w, 1.0))
+
+
+def walk_counts(h, d, points, normals, opening_eps=8.0, zone=0.1, chunk=256):
+    """Per-receiver counts of the walk (dict of (R,) int64 arrays)."""
+    points = np.asarray(points, dtype=np.float64)
+    normals = np.asarray(normals, dtype=np.float64)
+    n = len(points)
+    keys = ("nodes", "elements", "far_nodes", "point_elements", "exact_elements")
+    out = {k: np.zeros(n, dtype=np.int64) for k in keys}
+    for s in range(0, n, chunk):
+        e = min(n, s + chunk)
+        _walk_chunk(h, d, points[s:e], normals[s:e], opening_eps, zone,
+                    {k: v[s:e] for k, v in out.items()})
+    out["visits"] = out["nodes"] + out["elements"]
+    return out
+
+
+def _walk_chunk(h, d, p, nrm, eps, zone, out):
+    m = len(p)
+    r = np.arange(m)
+    node = np.zeros(m, dtype=np.int64)
+    w = np.ones(m)
+    while len(r):
+        out["nodes"] += np.bincount(r, minlength=m)
+        v = d.centre[node] - p[r]
+        d2 = (v * v).sum(axis=1)
+        rad = d.radius[node]
+        keep = (v * nrm[r]).sum(axis=1) >= -rad
+        r, node, w, v, d2, rad = r[keep], node[keep], w[keep], v[keep], d2[keep], rad[keep]
+        threshold = eps * np.maximum(d.area[node], rad * rad)
+        far = np.where(d2 > rad * rad, _blend(d2, threshold, zone), 0.0)
+        cos_r = (v * nrm[r]).sum(axis=1)
+        out["far_nodes"] += np.bincount(r[(far > 0) & (cos_r > 0)], minlength=m)
+        near = w * (1.0 - far)
+        keep = near > 0
+        r, node, near = r[keep], node[keep], near[keep]
+        inner = h.child_count[node] > 0
+        # bottom clusters: their elements
+        lr, ln, lw = r[~inner], node[~inner], near[~inner]
+        cnt = h.tri_count[ln]
+        er = np.repeat(lr, cnt)
+        first = np.repeat(h.tri_start[ln] - np.concatenate([[0], np.cumsum(cnt)[:-1]]), cnt)
+        ei = first + np.arange(cnt.sum())
+        out["elements"] += np.bincount(er, minlength=m)
+        a = d.tri_area[ei]
+        ok = a > 0
+        er, ei, a = er[ok], ei[ok], a[ok]
+        wv = d.tri_centre[ei] - p[er]
+        e2 = (wv * wv).sum(axis=1)
+        t2 = d.tri_radius2[ei]
+        tfar = np.where(e2 > t2, _blend(e2, eps * np.maximum(a, t2), zone), 0.0)
+        out["point_elements"] += np.bincount(er[tfar > 0], minlength=m)
+        exact = tfar < 1
+        er, ei = er[exact], ei[exact]
+        above = (((d.tri[ei] - p[er][:, None, :]) * nrm[er][:, None, :]).sum(axis=2) > 0).any(1)
+        out["exact_elements"] += np.bincount(er[above], minlength=m)
+        # inner nodes: their children
+        ir, inode, iw = r[inner], node[inner], near[inner]
+        cnt = h.child_count[inode]
+        r = np.repeat(ir, cnt)
+        w = np.repeat(iw, cnt)
+        first = np.repeat(h.child_start[inode] - np.concatenate([[0], np.cumsum(cnt)[:-1]]), cnt)
+        node = first + np.arange(cnt.sum())
