@@ -164,3 +164,26 @@ def test_collapsed_joints_of_the_elephant_clip():
     for fr in range(0, len(c["bone_matrices"]), 19):
         v = objao.skin(c["rest_vertices"], c["weights"], c["bone_matrices"][fr])
         check(solver.solve(v), len(v))
+
+
+def test_gearbox_assembly_against_rays():
+    # 117 closed CAD parts (objao.procedural.gearbox): gears meshing, shafts in
+    # bearings, bolts in holes, a shaft's end buried in a pulley; fans and
+    # slivers. Reference: 512 stratified rays (noise: MAE 0.0024 from 2048
+    # rays). Measured: hierarchy 0.019, plain sum 0.16 (it counts every layer
+    # and sees out of buried vertices).
+    from objao.procedural import gearbox
+    from objao.solver import exact_winding_numbers
+    v, f = gearbox()
+    ref = objao.ambient_occlusion(v, f, method="raytrace", rays=512, seed=11).astype(float)
+    ao = check(objao.ambient_occlusion(v, f), len(v)).astype(float)
+    plain = check(objao.ambient_occlusion(v, f, visibility="sum"), len(v)).astype(float)
+    assert np.abs(ao - ref).mean() <= 0.025
+    assert np.abs(plain - ref).mean() >= 4 * np.abs(ao - ref).mean()
+    # vertices inside another part (winding number of all faces 1/2 from their
+    # own part plus 1): every ray is blocked; the inside test must see it
+    # (every third vertex: the exact sum is O(V F))
+    some = np.arange(0, len(v), 3)
+    buried = some[exact_winding_numbers(v[f], v[some]) > 1.25]
+    assert len(buried) > 100
+    assert ao[buried].mean() < 0.01 and ref[buried].mean() < 0.01

@@ -311,3 +311,25 @@ def test_gearbox_is_a_cad_assembly():
     wn = exact_winding_numbers(tri, v[np.random.default_rng(0).choice(len(v), 3000, False)])
     # a vertex on a part's surface sees 1/2 of its own part, 1 of one it is in
     assert (wn > 1.25).sum() > 20
+
+
+@pytest.mark.parametrize("name", ["gearbox", "decimated-knight.off"])
+def test_walk_counts_reproduce_the_kernels_visits(name):
+    # the numpy replay of the walk's opening rule (used to count exact
+    # elements per receiver) visits exactly what the kernel visits
+    from objao.solver import hierarchy_occlusion
+    from walk_counts import walk_counts
+    v, f = _load(name)
+    h = build_hierarchy(v, f)
+    d = refit(h, v)
+    n = objao.vertex_normals(v, f)
+    p = v + 1e-4 * np.linalg.norm(v.max(axis=0) - v.min(axis=0)) * n
+    idx = np.random.default_rng(0).choice(len(v), 150, replace=False)
+    _, visits = hierarchy_occlusion(h, d, p[idx], n[idx], opening_eps=8.0)
+    counts = walk_counts(h, d, p[idx], n[idx], opening_eps=8.0)
+    np.testing.assert_array_equal(counts["visits"], visits)
+    assert (counts["exact_elements"] <= counts["exact_calls"]).all()
+    # every element visited with an area goes to the point kernel, the exact
+    # kernel or both (across the blend zone)
+    assert (counts["exact_calls"] + counts["point_elements"] >= counts["elements"]
+            - counts["zero_area"]).all()

@@ -4,9 +4,11 @@
 rule (horizon cull, blend zone, bottom clusters opened into their elements)
 breadth-first for all receivers at once, and counts per receiver: nodes
 visited, elements visited (the two add up to the kernel's ``visits``), far
-nodes evaluated, elements taken by the point kernel and elements evaluated
-exactly (those with a corner above the receiver's tangent plane, where the
-clipped form factor is computed). A test checks the visits against the kernel.
+nodes evaluated, elements taken by the point kernel, elements handed to the
+exact kernel (``exact_calls``: inside the opening distance) and those of them
+evaluated exactly (``exact_elements``: a corner above the receiver's tangent
+plane, where the clipped form factor is computed; the others are rejected at
+once). A test checks the visits against the kernel.
 """
 import numpy as np
 
@@ -24,7 +26,8 @@ def walk_counts(h, d, points, normals, opening_eps=8.0, zone=0.1, chunk=256):
     points = np.asarray(points, dtype=np.float64)
     normals = np.asarray(normals, dtype=np.float64)
     n = len(points)
-    keys = ("nodes", "elements", "far_nodes", "point_elements", "exact_elements")
+    keys = ("nodes", "elements", "zero_area", "far_nodes", "point_elements", "exact_calls",
+            "exact_elements")
     out = {k: np.zeros(n, dtype=np.int64) for k in keys}
     for s in range(0, n, chunk):
         e = min(n, s + chunk)
@@ -63,6 +66,7 @@ def _walk_chunk(h, d, p, nrm, eps, zone, out):
         out["elements"] += np.bincount(er, minlength=m)
         a = d.tri_area[ei]
         ok = a > 0
+        out["zero_area"] += np.bincount(er[~ok], minlength=m)
         er, ei, a = er[ok], ei[ok], a[ok]
         wv = d.tri_centre[ei] - p[er]
         e2 = (wv * wv).sum(axis=1)
@@ -71,6 +75,7 @@ def _walk_chunk(h, d, p, nrm, eps, zone, out):
         out["point_elements"] += np.bincount(er[tfar > 0], minlength=m)
         exact = tfar < 1
         er, ei = er[exact], ei[exact]
+        out["exact_calls"] += np.bincount(er, minlength=m)
         above = (((d.tri[ei] - p[er][:, None, :]) * nrm[er][:, None, :]).sum(axis=2) > 0).any(1)
         out["exact_elements"] += np.bincount(er[above], minlength=m)
         # inner nodes: their children
