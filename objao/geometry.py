@@ -322,12 +322,18 @@ def mesh_parts(vertices, faces, tolerance=0.01, face_vector_area=None):
     faces = np.asarray(faces, dtype=np.int64)
     if len(faces) == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=bool)
-    weld = _weld_labels(vertices)
-    f = weld[faces]
-    n = int(weld.max()) + 1
-    edges = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
-    _, label = connected_components(graph, directed=False)
+    def components(f, n):
+        edges = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+        graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+        return connected_components(graph, directed=False)
+
+    f = faces
+    _, label = components(f, len(vertices))
+    if (label[faces[:, 0]] != label[faces[0, 0]]).any():
+        # welding can only join components: needed only where there are several
+        weld = _weld_labels(vertices)
+        f = weld[faces]
+        _, label = components(f, int(weld.max()) + 1)
     # renumber the parts in the order of their first faces (independent of how
     # scipy names components)
     component = label[f[:, 0]]

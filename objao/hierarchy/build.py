@@ -58,6 +58,7 @@ The per-frame geometry of the nodes is :mod:`objao.hierarchy.refit`'s.
 """
 import numpy as np
 
+from .._numba import jit_serial
 from ..geometry import mesh_parts
 from .elements import element_centres, occluder_elements, vertex_spacing
 from .split import split_groups
@@ -233,6 +234,33 @@ def _decimation_levels(vertices, faces, reduction, top_nodes):
     return labels
 
 
+@jit_serial
+def _face_geometry(vertices, faces, vector_area, area, longest2, centre):
+    """Per face, in one pass: vector area, area, longest squared edge, centroid."""
+    for i in range(faces.shape[0]):
+        a, b, c = faces[i, 0], faces[i, 1], faces[i, 2]
+        ex = vertices[b, 0] - vertices[a, 0]
+        ey = vertices[b, 1] - vertices[a, 1]
+        ez = vertices[b, 2] - vertices[a, 2]
+        fx = vertices[c, 0] - vertices[a, 0]
+        fy = vertices[c, 1] - vertices[a, 1]
+        fz = vertices[c, 2] - vertices[a, 2]
+        gx = vertices[c, 0] - vertices[b, 0]
+        gy = vertices[c, 1] - vertices[b, 1]
+        gz = vertices[c, 2] - vertices[b, 2]
+        vx = 0.5 * (ey * fz - ez * fy)
+        vy = 0.5 * (ez * fx - ex * fz)
+        vz = 0.5 * (ex * fy - ey * fx)
+        vector_area[i, 0] = vx
+        vector_area[i, 1] = vy
+        vector_area[i, 2] = vz
+        area[i] = np.sqrt(vx * vx + vy * vy + vz * vz)
+        longest2[i] = max(ex * ex + ey * ey + ez * ez,
+                          max(fx * fx + fy * fy + fz * fz, gx * gx + gy * gy + gz * gz))
+        for k in range(3):
+            centre[i, k] = (vertices[a, k] + vertices[b, k] + vertices[c, k]) / 3.0
+
+
 def _dense(values, bound):
     """``np.unique(values, return_inverse=True)`` for integers in [0, bound)."""
     mark = np.zeros(bound, dtype=bool)
@@ -336,18 +364,18 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
     size = float(np.linalg.norm(hi - lo)) or 1.0
     unit = (vertices - 0.5 * (lo + hi)) / size
     n_faces = len(faces)
-    tri = unit[faces]
-    edge = tri - tri[:, [1, 2, 0]]
-    edge2 = np.einsum("fck,fck->fc", edge, edge).max(axis=1)
-    vector_area = 0.5 * np.cross(edge[:, 2], edge[:, 0])  # (t1 - t0) x (t2 - t0) / 2
-    face_area = np.sqrt(np.einsum("fk,fk->f", vector_area, vector_area))
+    vector_area = np.empty((n_faces, 3))
+    face_area = np.empty(n_faces)
+    edge2 = np.empty(n_faces)
+    face_centre = np.empty((n_faces, 3))
+    _face_geometry(unit, faces, vector_area, face_area, edge2, face_centre)
     face_part, part_closed = mesh_parts(vertices, faces, face_vector_area=vector_area)
     n_parts = len(part_closed)
 
     found = _elements(unit, faces, face_area, aspect, min_piece, split_edge, max_per_face)
     if found is None or len(found[0]) == n_faces:
         element_face, bary = np.arange(n_faces, dtype=np.int64), None
-        el_centre = (tri[:, 0] + tri[:, 1] + tri[:, 2]) / 3.0
+        el_centre = face_centre
     else:
         element_face, bary = found
         el_centre = element_centres(unit, faces, element_face, bary)
