@@ -9,17 +9,17 @@ fast-simplification; no Python loop over nodes):
   joins those roots. A part is thus one node with its bound, area and SH,
   and can be culled or skipped whole (the winding-number walk skips a closed
   part at any receiver outside its bound).
-* **Decimation inside well-shaped parts.** Parts of at least
-  ``DECIMATE_MIN_FACES`` faces with little area in thin faces are clustered by
-  quadric decimation with fast-simplification: decimated to about a quarter
-  of their triangles, the collapse history (``return_collapses=True``) maps
-  every fine vertex to the vertex it was collapsed into; the fine vertices
-  that share a survivor form one cluster, and each triangle joins the cluster
-  of its first corner. Decimating the decimated mesh again gives the next
-  level, each cluster's parent being the cluster its survivor collapses into.
-  Edge collapses merge only neighbouring vertices along the surface, so
-  clusters are compact surface patches that follow the shape (a spatial split
-  cuts across thin walls and mixes the two sides of a plate into one node).
+* **Decimation inside big parts.** Parts of at least ``DECIMATE_MIN_FACES``
+  faces are clustered by quadric decimation with fast-simplification:
+  decimated to about a quarter of their triangles, the collapse history
+  (``return_collapses=True``) maps every fine vertex to the vertex it was
+  collapsed into; the fine vertices that share a survivor form one cluster,
+  and each triangle joins the cluster of its first corner. Decimating the
+  decimated mesh again gives the next level, each cluster's parent being the
+  cluster its survivor collapses into. Edge collapses merge only neighbouring
+  vertices along the surface, so clusters are compact surface patches that
+  follow the shape (a spatial split cuts across thin walls and mixes the two
+  sides of a plate into one node).
   Measured: a binary median split over single triangles visits as many nodes
   with a larger error (bunny MAE 0.0088 against 0.0073, elephant 0.0081
   against 0.0061), and with bottom clusters of 16 elements still rocker-arm
@@ -29,10 +29,11 @@ fast-simplification; no Python loop over nodes):
   of balls 0.0118 -> 0.0123). Where decimation stops (``top_nodes`` clusters,
   or a level that reduces the clusters by less than 1.5x) a median split joins
   each part's remaining clusters into its root.
-* **A median split where a part will not simplify.** Thin-faced parts (CAD
-  fans and strips), small parts and parts whose decimation stalls at once
-  get a median split of their elements (:mod:`objao.hierarchy.split`):
-  assembly-60 0.0105 -> 0.0103 MAE with 11 % fewer visits.
+* **A median split where a part is small or will not simplify.** Small parts
+  and parts whose decimation stalls at once get a median split of their
+  elements (:mod:`objao.hierarchy.split`): measured better on the assemblies
+  (box of balls MAE 0.0118 -> 0.0114, assembly-60 0.0103 -> 0.0098), worse
+  for big parts, even CAD ones (featuretype 0.0105 -> 0.0112).
 * **Bounded bottom clusters.** No bottom cluster holds more than
   ``leaf_size`` (median split) or ``cluster_size`` (decimated) elements: a
   decimated cluster with more (a fan of many triangles around one first
@@ -80,12 +81,13 @@ SPLIT_EDGE = np.inf
 # the cut never makes more than this many elements per face on average:
 # where it would, the shortest piece grows until it does not
 MAX_ELEMENTS_PER_FACE = 8.0
-# a part decimates when it has at least this many faces and at most this
-# share of its area in thin faces (longest edge^2 > THIN * area; an
-# equilateral triangle has 2.3, a right isosceles one 4)
-DECIMATE_MIN_FACES = 128
-DECIMATE_MAX_THIN_AREA = 0.1
-THIN = 12.0
+# a part decimates when it has at least this many faces; smaller ones get a
+# median split. Measured (MAE at the default knob): a median split for
+# smaller parts is better on every assembly (box of balls 0.0118 -> 0.0114,
+# assembly-60 0.0103 -> 0.0098), for bigger ones worse, even thin-faced
+# ones (featuretype 0.0105 -> 0.0112, the gearbox 0.0183 -> 0.0188, though
+# with 40 % fewer visits there)
+DECIMATE_MIN_FACES = 512
 
 
 def collapse_map(vertex_count, collapses):
@@ -235,8 +237,8 @@ def _decimation_levels(vertices, faces, reduction, top_nodes):
 
 
 @jit_serial
-def _face_geometry(vertices, faces, vector_area, area, longest2, centre):
-    """Per face, in one pass: vector area, area, longest squared edge, centroid."""
+def _face_geometry(vertices, faces, vector_area, area, centre):
+    """Per face, in one pass: vector area, area, centroid."""
     for i in range(faces.shape[0]):
         a, b, c = faces[i, 0], faces[i, 1], faces[i, 2]
         ex = vertices[b, 0] - vertices[a, 0]
@@ -245,9 +247,6 @@ def _face_geometry(vertices, faces, vector_area, area, longest2, centre):
         fx = vertices[c, 0] - vertices[a, 0]
         fy = vertices[c, 1] - vertices[a, 1]
         fz = vertices[c, 2] - vertices[a, 2]
-        gx = vertices[c, 0] - vertices[b, 0]
-        gy = vertices[c, 1] - vertices[b, 1]
-        gz = vertices[c, 2] - vertices[b, 2]
         vx = 0.5 * (ey * fz - ez * fy)
         vy = 0.5 * (ez * fx - ex * fz)
         vz = 0.5 * (ex * fy - ey * fx)
@@ -255,8 +254,6 @@ def _face_geometry(vertices, faces, vector_area, area, longest2, centre):
         vector_area[i, 1] = vy
         vector_area[i, 2] = vz
         area[i] = np.sqrt(vx * vx + vy * vy + vz * vz)
-        longest2[i] = max(ex * ex + ey * ey + ez * ez,
-                          max(fx * fx + fy * fy + fz * fz, gx * gx + gy * gy + gz * gz))
         for k in range(3):
             centre[i, k] = (vertices[a, k] + vertices[b, k] + vertices[c, k]) / 3.0
 
@@ -344,9 +341,8 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
         The cut makes at most this many elements per face on average.
     decimate : {"auto", True, False}
         Which parts are clustered by decimation: "auto" those with at least
-        ``DECIMATE_MIN_FACES`` faces and at most ``DECIMATE_MAX_THIN_AREA`` of
-        their area in thin faces; True every part with more than ``leaf_size``
-        faces; False none (median splits only).
+        ``DECIMATE_MIN_FACES`` faces; True every part with more than
+        ``leaf_size`` faces; False none (median splits only).
     together : bool
         Decimate those parts in one call (True) or one by one.
 
@@ -366,9 +362,8 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
     n_faces = len(faces)
     vector_area = np.empty((n_faces, 3))
     face_area = np.empty(n_faces)
-    edge2 = np.empty(n_faces)
     face_centre = np.empty((n_faces, 3))
-    _face_geometry(unit, faces, vector_area, face_area, edge2, face_centre)
+    _face_geometry(unit, faces, vector_area, face_area, face_centre)
     face_part, part_closed = mesh_parts(vertices, faces, face_vector_area=vector_area)
     n_parts = len(part_closed)
 
@@ -381,14 +376,10 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
         el_centre = element_centres(unit, faces, element_face, bary)
     el_part = face_part[element_face]
 
-    # which parts decimate: big ones tessellated into well-shaped triangles
-    thin = edge2 > THIN * face_area
+    # which parts decimate: the big ones
     part_faces = np.bincount(face_part, minlength=n_parts)
-    part_area = np.bincount(face_part, weights=face_area, minlength=n_parts)
-    thin_area = np.bincount(face_part, weights=face_area * thin, minlength=n_parts)
     if decimate == "auto":
-        decimated = ((part_faces >= max(DECIMATE_MIN_FACES, leaf_size + 1))
-                     & (thin_area <= DECIMATE_MAX_THIN_AREA * part_area))
+        decimated = part_faces >= max(DECIMATE_MIN_FACES, leaf_size + 1)
     elif decimate is True:
         decimated = part_faces > leaf_size
     elif decimate is False:
