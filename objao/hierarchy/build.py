@@ -88,6 +88,9 @@ MAX_ELEMENTS_PER_FACE = 8.0
 # ones (featuretype 0.0105 -> 0.0112, the gearbox 0.0183 -> 0.0188, though
 # with 40 % fewer visits there)
 DECIMATE_MIN_FACES = 512
+# nor when more than this share of its area is in cut faces (with aspect=):
+# pieces in decimated clusters made the gearbox's walk 2x slower
+DECIMATE_MAX_CUT_AREA = 0.1
 
 
 def collapse_map(vertex_count, collapses):
@@ -376,10 +379,16 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
         el_centre = element_centres(unit, faces, element_face, bary)
     el_part = face_part[element_face]
 
-    # which parts decimate: the big ones
+    # which parts decimate: the big ones, unless cut into pieces (a decimated
+    # cluster holds whole faces; the pieces of a long face want a spatial split)
     part_faces = np.bincount(face_part, minlength=n_parts)
     if decimate == "auto":
         decimated = part_faces >= max(DECIMATE_MIN_FACES, leaf_size + 1)
+        if bary is not None:
+            cut = np.bincount(element_face, minlength=n_faces) > 1
+            part_area = np.bincount(face_part, weights=face_area, minlength=n_parts)
+            cut_area = np.bincount(face_part, weights=face_area * cut, minlength=n_parts)
+            decimated &= cut_area <= DECIMATE_MAX_CUT_AREA * part_area
     elif decimate is True:
         decimated = part_faces > leaf_size
     elif decimate is False:
