@@ -66,9 +66,13 @@ from .split import split_groups
 
 __all__ = ["Hierarchy", "build_hierarchy", "collapse_map", "LEAF_SIZE", "CLUSTER_SIZE"]
 
-# most elements per bottom cluster of a median split (16 to 32 elements), and
-# per decimated cluster (one with more is median-split below itself): 32
-# against 16 measured better in MAE on every stacked scene (README)
+# most elements per bottom cluster of a median split (leaves of 16 to 32
+# elements), and per decimated cluster (one with more is median-split below
+# itself). 32 against 16, every part median-split, MAE at the default knob:
+# gearbox 0.0186 / 0.0190, assembly-60 0.0094 / 0.0103, box of balls 0.0111 /
+# 0.0124, stacked plates 0.0235 / 0.0245, nested shells 0.0117 / 0.0123 (16
+# visits 10-45 % fewer nodes); decimated clusters were never above 32 on the
+# shared meshes but featuretype's 414
 LEAF_SIZE = 32
 CLUSTER_SIZE = 32
 # thin faces cut into pieces (off by default, aspect=inf): right triangles (the
@@ -261,6 +265,14 @@ def _face_geometry(vertices, faces, vector_area, area, centre):
             centre[i, k] = (vertices[a, k] + vertices[b, k] + vertices[c, k]) / 3.0
 
 
+def _split_key(centre):
+    """Centres in the unit frame rounded to 1e-6, the median split's keys: ties
+    (a regular grid's rows) stay ties after the mesh is moved or scaled, where
+    the unit frame's rounding (1e-10 at an offset of 1e6) would break them at
+    random and give another tree."""
+    return np.round(centre, 6)
+
+
 def _dense(values, bound):
     """``np.unique(values, return_inverse=True)`` for integers in [0, bound)."""
     mark = np.zeros(bound, dtype=bool)
@@ -431,7 +443,8 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
     el_group = face_group[element_face]
 
     # 1. bottom clusters of at most leaf_size (cluster_size) elements
-    leaf_parent, leaf_group, el_leaf, group_root = split_groups(el_centre, el_group, group_limit)
+    leaf_parent, leaf_group, el_leaf, group_root = split_groups(_split_key(el_centre), el_group,
+                                                                group_limit)
     m1 = len(leaf_parent)
     holds = np.bincount(el_leaf, minlength=m1) > 0
     parent = [leaf_parent.copy()]
@@ -478,7 +491,8 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
                                               minlength=len(tops)) for k in range(3)])
     top_centre /= np.maximum(count, 1)[:, None]
     top_part = npart[tops]
-    join_parent, join_group, top_parent, part_join_root = split_groups(top_centre, top_part, 2,
+    join_parent, join_group, top_parent, part_join_root = split_groups(_split_key(top_centre),
+                                                                       top_part, 2,
                                                                        join=True)
     m3 = len(join_parent)
     parent = np.concatenate([parent, np.where(join_parent >= 0, join_parent + m2, -1)])
@@ -496,7 +510,7 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
                                                minlength=n_parts) for k in range(3)])
     part_centre /= np.maximum(part_count, 1)[:, None]
     top_parent2, _, root_parent, root_of_all = split_groups(
-        part_centre, np.zeros(n_parts, dtype=np.int64), 2, join=True)
+        _split_key(part_centre), np.zeros(n_parts, dtype=np.int64), 2, join=True)
     m4 = len(top_parent2)
     base = m2 + m3
     parent = np.concatenate([parent, np.where(top_parent2 >= 0, top_parent2 + base, -1)])
