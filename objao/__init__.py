@@ -14,6 +14,10 @@ from .io import (bundled_file, load_frames, load_mesh, read_ao, read_bent_normal
                  write_usd_animation)
 from .scene import Scene
 from .bake import bake_file
+from .aomap import bake_ao_map
+from .io.ao_maps import read_ao_map, save_ao_map
+from .map_bake import bake_map_file
+from .uv_layout import planar_unwrap, unwrap_mesh
 from .batch import bake_files, solve_frames
 from .skinning import skin
 from .view import show
@@ -25,6 +29,7 @@ __all__ = [
     "load_mesh", "save_ao", "read_ao", "read_bent_normals", "bundled_file", "skin", "Scene",
     "load_frames", "save_frames_ao", "read_pc2", "write_pc2", "read_mdd", "write_mdd",
     "write_usd_animation", "read_usd_animation", "solve_frames", "bake_files", "bake_file",
-    "show", "ObjaoError", "InvalidMeshError", "InvalidOptionError", "MeshFileError",
+    "show", "bake_ao_map", "save_ao_map", "read_ao_map", "bake_map_file", "unwrap_mesh",
+    "planar_unwrap", "ObjaoError", "InvalidMeshError", "InvalidOptionError", "MeshFileError",
     "BatchError", "BackendUnavailableError", "__version__",
 ]

@@ -23,6 +23,9 @@ METHODS = ("hierarchy", "raytrace", "exact")
 DEFAULT_METHOD = "hierarchy"
 # receivers per chunk when a progress callback wants updates from the exact sum
 _EXACT_CHUNK = 2048
+# receivers per chunk of ambient_occlusion_at when a progress callback wants
+# updates: about a second of the hierarchy's walk on two cores
+_POINT_CHUNK = 32768
 
 
 def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, rays=64,
@@ -251,16 +254,17 @@ def ambient_occlusion_at(mesh, points, normals, faces=None, *, method=DEFAULT_ME
         d = refit(h, vertices)
         receivers = point_receivers(points, normals, offset, tree_hits(h, d), corners, tangents)
         vis = VIS_CELLS if visibility == "cells" else VIS_SUM
-        occ, _ = hierarchy_occlusion(h, d, receivers.points, normals, opening_eps=opening_eps,
-                                     max_distance=limit, falloff_mode=falloff_mode,
-                                     visibility=vis, rings=rings, sectors=sectors,
-                                     tangents=receivers.tangents)
-        winding = (winding_numbers(h, d, receivers.points, opening_eps=WINDING_EPS)
-                   if vis == VIS_CELLS else None)
-        ao = combine_cells(occ, winding)
-        if progress is not None:
-            progress(len(points))
-        return ao
+
+        def walk(s, e):
+            at = receivers.points[s:e]
+            occ, _ = hierarchy_occlusion(h, d, at, normals[s:e], opening_eps=opening_eps,
+                                         max_distance=limit, falloff_mode=falloff_mode,
+                                         visibility=vis, rings=rings, sectors=sectors,
+                                         tangents=receivers.tangents[s:e])
+            winding = (winding_numbers(h, d, at, opening_eps=WINDING_EPS)
+                       if vis == VIS_CELLS else None)
+            return combine_cells(occ, winding)
+        return _in_chunks(walk, len(points), progress)
     require_embree()
     triangles = vertices[faces]
     occluder = EmbreeOccluder(triangles)
@@ -272,15 +276,30 @@ def ambient_occlusion_at(mesh, points, normals, faces=None, *, method=DEFAULT_ME
                                      progress=progress, occluder=occluder)
         return np.clip(ao, 0.0, 1.0).astype(np.float32)
     vis = VIS_CELLS if visibility == "cells" else VIS_SUM
-    occ = exact_occlusion_sum(triangles, receivers.points, normals, limit, falloff_mode, vis,
-                              rings, sectors, tangents=receivers.tangents)
-    winding = None
-    if vis == VIS_CELLS:
-        closed = closed_triangle_mask(vertices, faces)
-        winding = exact_winding_numbers(triangles[closed], receivers.points)
-    if progress is not None:
-        progress(len(points))
-    return combine_cells(occ, winding)
+    closed = closed_triangle_mask(vertices, faces) if vis == VIS_CELLS else None
+
+    def exact(s, e):
+        at = receivers.points[s:e]
+        occ = exact_occlusion_sum(triangles, at, normals[s:e], limit, falloff_mode, vis,
+                                  rings, sectors, tangents=receivers.tangents[s:e])
+        winding = None if closed is None else exact_winding_numbers(triangles[closed], at)
+        return combine_cells(occ, winding)
+    return _in_chunks(exact, len(points), progress, _EXACT_CHUNK)
+
+
+def _in_chunks(solve, count, progress, chunk=None):
+    """``solve(start, end)`` over all receivers at once, or, for a progress
+    callback (an AO map's millions of texels), in chunks with a report after
+    each; each receiver's AO is its own, so the chunks change nothing."""
+    if progress is None:
+        return solve(0, count)
+    out = np.empty(count, dtype=np.float32)
+    chunk = chunk or _POINT_CHUNK
+    for s in range(0, count, chunk):
+        e = min(s + chunk, count)
+        out[s:e] = solve(s, e)
+        progress(e - s)
+    return out
 
 
 def warm_up(method=DEFAULT_METHOD, **options):

@@ -155,6 +155,13 @@ def _picture(path, mesh, ao):
 
 
 def _cmd_bake(args):
+    if args.map is not None:
+        return _cmd_bake_map(args)
+    for flag, value in (("--padding", args.padding), ("--bits", args.bits),
+                        ("--unwrap", args.unwrap or None), ("--uv-set", args.uv_set),
+                        ("--crease-angle", args.crease_angle)):
+        if value is not None:
+            raise _CliError(f"{flag} is an option of map bakes: add --map SIZE")
     bar = None
     if not args.quiet:
         from tqdm import tqdm
@@ -180,6 +187,61 @@ def _cmd_bake(args):
               + f", {args.method}, {record['seconds']:.2f} s, mean AO {record['mean_ao']:.3f} "
               f"-> {args.output}" + (f", {args.picture}" if args.picture else "")
               + _kept_note(args.input, args.output, record))
+    return 0
+
+
+def _cmd_bake_map(args):
+    from .aomap import DEFAULT_CREASE_ANGLE, DEFAULT_PADDING
+    from .map_bake import bake_map_file
+
+    for flag, given in (("--bent-normals", args.bent_normals), ("--picture", args.picture),
+                        ("--colors", args.colors is not None or args.no_colors)):
+        if given:
+            raise _CliError(f"{flag} is an option of per-vertex bakes, not of --map")
+    if args.normals == "area":
+        raise _CliError("--normals area is not offered for maps (auto or angle)")
+    options = _ao_options(args)
+    if options["visibility"] is None:
+        options["visibility"] = "cells"
+    bar = None
+
+    def start():
+        nonlocal bar
+        _warm_up(args)
+        if not args.quiet:
+            from tqdm import tqdm
+
+            bar = tqdm(desc=f"AO map ({args.method})", unit="texel", unit_scale=True,
+                       leave=False, disable=None)
+
+    def update(count):
+        if bar is not None:
+            bar.update(count)
+    try:
+        record = bake_map_file(
+            args.input, args.output, args.map,
+            padding=DEFAULT_PADDING if args.padding is None else args.padding,
+            bits=args.bits, unwrap=args.unwrap, texcoord=args.uv_set, normals=args.normals,
+            crease_angle=DEFAULT_CREASE_ANGLE if args.crease_angle is None
+            else args.crease_angle, progress=update, before_ao=start, **options)
+    finally:
+        if bar is not None:
+            bar.close()
+    if not args.quiet:
+        h, w = record["size"]
+        maps = record["maps"]
+        print(f"{args.input}: {record['texels']} texels"
+              + (f" in {maps} maps" if maps > 1 else "")
+              + f" of {w} x {h}, {args.method}, {record['seconds']:.2f} s, mean AO "
+              f"{record['mean_ao']:.3f} -> {args.output}"
+              + (" (the asset kept, the map as occlusionTexture)" if record["kept"] else ""))
+        if record["overlaps"]:
+            print(f"objao: note: {record['overlaps']} texels lie in more than one triangle "
+                  "(overlapping UVs, or a mesh drawn twice): each got the first one's AO",
+                  file=sys.stderr)
+        if record["without_uv"]:
+            print(f"objao: note: {record['without_uv']} primitives have no UVs and got no "
+                  "map", file=sys.stderr)
     return 0
 
 
@@ -412,6 +474,26 @@ def build_parser():
     _add_ao_options(bake, file_normals=True)
     bake.add_argument("--picture", help="also write a PNG of the mesh shaded by AO")
     _add_bake_outputs(bake)
+    maps = bake.add_argument_group(
+        "AO maps", "--map SIZE bakes a texture of the mesh's UV layout instead of per-vertex AO: "
+                   "-o part_ao.png (8 or 16 bit), .exr or .npy writes the map; -o part.glb from "
+                   "a glTF input keeps the asset with the map as each material's "
+                   "occlusionTexture (from another mesh file: a new GLB of the mesh, its UVs "
+                   "and the map)")
+    maps.add_argument("--map", type=_positive_int, default=None, metavar="SIZE",
+                      help="bake a SIZE x SIZE AO map (texels of the UV triangles)")
+    maps.add_argument("--padding", type=int, default=None,
+                      help="texels of edge padding around the charts (default 4)")
+    maps.add_argument("--bits", type=int, choices=(8, 16, 32), default=None,
+                      help="PNG 8 (default) or 16; EXR 32 (default) or 16")
+    maps.add_argument("--unwrap", action="store_true",
+                      help="make UVs with xatlas first (needs objao[unwrap]); output .glb")
+    maps.add_argument("--uv-set", type=int, default=None, metavar="N",
+                      help="glTF: bake into TEXCOORD_N (default: the set a material's "
+                           "occlusionTexture uses, else 0)")
+    maps.add_argument("--crease-angle", type=float, default=None, metavar="DEG",
+                      help="faces share normals across edges turning by less than this "
+                           "(default 60)")
     bake.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
     bake.set_defaults(run=_cmd_bake)
 

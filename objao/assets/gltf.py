@@ -428,6 +428,16 @@ class GltfAsset:
                         attrs[f"COLOR_{n}"] = attrs["COLOR_0"]
                     attrs["COLOR_0"] = color_acc
                     summary["colored"] += 1
+        self.write_document(path, doc, blob, new_views)
+        return summary
+
+    def write_document(self, path, doc, blob, new_views):
+        """Write ``doc`` (an edited copy of this asset's document) to ``path``
+        (``.glb`` or ``.gltf``), with ``blob``, the new bytes that the buffer
+        views ``new_views`` (their ``buffer`` still None) point into, placed
+        in a buffer; a GLB embeds every file the input referred to, a .gltf
+        written elsewhere gets copies of them beside it."""
+        ext = os.path.splitext(os.fspath(path))[1].lower()
         if ext == ".glb":
             self._embed_resources(doc, blob, new_views)
         binary = self._place_new_data(doc, blob, new_views, ext)
@@ -438,7 +448,6 @@ class GltfAsset:
         else:
             data = json.dumps(doc, ensure_ascii=False, indent=1).encode("utf-8")
         write_bytes(path, data)
-        return summary
 
     def _place_new_data(self, doc, blob, new_views, ext):
         """Put the new bytes in a buffer: a GLB's BIN chunk (after the

@@ -19,6 +19,8 @@ Three kinds:
   read by :func:`objao.load_frames`.
 * :class:`AnimationFormat`: per-frame AO of an animated mesh (``.npz``, USD),
   written by ``objao animate``.
+* :class:`MapFormat`: an AO map, an image (``.png``, ``.exr``, ``.npy``),
+  written by :func:`objao.save_ao_map` and ``objao bake --map``.
 """
 import importlib.util
 import os
@@ -30,7 +32,8 @@ from ..errors import InvalidOptionError
 __all__ = ["AoFormat", "FramesFormat", "AnimationFormat", "register_ao_format",
            "register_frames_format", "register_animation_format", "ao_format", "ao_formats",
            "frames_format", "frames_formats", "animation_format", "animation_formats",
-           "keeping_formats", "require_bent_normals", "one_of"]
+           "keeping_formats", "require_bent_normals", "one_of", "MapFormat",
+           "register_map_format", "map_format", "map_formats"]
 
 
 def extension(path):
@@ -143,9 +146,45 @@ class AnimationFormat:
         return self.requires[1]
 
 
+@dataclass(frozen=True)
+class MapFormat:
+    """A file format for an AO map: an ``(H, W)`` image, row 0 at the top.
+
+    Attributes
+    ----------
+    write : callable
+        ``write(tmp, image, bits)``: ``image`` float32 in [0, 1], NaN where
+        empty only if ``holds_nan``.
+    read : callable
+        ``read(path)`` -> (H, W) float32 in [0, 1].
+    bits : tuple of int
+        The depths it writes, the default first (integer levels of a PNG;
+        16 or 32 bit floats).
+    holds_nan : bool
+        Empty texels can stay NaN (else they get a background value).
+    requires : tuple of (module, how to install) or None
+        An optional package the format needs, checked by :meth:`missing`.
+    """
+
+    extension: str
+    holds: str
+    write: Callable
+    read: Callable
+    bits: tuple = (8,)
+    holds_nan: bool = False
+    requires: Optional[tuple] = None
+
+    def missing(self):
+        """None when the format can be written here, else what to install."""
+        if self.requires is None or importlib.util.find_spec(self.requires[0]) is not None:
+            return None
+        return self.requires[1]
+
+
 _AO = {}
 _FRAMES = {}
 _ANIMATION = {}
+_MAPS = {}
 
 
 def _register(registry, fmt):
@@ -169,6 +208,21 @@ def register_frames_format(fmt):
 def register_animation_format(fmt):
     """Add (or replace) an :class:`AnimationFormat`; returns it."""
     return _register(_ANIMATION, fmt)
+
+
+def register_map_format(fmt):
+    """Add (or replace) a :class:`MapFormat`; returns it."""
+    return _register(_MAPS, fmt)
+
+
+def map_format(path):
+    """The :class:`MapFormat` of ``path``'s extension, or None."""
+    return _MAPS.get(extension(path))
+
+
+def map_formats():
+    """Extensions of the AO map formats, in order of registration."""
+    return tuple(_MAPS)
 
 
 def ao_format(path):
