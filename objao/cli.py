@@ -258,6 +258,17 @@ def _kept_note(input_path, output_path, record):
 
 
 def _cmd_demo(args):
+    if args.map:
+        from .map_demo import lowpoly_map_demo
+
+        _warm_up(args)
+        r = lowpoly_map_demo(args.output_dir)
+        print(f"baked a low-poly asset ({r['vertices']} vertices, {r['triangles']} triangles) "
+              f"per vertex in {r['vertex_seconds']:.2f} s and as a 512 x 512 AO map "
+              f"({r['texels']} texels with padding) in {r['map_seconds']:.2f} s")
+        print(f"wrote {r['picture']} (per vertex beside the map), {r['map']} (the map), "
+              f"{r['glb']} (the mesh with the map as its occlusionTexture)")
+        return 0
     os.makedirs(args.output_dir, exist_ok=True)
     scene = _default_scene_path()
     mesh = load_mesh(scene)
@@ -499,6 +510,9 @@ def build_parser():
 
     demo = sub.add_parser("demo", help="bake the bundled default scene, write PLY and PNG")
     demo.add_argument("-o", "--output-dir", default="objao-demo", help="folder for the results")
+    demo.add_argument("--map", action="store_true",
+                      help="instead: a low-poly asset baked per vertex and as an AO map "
+                           "(lowpoly_vertex_vs_map.png, lowpoly_yard_ao.png, lowpoly_yard.glb)")
     _add_ao_options(demo)
     demo.set_defaults(run=_cmd_demo)
 

@@ -7,7 +7,7 @@ benchmarks and the notebooks alike.
 import numpy as np
 
 __all__ = ["assembly", "nested_shells", "stacked_plates", "box_of_balls", "HARD_SCENES",
-           "concatenate"]
+           "concatenate", "lowpoly_yard"]
 
 
 def concatenate(parts):
@@ -112,6 +112,33 @@ def box_of_balls(balls=30, seed=1):
         m = trimesh.creation.icosphere(subdivisions=2, radius=r)
         parts.append((np.asarray(m.vertices) + c, np.asarray(m.faces)))
     return concatenate(parts)
+
+
+def lowpoly_yard():
+    """A low-polygon asset of about 200 triangles, z up: a floor slab, a wall,
+    two stacked crates (the lower one turned), an octagonal column and a
+    plank on two trestles. Large faces with contact shadows inside them, the
+    case where a per-vertex bake has nothing to show and a map does."""
+    import trimesh
+
+    def box(extents, centre, turn=0.0):
+        m = trimesh.creation.box(extents=extents)
+        m.apply_transform(trimesh.transformations.rotation_matrix(np.radians(turn), [0, 0, 1]))
+        m.apply_translation(centre)
+        return np.asarray(m.vertices), np.asarray(m.faces)
+
+    column = trimesh.creation.cylinder(radius=0.35, height=2.0, sections=8)
+    column.apply_translation((1.6, 0.9, 1.0))
+    return concatenate([
+        box((6.0, 5.0, 0.2), (0.0, 0.0, -0.1)),                 # floor slab
+        box((5.0, 0.3, 1.6), (-0.2, 2.0, 0.8)),                 # wall at the back
+        box((1.0, 1.0, 1.0), (-1.4, 0.6, 0.5), turn=20.0),      # crate
+        box((0.55, 0.55, 0.55), (-1.35, 0.55, 1.275), turn=-10.0),  # crate on the crate
+        (np.asarray(column.vertices), np.asarray(column.faces)),
+        box((2.2, 0.5, 0.08), (0.6, -1.2, 0.54)),               # plank
+        box((0.12, 0.45, 0.5), (-0.3, -1.2, 0.25)),             # trestles
+        box((0.12, 0.45, 0.5), (1.5, -1.2, 0.25)),
+    ])
 
 
 HARD_SCENES = {

@@ -10,7 +10,7 @@ import numpy as np
 
 from ._numba import jit_serial
 
-__all__ = ["Camera", "rasterize", "shade", "render_image", "save_picture"]
+__all__ = ["Camera", "rasterize", "shade", "render_image", "render_texture", "save_picture"]
 
 
 class Camera:
@@ -204,3 +204,28 @@ def save_picture(path, panels, titles=None, dpi=100, colorbar=None):
     fig.tight_layout()
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
+
+
+def render_texture(vertices, faces, uv, texture, camera=None, width=640, height=480,
+                   background=(0.86, 0.89, 0.93)):
+    """An RGB image ``(height, width, 3)`` of a mesh textured with a greyscale
+    ``texture`` (``(H, W)``, row 0 at the top, ``v = 1`` there as in trimesh):
+    the UVs interpolated per pixel (perspective-correct), the texture read
+    bilinearly, as a renderer shows an AO map."""
+    from matplotlib import colormaps
+
+    u, _ = rasterize(vertices, faces, np.asarray(uv)[:, 0], camera, width, height)
+    v, _ = rasterize(vertices, faces, np.asarray(uv)[:, 1], camera, width, height)
+    covered = np.isfinite(u)
+    tex = np.nan_to_num(np.asarray(texture, dtype=np.float64), nan=1.0)
+    th, tw = tex.shape
+    x = np.clip(np.nan_to_num(u) * tw - 0.5, 0, tw - 1)
+    y = np.clip((1.0 - np.nan_to_num(v)) * th - 0.5, 0, th - 1)
+    j0, i0 = np.floor(x).astype(int), np.floor(y).astype(int)
+    j1, i1 = np.minimum(j0 + 1, tw - 1), np.minimum(i0 + 1, th - 1)
+    fx, fy = x - j0, y - i0
+    value = ((tex[i0, j0] * (1 - fx) + tex[i0, j1] * fx) * (1 - fy)
+             + (tex[i1, j0] * (1 - fx) + tex[i1, j1] * fx) * fy)
+    rgb = colormaps["gray"](np.clip(value, 0, 1))[..., :3]
+    rgb[~covered] = background
+    return rgb

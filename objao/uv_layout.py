@@ -28,6 +28,12 @@ def has_xatlas():
     return importlib.util.find_spec("xatlas") is not None
 
 
+# the share of a map's texels the charts are aimed to cover, and how often a
+# smaller density is tried when they do not fit
+_FILL = 0.5
+_TRIES = 4
+
+
 def _textured(vertices, faces, uv):
     import trimesh
 
@@ -66,13 +72,34 @@ def unwrap_mesh(mesh, size=1024, padding=4, faces=None):
             "unwrapping needs xatlas: pip install 'objao[unwrap]' (or pip install xatlas)") \
             from None
     height, width = map_shape(size)
-    atlas = xatlas.Atlas()
-    atlas.add_mesh(vertices.astype(np.float32), faces.astype(np.uint32))
-    pack = xatlas.PackOptions()
-    pack.resolution = int(max(height, width))
-    pack.padding = max(int(padding), 1)
-    pack.bilinear = True
-    atlas.generate(pack_options=pack)
+    side = int(max(height, width))
+    # texels per unit of surface for charts that fill about half the map (the
+    # rest is gutter): xatlas's own estimate for a resolution leaves a mesh of
+    # many charts (the bunny: 1053) with a fifth of the map covered
+    tri = vertices[faces]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]),
+                                axis=1).sum()
+    density = np.sqrt(_FILL * side * side / area) if area > 0 else 0.0
+    for attempt in range(_TRIES + 1):
+        if attempt == _TRIES:
+            # the charts and their gutters never fitted (a small map, many charts):
+            # xatlas's own density, one atlas scaled into the map, the gutters
+            # narrower than asked
+            density = 0.0
+        atlas = xatlas.Atlas()
+        atlas.add_mesh(vertices.astype(np.float32), faces.astype(np.uint32))
+        pack = xatlas.PackOptions()
+        pack.resolution = side
+        pack.texels_per_unit = float(density)
+        pack.padding = max(int(padding), 1)
+        pack.bilinear = True
+        atlas.generate(pack_options=pack)
+        if atlas.atlas_count == 1 or density == 0.0:
+            break
+        density *= 0.8  # the charts did not fit one map: smaller
+    if atlas.atlas_count != 1:
+        raise InvalidOptionError(f"xatlas could not pack the charts into one {side} x {side} "
+                                 "map: a larger map or less padding")
     vmap, new_faces, uv = atlas[0]
     out = _textured(vertices[vmap], np.asarray(new_faces, dtype=np.int64),
                     np.asarray(uv, dtype=np.float64))

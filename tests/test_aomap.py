@@ -362,3 +362,64 @@ def test_overlapping_uvs_are_counted():
     rec = texel_receivers(v2, f2, np.vstack([uv, uv]), np.tile((0, 0, 1.0), (8, 1)), (16, 16))
     assert rec.overlaps == (rec.inside & (rec.weights > 1e-6).all(axis=1)).sum() > 200
     assert np.allclose(rec.points[rec.inside, 2], 0.0)
+
+
+def test_planar_charts_keep_their_gutters():
+    # one chart per flat face, none overlapping, and each chart's texels
+    # dilated by the padding never reach another chart's
+    from scipy.ndimage import binary_dilation
+
+    mesh = planar_unwrap(prop_scene(), 128, padding=3)
+    v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    rec = texel_receivers(v, f, mesh.visual.uv, corner_normals(v, f), (128, 128))
+    assert rec.overlaps == 0
+    # a chart: faces sharing vertices (the layout splits vertices at every chart's rim)
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    rows = np.repeat(np.arange(len(f)), 3)
+    graph = coo_matrix((np.ones(rows.size), (rows, f.ravel())), shape=(len(f), len(v)))
+    n, label = connected_components(graph @ graph.T, directed=False)
+    assert n == 3 * 6        # the slab and two boxes, six flat faces each
+    chart = label[rec.faces]
+    taken = np.full((128, 128), -1)
+    taken[rec.rows, rec.cols] = chart
+    for c in range(n):
+        grown = binary_dilation(taken == c, np.ones((3, 3), bool), iterations=3)
+        assert not ((taken >= 0) & (taken != c) & grown).any()
+
+
+def test_render_texture_shows_the_map_as_baked():
+    from objao.render import Camera, render_texture
+
+    v, f, uv, roof = roofed_quad()
+    image = np.ones((16, 16))
+    image[:8] = 0.0                  # the top rows: v > 0.5, y > 0 on the quad
+    rgb = render_texture(v, f, uv, image, Camera(azimuth=0, elevation=89.9, up="z"), 64, 64)
+    grey = rgb[..., 0]
+    # seen from above with y up on screen, the dark half is the upper one
+    assert grey[8:28, 16:48].mean() < 0.1 and grey[36:56, 16:48].mean() > 0.9
+
+
+def test_knight_map_at_random_points_unwrapped_by_xatlas():
+    # a real mesh unwrapped by xatlas (the bundled knight, 1000 triangles, a
+    # 256 map): at random surface points the bilinear map agrees with the
+    # hierarchy at the points themselves (measured: MAE 0.0074; the rest is
+    # the map's resolution at the knight's creases) and with 1024 rays there
+    # (0.014, of which 0.010 is the hierarchy's own error on this coarse
+    # mesh); the map read upside down is far off (0.2)
+    pytest.importorskip("xatlas")
+    from objao.bench.aomap import random_surface_points
+
+    knight = objao.load_mesh(objao.bundled_file("knight.off"))
+    mesh = objao.unwrap_mesh(knight, 256, padding=4)
+    v, f, uv = np.asarray(mesh.vertices), np.asarray(mesh.faces), mesh.visual.uv
+    image = bake_ao_map(mesh, 256)
+    points, normals, at_uv = random_surface_points(v, f, uv, corner_normals(v, f), 2000, 0)
+    sampled = sample_bilinear(image, at_uv)
+    assert np.isfinite(sampled).all()
+    solver = objao.ambient_occlusion_at(mesh, points, normals)
+    rays = objao.ambient_occlusion_at(mesh, points, normals, method="raytrace", rays=1024,
+                                      seed=3)
+    assert np.abs(sampled - solver).mean() < 0.012
+    assert np.abs(sampled - rays).mean() < 0.02
+    assert np.nanmean(np.abs(sample_bilinear(image, at_uv, flip_v=False) - rays)) > 0.1

@@ -298,3 +298,40 @@ def test_cli_unwraps_into_a_new_glb(tmp_path):
     doc, _ = read_gltf(tmp_path / "b.glb")
     assert "TEXCOORD_0" in doc["meshes"][0]["primitives"][0]["attributes"]
     assert json.dumps(doc).count("occlusionTexture") == 1
+
+
+def test_a_material_s_own_occlusion_uv_set_is_kept(tmp_path):
+    # material 0's occlusionTexture reads TEXCOORD_1 (a light-map layout):
+    # the map is baked in that set and written with texCoord 1; --uv-set 0
+    # asks for the other
+    doc, blob, ground, lid = props_gltf()
+    prim = doc["meshes"][0]["primitives"][0]
+    prim["attributes"]["TEXCOORD_1"] = prim["attributes"]["TEXCOORD_0"]
+    doc["materials"][0]["occlusionTexture"]["texCoord"] = 1
+    asset_files.write_glb(tmp_path / "in.glb", doc, blob)
+    objao.bake_map_file(tmp_path / "in.glb", tmp_path / "out.glb", 32)
+    out, _ = read_gltf(tmp_path / "out.glb")
+    assert out["materials"][0]["occlusionTexture"]["texCoord"] == 1
+    assert "texCoord" not in out["materials"][1]["occlusionTexture"]   # the lid: set 0
+    assert main(["bake", str(tmp_path / "in.glb"), "-o", str(tmp_path / "o0.glb"), "--map",
+                 "32", "--uv-set", "0", "-q"]) == 0
+    out, _ = read_gltf(tmp_path / "o0.glb")
+    assert "texCoord" not in out["materials"][0]["occlusionTexture"]
+
+
+def test_bench_aomap_scores_methods_at_the_same_texels(tmp_path, capsys):
+    pytest.importorskip("xatlas")
+    import csv
+
+    from conftest import DATA
+    knight = str(__import__("os").path.join(DATA, "knight.off"))
+    assert main(["bench", "aomap", "--mesh", knight, "--size", "64", "--method", "raytrace:4",
+                 "raytrace:64", "hierarchy:4", "--points", "400", "--cache", str(tmp_path),
+                 "--csv", str(tmp_path / "a.csv")]) == 0
+    assert "wrote" in capsys.readouterr().out
+    with open(tmp_path / "a.csv") as fh:
+        rows = {r["method"]: r for r in csv.DictReader(fh)}
+    assert len({r["texels"] for r in rows.values()}) == 1          # the same receivers
+    assert float(rows["raytrace:64"]["mae"]) < float(rows["raytrace:4"]["mae"])
+    assert (tmp_path / "a_matched.csv").exists()
+    assert list(tmp_path.glob("knight.off.xatlas64p4.npz"))         # the layout kept

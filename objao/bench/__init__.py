@@ -16,6 +16,7 @@ default name) and, with ``--json``, JSON. One module per study:
 * ``scene`` (:mod:`.rigid_scene`): rigid objects, a few moving: caching.
 * ``hbao`` (:mod:`.hbao`): screen space against object space and rays.
 * ``simd`` (:mod:`.simd`): packed instructions in the walks' lane loops.
+* ``aomap`` (:mod:`.aomap`): AO maps, the hierarchy against Embree per texel.
 
 Each study separates measuring (timing), scoring and printing, and takes
 ``out=None`` to print nothing; :mod:`.common` holds what they share.
