@@ -205,14 +205,14 @@ def _cmd_bake_map(args):
         options["visibility"] = "cells"
     bar = None
 
-    def start():
+    def start(texels):
         nonlocal bar
         _warm_up(args)
         if not args.quiet:
             from tqdm import tqdm
 
-            bar = tqdm(desc=f"AO map ({args.method})", unit="texel", unit_scale=True,
-                       leave=False, disable=None)
+            bar = tqdm(total=texels, desc=f"AO map ({args.method})", unit="texel",
+                       unit_scale=True, leave=False, disable=None)
 
     def update(count):
         if bar is not None:

@@ -94,8 +94,8 @@ def bake_map_file(input_path, output_path, size=1024, *, padding=DEFAULT_PADDING
         Receiver normals: the file's own where a glTF asset has them
         (``"auto"``), else angle-weighted per corner with ``crease_angle``.
     before_ao : callable, optional
-        Called once the input is read and checked, before the AO (the CLI's
-        kernel warm-up).
+        Called with the number of texels once they are known, before the AO
+        (the CLI's kernel warm-up and progress bar).
     **options
         As for :func:`objao.bake_ao_map` (``method``, ``opening_eps``,
         ``rays``, ``seed``, ``max_distance``, ``falloff``, ``visibility``...).
@@ -107,7 +107,7 @@ def bake_map_file(input_path, output_path, size=1024, *, padding=DEFAULT_PADDING
         (receivers baked), ``overlaps`` (texels two triangles claim),
         ``seconds`` (the AO), ``mean_ao`` (over the texels), ``kept`` (the
         input's asset kept), ``file_normals`` (corners with the file's normal),
-        ``without_uv`` (glTF primitives left out for want of UVs), ``progress_total``.
+        ``without_uv`` (glTF primitives left out for want of UVs).
     """
     input_path, output_path = os.fspath(input_path), os.fspath(output_path)
     ext, gltf_in = _check(input_path, output_path, unwrap, normals)
@@ -162,9 +162,8 @@ def bake_map_file(input_path, output_path, size=1024, *, padding=DEFAULT_PADDING
                                      shape, flip_v=True)]
     points = np.vstack([r.points for r in receivers])
     texel_normals = np.vstack([r.normals for r in receivers])
-    record["progress_total"] = len(points)
     if before_ao is not None:
-        before_ao()
+        before_ao(len(points))
     t0 = time.perf_counter()
     options.setdefault("offset", None)
     options["offset"] = _default_offset(occ_v, options["offset"])

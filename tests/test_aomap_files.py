@@ -335,3 +335,26 @@ def test_bench_aomap_scores_methods_at_the_same_texels(tmp_path, capsys):
     assert float(rows["raytrace:64"]["mae"]) < float(rows["raytrace:4"]["mae"])
     assert (tmp_path / "a_matched.csv").exists()
     assert list(tmp_path.glob("knight.off.xatlas64p4.npz"))         # the layout kept
+
+
+def test_cli_map_bake_shows_a_progress_bar_in_texels(tmp_path, monkeypatch):
+    import objao.api
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    mesh = planar_unwrap(asset_files_props(), 96, padding=2)
+    mesh.export(tmp_path / "part.obj")
+    monkeypatch.setattr(objao.api, "_POINT_CHUNK", 2000)    # several updates
+    monkeypatch.setenv("TQDM_MININTERVAL", "0")              # each one drawn
+    terminal = Terminal()
+    monkeypatch.setattr("sys.stderr", terminal)
+    assert main(["bake", str(tmp_path / "part.obj"), "-o", str(tmp_path / "p.png"), "--map",
+                 "96"]) == 0
+    shown = terminal.getvalue().split("\r")
+    bars = [line for line in shown if line.startswith("AO map (hierarchy)")]
+    # the bar counts texels, of all 4081 ("4.08k"), chunk after chunk
+    assert len(bars) >= 3 and all("/4.08k" in b and "texel" in b for b in bars)
+    percent = [int(b.split(":")[1].split("%")[0]) for b in bars]
+    assert percent == sorted(percent) and percent[0] == 0 and percent[-1] >= 90
