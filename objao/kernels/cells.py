@@ -243,9 +243,13 @@ _MAX_SPLIT = 8
 # 2 x 2, 0.0014 with 0.3 / 0.3 / 4 x 4), while at the default 4 x 12 the
 # coarser pieces give the hierarchy the same MAE to four decimals on fandisk,
 # rocker-arm and the bunny and cost a fifth less time (the exact method: 0.0026
-# against 0.0023 on rocker-arm).
+# against 0.0023 on rocker-arm). Their cone samples are 3 x 3 a cell, not 2 x 2:
+# a box standing on a quad (tests/test_aomap.py) came out up to 0.027 too light
+# next to it with 2 x 2 (mean 0.0030 over the map), 0.018 with 3 x 3 (mean
+# 0.0018; 4 x 4: 0.015), for 5-8 % of a default call on rocker-arm and the bunny
+# (4 x 4: 12-20 %).
 _WIDE_IMAGE = 2.35
-COARSE_PIECES = (0.94, 0.586, 2)   # one cell, step, samples per side
+COARSE_PIECES = (0.94, 0.586, 3)   # one cell, step, samples per side
 FINE_PIECES = (0.3, 0.3, 4)
 _MAX_SIDE = 4
 

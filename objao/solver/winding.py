@@ -21,10 +21,13 @@ __all__ = ["winding_numbers", "inside_factor", "INSIDE_RAMP"]
 
 
 @jit_serial
-def _dipoles(ln, weights, offset, cx, cy, cz, nsx, nsy, nsz, bound2, threshold, kind):
+def _dipoles(ln, weights, offset, cx, cy, cz, nsx, nsy, nsz, bound2, threshold, kind,
+             closed_root):
     """One node, every lane: the node's dipole ``sum A_i n_i`` where the lane
-    takes it whole (added to TOTAL), else the lane opens it (NEAR). Returns the
-    lanes opening it."""
+    takes it whole (added to TOTAL), else the lane opens it (NEAR). The root of
+    a closed part adds nothing at lanes outside its bound, where its winding
+    number is exactly 0 (a dipole there would add its error). Returns the lanes
+    opening it."""
     L = LANES
     n_near = 0
     for l in range(L):
@@ -35,10 +38,11 @@ def _dipoles(ln, weights, offset, cx, cy, cz, nsx, nsy, nsz, bound2, threshold, 
         d2 = vx * vx + vy * vy + vz * vz
         far = (d2 > bound2) & (d2 >= threshold)
         far = True if kind == ALL_FAR else (far if kind == MIXED else False)
+        outside = closed_root & (d2 > bound2)
         inv = 1.0 / (d2 * math.sqrt(d2))
         dipole = (nsx * vx + nsy * vy + nsz * vz) * inv
-        ln[TOTAL * L + l] += dipole if far & (w > 0.0) else 0.0
-        near = w if not far else 0.0
+        ln[TOTAL * L + l] += dipole if far & (w > 0.0) & (not outside) else 0.0
+        near = w if not (far | outside) else 0.0
         ln[NEAR * L + l] = near
         n_near += near > 0.0
     return n_near
@@ -66,8 +70,8 @@ def _solid_angles(ln, corners, i):
 
 
 @jit_parallel
-def _winding_kernel(tree, area, centre, radius, normal_sum, tri_closed, corners, points, order,
-                    packets, opening_eps, out):
+def _winding_kernel(tree, area, centre, radius, normal_sum, tri_closed, closed_part_root,
+                    corners, points, order, packets, opening_eps, out):
     L = LANES
     inv_4pi = 0.25 / math.pi
     for p in prange(packets.shape[0] - 1):
@@ -95,9 +99,12 @@ def _winding_kernel(tree, area, centre, radius, normal_sum, tri_closed, corners,
             threshold = opening_eps * max(area[node], rad2)
             kind = classify(centre[node, 0], centre[node, 1], centre[node, 2], rad2, threshold,
                             threshold, packet)
+            closed_root = closed_part_root[node] != 0
+            if closed_root and kind == ALL_FAR:
+                continue  # the whole packet outside a closed part's bound: 0
             n_near = _dipoles(ln, stack_w, sp * L, centre[node, 0], centre[node, 1],
                               centre[node, 2], normal_sum[node, 0], normal_sum[node, 1],
-                              normal_sum[node, 2], rad2, threshold, kind)
+                              normal_sum[node, 2], rad2, threshold, kind, closed_root)
             if n_near == 0:
                 continue
             if tree.child_count[node] > 0:
@@ -118,15 +125,16 @@ def _winding_kernel(tree, area, centre, radius, normal_sum, tri_closed, corners,
 def winding_numbers(hierarchy, data, points, *, opening_eps=4.0):
     """Winding number of the mesh's closed parts at each point (1 inside a closed
     part with outward normals, 0 outside), by the same hierarchy: exact solid
-    angles near, node dipoles far (Barill et al. 2018, fast winding numbers).
-    Open parts are left out: they have no inside."""
+    angles near, node dipoles far (Barill et al. 2018, fast winding numbers);
+    a closed part is skipped whole at points outside its bound, where its
+    winding number is 0. Open parts are left out: they have no inside."""
     h, d = hierarchy, data
     out = np.zeros(len(points))
     if len(points) == 0:
         return out
     points = np.ascontiguousarray(points, dtype=np.float64)
     _winding_kernel(tree_record(h), d.closed_area, d.centre, d.radius, d.closed_normal_sum,
-                    h.tri_closed, d.tri, points, morton_order(points),
+                    h.tri_closed, h.closed_part_root, d.tri, points, morton_order(points),
                     packet_starts(len(points)), float(opening_eps), out)
     return out
 
