@@ -1,14 +1,26 @@
-"""Property-based tests over random small scenes (hypothesis).
+"""Property-based tests over random small scenes of overlapping parts (hypothesis).
 
-Each property runs 40 derandomised examples in CI (profile "ci"); run with
-HYPOTHESIS_PROFILE=long for 500 random ones.
+Each property runs 40 derandomised examples in CI (profile "ci"); the nightly
+profile (HYPOTHESIS_PROFILE=long, `test_long_property_profile`, marked slow)
+runs 500 random ones.
+
+The parts (boxes, icospheres, 8-sided cylinders, all convex and closed) are
+drawn close together so that they overlap and occlude each other: each
+example is assumed to have occluded vertices, and the AO of the methods is
+compared with what Embree's rays see, not with bounds that a clamp guarantees.
 """
+import os
+import subprocess
+import sys
+
 import numpy as np
+import pytest
 import trimesh
-from hypothesis import given, strategies as st
+from hypothesis import assume, given, strategies as st
 
 import objao
-from objao.solver import VIS_CELLS, exact_occlusion_sum, hierarchy_occlusion
+from objao.raytrace import clamped_offsets, raytraced_accessibility
+from objao.solver import VIS_CELLS, exact_occlusion_sum, exact_winding_numbers, hierarchy_occlusion
 from objao.hierarchy import build_hierarchy, refit
 
 
@@ -23,9 +35,12 @@ def part(kind, size, centre, angle):
     return np.asarray(m.vertices) + centre, np.asarray(m.faces)
 
 
-parts = st.tuples(st.integers(0, 2), st.floats(0.2, 1.0),
-                  st.tuples(*[st.floats(-1.0, 1.0)] * 3), st.floats(0, 6.3))
-scenes_st = st.lists(parts, min_size=1, max_size=4)
+# parts of 0.3 to 1 across with centres in a box of 0.8: most pairs overlap or
+# nearly touch, so every scene has occluded and buried vertices (the earlier
+# strategy, centres in a box of 2, left no vertex below AO 0.99 in 15-26 of 40)
+parts = st.tuples(st.integers(0, 2), st.floats(0.3, 1.0),
+                  st.tuples(*[st.floats(-0.4, 0.4)] * 3), st.floats(0, 6.3))
+scenes_st = st.lists(parts, min_size=2, max_size=4)
 
 
 def build(spec):
@@ -38,19 +53,73 @@ def build(spec):
     return np.vstack(vs), np.vstack(fs)
 
 
+# a fixed receiver offset for the API calls below (the default follows the
+# axis-aligned box, which a rotation changes)
+OFFSET = 1e-4
+
+
+def buried(spec, v, f, n):
+    """Vertices whose receivers lie inside another part (its winding number at
+    the receiver > 1/2), receivers placed as the API places them: pushed out
+    by OFFSET, clamped to half the distance to a surface just above."""
+    p = v + clamped_offsets(v[f], v, n, OFFSET)[:, None] * n
+    out = np.zeros(len(v), dtype=bool)
+    base = 0
+    for kind, size, centre, angle in spec:
+        pv, pf = part(kind, size, np.asarray(centre), angle)
+        w = exact_winding_numbers(pv[pf], p)
+        own = np.zeros(len(v), dtype=bool)
+        own[base:base + len(pv)] = True
+        out |= (w > 0.5) & ~own
+        base += len(pv)
+    return out
+
+
 def rigid(seed):
     rng = np.random.default_rng(seed)
     q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
     return q * np.sign(np.linalg.det(q)), rng.uniform(-50, 50, 3)
 
 
+def degrees(a, b):
+    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    b = b / np.linalg.norm(b, axis=-1, keepdims=True)
+    return np.degrees(np.arccos(np.clip((a * b).sum(-1), -1.0, 1.0)))
+
+
 @given(scenes_st)
-def test_outputs_are_finite_and_bounded(spec):
+def test_methods_see_what_the_rays_see(spec):
+    # Reference: 256 stratified Embree rays (per-vertex noise up to ~0.03, far
+    # less summed over a scene). On receivers outside every other part:
+    # - the cells (exact and hierarchy) hide as much as the rays: the summed
+    #   occlusion within 8 % (measured 0.936-1.050 over 328 random scenes with
+    #   at least one unit of it; occlusion scaled by 0.85 lands outside always,
+    #   by 1.15 nearly always). Two parts drawn at the same place are left
+    #   out: their coincident faces fill the same partly covered cells twice
+    #   (measured up to 1.27, the cells' known limit);
+    # - the single-pass sum counts every layer a ray would cross, and a ray
+    #   from outside closed parts first meets a front face above the tangent
+    #   plane, so it is never below the rays on average (measured >= -0.001).
+    # Buried receivers (inside another part) are fully occluded: AO 0.
+    assume(len(set(spec)) == len(spec))
     v, f = build(spec)
-    for kw in (dict(), dict(method="exact"), dict(method="raytrace", rays=16),
-               dict(cull_hidden=True)):
-        ao = objao.ambient_occlusion(v, f, **kw)
-        assert np.isfinite(ao).all() and ao.min() >= 0 and ao.max() <= 1
+    n = objao.vertex_normals(v, f)
+    inside = buried(spec, v, f, n)
+    rays = objao.ambient_occlusion(v, f, method="raytrace", rays=256, seed=1,
+                                   offset=OFFSET).astype(float)
+    free_occlusion = (1 - rays)[~inside]
+    assume(free_occlusion.sum() >= 1.0)
+    single = objao.ambient_occlusion(v, f, method="exact", offset=OFFSET).astype(float)
+    assert np.isfinite(single).all()
+    assert ((1 - single)[~inside] - free_occlusion).mean() >= -0.004
+    for kw in (dict(method="exact", visibility="cells"), dict(), dict(cull_hidden=True)):
+        ao = objao.ambient_occlusion(v, f, offset=OFFSET, **kw).astype(float)
+        assert np.isfinite(ao).all()
+        ratio = (1 - ao)[~inside].sum() / free_occlusion.sum()
+        assert 0.92 <= ratio <= 1.08, (kw, ratio)
+        assert np.abs(ao - rays).mean() < 0.01, kw
+        if inside.any():
+            assert ao[inside].max() < 0.05 and rays[inside].max() < 0.05, kw
 
 
 @given(scenes_st, st.integers(0, 10**6), st.floats(0.01, 100.0))
@@ -64,6 +133,7 @@ def test_rigid_motion_and_uniform_scale(spec, seed, scale):
     v, f = build(spec)
     q, t = rigid(seed)
     base = objao.ambient_occlusion(v, f).astype(float)
+    assume(base.min() < 0.9)
     moved = objao.ambient_occlusion((v @ q.T) * scale + t, f).astype(float)
     err = np.abs(moved - base)
     assert err.mean() < 1e-3 and np.sum(err > 1e-2) <= max(2, 0.02 * len(err))
@@ -80,72 +150,120 @@ def test_most_accurate_hierarchy_equals_exact(spec):
     d = refit(h, v)
     hier, _ = hierarchy_occlusion(h, d, p, n, opening_eps=1e12, visibility=VIS_CELLS, tangents=t)
     exact = exact_occlusion_sum(v[f], p, n, visibility=VIS_CELLS, tangents=t)
+    assume(exact.max() > 0.1)
     np.testing.assert_allclose(hier, exact, atol=1e-4)
 
 
 @given(scenes_st, parts)
-def test_adding_an_occluder_never_raises_exact_ao(spec, extra):
-    # for receivers at fixed points: the API also clamps each receiver's offset
-    # to the nearest surface above it, so a new occluder just above a vertex
-    # moves that receiver, and the property is about occluders, not receivers
+def test_an_added_convex_part_hides_what_the_rays_say(spec, extra):
+    # For receivers at fixed points outside the new part E (convex, closed):
+    # - E's exact form-factor sum equals what E alone hides from 256 rays:
+    #   every direction that meets a convex part meets its front once
+    #   (per receiver within 0.06: the rays' noise; mean within 0.004);
+    # - what E newly hides in the scene (rays, same directions) is at most that;
+    # - with the cells, adding E never lowers occlusion.
+    # (The API also clamps each receiver's offset to the nearest surface above
+    # it, so a new occluder just above a vertex would move that receiver; the
+    # property is about occluders, hence fixed points.)
     v, f = build(spec)
     n = objao.vertex_normals(v, f)
     t = objao.geometry.vertex_tangents(v, f, n)
     p = v + 1e-3 * n
     ev, ef = part(*extra[:2], np.asarray(extra[2]), extra[3])
+    outside = exact_winding_numbers(ev[ef], p) < 0.5
+    p, n, t = p[outside], n[outside], t[outside]
+    assume(len(p) > 0)
+    own = exact_occlusion_sum(ev[ef], p, n)
+    assume(own.sum() >= 0.5)
+    alone = 1 - raytraced_accessibility(ev[ef], p, n, rays=256, seed=3)
+    assert np.abs(own - alone).max() < 0.06
+    assert abs((own - alone).mean()) < 0.004
+    before = 1 - raytraced_accessibility(v[f], p, n, rays=256, seed=3)
     more = np.vstack([v[f], ev[ef]])
-    for vis in (0, 1):
-        before = exact_occlusion_sum(v[f], p, n, visibility=vis, tangents=t)
-        after = exact_occlusion_sum(more, p, n, visibility=vis, tangents=t)
-        assert np.all(after >= before - 1e-12)
+    after = 1 - raytraced_accessibility(more, p, n, rays=256, seed=3)
+    assert np.all(after >= before)  # the same rays: more geometry blocks more
+    assert ((after - before) - own).mean() < 0.004
+    cells_before = exact_occlusion_sum(v[f], p, n, visibility=VIS_CELLS, tangents=t)
+    cells_after = exact_occlusion_sum(more, p, n, visibility=VIS_CELLS, tangents=t)
+    assert np.all(cells_after >= cells_before - 1e-12)
 
 
 @given(scenes_st, st.integers(0, 10**6))
 def test_cached_scene_frame_equals_full_recompute(spec, seed):
-    scene = objao.Scene()
+    # cached equals full bit for bit; and the frame equals the API on the
+    # joined mesh (the objects' trees differ from the joined mesh's: measured
+    # mean 2e-4 on stacked plates, so 2e-3 mean and 0.05 at all but 2 %)
+    scene = objao.Scene(offset=1e-3)
     objs = []
     for k, (kind, size, centre, angle) in enumerate(spec):
         v, f = part(kind, size, np.zeros(3), angle)
         t = np.eye(4)
         t[:3, 3] = centre
         motion = ("static", "rigid", "deforming")[k % 3]
-        objs.append((scene.add(v, f, motion=motion, transform=None if motion == "deforming"
-                               else t), v))
+        objs.append((scene.add(v if motion != "deforming" else v + centre, f, motion=motion,
+                               transform=None if motion == "deforming" else t), v, f))
     scene.solve()
     q, tr = rigid(seed)
-    for o, v in objs:
+    for o, v, _ in objs:
         if o.motion == "rigid":
             t = np.eye(4)
             t[:3, :3] = q
             t[:3, 3] = tr * 0.01
             scene.update(o, transform=t)
         elif o.motion == "deforming":
-            scene.update(o, vertices=v * 1.1)
+            scene.update(o, vertices=o.vertices * 1.1)
     cached = scene.solve()
     full = scene.solve(cache=False)
-    for o, _ in objs:
+    for o, _, _ in objs:
         # reused terms are made from the same numbers as recomputed ones
         np.testing.assert_array_equal(cached[o], full[o])
+    joined_v = np.vstack([o.vertices for o, _, _ in objs])
+    joined_f, base = [], 0
+    for o, v, f in objs:
+        joined_f.append(f + base)
+        base += len(v)
+    joined = objao.ambient_occlusion(joined_v, np.vstack(joined_f), offset=1e-3)
+    got = np.concatenate([full[o] for o, _, _ in objs])
+    assume(joined.min() < 0.9)
+    err = np.abs(got.astype(float) - joined)
+    assert err.mean() < 2e-3 and np.sum(err > 0.05) <= max(2, 0.02 * len(err))
 
 
 @given(scenes_st, st.integers(0, 10**6))
-def test_bent_normals_are_unit_above_the_surface_and_turn_with_it(spec, seed):
-    # interpenetrating random parts: bent normals stay finite unit vectors on
-    # the open side of each vertex's tangent plane (a moment of open cells,
-    # all of them above it), and a rigid motion turns them with the mesh (a
-    # fixed offset, since the default follows the axis-aligned box; the same
-    # rounding at cell boundaries as for AO, so most within 1e-3, all but a
-    # few flipped decisions within 0.1 radians)
+def test_bent_normals_lean_as_the_rays_do_and_turn_with_the_mesh(spec, seed):
+    # On occluded receivers outside other parts (rays' AO < 0.9) the hierarchy's
+    # bent normals against those of 256 rays: measured mean 0.3-5.3 degrees
+    # over 80 scenes, where the plain normals are 8-45 degrees off; asked: under
+    # 0.4 x the normals' error. They stay unit vectors above the tangent plane,
+    # and a rigid motion turns them with the mesh (a fixed offset, since the
+    # default follows the axis-aligned box; the same rounding at cell
+    # boundaries as for AO, so most within 1e-3, all but a few flipped
+    # decisions within 0.1 radians)
     v, f = build(spec)
     n = objao.vertex_normals(v, f)
-    for method in ("hierarchy", "raytrace"):
-        ao, bent = objao.ambient_occlusion(v, f, method=method, rays=16, bent_normals=True,
-                                           offset=1e-4)
-        assert np.isfinite(bent).all()
-        np.testing.assert_allclose(np.linalg.norm(bent, axis=1), 1.0, atol=1e-5)
-        assert np.all((bent * n).sum(axis=1) >= -1e-5)
+    rays, ray_bent = objao.ambient_occlusion(v, f, method="raytrace", rays=256, seed=1,
+                                             bent_normals=True, offset=OFFSET)
+    pick = (rays < 0.9) & ~buried(spec, v, f, n)
+    assume(pick.sum() >= 3)
+    _, b0 = objao.ambient_occlusion(v, f, bent_normals=True, offset=OFFSET)
+    np.testing.assert_allclose(np.linalg.norm(b0, axis=1), 1.0, atol=1e-5)
+    assert np.all((b0 * n).sum(axis=1) >= -1e-5)
+    err = degrees(b0[pick], ray_bent[pick])
+    plain = degrees(n[pick], ray_bent[pick])
+    assert err.mean() < 0.4 * plain.mean(), (err.mean(), plain.mean())
     q, t = rigid(seed)
-    _, b0 = objao.ambient_occlusion(v, f, bent_normals=True, offset=1e-4)
-    _, b1 = objao.ambient_occlusion(v @ q.T + t, f, bent_normals=True, offset=1e-4)
+    _, b1 = objao.ambient_occlusion(v @ q.T + t, f, bent_normals=True, offset=OFFSET)
     err = np.linalg.norm(b1 - b0 @ q.T, axis=1)
     assert np.median(err) < 1e-3 and np.sum(err > 0.1) <= max(2, 0.02 * len(err))
+
+
+@pytest.mark.slow
+def test_long_property_profile():
+    """Nightly: the properties above with 500 random examples each
+    (``python -m pytest -m slow tests/test_properties.py``)."""
+    env = dict(os.environ, HYPOTHESIS_PROFILE="long")
+    here = os.path.dirname(os.path.abspath(__file__))
+    run = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                          "-m", "not slow", os.path.join(here, "test_properties.py")],
+                         env=env, cwd=os.path.dirname(here), capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout[-4000:] + run.stderr[-2000:]
