@@ -73,3 +73,20 @@ def angle_weighted_normal_sum(vertices, faces):
             cos = float(u @ w) / math.sqrt(float(u @ u) * float(w @ w))
             out[face[k]] += cross / length * math.acos(max(-1.0, min(1.0, cos)))
     return out
+
+
+def parallel_rectangle_form_factor(x, y, height, x0, x1, y0, y1):
+    """Form factor of the rectangle [x0, x1] x [y0, y1] in the plane z = height
+    at receivers (x, y, 0) with normal +z, facing it: the closed form for a
+    corner-located parallel rectangle (Howell's catalogue, C-11), combined by
+    inclusion-exclusion over the four corners. A different formula from the
+    edge sum that the kernels use."""
+    def corner(a, b):
+        # receiver under one corner of an a x b rectangle (signed: a, b may be negative)
+        p, q = np.abs(a) / height, np.abs(b) / height
+        sp, sq = np.sqrt(1 + p * p), np.sqrt(1 + q * q)
+        value = p / sp * np.arctan(q / sp) + q / sq * np.arctan(p / sq)
+        return np.sign(a) * np.sign(b) * value / (2 * np.pi)
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    return (corner(x1 - x, y1 - y) - corner(x0 - x, y1 - y) - corner(x1 - x, y0 - y)
+            + corner(x0 - x, y0 - y))

@@ -59,3 +59,39 @@ def combine(*parts):
 def sphere_above_plane(radius=0.3, height=0.6, cells=24, subdivisions=3):
     """A floating sphere over a plane: no occluder hides another from the plane."""
     return combine(grid(size=3.0, cells=cells), sphere(radius, (0, 0, height), subdivisions))
+
+
+def rectangle(origin, u, w, nu, nw, skip=None):
+    """A grid of nu x nw cells spanning origin + s u + t w (winding: normal u x w);
+    ``skip(a, b)`` leaves cell (a, b) out."""
+    i, j = np.meshgrid(np.arange(nu + 1), np.arange(nw + 1), indexing="ij")
+    v = (np.asarray(origin, float) + (i.ravel() / nu)[:, None] * np.asarray(u, float)
+         + (j.ravel() / nw)[:, None] * np.asarray(w, float))
+    idx = np.arange(len(v)).reshape(nu + 1, nw + 1)
+    f = []
+    for a in range(nu):
+        for b in range(nw):
+            if skip is None or not skip(a, b):
+                p, q, r, s = idx[a, b], idx[a + 1, b], idx[a + 1, b + 1], idx[a, b + 1]
+                f += [[p, q, r], [p, r, s]]
+    return v, np.array(f)
+
+
+def room_with_window():
+    """A 2 x 2 x 1 room, floor z = 0 (the first 11 x 11 vertices, a grid of
+    0.2), faces turned inwards, and a square window [-0.6, 0.6]^2 cut out of
+    the ceiling (z = 1). From a floor vertex nothing hides anything: the
+    walls and ceiling cover the hemisphere once, except through the window."""
+    parts = [rectangle([-1, -1, 0], [2, 0, 0], [0, 2, 0], 10, 10),
+             rectangle([-1, -1, 1], [2, 0, 0], [0, 2, 0], 10, 10,
+                       skip=lambda a, b: 2 <= a < 8 and 2 <= b < 8),
+             rectangle([-1, -1, 0], [2, 0, 0], [0, 0, 1], 10, 5),
+             rectangle([-1, 1, 0], [2, 0, 0], [0, 0, 1], 10, 5),
+             rectangle([-1, -1, 0], [0, 2, 0], [0, 0, 1], 10, 5),
+             rectangle([1, -1, 0], [0, 2, 0], [0, 0, 1], 10, 5)]
+    v, f = combine(*parts)
+    tri = v[f]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    outward = ((tri.mean(axis=1) - [0.0, 0.0, 0.5]) * n).sum(axis=1) > 0
+    f[outward] = f[outward][:, ::-1]
+    return v, f
