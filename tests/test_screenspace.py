@@ -41,11 +41,26 @@ def test_plane_alone_is_open_everywhere():
     assert np.all(hbao(b.depth, cam, radius=1.0, blur=False) == 1.0)
 
 
+def wall_occlusion(x, r, n=600):
+    """Cosine-weighted occlusion, falloff 1 - (d/r)^2, of an infinite wall at
+    distance x from a point on the floor: a plain quadrature over the disc."""
+    u = (np.arange(n) + 0.5) / n
+    u1, u2 = np.meshgrid(u, u)
+    rad, phi = np.sqrt(u1), 2 * np.pi * u2
+    wx = rad * np.cos(phi)             # cosine-weighted directions (Malley)
+    with np.errstate(divide="ignore"):
+        d = np.where(wx < 0, x / -wx, np.inf)
+    return float(np.mean(np.where(d < r, 1 - (d / r) ** 2, 0.0)))
+
+
 def test_right_angle_corner():
     # At the foot of a wall half the hemisphere is covered: AO -> 1/2 as the
     # distance x to the wall goes to 0 (every weighting agrees there, and the
     # falloff 1 - (d/r)^2 tends to 1). Beyond x = r nothing is within reach:
-    # AO = 1 exactly. Checked on the floor pixels without blur.
+    # AO = 1 exactly. Checked on the floor pixels without blur. In between,
+    # against the quadrature of the same quantity (wall_occlusion): measured
+    # MAE 0.010 and summed occlusion 0.99 of the integral's at 16 x 16; asked
+    # 0.02 and 0.93-1.07 (occlusion scaled by 0.85 or 1.15 lands outside).
     v, f = corner()
     r = 0.5
     cam = PinholeCamera([3.0, -2.5, 2.5], [0.6, 0.0, 0.2], up=[0, 0, 1], fov=45, width=320,
@@ -62,18 +77,12 @@ def test_right_angle_corner():
     # and AO rises with the distance from the wall
     bands = [np.median(ao[floor & (x > a * r) & (x < (a + 0.2) * r)]) for a in (0.1, 0.4, 0.7)]
     assert bands[0] < bands[1] < bands[2]
-
-
-def wall_occlusion(x, r, n=600):
-    """Cosine-weighted occlusion, falloff 1 - (d/r)^2, of an infinite wall at
-    distance x from a point on the floor: a plain quadrature over the disc."""
-    u = (np.arange(n) + 0.5) / n
-    u1, u2 = np.meshgrid(u, u)
-    rad, phi = np.sqrt(u1), 2 * np.pi * u2
-    wx = rad * np.cos(phi)             # cosine-weighted directions (Malley)
-    with np.errstate(divide="ignore"):
-        d = np.where(wx < 0, x / -wx, np.inf)
-    return float(np.mean(np.where(d < r, 1 - (d / r) ** 2, 0.0)))
+    between = floor & (x > 0.02 * r) & (x < r)
+    grid = np.linspace(0.0, r, 201)
+    occlusion = np.interp(x[between], grid, [wall_occlusion(max(g, 1e-9), r, n=300) for g in grid])
+    got = 1.0 - ao[between].astype(float)
+    assert np.abs(got - occlusion).mean() < 0.02
+    assert 0.93 <= got.sum() / occlusion.sum() <= 1.07
 
 
 def test_reference_matches_the_wall_integral():
@@ -94,18 +103,45 @@ def test_reference_matches_the_wall_integral():
     assert wall_occlusion(1e-6, r) == pytest.approx(0.5, abs=2e-3)
 
 
-def test_background_and_bounds(rng):
+def test_hbao_against_rays_on_the_bundled_scene():
+    # the bundled scene at 160 x 120, radius 0.25; the per-pixel reference:
+    # 256 rays from each pixel's surface point, same radius and falloff (noise
+    # MAE 0.0014). Measured: HBAO 8 x 8 without blur MAE 0.0235, correlation
+    # 0.93 (it misses what a depth buffer does not hold); the object-space AO
+    # interpolated to the pixels MAE 0.0098. Background pixels are open.
+    m = objao.load_mesh(objao.bundled_file("default_scene.ply"))
+    cam = PinholeCamera([1.6, 1.3, 2.0], [0.0, 0.15, -0.1], up=[0, 1, 0], fov=40, width=160,
+                        height=120)
+    b = render_buffers(m, camera=cam)
+    assert 0.2 < b.mask.mean() < 0.95
+    ref = raytraced_pixel_ao(b, m, radius=0.25, rays=256)
+    assert np.all(ref[~b.mask] == 1.0) and (1 - ref[b.mask]).mean() > 0.03
+    ao = hbao(b.depth, cam, b.normal, radius=0.25, blur=False)
+    assert ao.dtype == np.float32 and np.all(ao[~b.mask] == 1.0)
+    assert np.abs(ao - ref)[b.mask].mean() < 0.03
+    assert np.corrcoef(ao[b.mask], ref[b.mask])[0, 1] > 0.85
+    for kw in ({}, {"half_resolution": True}):  # blurred, and at half resolution
+        img = hbao(b.depth, cam, b.normal, radius=0.25, **kw)
+        assert np.all(img[~b.mask] == 1.0) and np.abs(img - ref)[b.mask].mean() < 0.045
+    vertex_ao = objao.ambient_occlusion(m, max_distance=0.25, falloff="quadratic")
+    obj = object_space_pixel_ao(b, m.faces, vertex_ao)
+    assert np.all(obj[~b.mask] == 1.0)
+    assert np.abs(obj - ref)[b.mask].mean() < 0.015
+
+
+def test_object_space_pixels_interpolate_the_vertices():
+    # a per-vertex value that is linear in position is interpolated exactly
+    # across each triangle: at every pixel it equals the hit point's value
     m = objao.load_mesh(objao.bundled_file("knight.off"))
     cam = PinholeCamera([2.0, 1.0, 2.0], [0.5, 0.5, 0.5], fov=40, width=120, height=90)
     b = render_buffers(m, camera=cam)
     assert 0.05 < b.mask.mean() < 0.9
-    for kw in ({}, {"half_resolution": True}, {"blur": False, "directions": 3, "steps": 2}):
-        ao = hbao(b.depth, cam, b.normal, radius=0.2, **kw)
-        assert ao.dtype == np.float32 and np.isfinite(ao).all()
-        assert ao.min() >= 0 and ao.max() <= 1
-        assert np.all(ao[~b.mask] == 1.0)
-    obj = object_space_pixel_ao(b, m.faces, np.linspace(0, 1, len(m.vertices)))
-    assert np.all(obj[~b.mask] == 1) and obj[b.mask].min() >= 0
+    w = np.array([0.3, -0.2, 0.5])
+    value = np.asarray(m.vertices) @ w
+    shift = 0.5 - value.min()          # kept positive
+    got = object_space_pixel_ao(b, m.faces, value + shift)
+    np.testing.assert_allclose(got[b.mask], b.position[b.mask] @ w + shift, atol=1e-5)
+    assert np.all(got[~b.mask] == 1.0)
 
 
 def test_normals_from_depth_match_rendered_normals():
