@@ -64,29 +64,56 @@ def test_rigid_self_occlusion_is_computed_once(mixed_scene):
     assert scene.stats["self_computed"] == 1  # the tube, whose shape changed
 
 
+def joined_api(objs, offset):
+    """The API's AO on all the objects joined into one mesh, at their poses now."""
+    import scenes
+    v, f = scenes.combine(*[(o.vertices, o.faces) for o in objs])
+    return objao.ambient_occlusion(v, f, offset=offset).astype(float)
+
+
 def test_objects_moving_together_reuse_their_pair():
-    scene = objao.Scene()
-    a = scene.add(trimesh.creation.box(), motion="rigid", transform=translation(0, 0, 0))
+    # a box and a ball 0.1 apart, moved together: nothing is computed again,
+    # and the reused frame equals a full recompute, the first frame (a rigid
+    # motion changes nothing), and the API on the joined mesh (the objects'
+    # trees differ from the joined mesh's: mean 1e-3, max 0.02 asked)
+    from trimesh.remesh import subdivide_to_size
+    box = trimesh.creation.box()
+    scene = objao.Scene(offset=1e-3)
+    a = scene.add(*subdivide_to_size(box.vertices, box.faces, max_edge=0.25), motion="rigid",
+                  transform=translation(0, 0, 0))
     b = scene.add(trimesh.creation.icosphere(radius=0.4), motion="rigid",
                   transform=translation(1.0, 0, 0))
-    scene.solve()
     first = scene.solve()
+    assert first[a].min() < 0.8 and first[b].min() < 0.8  # they do shade each other
+    joined = joined_api((a, b), 1e-3)
+    got = np.concatenate([first[a], first[b]])
+    assert np.abs(got - joined).mean() < 1e-3 and np.abs(got - joined).max() < 0.02
     for k in range(1, 3):
         scene.update(a, transform=rotation_z(0.4 * k, 2.0 * k, 1.0, 0))
         scene.update(b, transform=rotation_z(0.4 * k, 2.0 * k, 1.0, 0) @ translation(1.0, 0, 0))
         res = scene.solve()
         assert scene.stats["computed"] == 0
-        np.testing.assert_allclose(res[a], first[a], atol=1e-5)
-        np.testing.assert_allclose(res[b], first[b], atol=1e-5)
+        full = scene.solve(cache=False)
+        assert scene.stats["computed"] == 4
+        for o in (a, b):
+            np.testing.assert_array_equal(res[o], full[o])
+            np.testing.assert_allclose(res[o], first[o], atol=1e-5)
+        moved = np.concatenate([res[a], res[b]])
+        assert np.abs(moved - joined_api((a, b), 1e-3)).max() < 0.02
+
+
+def torus():
+    return trimesh.creation.torus(major_radius=1.0, minor_radius=0.3)
 
 
 def test_single_object_scene_equals_the_api():
-    m = trimesh.creation.torus(major_radius=1.0, minor_radius=0.3) \
-        if hasattr(trimesh.creation, "torus") else trimesh.creation.icosphere()
+    # a torus shades its own inner ring (a convex shape would give 1 both ways)
+    m = torus()
     scene = objao.Scene(offset=1e-3)
     o = scene.add(m)
-    np.testing.assert_allclose(scene.solve()[o], objao.ambient_occlusion(m, offset=1e-3),
-                               atol=1e-6)
+    api = objao.ambient_occlusion(m, offset=1e-3)
+    assert api.min() < 0.8
+    np.testing.assert_allclose(scene.solve()[o], api, atol=1e-6)
 
 
 def fine_slab():
@@ -161,14 +188,18 @@ def test_scene_bent_normals(mixed_scene):
         # never below the surface
         assert np.all((b * o.normals).sum(axis=1) > -1e-6)
     assert res.bent_normals["ball"] is res.bent_normals[r]
-    # a single object equals the API's bent normals (covers kept as float32)
-    m = trimesh.creation.icosphere(subdivisions=2)
+    # a single object equals the API's bent normals (covers kept as float32):
+    # a torus, whose inner ring's bent normals lean away from the hole's far
+    # side (a convex shape's would be its normals, both ways)
+    m = torus()
     one = objao.Scene(offset=1e-3)
-    o = one.add(m.vertices * [1, 1, 0.3], m.faces)
-    _, api_bent = objao.ambient_occlusion(m.vertices * [1, 1, 0.3], m.faces, offset=1e-3,
-                                          bent_normals=True)
-    np.testing.assert_allclose(one.solve(bent_normals=True).bent_normals[o], api_bent,
-                               atol=1e-6)
+    o = one.add(m)
+    api_ao, api_bent = objao.ambient_occlusion(m, offset=1e-3, bent_normals=True)
+    lean = np.degrees(np.arccos(np.clip((api_bent * o.normals).sum(axis=1), -1, 1)))
+    assert lean.max() > 5.0  # measured 9.2 degrees
+    got = one.solve(bent_normals=True)
+    np.testing.assert_allclose(got[o], api_ao, atol=1e-6)
+    np.testing.assert_allclose(got.bent_normals[o], api_bent, atol=1e-6)
 
 
 def test_scene_bent_normals_cached_equal_recomputed(mixed_scene):
