@@ -58,14 +58,30 @@ def test_straddling_triangle_is_clipped():
     assert abs(unclipped - ref) > 0.004  # 13x the clipped kernel's tolerance
 
 
+def same_polygon(got, want):
+    """The same corners in the same cyclic order, up to where the cycle starts."""
+    got, want = np.asarray(got), np.asarray(want, float)
+    return any(np.allclose(np.roll(got, k, axis=0), want, atol=1e-12) for k in range(len(want)))
+
+
 def test_clip_keeps_only_the_upper_part():
+    # heights 2 and -1 put the crossing two thirds of the way from the corner
+    # above (t = 2/3, not 1/2 as with heights +-1): clipping at 1 - t, or
+    # keeping the lower part, gives other points
     poly = np.empty((4, 3))
-    tri = np.array([[0.0, 0, 1], [1, 0, -1], [-1, 0, -1]])
+    tri = np.array([[0.0, 0, 2], [1, 0, -1], [-1, 0, -1]])
     assert clip_triangle_to_hemisphere(tri, *UP, poly) == 3
-    assert np.all(poly[:3, 2] >= 0)
-    tri = np.array([[0.0, 0, -1], [1, 0, 1], [-1, 0, 1]])
+    assert same_polygon(poly[:3], [[0, 0, 2], [2 / 3, 0, 0], [-2 / 3, 0, 0]])
+    # one corner below: a quadrilateral through the crossings at 1/3 and 2/3
+    tri = np.array([[0.0, 0, -1], [1, 0, 2], [-1, 1, 2]])
     assert clip_triangle_to_hemisphere(tri, *UP, poly) == 4
-    assert np.all(poly[:4, 2] >= 0)
+    assert same_polygon(poly[:4], [[1 / 3, 0, 0], [1, 0, 2], [-1, 1, 2], [-1 / 3, 1 / 3, 0]])
+    # another normal: the heights along n are what count
+    n = np.array([1.0, 2.0, 2.0]) / 3
+    tri = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]]) + 2 * n   # all above
+    assert clip_triangle_to_hemisphere(tri, *n, poly) == 3
+    assert same_polygon(poly[:3], tri)
+    tri = np.array([[0.0, 0, -1], [1, 0, 2], [-1, 0, 2]])
     assert clip_triangle_to_hemisphere(-np.abs(tri), *UP, poly) == 0
 
 
