@@ -2,6 +2,7 @@ import csv
 import os
 
 import numpy as np
+import pytest
 
 import objao
 from objao.bench import run_benchmark, write_rows
@@ -9,14 +10,27 @@ from conftest import DATA
 
 
 def test_bench_rows_and_csv(tmp_path):
+    # the reference: 1024 stratified rays (noise MAE about 0.003), so that the
+    # bench's errors of fewer rays are the rays' own noise: 256 rays well under
+    # 0.01 (a hierarchy reference would add its own error to every row)
     knight = os.path.join(DATA, "knight.off")
+    mesh = objao.load_mesh(knight)
     ref = tmp_path / "ref.npy"
-    np.save(ref, objao.ambient_occlusion(objao.load_mesh(knight), rays=1024, seed=99))
+    reference = objao.ambient_occlusion(mesh, method="raytrace", rays=1024, seed=99)
+    np.save(ref, reference)
     rows = run_benchmark([knight], ["raytrace:16", "raytrace:256", "embree-plain:16", "exact"],
                          repeats=1, reference=str(ref), out=None)
     by = {r["method"]: r for r in rows}
+    assert by["raytrace:256"]["mae"] < 0.01
     assert by["raytrace:256"]["mae"] < by["raytrace:16"]["mae"]
     assert by["embree-plain:16"]["mae"] > by["raytrace:16"]["mae"]  # random vs stratified
+    # the scores are what they say: the method's AO against the reference
+    again = objao.ambient_occlusion(mesh, method="raytrace", rays=256).astype(float)
+    err = again - reference
+    assert by["raytrace:256"]["mae"] == pytest.approx(np.abs(err).mean(), abs=1e-7)
+    assert by["raytrace:256"]["bias"] == pytest.approx(err.mean(), abs=1e-7)
+    # the single-pass sum counts every layer: dark, by a little on the knight
+    assert by["exact"]["bias"] < 0 and by["exact"]["mae"] < 0.04
     assert all(r["seconds"] > 0 and r["compile_s"] >= 0 for r in rows)
     write_rows(rows, tmp_path / "b.csv", tmp_path / "b.json")
     with open(tmp_path / "b.csv") as fh:
