@@ -2,6 +2,8 @@
 
 The references: 2 x 2048 stratified rays per vertex, noise about 0.0005 mean.
 """
+import functools
+
 import numpy as np
 import pytest
 
@@ -12,13 +14,23 @@ from conftest import shared_mesh
 
 def load(name):
     path, ref = shared_mesh(name)
+    return _load(path, ref)
+
+
+@functools.lru_cache(maxsize=2)
+def _load(path, ref):
+    # igea (134k vertices) takes a second or two to read: read once per module
     return objao.load_mesh(path), np.load(ref)
 
 
-@pytest.mark.parametrize("name", ["fandisk.obj", "rocker-arm.obj",
-                                  pytest.param("stanford-bunny.obj", marks=pytest.mark.slow)])
+ALL = ["featuretype.ply", "fandisk.obj", "rocker-arm.obj", "stanford-bunny.obj", "igea.ply"]
+
+
+@pytest.mark.parametrize("name", ALL)
 def test_raytrace_256_rays_within_0006(name):
-    # 256 stratified rays: expected MAE about 0.002-0.0035 here (issue 2 bound: 0.006)
+    # 256 stratified rays: measured MAE 0.0022-0.0047 here (issue 2 bound:
+    # 0.006), bias within 1e-4; occlusion scaled by 0.85 or 1.15 moves the
+    # bias by 0.005 (igea, mean occlusion 0.03) to 0.06 (featuretype)
     mesh, ref = load(name)
     mae, p95, bias = error_stats(objao.ambient_occlusion(mesh, method="raytrace", rays=256), ref)
     assert mae <= 0.006
@@ -32,15 +44,47 @@ def test_normals_and_order_match_reference_conventions():
                                mesh.vertex_normals, atol=1e-4)
 
 
-@pytest.mark.parametrize("name,mae_max", [("fandisk.obj", 0.009), ("decimated-knight.off", 0.03)])
+# the hierarchy at its default knob against the references: measured MAE /
+# summed occlusion over the reference's. On the smooth igea scan the far
+# field's SH nodes see the surface's far parts at grazing angles and
+# over-occlude (DESIGN.md section 2): 19 % dark, hence its wider band. Occlusion
+# scaled by 0.85 or 1.15 breaks the MAE bound (or, on igea, 1.15 the band).
+HIERARCHY = {"featuretype.ply": (0.0104, 1.004), "fandisk.obj": (0.0033, 1.002),
+             "rocker-arm.obj": (0.0059, 1.014), "stanford-bunny.obj": (0.0073, 1.037),
+             "igea.ply": (0.0060, 1.190)}
+
+
+@pytest.mark.parametrize("name", ALL)
+def test_hierarchy_against_the_references(name):
+    mesh, ref = load(name)
+    ao = objao.ambient_occlusion(mesh)
+    mae, p95, bias = error_stats(ao, ref)
+    measured_mae, measured_ratio = HIERARCHY[name]
+    # a margin of a third of the measured MAE, at least 0.002, for the lead's
+    # rewrites of the walk; the scaled mutants are 0.0053 (bunny) or more beyond
+    assert mae <= measured_mae + max(measured_mae / 3, 0.002)
+    ratio = (1 - ao.astype(float)).sum() / (1 - ref).sum()
+    assert measured_ratio - 0.05 <= ratio <= measured_ratio + 0.05
+
+
+@pytest.mark.parametrize("name,mae_max", [("fandisk.obj", 0.009), ("decimated-knight.off", 0.03),
+                                          ("featuretype.ply", 0.11)])
 def test_exact_single_pass_bias_floor(name, mae_max):
     # The single-pass sum counts every layer a ray would cross, so it is biased
-    # dark: DESIGN.md measured MAE 0.007 on fandisk. It must be dark on average,
-    # and close.
+    # dark: DESIGN.md measured MAE 0.007 on fandisk (here 0.0071; knight
+    # 0.0273; featuretype, thin walls and slots, 0.093). It is never lighter
+    # than the rays: from outside a closed mesh every blocked ray first meets a
+    # front face above the tangent plane, whose form factor the sum holds
+    # (measured: no vertex more than 0.0023 lighter; 0.01 allowed for the
+    # reference's noise). Occlusion scaled by 0.85 leaves 19-24 % of the
+    # vertices lighter by more; by 1.15 it doubles the MAE.
     mesh, ref = load(name)
-    mae, p95, bias = error_stats(objao.ambient_occlusion(mesh, method="exact"), ref)
+    ao = objao.ambient_occlusion(mesh, method="exact")
+    mae, p95, bias = error_stats(ao, ref)
     assert mae <= mae_max
-    assert bias < 0
+    assert bias < -0.9 * mae  # the error is the darkening
+    lighter = (1 - ref) - (1 - ao.astype(float))
+    assert lighter.max() < 0.01
 
 
 def test_hierarchy_alone_against_exact_with_the_same_visibility():
