@@ -6,8 +6,10 @@ import trimesh
 
 import objao
 from objao.raytrace import hemisphere_directions
+from objao.solver import exact_occlusion_sum
 
 import scenes
+from reference import parallel_rectangle_form_factor
 
 
 def test_returns_float32_in_caller_order():
@@ -43,12 +45,48 @@ def test_flat_open_plane_is_exactly_one(method):
 
 def test_inside_closed_box_is_zero():
     # a room of inward faces with a small box-shaped receiver object inside it
+    # (AO is clamped at 0, so this holds with occlusion counted twice too: the
+    # unclamped sum is checked below and in the window test that follows)
     room_v, room_f = scenes.room(2.0)
     inner = trimesh.creation.box(extents=[0.2, 0.2, 0.2])
     v, f = scenes.combine((room_v, room_f), (inner.vertices, inner.faces))
     for method in ("exact", "raytrace"):
         ao = objao.ambient_occlusion(v, f, method=method)
         assert np.all(ao[len(room_v):] == 0.0), method
+    n = objao.vertex_normals(v, f)[len(room_v):]
+    occlusion = exact_occlusion_sum(room_v[room_f], inner.vertices + 1e-3 * n, n)
+    np.testing.assert_allclose(occlusion, 1.0, atol=1e-9)  # each direction once
+
+
+# mean AO error allowed at the window room's floor: the exact sum computes the
+# closed form's quantity (its error: the receiver offset, 3e-4 of the height);
+# 256 rays: noise (measured 0.0046 MAE, mean 0.0014); the 48 hemisphere cells
+# lose cover in the cells that the window's edge cuts (measured: exact cells
+# +0.025, hierarchy +0.036, with culling +0.038)
+WINDOW_BAND = {"exact-sum": (-0.002, 0.002), "rays": (-0.01, 0.01),
+               "exact-cells": (-0.01, 0.05), "hierarchy": (-0.01, 0.05),
+               "hierarchy-cull": (-0.01, 0.05)}
+
+
+@pytest.mark.parametrize("name,kw", [
+    ("exact-sum", dict(method="exact")), ("rays", dict(method="raytrace", rays=256)),
+    ("exact-cells", dict(method="exact", visibility="cells")),
+    ("hierarchy", dict()), ("hierarchy-cull", dict(cull_hidden=True))])
+def test_room_with_a_window(name, kw):
+    # inside a room whose walls and ceiling cover each floor receiver's sky
+    # once, except through a window in the ceiling: AO there is the window's
+    # form factor, a closed form for a parallel rectangle (0.10 to 0.31 over
+    # the floor). Occlusion counted 0.85 or 1.15 times is off by about 0.12.
+    v, f = scenes.room_with_window()
+    ao = objao.ambient_occlusion(v, f, **kw).astype(float)
+    inner = np.arange(121).reshape(11, 11)[1:10, 1:10].ravel()
+    p = v[inner]
+    offset = 1e-4 * np.linalg.norm(np.ptp(v, axis=0))
+    window = parallel_rectangle_form_factor(p[:, 0], p[:, 1], 1.0 - offset, -0.6, 0.6, -0.6, 0.6)
+    err = ao[inner] - window
+    lo, hi = WINDOW_BAND[name]
+    assert lo <= err.mean() <= hi, err.mean()
+    assert np.abs(err).max() < max(hi, 0.02) + 0.03
 
 
 def test_disc_on_axis_through_the_api():

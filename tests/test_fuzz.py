@@ -1,6 +1,10 @@
 """A bounded fuzz run of the file readers: whatever the bytes, a reader either
 returns valid arrays or raises objao's MeshFileError (a ValueError) - never a
-crash or another exception. Inputs that once broke a reader are kept below."""
+crash or another exception. Inputs that once broke a reader are kept below.
+
+The unmutated seed files are read back first (a reader that rejected every
+file would pass the fuzz run), and a few mutations that keep a file valid
+must still load."""
 import numpy as np
 import pytest
 from hypothesis import given, strategies as st
@@ -15,8 +19,11 @@ READERS = {
 }
 
 
+FRAMES = np.random.default_rng(0).normal(size=(2, 4, 3))
+
+
 def valid_bytes(ext, tmp_path):
-    frames = np.random.default_rng(0).normal(size=(2, 4, 3))
+    frames = FRAMES
     path = tmp_path / f"seed.{ext}"
     if ext == "pc2":
         objao.write_pc2(path, frames)
@@ -28,6 +35,38 @@ def valid_bytes(ext, tmp_path):
         import trimesh
         trimesh.creation.box().export(path)
     return path.read_bytes()
+
+
+@pytest.mark.parametrize("ext", sorted(READERS))
+def test_unmutated_seed_files_read_back(tmp_path, ext):
+    import trimesh
+    seed = valid_bytes(ext, tmp_path)
+    path = tmp_path / f"back.{ext}"
+    path.write_bytes(seed)
+    out = READERS[ext](path)
+    if ext in ("pc2", "mdd"):
+        np.testing.assert_array_equal(out, FRAMES.astype(np.float32))
+    elif ext == "npz":
+        np.testing.assert_array_equal(out, FRAMES)
+    else:
+        box = trimesh.creation.box()
+        assert len(out.faces) == len(box.faces)
+        # the box's corners, whatever order a format keeps (STL keeps a soup)
+        got = np.unique(np.round(np.asarray(out.vertices, float), 6), axis=0)
+        np.testing.assert_allclose(got, np.unique(np.asarray(box.vertices), axis=0), atol=1e-6)
+
+
+@pytest.mark.parametrize("ext", ["pc2", "mdd"])
+def test_a_changed_coordinate_still_reads(tmp_path, ext):
+    # the last bytes of a point cache are its last coordinate: another finite
+    # value there is still a valid file, and reads back with that value
+    data = bytearray(valid_bytes(ext, tmp_path))
+    order = "<f4" if ext == "pc2" else ">f4"
+    data[-4:] = np.array([1.5], order).tobytes()
+    (tmp_path / f"changed.{ext}").write_bytes(bytes(data))
+    out = READERS[ext](tmp_path / f"changed.{ext}")
+    assert out[-1, -1, -1] == 1.5
+    np.testing.assert_array_equal(out.reshape(-1)[:-1], FRAMES.astype(np.float32).reshape(-1)[:-1])
 
 
 def run_reader(ext, data, tmp_path):

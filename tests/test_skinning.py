@@ -44,12 +44,14 @@ def test_bad_shapes(args, words):
         objao.skin(a, b, c)
 
 
-def test_elephant_clip_frame_zero():
+@pytest.mark.parametrize("frame", [0, 57])
+def test_elephant_clip_frames(frame):
+    # frame 0 and frame 57 (a posed one, among the shared references' frames)
     import os
     path = os.path.join(SHARED_MESHES, "elephant-anim.npz")
     if not os.path.exists(path):
         pytest.skip("../shared/meshes/elephant-anim.npz is not available")
     clip = np.load(path)
-    v = objao.skin(clip["rest_vertices"], clip["weights"], clip["bone_matrices"][57])
+    v = objao.skin(clip["rest_vertices"], clip["weights"], clip["bone_matrices"][frame])
     np.testing.assert_allclose(v, slow_skin(clip["rest_vertices"], clip["weights"],
-                                            clip["bone_matrices"][57]), atol=1e-9)
+                                            clip["bone_matrices"][frame]), atol=1e-9)
