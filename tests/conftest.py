@@ -23,14 +23,29 @@ def rng():
 
 
 # Property tests: a fixed, derandomised budget in CI (HYPOTHESIS_PROFILE=ci is the
-# default), a larger random one on request (HYPOTHESIS_PROFILE=long).
+# default), a larger random one nightly (HYPOTHESIS_PROFILE=long), and for the
+# mutation check (tests/mutants.py) the CI examples without shrinking: a
+# mutant needs to fail, not a minimal example of how.
 try:
-    from hypothesis import HealthCheck, settings
+    from hypothesis import HealthCheck, Phase, settings
 
     settings.register_profile("ci", max_examples=40, deadline=None, derandomize=True,
                               suppress_health_check=[HealthCheck.too_slow])
     settings.register_profile("long", max_examples=500, deadline=None,
                               suppress_health_check=[HealthCheck.too_slow])
+    settings.register_profile("mutants", max_examples=40, deadline=None, derandomize=True,
+                              suppress_health_check=[HealthCheck.too_slow],
+                              phases=[Phase.explicit, Phase.generate])
     settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 except ImportError:  # pragma: no cover
     pass
+
+
+def pytest_configure(config):
+    # the mutation check runs the tests against a patched copy of the package:
+    # make sure that copy is what the tests import
+    expected = os.environ.get("OBJAO_EXPECT_PACKAGE")
+    if expected:
+        import objao
+        if not os.path.abspath(objao.__file__).startswith(os.path.abspath(expected)):
+            raise pytest.UsageError(f"objao imported from {objao.__file__}, not {expected}")

@@ -103,6 +103,26 @@ def test_reference_matches_the_wall_integral():
     assert wall_occlusion(1e-6, r) == pytest.approx(0.5, abs=2e-3)
 
 
+def test_corner_against_per_pixel_rays():
+    # the corner's wall and floor pixels (both lie in the other's reach), at
+    # the default 8 x 8, against 256 rays per pixel: every occluder is in the
+    # depth buffer here, so HBAO sees what the rays see. Measured: summed
+    # occlusion 0.97-0.98 of the rays' (blurred, plain, half resolution), MAE
+    # 0.0015-0.0048; asked: 0.92-1.08 and 0.01.
+    v, f = corner()
+    cam = PinholeCamera([3.0, -2.5, 2.5], [0.6, 0.0, 0.2], up=[0, 0, 1], fov=45, width=160,
+                        height=120)
+    b = render_buffers(v, f, cam)
+    ref = raytraced_pixel_ao(b, v, f, radius=0.5, rays=256).astype(float)
+    pick = b.mask & (np.abs(b.position[..., 1]) < 1.0)
+    assert pick.sum() > 5000 and (1 - ref[pick]).sum() > 100
+    for kw in ({}, {"blur": False}, {"half_resolution": True, "blur": False}):
+        ao = hbao(b.depth, cam, b.normal, radius=0.5, **kw).astype(float)
+        assert np.abs(ao - ref)[pick].mean() < 0.01, kw
+        ratio = (1 - ao[pick]).sum() / (1 - ref[pick]).sum()
+        assert 0.92 <= ratio <= 1.08, (kw, ratio)
+
+
 def test_hbao_against_rays_on_the_bundled_scene():
     # the bundled scene at 160 x 120, radius 0.25; the per-pixel reference:
     # 256 rays from each pixel's surface point, same radius and falloff (noise
