@@ -90,3 +90,27 @@ def parallel_rectangle_form_factor(x, y, height, x0, x1, y0, y1):
     x, y = np.asarray(x, float), np.asarray(y, float)
     return (corner(x1 - x, y1 - y) - corner(x0 - x, y1 - y) - corner(x1 - x, y0 - y)
             + corner(x0 - x, y0 - y))
+
+
+def distance_to_triangles(points, triangles):
+    """Unsigned distance from each point to the nearest of the triangles, by
+    brute force in plain numpy: the foot of the perpendicular when it falls
+    inside a triangle, else the nearest point of its three edges."""
+    p = np.asarray(points, float)[:, None, :]                      # (P, 1, 3)
+    t = np.asarray(triangles, float)[None]                         # (1, T, 3, 3)
+    a, b, c = t[..., 0, :], t[..., 1, :], t[..., 2, :]
+    n = np.cross(b - a, c - a)
+    area2 = np.linalg.norm(n, axis=-1)
+    unit = n / np.where(area2 > 0, area2, 1.0)[..., None]
+    h = ((p - a) * unit).sum(-1)
+    foot = p - h[..., None] * unit
+    inside = np.broadcast_to(area2 > 0, h.shape).copy()
+    for u, w in ((a, b), (b, c), (c, a)):
+        # the foot lies on the inner side of every edge (same side as the normal)
+        inside &= (np.cross(w - u, foot - u) * unit).sum(-1) >= 0
+    best = np.where(inside, np.abs(h), np.inf)
+    for u, w in ((a, b), (b, c), (c, a)):
+        e = w - u
+        s = np.clip(((p - u) * e).sum(-1) / np.maximum((e * e).sum(-1), 1e-300), 0.0, 1.0)
+        best = np.minimum(best, np.linalg.norm(p - (u + s[..., None] * e), axis=-1))
+    return best.min(axis=1)
