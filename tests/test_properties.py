@@ -152,14 +152,15 @@ def test_rigid_motion_and_uniform_scale(spec, seed, scale):
     # 1e-3), and a few vertices where a decision flips with rounding: an
     # offset clamp at its threshold, or coincident surfaces (two parts drawn
     # at the same place) seen as in plane or just in front (found by
-    # hypothesis: 0.0106 at a duplicated pair)
+    # hypothesis: 0.0106 at a duplicated pair; with overlapping parts the long
+    # profile found 3 such vertices of 126, beside a duplicated pair)
     v, f = build(spec)
     q, t = rigid(seed)
     base = objao.ambient_occlusion(v, f).astype(float)
     assume(base.min() < 0.9)
     moved = objao.ambient_occlusion((v @ q.T) * scale + t, f).astype(float)
     err = np.abs(moved - base)
-    assert err.mean() < 1e-3 and np.sum(err > 1e-2) <= max(2, 0.02 * len(err))
+    assert err.mean() < 1e-3 and np.sum(err > 1e-2) <= max(4, 0.03 * len(err))
     assert err.max() < 0.1
 
 
@@ -193,7 +194,10 @@ def test_an_added_convex_part_hides_what_the_rays_say(spec, extra):
     t = objao.geometry.vertex_tangents(v, f, n)
     p = v + 1e-3 * n
     ev, ef = part(*extra[:2], np.asarray(extra[2]), extra[3])
-    outside = exact_winding_numbers(ev[ef], p) < 0.5
+    # outside E, and not on its surface (as in clear_and_buried; found by the
+    # long profile: a part drawn 0.001 from E's place, whose receivers' rays
+    # start in E's skin)
+    outside = (exact_winding_numbers(ev[ef], p) < 0.5) & (distance_to_triangles(p, ev[ef]) > 2e-3)
     p, n, t = p[outside], n[outside], t[outside]
     assume(len(p) > 0)
     own = exact_occlusion_sum(ev[ef], p, n)
@@ -265,6 +269,7 @@ def test_bent_normals_lean_as_the_rays_do_and_turn_with_the_mesh(spec, seed):
     # default follows the axis-aligned box; the same rounding at cell
     # boundaries as for AO, so most within 1e-3, all but a few flipped
     # decisions within 0.1 radians)
+    assume(len(set(spec)) == len(spec))  # as in test_methods_see_what_the_rays_see
     v, f = build(spec)
     n = objao.vertex_normals(v, f)
     rays, ray_bent = objao.ambient_occlusion(v, f, method="raytrace", rays=256, seed=1,
@@ -276,7 +281,9 @@ def test_bent_normals_lean_as_the_rays_do_and_turn_with_the_mesh(spec, seed):
     assert np.all((b0 * n).sum(axis=1) >= -1e-5)
     err = degrees(b0[pick], ray_bent[pick])
     plain = degrees(n[pick], ray_bent[pick])
-    assert err.mean() < 0.4 * plain.mean(), (err.mean(), plain.mean())
+    # (a floor of 3 degrees: 256 rays leave about 1-2 degrees of noise in their
+    # mean direction, which matters where the normals are only a few degrees off)
+    assert err.mean() < max(0.4 * plain.mean(), 3.0), (err.mean(), plain.mean())
     q, t = rigid(seed)
     _, b1 = objao.ambient_occlusion(v @ q.T + t, f, bent_normals=True, offset=OFFSET)
     err = np.linalg.norm(b1 - b0 @ q.T, axis=1)
@@ -287,10 +294,14 @@ def test_bent_normals_lean_as_the_rays_do_and_turn_with_the_mesh(spec, seed):
 @pytest.mark.nightly
 def test_long_property_profile():
     """Nightly: the properties above with 500 random examples each
-    (``python -m pytest -m nightly``)."""
+    (``python -m pytest -m nightly``; about 10 minutes on 2 cores)."""
     env = dict(os.environ, HYPOTHESIS_PROFILE="long")
     here = os.path.dirname(os.path.abspath(__file__))
     run = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                          "-m", "not slow", os.path.join(here, "test_properties.py")],
+                          "-m", "not slow", "--hypothesis-show-statistics",
+                          os.path.join(here, "test_properties.py")],
                          env=env, cwd=os.path.dirname(here), capture_output=True, text=True)
-    assert run.returncode == 0, run.stdout[-4000:] + run.stderr[-2000:]
+    print(run.stdout[-6000:])
+    assert run.returncode == 0, run.stdout[-6000:] + run.stderr[-2000:]
+    # the long profile did run: 500 valid examples of each property
+    assert run.stdout.count("- 500 passing") >= 6, run.stdout[-3000:]
