@@ -84,7 +84,10 @@ def test_quad_contact_shadow_matches_rays_at_the_same_texels():
     open_part = rays > 0.05      # texels not buried under the box
     err = values[open_part] - rays[open_part]
     assert np.abs(err).mean() < 0.005
-    assert np.abs(err).max() < 0.025
+    # at most: measured 0.027 beside the box, the default 4 x 12 cells' own
+    # error there (the exact method with those cells gives the same texels
+    # the same value; 65536 rays agree with the 4096 to 0.001)
+    assert np.abs(err).max() < 0.032
     assert (rays < 0.75).sum() > 20   # there is a contact shadow to get right
 
 

@@ -13,16 +13,29 @@ from conftest import DATA
 
 
 def test_bench_rows_and_csv(tmp_path):
+    # the reference: 1024 stratified rays (noise MAE about 0.003), so that the
+    # bench's errors of fewer rays are the rays' own noise: 256 rays well under
+    # 0.01 (a hierarchy reference would add its own error to every row)
     knight = os.path.join(DATA, "knight.off")
+    mesh = objao.load_mesh(knight)
     ref = tmp_path / "ref.npy"
-    np.save(ref, objao.ambient_occlusion(objao.load_mesh(knight), rays=1024, seed=99))
+    reference = objao.ambient_occlusion(mesh, method="raytrace", rays=1024, seed=99)
+    np.save(ref, reference)
     t0 = time.perf_counter()
     rows = run_benchmark([knight], ["raytrace:16", "raytrace:256", "embree-plain:16", "exact",
                                     "hierarchy:4"], repeats=1, reference=str(ref), out=None)
     wall = time.perf_counter() - t0
     by = {r["method"]: r for r in rows}
+    assert by["raytrace:256"]["mae"] < 0.01
     assert by["raytrace:256"]["mae"] < by["raytrace:16"]["mae"]
     assert by["embree-plain:16"]["mae"] > by["raytrace:16"]["mae"]  # random vs stratified
+    # the scores are what they say: the method's AO against the reference
+    again = objao.ambient_occlusion(mesh, method="raytrace", rays=256).astype(float)
+    err = again - reference
+    assert by["raytrace:256"]["mae"] == pytest.approx(np.abs(err).mean(), abs=1e-7)
+    assert by["raytrace:256"]["bias"] == pytest.approx(err.mean(), abs=1e-7)
+    # the single-pass sum counts every layer: dark, by a little on the knight
+    assert by["exact"]["bias"] < 0 and by["exact"]["mae"] < 0.04
     # the timings against what was measured around them: every call (the first
     # and the repeats) ran inside the study's wall time, and the hierarchy's
     # build and walk inside its call

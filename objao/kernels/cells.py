@@ -243,13 +243,13 @@ _MAX_SPLIT = 8
 # 2 x 2, 0.0014 with 0.3 / 0.3 / 4 x 4), while at the default 4 x 12 the
 # coarser pieces give the hierarchy the same MAE to four decimals on fandisk,
 # rocker-arm and the bunny and cost a fifth less time (the exact method: 0.0026
-# against 0.0023 on rocker-arm). Their cone samples are 3 x 3 a cell, not 2 x 2:
-# a box standing on a quad (tests/test_aomap.py) came out up to 0.027 too light
-# next to it with 2 x 2 (mean 0.0030 over the map), 0.018 with 3 x 3 (mean
-# 0.0018; 4 x 4: 0.015), for 5-8 % of a default call on rocker-arm and the bunny
-# (4 x 4: 12-20 %).
+# against 0.0023 on rocker-arm). Their cone samples stay 2 x 2 a cell: a box
+# standing on a quad (tests/test_aomap.py) comes out at most 0.027 too light
+# beside it with 2 x 2 (mean 0.0027 over the map), 0.011 with 4 x 4 (mean
+# 0.0013), which costs 12-20 % of a default call on rocker-arm and the bunny;
+# 3 x 3 overfilled the cells of two plates 0.01 apart (AO 0.04, not 0.009).
 _WIDE_IMAGE = 2.35
-COARSE_PIECES = (0.94, 0.586, 3)   # one cell, step, samples per side
+COARSE_PIECES = (0.94, 0.586, 2)   # one cell, step, samples per side
 FINE_PIECES = (0.3, 0.3, 4)
 _MAX_SIDE = 4
 
@@ -264,21 +264,31 @@ RINGS = 4
 SECTORS = 12
 
 
+def _diamond_to_angle(p4):
+    """The angle of diamond angle ``p4`` in [0, 4] (:func:`diamond_angle`'s inverse)."""
+    q = min(int(p4), 3)
+    f = p4 - q
+    return q * 0.5 * math.pi + math.atan2(f, 1.0 - f)
+
+
 def _cell_sample_directions(rings, sectors, side):
     """Local directions (z along the normal) of ``side x side`` samples in each
-    cell, cell-major."""
+    cell, cell-major, at the centres of equal parts of the cell's projected
+    area: equal steps in ``rho^2`` and in the angle (not the diamond angle,
+    whose equal steps crowd the samples towards a sector's ends; a triangle
+    there took more than its share of a cell's samples; the box on a quad of
+    tests/test_aomap.py: max error 0.0273 -> 0.0267, mean 0.0030 -> 0.0027)."""
     count = side * side
     out = np.empty((rings * sectors * count, 3))
     k = 0
     for c in range(rings * sectors):
         ring, sector = divmod(c, sectors)
+        a0 = _diamond_to_angle(4.0 * sector / sectors)
+        a1 = _diamond_to_angle(4.0 * (sector + 1) / sectors)
         for s in range(count):
             i, j = divmod(s, side)
             fr = (ring + (i + 0.5) / side) / rings
-            p4 = 4.0 * (sector + (j + 0.5) / side) / sectors
-            q = min(int(p4), 3)
-            f = p4 - q
-            ang = q * 0.5 * math.pi + math.atan2(f, 1.0 - f)
+            ang = a0 + (j + 0.5) / side * (a1 - a0)
             r = math.sqrt(fr)
             x, y = r * math.cos(ang), r * math.sin(ang)
             out[k] = (x, y, math.sqrt(max(0.0, 1.0 - x * x - y * y)))
