@@ -15,11 +15,13 @@ Not part of the default test run (pytest collects test_*.py only). About 40
 minutes on 2 cores: kernels are compiled again for mutants of compiled code.
 
 When the code moves (the solver becoming a package, a new walk), re-point the
-anchors in MUTANTS: each is (file in the package, the exact text replaced,
+anchors in MUTANTS: each is (file in the package: its path there, such as
+"solver/walk.py", or a file name found once in it; the exact text replaced;
 its replacement); the text must occur exactly once in that file, and
 ``--check`` says which no longer do.
 """
 import argparse
+import ast
 import os
 import re
 import shutil
@@ -37,14 +39,13 @@ PACKAGE = "objao"
 # The anchors: name -> [(file, exact text, replacement), ...]
 # ---------------------------------------------------------------------------
 
-_HIER_FINAL = ("        ao = np.clip(ao, 0.0, 1.0).astype(np.float32)\n"
-               "        result = ao if not bent_normals else (")
-_EXACT_FINAL = ("            ao = 1.0 - solve(VIS_SUM)\n"
+# where each method's AO is final: 1 - AO is scaled there
+_HIER_FINAL = "        result = ao if not bent_normals else (\n"           # hierarchical.py
+_EXACT_FINAL = ("            ao = combine_cells(solve(VIS_SUM))\n"          # api.py, "sum"
                 "    else:\n"
                 "        solver = HierarchicalAO(")
 _RAYS_FINAL = "        out[i] = 1.0 - occluded / rays\n"
-_SCENE_FINAL = ("            ao = np.clip(1.0 - saturated.sum(axis=1), 0.0, 1.0) "
-                "* inside_factor(winding)\n")
+_SCENE_FINAL = "            out = combine_cells(saturated.sum(axis=1), winding)\n"
 _HBAO_FINAL = "            ao = 1.0 - occlusion / directions\n"
 
 
@@ -52,70 +53,105 @@ def _scaled(s):
     """The four AO methods and HBAO with their occlusion scaled by s, in the
     final combination of each (1 - AO becomes s (1 - AO), clamped)."""
     return {
-        f"hierarchy-x{s}": [("api.py", _HIER_FINAL, _HIER_FINAL.replace(
-            "np.clip(ao, 0.0, 1.0)", f"np.clip(1.0 - {s} * (1.0 - ao), 0.0, 1.0)"))],
+        # HierarchicalAO.solve (what method="hierarchy" runs), every visibility
+        f"hierarchy-x{s}": [("hierarchical.py", _HIER_FINAL,
+                             f"        ao = np.clip(1.0 - {s} * (1.0 - ao), 0.0, 1.0)"
+                             f".astype(np.float32)\n" + _HIER_FINAL)],
+        # method="exact" with its default visibility, the plain sum
         f"exact-x{s}": [("api.py", _EXACT_FINAL, _EXACT_FINAL.replace(
-            "solve(VIS_SUM)\n", f"solve(VIS_SUM)\n        ao = 1.0 - {s} * (1.0 - ao)\n"))],
+            "solve(VIS_SUM))\n", f"solve(VIS_SUM))\n            ao = 1.0 - {s} * (1.0 - ao)\n"))],
         f"raytrace-x{s}": [("raytrace.py", _RAYS_FINAL,
                             f"        out[i] = 1.0 - {s} * occluded / rays\n")],
-        f"scene-x{s}": [("scene.py", _SCENE_FINAL, _SCENE_FINAL.replace(
-            "ao = np.clip(1.0 - saturated.sum(axis=1), 0.0, 1.0) * inside_factor(winding)",
-            f"ao = np.clip(1.0 - {s} * (1.0 - np.clip(1.0 - saturated.sum(axis=1), 0.0, 1.0) "
-            f"* inside_factor(winding)), 0.0, 1.0)"))],
+        f"scene-x{s}": [("scene.py", _SCENE_FINAL, _SCENE_FINAL +
+                         f"            out = np.clip(1.0 - {s} * (1.0 - out), 0.0, 1.0)"
+                         f".astype(np.float32)\n")],
         f"hbao-x{s}": [("screenspace.py", _HBAO_FINAL,
                         f"            ao = 1.0 - {s} * occlusion / directions\n")],
     }
 
 
+# The exact clipped triangle lives twice: triangle_form_factor (the exact
+# method, and clip_triangle_to_hemisphere for every cell deposit of a clipped
+# polygon) and the walk's branch-free copy over a packet's lanes
+# (solver/lanes.py exact_terms). A mutant of the exact triangle changes both,
+# as it changed the one function that both used when it was written.
+_FORM_FACTORS = "kernels/form_factors.py"
+_LANES = "solver/lanes.py"
+
 MUTANTS = {
     **_scaled(0.85),
     **_scaled(1.15),
     # the hemisphere clip of an exact triangle: the crossing at 1 - t
-    "clip-flipped": [("kernels.py", "            t = hi / (hi - hj)\n",
-                      "            t = hj / (hj - hi)\n")],
-    # no clip at all: the edge formula on the whole straddling triangle
-    "clip-dropped": [("kernels.py",
-                      "    count = clip_triangle_to_hemisphere(tri, nx, ny, nz, poly)\n"
-                      "    if count < 3:\n",
-                      "    for i in range(3):\n"
-                      "        for k in range(3):\n"
-                      "            poly[i, k] = tri[i, k]\n"
-                      "    count = 3\n"
-                      "    if count < 3:\n")],
-    # cells not capped at their share: the single-pass sum again
+    "clip-flipped": [
+        (_FORM_FACTORS, "            t = hi / (hi - hj)\n", "            t = hj / (hj - hi)\n"),
+        (_LANES, "        t01 = h0 / (h0 - h1)\n"
+                 "        t12 = h1 / (h1 - h2)\n"
+                 "        t20 = h2 / (h2 - h0)\n",
+         "        t01 = h1 / (h1 - h0)\n"
+         "        t12 = h2 / (h2 - h1)\n"
+         "        t20 = h0 / (h0 - h2)\n")],
+    # no clip at all: the edge formula on the whole straddling triangle (the
+    # walk's copy: every corner taken as above once any is; its cell deposits
+    # keep the clipped polygon)
+    "clip-dropped": [
+        (_FORM_FACTORS,
+         "    count = clip_triangle_to_hemisphere(tri, nx, ny, nz, poly)\n"
+         "    if count < 3:\n",
+         "    for i in range(3):\n"
+         "        for k in range(3):\n"
+         "            poly[i, k] = tri[i, k]\n"
+         "    count = 3\n"
+         "    if count < 3:\n"),
+        (_LANES, "        a0 = h0 > 0.0\n        a1 = h1 > 0.0\n        a2 = h2 > 0.0\n",
+         "        a0 = (h0 > 0.0) | (h1 > 0.0) | (h2 > 0.0)\n        a1 = a0\n        a2 = a0\n")],
+    # cells not capped at their share: the single-pass sum again (the walks,
+    # the exact sum, a scene, a skinned frame's kept and walked covers)
     "saturation-dropped": [
-        ("solver.py", "        total += cov[c] if cov[c] < capacity[c] else capacity[c]\n",
-         "        total += cov[c]\n"),
+        ("solver/common.py",
+         "        total += cov[row, c] if cov[row, c] < capacity[c] else capacity[c]\n",
+         "        total += cov[row, c]\n"),
         ("scene.py", "            saturated = np.minimum(cover, capacity)\n",
-         "            saturated = cover\n")],
+         "            saturated = cover\n"),
+        ("hierarchical.py", "        saturated = np.minimum(cover, capacity)\n",
+         "        saturated = cover\n")],
     # buried receivers left open
     "inside-test-dropped": [
-        ("solver.py", "    return np.clip((hi - np.asarray(winding)) / (hi - lo), 0.0, 1.0)\n",
+        ("solver/winding.py",
+         "    return np.clip((hi - np.asarray(winding)) / (hi - lo), 0.0, 1.0)\n",
          "    return np.ones(np.shape(winding))\n")],
     # far-field node terms 30 % weak (the hierarchy's own approximation)
     "far-field-x0.7": [
-        ("solver.py", "                    value = (sh_projected_area(sh, node, ux, uy, uz, two_sided)\n",
-         "                    value = 0.7 * (sh_projected_area(sh, node, ux, uy, uz, two_sided)\n")],
-    # back faces occlude as front faces do
-    "back-faces-counted": [("kernels.py", "    if two_sided:\n        height = abs(height)\n",
-                            "    height = abs(height)\n")],
-    # receivers pushed through a surface just above them (hierarchy)
-    "offset-clamp-dropped": [("api.py", "            offset = clamp_offsets(offset, hit, floor)\n",
-                              "            pass\n")],
+        (_LANES, "        v = (projected_area_from(coeffs, ux, uy, uz, two_sided) * cos_r * "
+                 "(inv_pi * inv_d * inv_d)\n",
+         "        v = 0.7 * (projected_area_from(coeffs, ux, uy, uz, two_sided) * cos_r * "
+         "(inv_pi * inv_d * inv_d)\n")],
+    # back faces occlude as front faces do (the exact triangles)
+    "back-faces-counted": [
+        (_FORM_FACTORS, "    if two_sided:\n        height = abs(height)\n",
+         "    height = abs(height)\n"),
+        (_LANES, "        height = abs(height) if two_sided else height\n",
+         "        height = abs(height)\n")],
+    # receivers pushed through a surface just above them (hierarchy): no
+    # surface search, so the offset is never clamped
+    "offset-clamp-dropped": [
+        ("hierarchical.py",
+         "                                      default_offset(vertices, self.offset), "
+         "tree_hits(h, d),\n",
+         "                                      default_offset(vertices, self.offset), None,\n")],
     # rays uniform over the hemisphere instead of cosine-weighted (libigl's bias)
     "rays-uniform": [("raytrace.py", "            rad = math.sqrt(u)\n",
                       "            rad = math.sqrt(u * (2.0 - u))\n"),
                      ("raytrace.py", "            lz = math.sqrt(max(0.0, 1.0 - u))\n",
                       "            lz = 1.0 - u\n")],
     # max_distance ignored by the object-space methods (their falloff weight always 1)
-    "falloff-ignored": [("kernels.py", "    if mode == FALLOFF_NONE:\n        return 1.0\n",
+    "falloff-ignored": [(_FORM_FACTORS, "    if mode == FALLOFF_NONE:\n        return 1.0\n",
                          "    if True:\n        return 1.0\n")],
     # bent normals from the covered directions instead of the open ones
-    "bent-from-covered": [("kernels.py",
-                           "        open_share = 1.0 - (cov[c] / capacity[c] if cov[c] < capacity[c] "
-                           "else 1.0)\n",
-                           "        open_share = (cov[c] / capacity[c] if cov[c] < capacity[c] "
-                           "else 1.0)\n")],
+    "bent-from-covered": [("kernels/cells.py",
+                           "        open_share = 1.0 - (cov[row, c] / capacity[c] if cov[row, c] "
+                           "< capacity[c] else 1.0)\n",
+                           "        open_share = (cov[row, c] / capacity[c] if cov[row, c] "
+                           "< capacity[c] else 1.0)\n")],
 }
 
 # the fast subset each mutant runs against (about 2 minutes on 2 cores)
@@ -143,7 +179,7 @@ def _package_files(pkg_dir):
 
 def _find(pkg_dir, name):
     """The package file a table entry names (a path, or a unique file name)."""
-    path = os.path.join(pkg_dir, name)
+    path = os.path.join(pkg_dir, *name.split("/"))
     if os.path.exists(path):
         return path
     hits = [p for p in _package_files(pkg_dir) if os.path.basename(p) == name]
@@ -186,33 +222,85 @@ def _in_compiled_function(text, index):
 
 
 def _module_name(path, pkg_dir):
-    return os.path.splitext(os.path.basename(path))[0]
+    """The module's dotted name inside the package: "api", "solver.walk",
+    "kernels" (a package's ``__init__.py``), "" (the package itself)."""
+    rel = os.path.splitext(os.path.relpath(path, pkg_dir))[0].split(os.sep)
+    if rel[-1] == "__init__":
+        rel = rel[:-1]
+    return ".".join(rel)
 
 
-def _dependents(pkg_dir, stem):
-    """Compiled modules of the package that import (transitively) from ``stem``."""
-    files = list(_package_files(pkg_dir))
-    texts = {p: open(p).read() for p in files}
-    out, todo = set(), [stem]
+def _imported_modules(path, pkg_dir, known):
+    """The package's modules that the file at ``path`` imports from (relative or
+    absolute imports; ``from .x import y`` also counts ``x.y`` when that is a
+    module)."""
+    name = _module_name(path, pkg_dir)
+    is_package = os.path.basename(path) == "__init__.py"
+    parts = name.split(".") if name else []
+    here = parts if is_package else parts[:-1]  # the package the file is in
+    out = set()
+    for node in ast.walk(ast.parse(open(path).read(), path)):
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                if node.level - 1 > len(here):
+                    continue  # above the package
+                target = here[:len(here) - (node.level - 1)] + (
+                    node.module.split(".") if node.module else [])
+            elif node.module and node.module.split(".")[0] == PACKAGE:
+                target = node.module.split(".")[1:]
+            else:
+                continue
+            dotted = ".".join(target)
+            if dotted in known:
+                out.add(dotted)
+            for alias in node.names:
+                sub = ".".join(target + [alias.name])
+                if sub in known:
+                    out.add(sub)
+        elif isinstance(node, ast.Import):
+            for alias in node.names:
+                mod = alias.name.split(".")
+                if mod[0] == PACKAGE and ".".join(mod[1:]) in known:
+                    out.add(".".join(mod[1:]))
+    return out
+
+
+def _dependents(pkg_dir, module):
+    """The package's compiled modules (and package ``__init__``s) that import,
+    transitively, from ``module``: numba's cache of a caller is keyed by the
+    caller's own source only, so a patched callee leaves theirs stale."""
+    files = {_module_name(p, pkg_dir): p for p in _package_files(pkg_dir)}
+    # compiled code reaches a caller through compiled modules and through the
+    # re-exports of a package's __init__; a plain module (api.py) compiles
+    # nothing, and what imports it calls no kernel through it
+    carriers = {m for m, p in files.items()
+                if os.path.basename(p) == "__init__.py" or "jit" in open(p).read()}
+    imports = {m: _imported_modules(p, pkg_dir, files) for m, p in files.items()
+               if m in carriers}
+    out, todo = set(), [module]
     while todo:
         s = todo.pop()
-        pattern = re.compile(rf"from\s+\.+(\w+\.)*{re.escape(s)}\s+import|"
-                             rf"from\s+{PACKAGE}(\.\w+)*\.{re.escape(s)}\s+import")
-        for p, t in texts.items():
-            m = _module_name(p, pkg_dir)
-            if m not in out and m != stem and pattern.search(t) and "jit" in t:
+        for m, deps in imports.items():
+            if s in deps and m not in out and m != module:
                 out.add(m)
                 todo.append(m)
     return out
 
 
 def _drop_caches(pkg_dir, modules):
-    for base, _, files in os.walk(pkg_dir):
-        if os.path.basename(base) != "__pycache__":
+    """Remove numba's cache files of the given modules (dotted names)."""
+    files = {_module_name(p, pkg_dir): p for p in _package_files(pkg_dir)}
+    for m in modules:
+        path = files.get(m)
+        if path is None:
             continue
-        for f in files:
-            if f.endswith((".nbi", ".nbc")) and f.split(".")[0] in modules:
-                os.remove(os.path.join(base, f))
+        cache = os.path.join(os.path.dirname(path), "__pycache__")
+        stem = os.path.splitext(os.path.basename(path))[0]
+        if not os.path.isdir(cache):
+            continue
+        for f in os.listdir(cache):
+            if f.endswith((".nbi", ".nbc")) and f.split(".")[0] == stem:
+                os.remove(os.path.join(cache, f))
 
 
 def apply(pkg_dir, name):
@@ -226,8 +314,8 @@ def apply(pkg_dir, name):
             raise LookupError(f"{name}: anchor in {file} found {text.count(old)} times")
         index = text.index(old)
         if _in_compiled_function(text, index):
-            stem = _module_name(path, pkg_dir)
-            stale |= {stem} | _dependents(pkg_dir, stem)
+            module = _module_name(path, pkg_dir)
+            stale |= {module} | _dependents(pkg_dir, module)
         with open(path, "w") as fh:
             fh.write(text[:index] + new + text[index + len(old):])
     _drop_caches(pkg_dir, stale)
