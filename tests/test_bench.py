@@ -215,3 +215,26 @@ def test_lane_loops_are_simd():
         assert kernel in rows, sorted(rows)
         assert rows[kernel]["packed_double_ymm"] + rows[kernel]["packed_double_zmm"] >= 16, \
             rows[kernel]
+
+
+def test_animation_study_summarises_the_clip(tmp_path):
+    # the study's numbers are what it says they are: its MAE against the
+    # shared reference frames recomputed from a solve of its own, and the kept
+    # rigid-piece terms near the full walk (measured 0.0003 from it)
+    from conftest import SHARED_MESHES
+    from objao.bench.animation import animation_study, load_clip
+    if not os.path.exists(os.path.join(SHARED_MESHES, "elephant-anim.npz")):
+        pytest.skip("../shared/meshes/elephant-anim.npz is not available")
+    import io
+    [row] = animation_study(first=0, count=2, out=io.StringIO())
+    rest, faces, weights, bones, gt = load_clip()
+    assert row["frames_timed"] == len(gt) == 9
+    solver = objao.HierarchicalAO(rest, faces)
+    maes = [np.abs(solver.solve(objao.skin(rest, weights, bones[int(k.split("_")[1])]))
+                   - gt[k]).mean() for k in gt]
+    assert row["objao_mae_mean"] == pytest.approx(np.mean(maes), abs=1e-6)
+    assert row["objao_mae_max"] == pytest.approx(np.max(maes), abs=1e-6)
+    assert 0 < row["kept_vs_full_mean"] < 0.002
+    assert 0 < row["kept_reuse_share"] < 1
+    assert row["objao_ms_median"] > 0 and row["embree64_ms_median"] > 0
+    assert row["flicker_objao"] > 0 and row["flicker_rays16-per-frame"] > row["flicker_objao"]

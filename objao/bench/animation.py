@@ -92,10 +92,11 @@ def animation_study(first=100, count=20, repeats=1, eps=None, out=sys.stdout):
     skinned, skinned_build = timed(HierarchicalAO, rest, faces, opening_eps=eps, weights=weights)
     _, kept_first = timed(skinned.solve, bone_matrices=bones[0])  # makes the kept terms
     timed_frames = time_reference_frames(solver, rest, faces, weights, bones, gt, skinned)
-    objao_t = [t for _, _, t, _, _ in timed_frames]
-    embree_t = [t for _, _, _, _, t in timed_frames]
-    maes = [float(np.abs(ao - gt[key]).mean()) for key, ao, _, _, _ in timed_frames]
-    maes64 = [float(np.abs(rt - gt[key]).mean()) for key, _, _, rt, _ in timed_frames]
+    # rows: key, AO, seconds, Embree's AO, its seconds, then the kept-term solve's
+    objao_t = [row[2] for row in timed_frames]
+    embree_t = [row[4] for row in timed_frames]
+    maes = [float(np.abs(row[1] - gt[row[0]]).mean()) for row in timed_frames]
+    maes64 = [float(np.abs(row[3] - gt[row[0]]).mean()) for row in timed_frames]
     summary = {"frames_timed": len(objao_t), "build_s": build, "first_call_s": first_call,
                "objao_ms_median": 1e3 * statistics.median(objao_t),
                "embree64_ms_median": 1e3 * statistics.median(embree_t),
