@@ -27,6 +27,19 @@ def client():
     cluster.close()
 
 
+@pytest.fixture
+def fresh_client():
+    # a cluster of its own for a test that kills a worker: the shared one would
+    # have to wait for the nanny's replacement (over 120 s once, on a loaded
+    # machine), and its survivor finishes the work alone
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                       dashboard_address=":0", silence_logs=logging.ERROR)
+    c = distributed.Client(cluster)
+    yield c
+    c.close()
+    cluster.close()
+
+
 @pytest.fixture(scope="module")
 def clip():
     mesh = objao.load_mesh(os.path.join(DATA, "knight.off"))
@@ -286,29 +299,27 @@ def _kill_once(client, killed):
     return progress
 
 
-def test_a_worker_dying_mid_batch_is_recovered(tmp_path, client):
+def test_a_worker_dying_mid_batch_is_recovered(tmp_path, fresh_client):
     """The scheduler runs a dead worker's task again elsewhere (its nanny
     starts a new worker): every file is written, as without the death."""
     paths = _good_files(tmp_path, 8, subdivisions=5)
     killed = []
-    records = bake_files(paths, tmp_path / "out", client=client, normals="angle",
-                         threads_per_task=1, progress=_kill_once(client, killed))
+    records = bake_files(paths, tmp_path / "out", client=fresh_client, normals="angle",
+                         threads_per_task=1, progress=_kill_once(fresh_client, killed))
     assert killed and all(r["error"] is None for r in records)
     _check_written(records)
-    client.wait_for_workers(2, timeout=120)
 
 
-def test_a_worker_dying_mid_solve_frames_is_recovered(client):
+def test_a_worker_dying_mid_solve_frames_is_recovered(fresh_client):
     m = trimesh.creation.icosphere(subdivisions=5)
     v, f = np.asarray(m.vertices), np.asarray(m.faces)
     frames = np.stack([v * [1.0, 1.0, 1.0 - 0.05 * k] for k in range(8)])
     here = solve_frames(v, f, frames, chunk_frames=1)
     killed = []
-    there = solve_frames(v, f, frames, client=client, chunk_frames=1, threads_per_task=1,
-                         progress=_kill_once(client, killed))
+    there = solve_frames(v, f, frames, client=fresh_client, chunk_frames=1, threads_per_task=1,
+                         progress=_kill_once(fresh_client, killed))
     assert killed
     np.testing.assert_array_equal(there.ao, here.ao)  # bit for bit, as ever
-    client.wait_for_workers(2, timeout=120)
 
 
 def test_a_file_whose_worker_dies_fails_alone(tmp_path):
