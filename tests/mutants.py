@@ -348,6 +348,15 @@ def run_subset(copy_root, tests, report_xml):
         return None, time.time() - start, "timed out"
     seconds = time.time() - start
     if not os.path.exists(report_xml):
+        # the run died (a mutant that makes a compiled kernel write out of its
+        # bounds ends in a segfault): the failures it printed before dying are
+        # still failures, counted from pytest's progress characters
+        shown = [line.split("[")[0].strip() for line in run.stdout.splitlines()
+                 if re.fullmatch(r"[.FEsxX]+\s*(\[\s*\d+%\])?", line.strip())]
+        count = sum(line.count("F") + line.count("E") for line in shown)
+        if run.returncode < 0 and count:
+            return ([f"(failure {k + 1} before the crash)" for k in range(count)], seconds,
+                    f"crashed with signal {-run.returncode} after {count} failures")
         return None, seconds, f"no report (exit {run.returncode}): {run.stdout[-500:]}"
     failed = []
     for case in ElementTree.parse(report_xml).getroot().iter("testcase"):
