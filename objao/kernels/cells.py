@@ -362,14 +362,6 @@ def _frame_point(poly, i, tx, ty, tz, bx, by, bz, nx, ny, nz):
             poly[i, 0] * nx + poly[i, 1] * ny + poly[i, 2] * nz)
 
 
-def _diamond_to_angle(p):
-    q = int(p)
-    if q > 3:
-        q = 3
-    f = p - q
-    return q * (0.5 * math.pi) + math.atan2(f, 1.0 - f)
-
-
 def _sector_shares(sectors):
     """Angular width of each sector (bounded by diamond angles 4 k / sectors)."""
     edges = [_diamond_to_angle(4.0 * k / sectors) for k in range(sectors + 1)]
