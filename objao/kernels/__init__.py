@@ -14,11 +14,12 @@ from .form_factors import (FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP, INV_TW
                            atan2_branchless, atan2_nonnegative,
                            clip_triangle_to_hemisphere, disc_form_factor, falloff_weight,
                            orthonormal_basis, point_form_factor, polygon_form_factor,
-                           triangle_form_factor, triangle_solid_angle)
+                           solid_angle_terms, triangle_form_factor,
+                           triangle_solid_angle)
 
 __all__ = ["clip_triangle_to_hemisphere", "polygon_form_factor", "triangle_form_factor",
            "point_form_factor", "disc_form_factor", "falloff_weight", "orthonormal_basis",
-           "triangle_solid_angle", "atan2_nonnegative", "atan2_branchless", "FALLOFF_NONE", "FALLOFF_STEP", "FALLOFF_QUADRATIC",
+           "triangle_solid_angle", "solid_angle_terms", "atan2_nonnegative", "atan2_branchless", "FALLOFF_NONE", "FALLOFF_STEP", "FALLOFF_QUADRATIC",
            "cell_capacity", "cell_directions", "cell_layout", "CellLayout", "open_moment",
            "split_scratch_size", "spread_rings", "disc_cell", "diamond_angle",
            "deposit_direction", "deposit_disc", "deposit_polygon", "spread_cell", "RINGS", "SECTORS",

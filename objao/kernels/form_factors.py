@@ -15,7 +15,7 @@ from .._numba import jit_serial
 
 __all__ = ["clip_triangle_to_hemisphere", "polygon_form_factor", "triangle_form_factor",
            "point_form_factor", "disc_form_factor", "falloff_weight", "orthonormal_basis",
-           "triangle_solid_angle", "atan2_nonnegative", "atan2_branchless", "FALLOFF_NONE", "FALLOFF_STEP", "FALLOFF_QUADRATIC"]
+           "triangle_solid_angle", "solid_angle_terms", "atan2_nonnegative", "atan2_branchless", "FALLOFF_NONE", "FALLOFF_STEP", "FALLOFF_QUADRATIC"]
 
 INV_TWO_PI = 0.5 / math.pi
 
@@ -262,6 +262,21 @@ def disc_form_factor(vx, vy, vz, area, ex, ey, ez, nx, ny, nz, two_sided=False):
     return a * cos_e * cos_r / (d2 + a)
 
 
+@jit_serial(inline=True)
+def solid_angle_terms(ax, ay, az, bx, by, bz, cx, cy, cz):
+    """``(det, den)`` of Van Oosterom and Strackee's formula for the triangle of
+    corners a, b, c seen from the origin: its signed solid angle is
+    ``2 atan2(det, den)``, and 0 where both vanish (the origin on its plane
+    and outside it, or a degenerate triangle)."""
+    la = math.sqrt(ax * ax + ay * ay + az * az)
+    lb = math.sqrt(bx * bx + by * by + bz * bz)
+    lc = math.sqrt(cx * cx + cy * cy + cz * cz)
+    det = (ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx))
+    den = (la * lb * lc + (ax * bx + ay * by + az * bz) * lc
+           + (ax * cx + ay * cy + az * cz) * lb + (bx * cx + by * cy + bz * cz) * la)
+    return det, den
+
+
 @jit_serial
 def triangle_solid_angle(tri):
     """Signed solid angle of a triangle at the origin (Van Oosterom and Strackee).
@@ -270,15 +285,8 @@ def triangle_solid_angle(tri):
     normal points away from), so that a closed mesh with outward normals
     has a total of 4 pi at points inside it and 0 outside.
     """
-    ax, ay, az = tri[0, 0], tri[0, 1], tri[0, 2]
-    bx, by, bz = tri[1, 0], tri[1, 1], tri[1, 2]
-    cx, cy, cz = tri[2, 0], tri[2, 1], tri[2, 2]
-    la = math.sqrt(ax * ax + ay * ay + az * az)
-    lb = math.sqrt(bx * bx + by * by + bz * bz)
-    lc = math.sqrt(cx * cx + cy * cy + cz * cz)
-    det = (ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx))
-    den = (la * lb * lc + (ax * bx + ay * by + az * bz) * lc
-           + (ax * cx + ay * cy + az * cz) * lb + (bx * cx + by * cy + bz * cz) * la)
+    det, den = solid_angle_terms(tri[0, 0], tri[0, 1], tri[0, 2], tri[1, 0], tri[1, 1],
+                                 tri[1, 2], tri[2, 0], tri[2, 1], tri[2, 2])
     if det == 0.0 and den == 0.0:
         return 0.0
     return 2.0 * math.atan2(det, den)

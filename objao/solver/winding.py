@@ -12,8 +12,9 @@ import math
 import numpy as np
 
 from .._numba import jit_parallel, jit_serial, prange
-from ..kernels import atan2_branchless
-from .lanes import (ALL_FAR, LANE_ROWS, MIXED, NEAR, P_X, P_Y, P_Z, TOTAL, classify, packet_bound)
+from ..kernels import atan2_branchless, solid_angle_terms
+from .lanes import (ALL_FAR, LANE_ROWS, MIXED, NEAR, P_X, P_Y, P_Z, TOTAL, classify, packet_bound,
+                    push_children)
 from .packets import LANES, morton_order, packet_starts
 from .records import tree_record
 
@@ -51,19 +52,14 @@ def _dipoles(ln, weights, offset, cx, cy, cz, nsx, nsy, nsz, bound2, threshold, 
 @jit_serial
 def _solid_angles(ln, corners, i):
     """Every opening lane's signed solid angle of triangle ``i`` (Van Oosterom
-    and Strackee, as :func:`objao.kernels.triangle_solid_angle`), into TOTAL."""
+    and Strackee: :func:`objao.kernels.solid_angle_terms`), into TOTAL."""
     L = LANES
     for l in range(L):
         px, py, pz = ln[P_X * L + l], ln[P_Y * L + l], ln[P_Z * L + l]
         ax, ay, az = corners[i, 0, 0] - px, corners[i, 0, 1] - py, corners[i, 0, 2] - pz
         bx, by, bz = corners[i, 1, 0] - px, corners[i, 1, 1] - py, corners[i, 1, 2] - pz
         cx, cy, cz = corners[i, 2, 0] - px, corners[i, 2, 1] - py, corners[i, 2, 2] - pz
-        la = math.sqrt(ax * ax + ay * ay + az * az)
-        lb = math.sqrt(bx * bx + by * by + bz * bz)
-        lc = math.sqrt(cx * cx + cy * cy + cz * cz)
-        det = (ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx))
-        den = (la * lb * lc + (ax * bx + ay * by + az * bz) * lc
-               + (ax * cx + ay * cy + az * cz) * lb + (bx * cx + by * cy + bz * cz) * la)
+        det, den = solid_angle_terms(ax, ay, az, bx, by, bz, cx, cy, cz)
         angle = 2.0 * atan2_branchless(det, den)
         ok = (ln[NEAR * L + l] > 0.0) & ((det != 0.0) | (den != 0.0))
         ln[TOTAL * L + l] += angle if ok else 0.0
@@ -108,12 +104,7 @@ def _winding_kernel(tree, area, centre, radius, normal_sum, tri_closed, closed_p
             if n_near == 0:
                 continue
             if tree.child_count[node] > 0:
-                for c in range(tree.child_start[node],
-                               tree.child_start[node] + tree.child_count[node]):
-                    stack[sp] = c
-                    for l in range(L):
-                        stack_w[sp * L + l] = ln[NEAR * L + l]
-                    sp += 1
+                sp = push_children(tree, node, stack, stack_w, sp, ln)
                 continue
             for i in range(tree.tri_start[node], tree.tri_start[node] + tree.tri_count[node]):
                 if tri_closed[i] != 0.0:
