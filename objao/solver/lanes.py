@@ -578,3 +578,18 @@ def replay_exact(cov, ln, l, corners, exact_tri, exact_value, n, local, poly, la
 def lane_block():
     """A packet's lane block, zeroed."""
     return np.zeros(LANE_ROWS * LANES)
+
+
+@jit_serial(inline=True)
+def push_children(tree, node, stack, stack_w, sp, ln):
+    """Push ``node``'s children, each with its own row of the lanes' NEAR
+    weights (the walks of one weight per entry: the winding and the offset
+    search); returns the new stack size."""
+    L = LANES
+    for c in range(tree.child_start[node], tree.child_start[node] + tree.child_count[node]):
+        stack[sp] = c
+        for l in range(L):
+            stack_w[sp * L + l] = ln[NEAR * L + l]
+        sp += 1
+    return sp
+

@@ -11,7 +11,8 @@ import math
 import numpy as np
 
 from .._numba import jit_parallel, jit_serial, prange
-from .lanes import D2, LANE_ROWS, N_X, N_Y, N_Z, NEAR, P_X, P_Y, P_Z, TOTAL, packet_bound
+from .lanes import (D2, LANE_ROWS, N_X, N_Y, N_Z, NEAR, P_X, P_Y, P_Z, TOTAL, packet_bound,
+                    push_children)
 from .packets import LANES, morton_order, packet_starts
 from .records import tree_record
 
@@ -113,12 +114,7 @@ def _segment_hit_kernel(tree, centre, radius, corners, points, normals, start, l
             if _spheres_met(ln, stack_w, sp * L, cx, cy, cz, rad) == 0:
                 continue
             if tree.child_count[node] > 0:
-                for c in range(tree.child_start[node],
-                               tree.child_start[node] + tree.child_count[node]):
-                    stack[sp] = c
-                    for l in range(L):
-                        stack_w[sp * L + l] = ln[NEAR * L + l]
-                    sp += 1
+                sp = push_children(tree, node, stack, stack_w, sp, ln)
                 continue
             for i in range(tree.tri_start[node], tree.tri_start[node] + tree.tri_count[node]):
                 _hits(ln, corners, i)
