@@ -1,4 +1,5 @@
 """Frames and files in batches, here and on a real Dask cluster on localhost."""
+import contextlib
 import logging
 import os
 import time
@@ -15,16 +16,24 @@ from conftest import DATA
 distributed = pytest.importorskip("distributed")
 
 
-@pytest.fixture(scope="module")
-def client():
-    # real worker processes: the mesh, the options and the results cross
-    # process boundaries as they would on a farm
+@contextlib.contextmanager
+def local_client():
+    """A client of a cluster of 2 worker processes on localhost: the mesh, the
+    options and the results cross process boundaries as they would on a farm."""
     cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                        dashboard_address=":0", silence_logs=logging.ERROR)
     c = distributed.Client(cluster)
-    yield c
-    c.close()
-    cluster.close()
+    try:
+        yield c
+    finally:
+        c.close()
+        cluster.close()
+
+
+@pytest.fixture(scope="module")
+def client():
+    with local_client() as c:
+        yield c
 
 
 @pytest.fixture
@@ -32,12 +41,8 @@ def fresh_client():
     # a cluster of its own for a test that kills a worker: the shared one would
     # have to wait for the nanny's replacement (over 120 s once, on a loaded
     # machine), and its survivor finishes the work alone
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                       dashboard_address=":0", silence_logs=logging.ERROR)
-    c = distributed.Client(cluster)
-    yield c
-    c.close()
-    cluster.close()
+    with local_client() as c:
+        yield c
 
 
 @pytest.fixture(scope="module")
@@ -328,19 +333,12 @@ def test_a_file_whose_worker_dies_fails_alone(tmp_path):
     temporary file is left behind."""
     import dask
 
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-        cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                           dashboard_address=":0", silence_logs=logging.ERROR)
-        c = distributed.Client(cluster)
-    try:
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), local_client() as c:
         paths = _good_files(tmp_path, 8, subdivisions=5)
         killed = []
         with pytest.raises(BatchError) as info:
             bake_files(paths, tmp_path / "out", client=c, normals="angle",
                        threads_per_task=1, progress=_kill_once(c, killed))
-    finally:
-        c.close()
-        cluster.close()
     error = info.value
     assert killed and error.failed
     assert {r["error_type"] for r in error.failed} == {"KilledWorker"}
