@@ -49,6 +49,7 @@ from .geometry import (as_vertices_faces, bounding_diagonal, clamp_offsets, offs
 from .hierarchy import build_hierarchy, refit
 from .kernels import cell_capacity, cell_directions
 from .solver import VIS_CELLS, hierarchy_occlusion, surface_above, winding_numbers
+from .solver.packets import morton_order
 from .solver.receivers import combine_cells
 from .solver import bent_normals as bent_normals_from_moments  # the option's name is taken
 from .validation import (DEFAULT_CELL_LAYOUT, check_cell_layout, check_cull, check_distance,
@@ -397,15 +398,23 @@ class Scene:
 
     def _pair(self, a, b, offset, memo):
         (va, na, ta), data, _, _ = self._geometry(a, b, memo)
-        points = va + offset[:, None] * na
+        # a's receivers are the same points for every occluder in the same
+        # frame: made and ordered once a frame (the Morton order took a third
+        # of a cached frame when it was made per pair)
+        at = ("receivers", a.index, va is a.rest)
+        if at not in memo:
+            points = va + offset[:, None] * na
+            memo[at] = (points, morton_order(points))
+        points, order = memo[at]
         limit = self.max_distance if self.max_distance is not None else 0.0
         rings, sectors = self.cell_layout
         cells = np.empty((len(points), rings * sectors), dtype=np.float32)
         hierarchy_occlusion(b.hierarchy, data, points, na, opening_eps=self.opening_eps,
                             max_distance=limit, falloff_mode=self.falloff_mode,
                             visibility=VIS_CELLS, tangents=ta, cells_out=cells,
-                            rings=rings, sectors=sectors, cull_hidden=self.cull_hidden)
-        winding = winding_numbers(b.hierarchy, data, points, opening_eps=WINDING_EPS)
+                            rings=rings, sectors=sectors, cull_hidden=self.cull_hidden,
+                            order=order)
+        winding = winding_numbers(b.hierarchy, data, points, opening_eps=WINDING_EPS, order=order)
         return cells, winding
 
     def solve(self, cache=True, bent_normals=False):
@@ -437,6 +446,7 @@ class Scene:
         for a in self.objects:
             cover = np.zeros((len(a.vertices), len(capacity)))
             winding = np.zeros(len(a.vertices))
+            offset_key = offsets[a.index].tobytes()
             for b in self.objects:
                 stats["pairs"] += 1
                 if self._culled(a, b):
@@ -444,7 +454,7 @@ class Scene:
                     continue
                 # a term also depends on the receivers' offsets, which another
                 # object coming close enough to touch can clamp
-                key = (self._pair_key(a, b, memo), offsets[a.index].tobytes())
+                key = (self._pair_key(a, b, memo), offset_key)
                 cached = self._cache.get((a.index, b.index)) if cache else None
                 if cached is not None and cached[0] == key:
                     cells, term_winding = cached[1], cached[2]

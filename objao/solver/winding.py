@@ -113,19 +113,22 @@ def _winding_kernel(tree, area, centre, radius, normal_sum, tri_closed, closed_p
             out[order[first + l]] = ln[TOTAL * L + l] * inv_4pi
 
 
-def winding_numbers(hierarchy, data, points, *, opening_eps=4.0):
+def winding_numbers(hierarchy, data, points, *, opening_eps=4.0, order=None):
     """Winding number of the mesh's closed parts at each point (1 inside a closed
     part with outward normals, 0 outside), by the same hierarchy: exact solid
     angles near, node dipoles far (Barill et al. 2018, fast winding numbers);
     a closed part is skipped whole at points outside its bound, where its
-    winding number is 0. Open parts are left out: they have no inside."""
+    winding number is 0. Open parts are left out: they have no inside.
+    ``order``: the points' packet order (default their Morton order), for a
+    caller that walks the same points again."""
     h, d = hierarchy, data
     out = np.zeros(len(points))
     if len(points) == 0:
         return out
     points = np.ascontiguousarray(points, dtype=np.float64)
     _winding_kernel(tree_record(h), d.closed_area, d.centre, d.radius, d.closed_normal_sum,
-                    h.tri_closed, h.closed_part_root, d.tri, points, morton_order(points),
+                    h.tri_closed, h.closed_part_root, d.tri, points,
+                    morton_order(points) if order is None else order,
                     packet_starts(len(points)), float(opening_eps), out)
     return out
 
