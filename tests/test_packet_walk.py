@@ -139,6 +139,32 @@ def test_morton_order_keeps_neighbours_together():
     assert step < 0.1
 
 
+def _slow_morton_order(points):
+    """The Z-order curve by its definition: bit b of each axis's 10-bit cell
+    index becomes bit 3 b + axis of the code; a stable sort of the codes."""
+    points = np.asarray(points, dtype=np.float64)
+    lo = points.min(axis=0)
+    extent = float((points.max(axis=0) - lo).max()) or 1.0
+    codes = []
+    for p in points:
+        code = 0
+        for axis in range(3):
+            cell = min(max(int((p[axis] - lo[axis]) / extent * 1023.0), 0), 1023)
+            for bit in range(10):
+                code |= ((cell >> bit) & 1) << (3 * bit + axis)
+        codes.append(code)
+    return sorted(range(len(points)), key=lambda i: codes[i])
+
+
+@pytest.mark.parametrize("count", [1, 2, 15, 16, 17, 500])
+def test_morton_order_equals_the_definition(count):
+    rng = np.random.default_rng(count)
+    pts = rng.normal(size=(count, 3)) * [1.0, 30.0, 0.01]
+    pts[count // 2:] = pts[: count - count // 2]   # repeated points: ties keep their order
+    assert morton_order(pts).tolist() == _slow_morton_order(pts)
+    assert morton_order(np.zeros((3, 3))).tolist() == [0, 1, 2]
+
+
 def test_winding_numbers_equal_the_per_receiver_walk():
     from objao.solver import winding_numbers
     from reference_walk import per_receiver_winding

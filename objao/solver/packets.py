@@ -9,6 +9,8 @@ makes its own decisions, so the mix costs time, never accuracy.
 """
 import numpy as np
 
+from .._numba import jit_serial
+
 __all__ = ["LANES", "morton_order", "packet_starts"]
 
 # receivers per packet: the lane loops run over this many receivers, so it is
@@ -16,28 +18,53 @@ __all__ = ["LANES", "morton_order", "packet_starts"]
 LANES = 16
 
 
+@jit_serial(inline=True)
 def _spread_bits(x):
     """Insert two zero bits between each of the low 10 bits of ``x``."""
-    x = x.astype(np.uint64) & 0x3FF
-    x = (x | (x << 16)) & 0x030000FF
-    x = (x | (x << 8)) & 0x0300F00F
-    x = (x | (x << 4)) & 0x030C30C3
-    x = (x | (x << 2)) & 0x09249249
+    x = np.uint64(x) & np.uint64(0x3FF)
+    x = (x | (x << np.uint64(16))) & np.uint64(0x030000FF)
+    x = (x | (x << np.uint64(8))) & np.uint64(0x0300F00F)
+    x = (x | (x << np.uint64(4))) & np.uint64(0x030C30C3)
+    x = (x | (x << np.uint64(2))) & np.uint64(0x09249249)
     return x
+
+
+@jit_serial
+def _morton_codes(points):
+    """Each point's Morton code over the points' bounding box (10 bits per axis)."""
+    n = points.shape[0]
+    lo = np.empty(3)
+    hi = np.empty(3)
+    for k in range(3):
+        lo[k] = points[0, k]
+        hi[k] = points[0, k]
+    for i in range(1, n):
+        for k in range(3):
+            lo[k] = min(lo[k], points[i, k])
+            hi[k] = max(hi[k], points[i, k])
+    extent = max(hi[0] - lo[0], max(hi[1] - lo[1], hi[2] - lo[2]))
+    if extent == 0.0:
+        extent = 1.0
+    code = np.empty(n, dtype=np.uint64)
+    for i in range(n):
+        c = np.uint64(0)
+        for k in range(3):
+            q = min(max(int((points[i, k] - lo[k]) / extent * 1023.0), 0), 1023)
+            c |= _spread_bits(q) << np.uint64(k)
+        code[i] = c
+    return code
 
 
 def morton_order(points):
     """Receiver indices sorted along the Z-order curve of their positions
     (10 bits per axis over the points' bounding box); stable, so equal codes
-    keep the caller's order."""
-    points = np.asarray(points, dtype=np.float64)
+    keep the caller's order. The codes come from one compiled loop: as numpy
+    expressions they cost about 90 us a call however few the points, which
+    was most of the walk of a small object's receivers in a :class:`Scene`."""
+    points = np.ascontiguousarray(points, dtype=np.float64)
     if len(points) == 0:
         return np.zeros(0, dtype=np.int64)
-    lo = points.min(axis=0)
-    extent = float((points.max(axis=0) - lo).max()) or 1.0
-    q = np.clip(((points - lo) / extent * 1023.0).astype(np.int64), 0, 1023)
-    code = _spread_bits(q[:, 0]) | (_spread_bits(q[:, 1]) << 1) | (_spread_bits(q[:, 2]) << 2)
-    return np.argsort(code, kind="stable").astype(np.int64)
+    return np.argsort(_morton_codes(points), kind="stable").astype(np.int64)
 
 
 def packet_starts(count, lanes=LANES):
