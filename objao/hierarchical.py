@@ -17,6 +17,7 @@ from .solver import VIS_CELLS, VIS_SUM, hierarchy_occlusion, winding_numbers
 from .solver import bent_normals as solver_bent_normals  # the argument's name is taken
 from .solver.pieces import (OTHER_PIECES, OWN_PIECE, node_piece_masks, rigid_pieces,
                             triangle_pieces)
+from .solver.packets import morton_order
 from .solver.receivers import (WINDING_EPS, combine_cells, default_offset, point_receivers,
                                prepare_receivers, tree_hits)
 from .validation import (DEFAULT_CELL_LAYOUT, DEFAULT_OPENING_EPS, check_bent, check_fraction,
@@ -100,14 +101,14 @@ class HierarchicalAO:
                         "masks": node_piece_masks(h, tri_piece), "kept": None}
 
     def _walk(self, points, normals, tangents, vis, data, bent=None, cells_out=None,
-              node_weight=None, tri_weight=None, pieces=None):
+              node_weight=None, tri_weight=None, pieces=None, order=None):
         occ, visits = hierarchy_occlusion(
             self.hierarchy, data, points, normals, opening_eps=self.opening_eps, zone=self.zone,
             max_distance=self.max_distance if self.max_distance is not None else 0.0,
             falloff_mode=self.falloff_mode, visibility=vis, node_weight=node_weight,
             tri_weight=tri_weight, tangents=tangents, rings=self.cell_layout[0],
             sectors=self.cell_layout[1], bent=bent, cells_out=cells_out,
-            cull_hidden=self.cull_hidden and vis == VIS_CELLS, pieces=pieces)
+            cull_hidden=self.cull_hidden and vis == VIS_CELLS, pieces=pieces, order=order)
         self.last_visits = visits
         return occ
 
@@ -157,14 +158,17 @@ class HierarchicalAO:
         # did has no valid kept term: it walks everything
         frame_piece = np.where(receivers.offsets == rest_offsets, pieces["vertex"], -1)
         cover = np.zeros((len(vertices), kept.shape[1]), dtype=np.float32)
+        # one packet order for the walk and the inside test (the same points)
+        order = morton_order(receivers.points)
         self._walk(receivers.points, normals, tangents, VIS_CELLS, d, cells_out=cover,
-                   pieces=(OTHER_PIECES, pieces["masks"], pieces["tri"], frame_piece))
+                   pieces=(OTHER_PIECES, pieces["masks"], pieces["tri"], frame_piece),
+                   order=order)
         reused = frame_piece >= 0
         cover[reused] += kept[reused]
         self.last_reuse = float(reused.mean())
         capacity = cell_capacity(*self.cell_layout)
         saturated = np.minimum(cover, capacity)
-        winding = winding_numbers(h, d, receivers.points, opening_eps=WINDING_EPS)
+        winding = winding_numbers(h, d, receivers.points, opening_eps=WINDING_EPS, order=order)
         ao = combine_cells(saturated.sum(axis=1), winding)
         if not bent_normals:
             return ao
@@ -224,9 +228,10 @@ class HierarchicalAO:
                                       corners=vertices[self._corner_vertices])
         points, tangents = receivers.points, receivers.tangents
         bent = np.empty((len(vertices), 3)) if bent_normals else None
+        order = morton_order(points)  # the packets of every walk of these points
 
         def walk(vis, node_weight=None, tri_weight=None):
-            return self._walk(points, normals, tangents, vis, d,
+            return self._walk(points, normals, tangents, vis, d, order=order,
                               bent=bent if vis == VIS_CELLS else None, node_weight=node_weight,
                               tri_weight=tri_weight)
 
@@ -237,7 +242,8 @@ class HierarchicalAO:
             ao = combine_cells(walk(VIS_SUM, node_w, tri_w))
         elif self.visibility == "cells":
             ao = combine_cells(walk(VIS_CELLS),
-                               winding_numbers(h, d, points, opening_eps=WINDING_EPS))
+                               winding_numbers(h, d, points, opening_eps=WINDING_EPS,
+                                               order=order))
         else:
             ao = combine_cells(walk(VIS_SUM))
         result = ao if not bent_normals else (
