@@ -8,6 +8,14 @@ at vertices (:func:`objao.ambient_occlusion_at`: the hierarchy, rays or the
 exact sum, with the receiver offset and its clamp below nearby surfaces),
 and pads the charts by dilation (:func:`objao.texels.pad_map`).
 
+With ``adaptive=True`` it solves a quarter of the texels first (even rows and
+columns, and every chart border texel), then takes each other texel as the
+mean of its solved neighbours where they agree within ``adaptive_tolerance``
+and lie in its chart, and solves the rest: AO from the hierarchy is smooth
+from texel to texel, so most texels are interpolated and only the edges of
+contact shadows are solved again. Rays are noisy from texel to texel, so
+their neighbours rarely agree and nearly every texel is solved.
+
 The image is laid out as written to PNG: row 0 is the top, ``v = 1`` in
 trimesh's UV convention, so ``trimesh.visual.TextureVisuals(uv, image=...)``
 shows it as baked. Texels no chart covers (beyond the padding) are NaN.
@@ -28,18 +36,21 @@ import numpy as np
 from .api import DEFAULT_METHOD, DEFAULT_OPENING_EPS, RECEIVER_OFFSET, ambient_occlusion_at
 from .errors import InvalidMeshError, InvalidOptionError
 from .geometry import as_vertices_faces, bounding_diagonal, validate_normals
-from .texels import (TexelReceivers, corner_normals, map_shape, pad_map, spatial_order,
-                     texel_receivers)
+from .texels import (TexelReceivers, coarse_texels, corner_normals, interpolate_texels, map_shape,
+                     pad_map, spatial_order, texel_receivers, texel_stencils, uv_to_pixels)
 from .uv_layout import unwrap_mesh
 from .validation import DEFAULT_CELL_LAYOUT
 
-__all__ = ["bake_ao_map", "corner_normals", "mesh_uv", "solve_texels", "assemble_map",
-           "TexelReceivers", "DEFAULT_PADDING"]
+__all__ = ["bake_ao_map", "corner_normals", "mesh_uv", "solve_texels", "solve_texels_adaptive",
+           "assemble_map", "TexelReceivers", "DEFAULT_PADDING", "ADAPTIVE_TOLERANCE"]
 
 DEFAULT_PADDING = 4
 # normals are shared across edges whose faces turn by less than this (degrees);
 # a box's faces stay flat, a low-poly cylinder of 8 or more sides is smooth
 DEFAULT_CREASE_ANGLE = 60.0
+# an adaptive bake interpolates a texel whose solved neighbours' AO spans at
+# most this (see README, "AO maps": the MAE it adds on the bunny's map)
+ADAPTIVE_TOLERANCE = 0.02
 
 
 def mesh_uv(mesh):
@@ -79,6 +90,47 @@ def solve_texels(vertices, faces, points, normals, *, progress=None, **options):
     return out
 
 
+def solve_texels_adaptive(vertices, faces, receivers, stencils, *, tolerance=ADAPTIVE_TOLERANCE,
+                          progress=None, **options):
+    """AO at a map's texel receivers, the coarse grid solved and the rest
+    interpolated where their neighbours agree (see the module's notes).
+
+    Parameters
+    ----------
+    vertices, faces : the occluders
+    receivers : TexelReceivers
+    stencils : (T, 4) int64
+        :func:`objao.texels.texel_stencils` of the receivers.
+    tolerance : float
+        Largest spread of the neighbours' AO that is interpolated.
+    progress : callable, optional
+        Called with texels finished (solved or interpolated).
+    options
+        As for :func:`solve_texels`.
+
+    Returns
+    -------
+    values : (T,) float32
+    solved : (T,) bool
+        The texels solved (the others interpolated).
+    """
+    count = len(receivers.rows)
+    values = np.zeros(count, dtype=np.float32)
+    first = coarse_texels(receivers) | ~(stencils >= 0).all(axis=1)
+    idx = np.flatnonzero(first)
+    values[idx] = solve_texels(vertices, faces, receivers.points[idx], receivers.normals[idx],
+                               progress=progress, **options)
+    filled, done = interpolate_texels(values, stencils, tolerance)
+    done &= ~first
+    values[done] = filled[done]
+    if progress is not None and done.any():
+        progress(int(done.sum()))
+    again = np.flatnonzero(~first & ~done)
+    values[again] = solve_texels(vertices, faces, receivers.points[again],
+                                 receivers.normals[again], progress=progress, **options)
+    return values, ~done
+
+
 def assemble_map(receivers, values, padding=DEFAULT_PADDING):
     """The ``(H, W)`` float32 map of texel values, padded; NaN elsewhere."""
     image = np.full(receivers.shape, np.nan, dtype=np.float64)
@@ -91,7 +143,8 @@ def bake_ao_map(mesh, size=1024, *, faces=None, uv=None, normals=None,
                 unwrap=False, method=DEFAULT_METHOD, opening_eps=DEFAULT_OPENING_EPS, rays=64,
                 seed=0, max_distance=None, falloff="step", offset=None, visibility="cells",
                 cell_layout=DEFAULT_CELL_LAYOUT, padding=DEFAULT_PADDING, edges=True,
-                flip_v=True, workers=None, progress=None, return_receivers=False):
+                flip_v=True, workers=None, progress=None, return_receivers=False,
+                adaptive=False, adaptive_tolerance=ADAPTIVE_TOLERANCE):
     """Bake AO into a texture of the mesh's UV layout.
 
     Parameters
@@ -134,6 +187,14 @@ def bake_ao_map(mesh, size=1024, *, faces=None, uv=None, normals=None,
     return_receivers : bool
         Also return the :class:`objao.texels.TexelReceivers` (where each texel's
         receiver is) and their unpadded AO.
+    adaptive : bool
+        Solve the even rows and columns and the chart borders first, then
+        interpolate each other texel from its solved neighbours where their
+        AO spans at most ``adaptive_tolerance`` (and they lie in its chart,
+        on its side of any crease), and solve the rest (see the module's
+        notes). Off: every texel is solved.
+    adaptive_tolerance : float
+        See ``adaptive``.
 
     Returns
     -------
@@ -181,11 +242,21 @@ def bake_ao_map(mesh, size=1024, *, faces=None, uv=None, normals=None,
             else as_vertices_faces(occluders)
         occ_v = np.vstack([vertices, extra_v])
         occ_f = np.vstack([faces, extra_f + len(vertices)])
-    values = solve_texels(occ_v, occ_f, receivers.points, receivers.normals, progress=progress,
-                          method=method, opening_eps=opening_eps, rays=rays, seed=seed,
-                          max_distance=max_distance, falloff=falloff,
-                          offset=_default_offset(vertices, offset), visibility=visibility,
-                          cell_layout=cell_layout, workers=workers)
+    options = dict(method=method, opening_eps=opening_eps, rays=rays, seed=seed,
+                   max_distance=max_distance, falloff=falloff,
+                   offset=_default_offset(vertices, offset), visibility=visibility,
+                   cell_layout=cell_layout, workers=workers)
+    if adaptive:
+        tolerance = float(adaptive_tolerance)
+        if not np.isfinite(tolerance) or tolerance < 0:
+            raise InvalidOptionError(f"adaptive_tolerance must be finite and >= 0, got "
+                                     f"{adaptive_tolerance!r}")
+        stencils = texel_stencils(receivers, vertices, faces, uv_to_pixels(uv, shape, flip_v))
+        values, _ = solve_texels_adaptive(occ_v, occ_f, receivers, stencils, tolerance=tolerance,
+                                          progress=progress, **options)
+    else:
+        values = solve_texels(occ_v, occ_f, receivers.points, receivers.normals,
+                              progress=progress, **options)
     image = assemble_map(receivers, values, padding)
     out = (image,)
     if unwrapped is not None:

@@ -159,7 +159,8 @@ def _cmd_bake(args):
         return _cmd_bake_map(args)
     for flag, value in (("--padding", args.padding), ("--bits", args.bits),
                         ("--unwrap", args.unwrap or None), ("--uv-set", args.uv_set),
-                        ("--crease-angle", args.crease_angle)):
+                        ("--crease-angle", args.crease_angle),
+                        ("--adaptive", args.adaptive or None)):
         if value is not None:
             raise _CliError(f"{flag} is an option of map bakes: add --map SIZE")
     bar = None
@@ -223,7 +224,8 @@ def _cmd_bake_map(args):
             padding=DEFAULT_PADDING if args.padding is None else args.padding,
             bits=args.bits, unwrap=args.unwrap, texcoord=args.uv_set, normals=args.normals,
             crease_angle=DEFAULT_CREASE_ANGLE if args.crease_angle is None
-            else args.crease_angle, progress=update, before_ao=start, **options)
+            else args.crease_angle, progress=update, before_ao=start, adaptive=args.adaptive,
+            **options)
     finally:
         if bar is not None:
             bar.close()
@@ -232,8 +234,10 @@ def _cmd_bake_map(args):
         maps = record["maps"]
         print(f"{args.input}: {record['texels']} texels"
               + (f" in {maps} maps" if maps > 1 else "")
-              + f" of {w} x {h}, {args.method}, {record['seconds']:.2f} s, mean AO "
-              f"{record['mean_ao']:.3f} -> {args.output}"
+              + f" of {w} x {h}, {args.method}, {record['seconds']:.2f} s"
+              + (f" ({record['solved']:.0%} solved, the rest interpolated)"
+                 if "solved" in record else "")
+              + f", mean AO {record['mean_ao']:.3f} -> {args.output}"
               + (" (the asset kept, the map as occlusionTexture)" if record["kept"] else ""))
         if record["overlaps"]:
             print(f"objao: note: {record['overlaps']} texels lie in more than one triangle "
@@ -518,6 +522,10 @@ def build_parser():
     maps.add_argument("--crease-angle", type=float, default=None, metavar="DEG",
                       help="faces share normals across edges turning by less than this "
                            "(default 60)")
+    maps.add_argument("--adaptive", action="store_true",
+                      help="solve a quarter of the texels, interpolate the others where their "
+                           "solved neighbours agree within 0.02 AO, solve the rest "
+                           "(1.2-1.4x faster at the same MAE on the bunny's 1024 map)")
     bake.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
     bake.set_defaults(run=_cmd_bake)
 

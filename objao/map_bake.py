@@ -15,8 +15,9 @@ import time
 
 import numpy as np
 
-from .aomap import (DEFAULT_CREASE_ANGLE, DEFAULT_PADDING, _check_padding, _default_offset,
-                    _no_uv_error, assemble_map, mesh_uv, solve_texels)
+from .aomap import (ADAPTIVE_TOLERANCE, DEFAULT_CREASE_ANGLE, DEFAULT_PADDING, _check_padding,
+                    _default_offset, _no_uv_error, assemble_map, mesh_uv, solve_texels,
+                    solve_texels_adaptive)
 from .assets import FAMILIES, read_asset
 from .assets.common import atomic_write
 from .assets.gltf_maps import map_groups, write_occlusion_maps
@@ -25,7 +26,8 @@ from .geometry import validate_vertices
 from .io import load_mesh
 from .io.ao_maps import map_image_bytes, save_ao_map
 from .io.formats import extension, map_format, map_formats, one_of
-from .texels import corner_normals, map_shape, texel_receivers
+from .texels import (TexelReceivers, corner_normals, map_shape, texel_receivers, texel_stencils,
+                     uv_to_pixels)
 from .uv_layout import unwrap_mesh
 
 __all__ = ["bake_map_file", "MAP_OUTPUTS", "MAP_NORMALS"]
@@ -70,7 +72,8 @@ def _check(input_path, output_path, unwrap, normals):
 
 def bake_map_file(input_path, output_path, size=1024, *, padding=DEFAULT_PADDING, bits=None,
                   unwrap=False, texcoord=None, normals="auto", crease_angle=DEFAULT_CREASE_ANGLE,
-                  progress=None, before_ao=None, **options):
+                  progress=None, before_ao=None, adaptive=False,
+                  adaptive_tolerance=ADAPTIVE_TOLERANCE, **options):
     """Bake an AO map of a mesh file and write it (see the module's notes).
 
     Parameters
@@ -96,6 +99,10 @@ def bake_map_file(input_path, output_path, size=1024, *, padding=DEFAULT_PADDING
     before_ao : callable, optional
         Called with the number of texels once they are known, before the AO
         (the CLI's kernel warm-up and progress bar).
+    adaptive, adaptive_tolerance
+        As for :func:`objao.bake_ao_map`: solve a quarter of the texels and
+        interpolate the others where their solved neighbours agree
+        (``record["solved"]``: the share solved).
     **options
         As for :func:`objao.bake_ao_map` (``method``, ``opening_eps``,
         ``rays``, ``seed``, ``max_distance``, ``falloff``, ``visibility``...).
@@ -143,6 +150,7 @@ def bake_map_file(input_path, output_path, size=1024, *, padding=DEFAULT_PADDING
         # an image holds one map: every material's texels in it, as one mesh
         sources = groups if ext in (".glb", ".gltf") else [_joined(groups)]
         receivers = []
+        layouts = []   # what each map's texel stencils are made from
         for g in sources:
             if normals == "auto":
                 n, used = _file_corner_normals(g.vertices, g.faces, g.normals, crease_angle)
@@ -150,6 +158,7 @@ def bake_map_file(input_path, output_path, size=1024, *, padding=DEFAULT_PADDING
             else:
                 n = corner_normals(g.vertices, g.faces, crease_angle)
             receivers.append(texel_receivers(g.vertices, g.faces, g.uv, n, shape, flip_v=False))
+            layouts.append((g.vertices, g.faces, uv_to_pixels(g.uv, shape, False)))
     else:
         mesh = load_mesh(input_path)
         if unwrap:
@@ -160,6 +169,7 @@ def bake_map_file(input_path, output_path, size=1024, *, padding=DEFAULT_PADDING
         occ_v, occ_f = np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces)
         receivers = [texel_receivers(occ_v, occ_f, uv, corner_normals(occ_v, occ_f, crease_angle),
                                      shape, flip_v=True)]
+        layouts = [(occ_v, occ_f, uv_to_pixels(uv, shape, True))]
     points = np.vstack([r.points for r in receivers])
     texel_normals = np.vstack([r.normals for r in receivers])
     if before_ao is not None:
@@ -167,7 +177,12 @@ def bake_map_file(input_path, output_path, size=1024, *, padding=DEFAULT_PADDING
     t0 = time.perf_counter()
     options.setdefault("offset", None)
     options["offset"] = _default_offset(occ_v, options["offset"])
-    values = solve_texels(occ_v, occ_f, points, texel_normals, progress=progress, **options)
+    if adaptive:
+        values, solved = _solve_adaptive(occ_v, occ_f, receivers, layouts, adaptive_tolerance,
+                                         progress, options)
+        record["solved"] = float(solved.mean()) if len(solved) else 1.0
+    else:
+        values = solve_texels(occ_v, occ_f, points, texel_normals, progress=progress, **options)
     record["seconds"] = time.perf_counter() - t0
     chunks = np.split(values, np.cumsum([len(r.points) for r in receivers])[:-1])
     images = [assemble_map(r, v, padding) for r, v in zip(receivers, chunks)]
@@ -185,6 +200,24 @@ def bake_map_file(input_path, output_path, size=1024, *, padding=DEFAULT_PADDING
     else:
         _write_new_glb(output_path, mesh, uv, images[0])
     return record
+
+
+def _solve_adaptive(occ_v, occ_f, receivers, layouts, tolerance, progress, options):
+    """:func:`objao.aomap.solve_texels_adaptive` over every map's texels at
+    once (each map's stencils its own)."""
+    tolerance = float(tolerance)
+    if not np.isfinite(tolerance) or tolerance < 0:
+        raise InvalidOptionError(f"adaptive_tolerance must be finite and >= 0, got "
+                                 f"{tolerance!r}")
+    stencils, start = [], 0
+    for r, (v, f, px) in zip(receivers, layouts):
+        st = texel_stencils(r, v, f, px)
+        stencils.append(np.where(st >= 0, st + start, -1))
+        start += len(r.rows)
+    joined = TexelReceivers(receivers[0].shape, *(np.concatenate([getattr(r, k) for r in receivers])
+                                                  for k in TexelReceivers._fields[1:-1]), 0)
+    return solve_texels_adaptive(occ_v, occ_f, joined, np.vstack(stencils), tolerance=tolerance,
+                                 progress=progress, **options)
 
 
 def _joined(groups):

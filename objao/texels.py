@@ -30,7 +30,8 @@ from ._numba import jit_serial
 from .errors import InvalidMeshError, InvalidOptionError
 
 __all__ = ["TexelReceivers", "texel_receivers", "uv_to_pixels", "pad_map", "sample_bilinear",
-           "map_shape", "spatial_order", "corner_normals"]
+           "map_shape", "spatial_order", "corner_normals", "coarse_texels", "texel_stencils",
+           "interpolate_texels"]
 
 # a centre this far inside two triangles (in barycentric weight) is an overlap,
 # not a shared edge
@@ -247,6 +248,94 @@ def _unit_normals(normal, vertices, corners, at_corners):
     normal[bad] = (0.0, 0.0, 1.0)
     length[bad] = 1.0
     return normal / length[:, None]
+
+
+def coarse_texels(receivers):
+    """The texels an adaptive bake solves first: those in even rows and even
+    columns, and every border texel (a centre outside its triangle: the
+    chart's edge, where a neighbour may lie in another chart)."""
+    return ((receivers.rows % 2 == 0) & (receivers.cols % 2 == 0)) | ~receivers.inside
+
+
+# a stencil texel this many texel footprints (3D length per pixel of the
+# texel's triangle) from where it should be lies across a seam, in another chart
+_STENCIL_REACH = 2.5
+# and one whose normal turns from the texel's by more than this (cosine) lies
+# across a crease
+_STENCIL_COS = 0.9
+
+
+def texel_stencils(receivers, vertices, faces, uv_pixels):
+    """For each texel, the solved texels that bilinear interpolation on the
+    coarse grid (:func:`coarse_texels`) reads: the two in its column or row
+    beside it, or the four diagonal ones.
+
+    Returns
+    -------
+    (T, 4) int64
+        Indices into the receivers; ``-1`` where the texel has no stencil
+        (it is coarse itself, a neighbour is not a coarse texel, lies across a
+        seam or a crease): such a texel must be solved.
+    """
+    rows, cols = receivers.rows, receivers.cols
+    height, width = receivers.shape
+    index = np.full((height, width), -1, dtype=np.int64)
+    coarse = coarse_texels(receivers)
+    index[rows[coarse], cols[coarse]] = np.flatnonzero(coarse)
+    # the texel's footprint: 3D length per pixel of its triangle
+    tri = vertices[faces]
+    area3 = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    puv = uv_pixels[faces]
+    area2 = 0.5 * np.abs((puv[:, 1, 0] - puv[:, 0, 0]) * (puv[:, 2, 1] - puv[:, 0, 1])
+                         - (puv[:, 2, 0] - puv[:, 0, 0]) * (puv[:, 1, 1] - puv[:, 0, 1]))
+    footprint = np.sqrt(area3 / np.maximum(area2, 1e-300))[receivers.faces]
+    odd_r, odd_c = rows % 2 == 1, cols % 2 == 1
+    offsets = np.zeros((len(rows), 4, 2), dtype=np.int64)
+    offsets[odd_r & ~odd_c] = [(-1, 0), (1, 0), (-1, 0), (1, 0)]
+    offsets[~odd_r & odd_c] = [(0, -1), (0, 1), (0, -1), (0, 1)]
+    offsets[odd_r & odd_c] = [(-1, -1), (-1, 1), (1, -1), (1, 1)]
+    r = rows[:, None] + offsets[:, :, 0]
+    c = cols[:, None] + offsets[:, :, 1]
+    inside = (r >= 0) & (r < height) & (c >= 0) & (c < width)
+    out = np.where(inside, index[np.clip(r, 0, height - 1), np.clip(c, 0, width - 1)], -1)
+    ok = (out >= 0).all(axis=1) & ~coarse
+    # within reach in 3D and facing the same way, so that the stencil lies in
+    # the texel's own chart and on its side of any crease
+    near = out.clip(0)
+    dist = np.linalg.norm(receivers.points[near] - receivers.points[:, None], axis=2)
+    pixels = np.sqrt((offsets ** 2).sum(axis=2))
+    ok &= (dist <= _STENCIL_REACH * footprint[:, None] * pixels).all(axis=1)
+    ok &= (np.einsum("tkd,td->tk", receivers.normals[near], receivers.normals)
+           >= _STENCIL_COS).all(axis=1)
+    out[~ok] = -1
+    return out
+
+
+def interpolate_texels(values, stencils, tolerance):
+    """Texel values from their stencils where the stencil's values agree.
+
+    Parameters
+    ----------
+    values : (T,) float
+        Solved values (read at the stencils only).
+    stencils : (T, 4) int64
+        From :func:`texel_stencils`.
+    tolerance : float
+        Largest spread (max - min) of a stencil's values that is interpolated.
+
+    Returns
+    -------
+    filled : (T,) float64
+        The stencil means (NaN where not interpolated).
+    done : (T,) bool
+        Texels interpolated.
+    """
+    has = (stencils >= 0).all(axis=1)
+    got = values[stencils.clip(0)]
+    spread = got.max(axis=1) - got.min(axis=1)
+    done = has & (spread <= tolerance)
+    filled = np.where(done, got.mean(axis=1), np.nan)
+    return filled, done
 
 
 def pad_map(image, padding, covered=None):

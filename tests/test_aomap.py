@@ -164,6 +164,101 @@ def test_progress_counts_every_texel_and_chunks_change_nothing(monkeypatch):
     assert np.array_equal(plain[~np.isnan(plain)], chunked[~np.isnan(chunked)])
 
 
+# -- adaptive bakes ----------------------------------------------------------------
+
+def _slow_stencil(rows, cols, coarse_at, r, c):
+    """The stencil of texel (r, c) by its definition: the solved neighbours a
+    bilinear filter on the even grid reads, or None where one is missing."""
+    if r % 2 == 0 and c % 2 == 0:
+        return None
+    if r % 2 == 1 and c % 2 == 1:
+        at = [(r - 1, c - 1), (r - 1, c + 1), (r + 1, c - 1), (r + 1, c + 1)]
+    elif r % 2 == 1:
+        at = [(r - 1, c), (r + 1, c)]
+    else:
+        at = [(r, c - 1), (r, c + 1)]
+    if not all(a in coarse_at for a in at):
+        return None
+    return sorted(coarse_at[a] for a in at)
+
+
+def test_stencils_are_the_bilinear_neighbours_and_interpolate_linear_values_exactly():
+    from objao.texels import coarse_texels, interpolate_texels, texel_stencils
+
+    v, f, uv = quad()
+    rec = texel_receivers(v, f, uv, corner_normals(v, f), (24, 24))
+    stencils = texel_stencils(rec, v, f, uv_to_pixels(uv, (24, 24)))
+    coarse = coarse_texels(rec)
+    coarse_at = {(r, c): k for k, (r, c) in enumerate(zip(rec.rows, rec.cols)) if coarse[k]}
+    with_stencil = 0
+    for k, (r, c) in enumerate(zip(rec.rows, rec.cols)):
+        want = None if coarse[k] else _slow_stencil(rec.rows, rec.cols, coarse_at, r, c)
+        got = stencils[k]
+        if want is None:
+            assert (got == -1).all()
+        else:
+            with_stencil += 1
+            assert sorted(set(got.tolist())) == want
+    assert with_stencil > 0.6 * len(rec.rows)   # one flat chart: all but the coarse grid
+    # a field linear in the texel's position is interpolated exactly...
+    values = 0.3 + 0.01 * rec.rows - 0.004 * rec.cols
+    filled, done = interpolate_texels(values, stencils, tolerance=1.0)
+    assert done.sum() == with_stencil
+    assert np.abs(filled[done] - values[done]).max() <= 1e-12
+    # ...and none where its neighbours span more than the tolerance
+    _, done = interpolate_texels(values, stencils, tolerance=0.001)
+    assert not done.any()
+
+
+def test_stencils_never_cross_a_seam():
+    from objao.texels import texel_stencils
+
+    # two squares far apart in space whose charts abut in the map (u = 0.5);
+    # and the valley's two charts, split at a curved seam
+    v1, f1, uv1 = quad()
+    v2 = v1 + (0.0, 0.0, 5.0)
+    uv_a, uv_b = uv1 * (0.5, 1.0), uv1 * (0.5, 1.0) + (0.5, 0.0)
+    vertices = np.vstack([v1, v2])
+    faces = np.vstack([f1, f1 + 4])
+    uv = np.vstack([uv_a, uv_b])
+    for vertices, faces, uv, size in ((vertices, faces, uv, 33),
+                                      valley_in_two_charts()[:3] + (64,)):
+        rec = texel_receivers(vertices, faces, uv, corner_normals(vertices, faces),
+                              (size, size))
+        stencils = texel_stencils(rec, vertices, faces, uv_to_pixels(uv, (size, size)))
+        has = (stencils >= 0).all(axis=1)
+        assert has.sum() > 200
+        # every stencil lies in its texel's own chart
+        chart = rec.faces >= len(faces) // 2
+        assert (chart[stencils[has]] == chart[has][:, None]).all()
+
+
+def test_adaptive_bake_solves_a_part_and_stays_within_its_tolerance():
+    v, f, uv = quad()
+    box = trimesh.creation.box(extents=(0.6, 0.6, 0.6))
+    box.apply_translation((0.1, -0.2, 0.3))
+    full, rec, values = bake_ao_map(v, 128, faces=f, uv=uv, occluders=box, padding=0,
+                                    return_receivers=True)
+    counts = []
+    adaptive, rec2, values2 = bake_ao_map(v, 128, faces=f, uv=uv, occluders=box, padding=0,
+                                          return_receivers=True, adaptive=True,
+                                          progress=counts.append)
+    assert sum(counts) == len(values2)
+    diff = np.abs(values2 - values)
+    # solved texels are the full bake's, bit for bit; measured on the rest:
+    # max 0.018 (a texel beside the contact shadow's edge, whose neighbours
+    # span just under the 0.02 tolerance), mean 0.0006; 45 % solved
+    solved = diff == 0
+    assert 0.25 <= solved.mean() <= 0.6
+    assert diff.max() <= 0.03 and diff.mean() <= 0.002
+    # the shadow's edge is solved, not smeared: the texels under and beside
+    # the box (AO < 0.5) come out as the full bake's (measured: equal)
+    dark = values < 0.5
+    assert dark.sum() > 50 and diff[dark].max() <= 0.005
+    with pytest.raises(objao.InvalidOptionError, match="adaptive_tolerance"):
+        bake_ao_map(v, 16, faces=f, uv=uv, adaptive=True, adaptive_tolerance=-1.0)
+
+
 # -- seams -------------------------------------------------------------------------
 
 def valley_in_two_charts(cells=4):

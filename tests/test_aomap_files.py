@@ -255,6 +255,26 @@ def test_cli_bakes_maps_to_png_and_glb(tmp_path, capsys):
         assert im.mode == "I;16"
 
 
+def test_cli_adaptive_map_matches_the_full_bake_within_its_tolerance(tmp_path, capsys):
+    doc_in, blob, _, _ = props_gltf()
+    src = tmp_path / "part.glb"
+    asset_files.write_glb(src, doc_in, blob)
+    assert main(["bake", str(src), "-o", str(tmp_path / "full.npy"), "--map", "96", "-q"]) == 0
+    assert main(["bake", str(src), "-o", str(tmp_path / "fast.npy"), "--map", "96",
+                 "--adaptive"]) == 0
+    assert "solved, the rest interpolated" in capsys.readouterr().out
+    full = objao.read_ao_map(tmp_path / "full.npy")
+    fast = objao.read_ao_map(tmp_path / "fast.npy")
+    assert np.array_equal(np.isnan(full), np.isnan(fast))
+    diff = np.abs(full - fast)[np.isfinite(full)]
+    # interpolated where the neighbours span at most 0.02 (measured here: max
+    # 0.023, mean 0.0003, 47 % of the texels solved); a texel solved in both
+    # is the same float
+    assert diff.max() <= 0.03 and diff.mean() <= 0.002 and (diff == 0).mean() > 0.25
+    record = objao.bake_map_file(src, tmp_path / "fast.glb", 96, adaptive=True)
+    assert 0.25 <= record["solved"] < 1.0
+
+
 def test_cli_map_from_an_obj_makes_a_new_glb(tmp_path):
     mesh = planar_unwrap(asset_files_props(), 64, padding=2)
     mesh.export(tmp_path / "part.obj")
@@ -269,6 +289,7 @@ def test_cli_map_from_an_obj_makes_a_new_glb(tmp_path):
 @pytest.mark.parametrize("argv, message", [
     (["--map", "32", "--bent-normals"], "--bent-normals"),
     (["--padding", "2"], "--map"),
+    (["--adaptive"], "--map"),
     (["--map", "32", "--normals", "area"], "area"),
     (["--map", "32", "--unwrap"], "unwrap"),
     (["--map", "32", "--bits", "32"], "bits"),

@@ -238,3 +238,19 @@ def test_animation_study_summarises_the_clip(tmp_path):
     assert 0 < row["kept_reuse_share"] < 1
     assert row["objao_ms_median"] > 0 and row["embree64_ms_median"] > 0
     assert row["flicker_objao"] > 0 and row["flicker_rays16-per-frame"] > row["flicker_objao"]
+
+
+def test_matched_ratios_read_embree_off_its_plain_ray_curve():
+    from objao.bench.study import matched_ratios
+
+    rows = [{"mesh": "m", "method": "raytrace:16", "mae": 0.02, "seconds": 1.0},
+            {"mesh": "m", "method": "raytrace:64", "mae": 0.01, "seconds": 4.0},
+            # an adaptive bake's rays are not on Embree's per-receiver curve
+            {"mesh": "m", "method": "raytrace-adaptive:64", "mae": 0.01, "seconds": 0.5},
+            {"mesh": "m", "method": "hierarchy:8", "mae": 0.01, "seconds": 2.0},
+            {"mesh": "m", "method": "hierarchy-adaptive:8", "mae": 0.02, "seconds": 0.5}]
+    ratios = {r["method"]: r for r in matched_ratios(rows)}
+    assert set(ratios) == {"hierarchy:8", "hierarchy-adaptive:8"}
+    assert abs(ratios["hierarchy:8"]["embree_seconds_at_mae"] - 4.0) < 1e-9
+    assert abs(ratios["hierarchy:8"]["ratio"] - 0.5) < 1e-9
+    assert abs(ratios["hierarchy-adaptive:8"]["ratio"] - 0.5) < 1e-9

@@ -10,7 +10,10 @@ hierarchy (``hierarchy:EPS``), each timed alone. The score is the issue's: at
 the map sampled bilinearly at their UVs, against ``reference_rays`` cosine
 rays at the same points and normals. The time ratio at matched MAE reads
 Embree's time off the log-log line through its ray counts, as ``bench
-study`` does.
+study`` does. ``hierarchy-adaptive:EPS`` and ``raytrace-adaptive:N`` bake as
+``bake_ao_map(adaptive=True)`` does (a quarter of the texels solved first, the
+rest interpolated where their neighbours agree, else solved); their
+``solved`` column is the share of texels solved.
 
 Times are CPU seconds of the process (``time.process_time``) so that other
 load on a shared machine counts less; run with ``NUMBA_NUM_THREADS=1`` (and
@@ -22,9 +25,10 @@ import time
 
 import numpy as np
 
-from ..aomap import assemble_map, solve_texels
+from ..aomap import ADAPTIVE_TOLERANCE, assemble_map, solve_texels, solve_texels_adaptive
 from ..api import ambient_occlusion_at, warm_up
-from ..texels import corner_normals, sample_bilinear, texel_receivers
+from ..texels import (corner_normals, sample_bilinear, texel_receivers, texel_stencils,
+                      uv_to_pixels)
 from .common import Column, Table, add_output_arguments, load_case, write_outputs, write_rows
 from .study import RATIO_COLUMNS, matched_ratios
 
@@ -41,7 +45,7 @@ DEFAULT_METHODS = ("raytrace:16", "raytrace:64", "raytrace:256", "hierarchy:2", 
 COLUMNS = (Column("mesh", width=20), Column("method", width=14), Column("size"),
            Column("texels"), Column("mae"), Column("p95"), Column("bias", fmt="+.4f"),
            Column("seconds", fmt=".2f"), Column("us_per_texel", "us/texel", fmt=".2f"),
-           Column("rasterize_s", fmt=".2f"))
+           Column("solved", fmt=".3f"), Column("rasterize_s", fmt=".2f"))
 
 
 def unwrapped_case(name, size, padding=4, cache="bench-cache"):
@@ -77,6 +81,7 @@ def random_surface_points(vertices, faces, uv, normals, count, seed):
 
 def _options(method, workers):
     name, _, knob = method.partition(":")
+    name = name.removesuffix("-adaptive")
     if name == "raytrace":
         return {"method": "raytrace", "rays": int(knob or 64), "seed": 1, "workers": workers}
     if name == "hierarchy":
@@ -104,7 +109,14 @@ def aomap_study(meshes=DEFAULT_MESHES, methods=DEFAULT_METHODS, size=1024, paddi
             options = _options(method, workers)
             warm_up(options["method"])
             t0 = time.process_time()
-            values = solve_texels(v, f, rec.points, rec.normals, **options)
+            if method.partition(":")[0].endswith("-adaptive"):
+                stencils = texel_stencils(rec, v, f, uv_to_pixels(uv, (size, size)))
+                values, solved = solve_texels_adaptive(v, f, rec, stencils,
+                                                       tolerance=ADAPTIVE_TOLERANCE, **options)
+                solved = float(solved.mean())
+            else:
+                values = solve_texels(v, f, rec.points, rec.normals, **options)
+                solved = 1.0
             seconds = time.process_time() - t0
             image = assemble_map(rec, values, padding)
             err = sample_bilinear(image, pts_uv) - reference
@@ -113,7 +125,8 @@ def aomap_study(meshes=DEFAULT_MESHES, methods=DEFAULT_METHODS, size=1024, paddi
             row = {"mesh": label, "method": method, "size": size, "texels": len(rec.rows),
                    "mae": float(np.abs(err).mean()), "p95": float(np.percentile(np.abs(err), 95)),
                    "bias": float(err.mean()), "seconds": seconds,
-                   "us_per_texel": 1e6 * seconds / len(rec.rows), "rasterize_s": rasterize_s,
+                   "us_per_texel": 1e6 * seconds / len(rec.rows), "solved": solved,
+                   "rasterize_s": rasterize_s,
                    "points": int(hit.sum()), "reference_rays": reference_rays,
                    "overlaps": rec.overlaps}
             rows.append(row)

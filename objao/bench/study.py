@@ -44,8 +44,10 @@ def matched_ratios(rows):
     """
     out = []
     for mesh in dict.fromkeys(r["mesh"] for r in rows):
-        rt = sorted((r for r in rows if r["mesh"] == mesh and r["method"].startswith("raytrace")
-                     and "mae" in r), key=lambda r: r["mae"])
+        # Embree's curve: plain rays per receiver (not an adaptive map's)
+        rt = sorted((r for r in rows if r["mesh"] == mesh
+                     and r["method"].partition(":")[0] == "raytrace" and "mae" in r),
+                    key=lambda r: r["mae"])
         if len(rt) < 2:
             continue
         maes = np.log([r["mae"] for r in rt])
