@@ -14,7 +14,8 @@ mean of its solved neighbours where they agree within ``adaptive_tolerance``
 and lie in its chart, and solves the rest: AO from the hierarchy is smooth
 from texel to texel, so most texels are interpolated and only the edges of
 contact shadows are solved again. Rays are noisy from texel to texel, so
-their neighbours rarely agree and nearly every texel is solved.
+fewer of their neighbours agree (the bunny's 1024 map: 45 % of the texels
+solved for the hierarchy, 58 % for 64 rays; the MAE unchanged for both).
 
 The image is laid out as written to PNG: row 0 is the top, ``v = 1`` in
 trimesh's UV convention, so ``trimesh.visual.TextureVisuals(uv, image=...)``
@@ -49,7 +50,8 @@ DEFAULT_PADDING = 4
 # a box's faces stay flat, a low-poly cylinder of 8 or more sides is smooth
 DEFAULT_CREASE_ANGLE = 60.0
 # an adaptive bake interpolates a texel whose solved neighbours' AO spans at
-# most this (see README, "AO maps": the MAE it adds on the bunny's map)
+# most this (README, "AO maps": on the bunny's map the MAE at random points
+# stays as it was, 0.0075 at eps 2, with 45 % of the texels solved)
 ADAPTIVE_TOLERANCE = 0.02
 
 
