@@ -525,7 +525,7 @@ def build_parser():
     maps.add_argument("--adaptive", action="store_true",
                       help="solve a quarter of the texels, interpolate the others where their "
                            "solved neighbours agree within 0.02 AO, solve the rest "
-                           "(1.2-1.4x faster at the same MAE on the bunny's 1024 map)")
+                           "(1.15-1.4x faster at the same MAE on the bunny's 1024 map)")
     bake.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
     bake.set_defaults(run=_cmd_bake)
 
