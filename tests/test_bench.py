@@ -254,3 +254,23 @@ def test_matched_ratios_read_embree_off_its_plain_ray_curve():
     assert abs(ratios["hierarchy:8"]["embree_seconds_at_mae"] - 4.0) < 1e-9
     assert abs(ratios["hierarchy:8"]["ratio"] - 0.5) < 1e-9
     assert abs(ratios["hierarchy-adaptive:8"]["ratio"] - 0.5) < 1e-9
+
+
+def test_frame_time_split_finds_every_part():
+    # each part's function is found by name in the profile (a renamed kernel
+    # would drop to 0 here), the walk is most of a frame, and only the
+    # skinned path skins and reuses kept terms
+    from conftest import SHARED_MESHES
+    from objao.bench.animation import SPLIT_PARTS, frame_time_split
+    if not os.path.exists(os.path.join(SHARED_MESHES, "elephant-anim.npz")):
+        pytest.skip("../shared/meshes/elephant-anim.npz is not available")
+    positions, skinned = frame_time_split(first=10, count=2)
+    for row in (positions, skinned):
+        assert row["frames"] == 2
+        for name, _, _ in SPLIT_PARTS:
+            if name != "skinning":
+                assert row[f"{name}_ms"] > 0, name
+        assert row["walk_ms"] > 0.5 * row["frame_ms"]
+        assert row["rest_ms"] >= 0
+    assert positions["skinning_ms"] == 0 and skinned["skinning_ms"] > 0
+    assert positions["reuse_share"] == 0 and 0 < skinned["reuse_share"] < 1

@@ -3,7 +3,9 @@
 Per-frame time and MAE on the clip's reference frames, an Embree rebuild and
 64 rays per frame beside it, and flicker on consecutive frames: the mean
 absolute difference between a method's frame-to-frame change and a 1024-ray
-reference's.
+reference's. ``--split`` prints instead where a frame's time goes, part by
+part (:func:`frame_time_split`), for frames given as positions and for
+skinned frames with kept piece terms.
 """
 import os
 import statistics
@@ -17,7 +19,17 @@ from .common import add_output_arguments, print_summary, shared_meshes_dir, time
     write_outputs
 
 __all__ = ["load_clip", "time_reference_frames", "flicker_sequences", "flicker",
-           "animation_study", "add_arguments", "run"]
+           "animation_study", "frame_time_split", "SPLIT_PARTS", "add_arguments", "run"]
+
+# the parts of a frame that frame_time_split reports: (name, file the
+# function is defined in, function name)
+SPLIT_PARTS = (("walk", "solver/walk.py", "walk"),
+               ("winding", "solver/winding.py", "_winding_kernel"),   # the inside test
+               ("offsets", "solver/segments.py", "_segment_hit_kernel"),  # offset search
+               ("refit", "hierarchy/refit.py", "_refit_kernel"),
+               ("normals", "geometry.py", "vertex_normals"),
+               ("tangents", "geometry.py", "vertex_tangents"),
+               ("skinning", "skinning.py", "_skin_kernel"))
 
 COMMAND = "animation"
 HELP = ("the elephant clip: per-frame time and MAE, Embree rebuild + 64 rays beside it, "
@@ -121,6 +133,54 @@ def animation_study(first=100, count=20, repeats=1, eps=None, out=sys.stdout):
     return [summary]
 
 
+def frame_time_split(first=61, count=20, step=3, eps=None):
+    """Where a frame's time goes: the clip's frames ``first, first + step,
+    ...`` solved as positions (``solve(vertices)``, as from a point cache) and
+    as poses of the skinned solver (kept piece terms), under cProfile; per
+    path a row of the mean milliseconds per frame of each part
+    (``SPLIT_PARTS``: the cumulative time of its function), the rest, the
+    whole frame, and the share of receivers reusing kept terms."""
+    import cProfile
+    import pstats
+    import time
+
+    rest, faces, weights, bones, _ = load_clip()
+    eps = DEFAULT_OPENING_EPS if eps is None else eps
+    frames = list(range(first, min(first + count * step, len(bones)), step))
+    plain = HierarchicalAO(rest, faces, opening_eps=eps)
+    skinned = HierarchicalAO(rest, faces, opening_eps=eps, weights=weights)
+    plain.solve(skin(rest, weights, bones[0]))        # compiled, built, kept terms made
+    skinned.solve(bone_matrices=bones[0])
+    positions = {f: skin(rest, weights, bones[f]) for f in frames}
+    reuse = []
+
+    def pose(f):
+        skinned.solve(bone_matrices=bones[f])
+        reuse.append(skinned.last_reuse)
+
+    rows = []
+    for path, solve in (("positions", lambda f: plain.solve(positions[f])),
+                        ("skinned, kept piece terms", pose)):
+        profile = cProfile.Profile()
+        t0 = time.perf_counter()
+        profile.enable()
+        for f in frames:
+            solve(f)
+        profile.disable()
+        whole = (time.perf_counter() - t0) / len(frames)
+        stats = pstats.Stats(profile).stats
+        row = {"path": path, "frames": len(frames)}
+        for name, file, func in SPLIT_PARTS:
+            row[f"{name}_ms"] = 1e3 * sum(
+                v[3] for (path_, _, fn), v in stats.items()
+                if fn == func and path_.replace(os.sep, "/").endswith(file)) / len(frames)
+        row["rest_ms"] = 1e3 * whole - sum(row[f"{name}_ms"] for name, _, _ in SPLIT_PARTS)
+        row["frame_ms"] = 1e3 * whole
+        row["reuse_share"] = float(np.mean(reuse)) if path != "positions" else 0.0
+        rows.append(row)
+    return rows
+
+
 def add_arguments(parser):
     parser.add_argument("--first", type=int, default=100,
                         help="first frame of the flicker run (default 100)")
@@ -128,10 +188,20 @@ def add_arguments(parser):
                         help="consecutive frames of the flicker run (default 20)")
     parser.add_argument("--eps", type=float, default=DEFAULT_OPENING_EPS,
                         help=f"opening_eps (default {DEFAULT_OPENING_EPS:g})")
+    parser.add_argument("--split", action="store_true",
+                        help="where a frame's time goes, part by part (frames --first, every "
+                             "third, --count of them), as positions and skinned")
     add_output_arguments(parser, "animation.csv")
 
 
 def run(args):
+    if args.split:
+        rows = frame_time_split(first=args.first, count=args.count, eps=args.eps)
+        for row in rows:
+            print_summary(row, sys.stdout)
+            print()
+        write_outputs(rows, args)
+        return rows
     rows = animation_study(first=args.first, count=args.count, eps=args.eps, out=sys.stdout)
     write_outputs(rows, args)
     return rows
