@@ -119,6 +119,11 @@ def solve_texels_adaptive(vertices, faces, receivers, stencils, *, tolerance=ADA
     Each of the two solves builds the occluders' tree anew (0.17 s on the
     bunny, against the 8-14 s of its 1024 map).
     """
+    tolerance_given = tolerance
+    tolerance = float(tolerance)
+    if not np.isfinite(tolerance) or tolerance < 0:
+        raise InvalidOptionError(f"adaptive_tolerance must be finite and >= 0, got "
+                                 f"{tolerance_given!r}")
     count = len(receivers.rows)
     values = np.zeros(count, dtype=np.float32)
     first = coarse_texels(receivers) | ~(stencils >= 0).all(axis=1)
@@ -252,13 +257,10 @@ def bake_ao_map(mesh, size=1024, *, faces=None, uv=None, normals=None,
                    offset=_default_offset(vertices, offset), visibility=visibility,
                    cell_layout=cell_layout, workers=workers)
     if adaptive:
-        tolerance = float(adaptive_tolerance)
-        if not np.isfinite(tolerance) or tolerance < 0:
-            raise InvalidOptionError(f"adaptive_tolerance must be finite and >= 0, got "
-                                     f"{adaptive_tolerance!r}")
         stencils = texel_stencils(receivers, vertices, faces, uv_to_pixels(uv, shape, flip_v))
-        values, _ = solve_texels_adaptive(occ_v, occ_f, receivers, stencils, tolerance=tolerance,
-                                          progress=progress, **options)
+        values, _ = solve_texels_adaptive(occ_v, occ_f, receivers, stencils,
+                                          tolerance=adaptive_tolerance, progress=progress,
+                                          **options)
     else:
         values = solve_texels(occ_v, occ_f, receivers.points, receivers.normals,
                               progress=progress, **options)

@@ -9,6 +9,7 @@ from .hierarchy import build_hierarchy, refit
 from .raytrace import EmbreeOccluder, raytraced_accessibility, require_embree
 from .solver import (VIS_CELLS, VIS_SUM, exact_occlusion_sum, exact_winding_numbers,
                      hierarchy_occlusion, winding_numbers)
+from .solver.packets import morton_order
 from .solver.receivers import (RECEIVER_OFFSET, WINDING_EPS, combine_cells, default_offset,
                                point_receivers, prepare_receivers, tree_hits)
 from .solver import bent_normals as solver_bent_normals  # the argument's name is taken
@@ -257,11 +258,12 @@ def ambient_occlusion_at(mesh, points, normals, faces=None, *, method=DEFAULT_ME
 
         def walk(s, e):
             at = receivers.points[s:e]
+            order = morton_order(at)  # one packet order for the walk and the inside test
             occ, _ = hierarchy_occlusion(h, d, at, normals[s:e], opening_eps=opening_eps,
                                          max_distance=limit, falloff_mode=falloff_mode,
                                          visibility=vis, rings=rings, sectors=sectors,
-                                         tangents=receivers.tangents[s:e])
-            winding = (winding_numbers(h, d, at, opening_eps=WINDING_EPS)
+                                         tangents=receivers.tangents[s:e], order=order)
+            winding = (winding_numbers(h, d, at, opening_eps=WINDING_EPS, order=order)
                        if vis == VIS_CELLS else None)
             return combine_cells(occ, winding)
         return _in_chunks(walk, len(points), progress)

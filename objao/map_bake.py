@@ -205,10 +205,6 @@ def bake_map_file(input_path, output_path, size=1024, *, padding=DEFAULT_PADDING
 def _solve_adaptive(occ_v, occ_f, receivers, layouts, tolerance, progress, options):
     """:func:`objao.aomap.solve_texels_adaptive` over every map's texels at
     once (each map's stencils its own)."""
-    tolerance = float(tolerance)
-    if not np.isfinite(tolerance) or tolerance < 0:
-        raise InvalidOptionError(f"adaptive_tolerance must be finite and >= 0, got "
-                                 f"{tolerance!r}")
     stencils, start = [], 0
     for r, (v, f, px) in zip(receivers, layouts):
         st = texel_stencils(r, v, f, px)
