@@ -102,8 +102,14 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                             and not (cull_hidden and _hidden(cov, 0, capacity, ux, uy, uz, rad / d,
                                                              tx, ty, tz, bx, by, bz, rings,
                                                              sectors))):
+                        # the image of the node's flat part: its unit normal, and
+                        # the share of its area it holds as its flatness
+                        fx, fy, fz = flat_normal[node, 0], flat_normal[node, 1], flat_normal[node, 2]
+                        flen = math.sqrt(fx * fx + fy * fy + fz * fz)
+                        flat = min(flen / area[node], 1.0) if area[node] > 0.0 and flen > 0.0 else 0.0
+                        inv = 1.0 / flen if flen > 0.0 else 0.0
                         deposit_direction(cov, 0, value, ux, uy, uz, rad / d, tx, ty, tz,
-                                          bx, by, bz, layout)
+                                          bx, by, bz, layout, fx * inv, fy * inv, fz * inv, flat)
             near = w * (1.0 - far)
             if near <= 0.0:
                 continue
@@ -141,7 +147,8 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                                                              wz / e, spread, tx, ty, tz, bx, by,
                                                              bz, rings, sectors))):
                         deposit_direction(cov, 0, value, wx / e, wy / e, wz / e, spread,
-                                          tx, ty, tz, bx, by, bz, layout)
+                                          tx, ty, tz, bx, by, bz, layout, tri_normal[i, 0],
+                                          tri_normal[i, 1], tri_normal[i, 2], 1.0)
                 if tfar < 1.0 and (skip & SKIP_EXACT_TRIANGLES) == 0:
                     total += _exact_triangle(tri, i, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by,
                                              bz, local, poly, max_distance, falloff_mode,

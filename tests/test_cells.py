@@ -7,8 +7,9 @@ import pytest
 
 import objao
 from objao.errors import InvalidOptionError
-from objao.kernels import cell_layout, deposit_disc, deposit_polygon, triangle_form_factor
-from objao.kernels.cells import _MAX_SPLIT, split_scratch_size
+from objao.kernels import (cell_layout, deposit_disc, deposit_polygon, image_axes, round_axes,
+                           triangle_form_factor)
+from objao.kernels.cells import _MAX_SPLIT, _disc_cells, split_scratch_size
 from objao.procedural import stacked_plates
 
 from conftest import shared_mesh
@@ -66,21 +67,103 @@ def test_a_mid_sized_polygon_is_cut_to_the_cells(layout):
     assert (cov / cells.capacity).max() <= 1.2
 
 
+def _image_cells(layout, x, y, spread, axes, samples=4000):
+    """Cells of a dense sampling of the elliptic image ``(x, y) + r (X a1 + Y a2)``, r <= spread."""
+    rng = np.random.default_rng(0)
+    r = spread * np.sqrt(rng.random(samples))
+    phi = rng.random(samples) * 2 * math.pi
+    a1x, a1y, a2x, a2y = axes
+    px = x + r * (np.cos(phi) * a1x + np.sin(phi) * a2x)
+    py = y + r * (np.cos(phi) * a1y + np.sin(phi) * a2y)
+    out = np.empty(samples, dtype=np.int64)
+    _disc_cells(px, py, layout.rings, layout.sectors, out)
+    return set(out.tolist())
+
+
 @pytest.mark.parametrize("layout", [(4, 12), (8, 24), (12, 36)])
 def test_a_spread_far_field_deposit_follows_the_cells(layout):
     cells = cell_layout(*layout)
     spread = 0.35
+    x, y = 0.3, 0.2
     cov = np.zeros((1, cells.rings * cells.sectors))
-    # a disc image of radius 0.35 at disc point (0.3, 0.2), its value its area
-    # share of the disc (pi 0.35^2 / pi): a wholly covered patch
-    value = spread * spread
-    deposit_disc(cov, 0, value, 0.3, 0.2, spread, cells.rings, cells.sectors, cells.cell_size)
+    # a round image of angular radius 0.35 at disc point (0.3, 0.2), its value
+    # its area share of the disc: the squeezed ellipse's, pi 0.35^2 cos / pi
+    value = spread * spread * math.sqrt(1.0 - x * x - y * y)
+    deposit_disc(cov, 0, value, x, y, spread, cells.rings, cells.sectors, cells.cell_size)
     assert cov.sum() == pytest.approx(value, rel=1e-12)
     # the points are spaced at most 0.87 cell sizes: finer cells get more of
-    # them, so the cover spreads over about as many cells as the image covers
-    image_cells = math.pi * spread ** 2 / (math.pi / (cells.rings * cells.sectors))
-    assert np.count_nonzero(cov) >= 0.3 * image_cells
-    assert (cov[0] / cells.capacity).max() < 2.5
+    # them, so the cover spreads over about as many cells as the image's area
+    # holds (the points reach 0.7 of its radius), and never outside the image
+    image = _image_cells(cells, x, y, spread, round_axes(x, y))
+    covered = set(np.flatnonzero(cov[0]).tolist())
+    assert covered <= image
+    assert len(covered) >= 0.3 * value * cells.rings * cells.sectors
+    # the points cover about half the image's area (0.7^2), so a cell in it
+    # holds about twice its share, more where a point more falls in it: no
+    # cell takes much of the whole image
+    assert (cov[0] / cells.capacity).max() < 4.0
+
+
+def test_a_round_image_near_the_rim_stays_in_the_outer_ring():
+    # near the horizon (disc radius 0.97, cos 0.24) a round image of angular
+    # radius 0.3 is a thin arc on the disc: 0.07 deep, not 0.3 (the ring inside
+    # the outer one ends at sqrt(3 / 4) = 0.866)
+    cells = cell_layout(4, 12)
+    cov = np.zeros((1, 48))
+    x, y = 0.97 * math.cos(0.4), 0.97 * math.sin(0.4)
+    deposit_disc(cov, 0, 1.0, x, y, 0.3, cells.rings, cells.sectors, cells.cell_size)
+    assert cov[0, 36:].sum() == pytest.approx(1.0, rel=1e-12)
+    assert np.count_nonzero(cov[0]) >= 2  # spread along the rim, across sectors
+
+
+def _local_frame(u):
+    """A receiver frame (tangent, bitangent, normal) = identity, and unit u."""
+    return np.asarray(u, dtype=np.float64) / np.linalg.norm(u)
+
+
+def _ellipse_radius(points, x, y, axes):
+    """|M^-1 (p - centre)| for image points p, M = [a1 a2]: 1 on the ellipse."""
+    a1x, a1y, a2x, a2y = axes
+    m = np.array([[a1x, a2x], [a1y, a2y]])
+    q = np.linalg.solve(m, (points - [x, y]).T)
+    return np.linalg.norm(q, axis=0)
+
+
+@pytest.mark.parametrize("u, n", [((0.3, 0.2, 0.9), (0.0, 0.0, -1.0)),
+                                  ((0.8, -0.1, 0.25), (-0.6, 0.3, -0.4)),
+                                  ((-0.2, 0.7, 0.5), (0.1, -0.9, 0.2))])
+def test_image_axes_are_the_projected_image_of_a_small_flat_disc(u, n):
+    # brute force: the rim of a flat disc of radius rho (normal n) at unit
+    # distance along u, each rim point's direction projected onto the Nusselt
+    # disc; image_axes must give that ellipse to first order in rho
+    u = _local_frame(u)
+    n = np.asarray(n, dtype=np.float64) / np.linalg.norm(n)
+    rho = 1e-4
+    s1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    s1 /= np.linalg.norm(s1)
+    s2 = np.cross(n, s1)
+    phi = np.linspace(0, 2 * math.pi, 64, endpoint=False)
+    rim = u + rho * (np.cos(phi)[:, None] * s1 + np.sin(phi)[:, None] * s2)
+    rim /= np.linalg.norm(rim, axis=1)[:, None]
+    axes = np.array(image_axes(u[0], u[1], n[0], n[1], n[2], 1.0)) * rho
+    r = _ellipse_radius(rim[:, :2], u[0], u[1], axes)
+    np.testing.assert_allclose(r, 1.0, atol=1e-3)  # O(rho) = 1e-4, with margin
+
+
+@pytest.mark.parametrize("u", [(0.3, 0.2, 0.9), (0.8, -0.1, 0.25), (0.0, 0.0, 1.0)])
+def test_round_image_axes_are_the_projected_image_of_a_small_cap(u):
+    # a spherical cap of angular radius rho around u: its rim's directions on the disc
+    u = _local_frame(u)
+    rho = 1e-4
+    w1 = np.cross(u, [1.0, 0.0, 0.0] if abs(u[0]) < 0.9 else [0.0, 1.0, 0.0])
+    w1 /= np.linalg.norm(w1)
+    w2 = np.cross(u, w1)
+    phi = np.linspace(0, 2 * math.pi, 64, endpoint=False)
+    rim = u * math.cos(rho) + math.sin(rho) * (np.cos(phi)[:, None] * w1
+                                               + np.sin(phi)[:, None] * w2)
+    for axes in (round_axes(u[0], u[1]), image_axes(u[0], u[1], 0.3, -0.5, 0.8, 0.0)):
+        r = _ellipse_radius(rim[:, :2], u[0], u[1], np.array(axes) * rho)
+        np.testing.assert_allclose(r, 1.0, atol=1e-3)
 
 
 def _exact_cells_mae(v, f, reference, receivers, layouts):

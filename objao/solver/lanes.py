@@ -20,9 +20,9 @@ import numpy as np
 
 from .._numba import jit_serial
 from ..kernels import (SPREAD_POINTS, atan2_nonnegative, clip_triangle_to_hemisphere,
-                       deposit_direction, deposit_disc, deposit_polygon, falloff_weight,
-                       one_ring_limit, projected_area_from, ring1_cell)
-from ..kernels.cells import _ONE_CELL as ONE_CELL
+                       deposit_direction, deposit_disc_axes, deposit_polygon, falloff_weight,
+                       image_axes, one_ring_limit, projected_area_from, ring1_cell)
+from ..kernels.cells import _ONE_CELL as ONE_CELL, SPREAD_REACH
 from .common import _hidden
 from .packets import LANES
 
@@ -222,8 +222,8 @@ def decide_triangle(ln, count, ex, ey, ez, t2, lo, band, kind, piece, piece_mode
 @jit_serial
 def far_terms(ln, coeffs, weight, rad, two_sided, max_distance, falloff_mode):
     """Row VALUE: each lane's form factor of a node taken whole (weight W times
-    the FAR share), added to row TOTAL; rows U, DIST and SPREAD keep its
-    direction, distance and angular radius for the cell deposits."""
+    the FAR share), added to row TOTAL; rows U, DIST, SPREAD and D keep its
+    direction, distance, angular radius and disc point for the cell deposits."""
     L = LANES
     inv_pi = 1.0 / math.pi
     for l in range(L):
@@ -255,6 +255,18 @@ def far_terms(ln, coeffs, weight, rad, two_sided, max_distance, falloff_mode):
         ln[SPREAD * L + l] = rad / d
         ln[D_X * L + l] = ux * ln[T_X * L + l] + uy * ln[T_Y * L + l] + uz * ln[T_Z * L + l]
         ln[D_Y * L + l] = ux * ln[B_X * L + l] + uy * ln[B_Y * L + l] + uz * ln[B_Z * L + l]
+
+
+@jit_serial(inline=True)
+def image_normal(flat_normal, area, node):
+    """A node's image for the cell deposits: its flat part's unit normal and
+    how flat it is (the flat part's share of its area, in [0, 1])."""
+    fx, fy, fz = flat_normal[node, 0], flat_normal[node, 1], flat_normal[node, 2]
+    length = math.sqrt(fx * fx + fy * fy + fz * fz)
+    a = area[node]
+    if not length > 0.0:
+        return 0.0, 0.0, 0.0, 0.0  # no flat part: a round image
+    return fx / length, fy / length, fz / length, min(length / a, 1.0) if a > 0.0 else 0.0
 
 
 @jit_serial
@@ -441,9 +453,10 @@ def deposit_exact(cov, ln, m, corners, i, local, poly, layout, grid, split_cells
 
 
 @jit_serial
-def deposit_cells(cov, ln, m, layout, cull_hidden):
+def deposit_cells(cov, ln, m, layout, cull_hidden, enx, eny, enz, flat):
     """Each lane's VALUE laid into its cells (:func:`objao.kernels.deposit_direction`:
-    direction U, spread over a disc image of radius SPREAD when that is wide),
+    direction U, spread over the image of an element of angular radius SPREAD
+    and unit normal (enx, eny, enz) of flatness ``flat`` when that is wide),
     lane by lane. Vectorised over the lanes (the cells of a centre and six
     points for all 16 lanes at once, then the additions) it was slower:
     measured 270-420 against about 170 ns per packet, because half the lanes
@@ -460,7 +473,8 @@ def deposit_cells(cov, ln, m, layout, cull_hidden):
         if cull_hidden and _hidden(cov, l, layout.capacity, ux, uy, uz, spread, tx, ty, tz, bx, by,
                                    bz, layout.rings, layout.sectors):
             continue  # behind a full cell: its spread would leak to the cells beside
-        deposit_direction(cov, l, v, ux, uy, uz, spread, tx, ty, tz, bx, by, bz, layout)
+        deposit_direction(cov, l, v, ux, uy, uz, spread, tx, ty, tz, bx, by, bz, layout, enx, eny,
+                          enz, flat)
 
 
 # Deferred cell deposits. The far-field terms of a packet (nodes and
@@ -473,13 +487,17 @@ def deposit_cells(cov, ln, m, layout, cull_hidden):
 # A full log is laid into the cells at once, which changes nothing either (the
 # cover of a cell is a sum; only the rounding of its order differs).
 LOG_ENTRIES = 128
+# a far entry: disc point (x, y), spread, value, the element's unit normal
+# (world space) and flatness; the replay overwrites the last four with the
+# image's axes
+LOG_FIELDS = 8
 
 
 @jit_serial
 def deposit_log(rows):
     """A packet's log: far-field entries ``(LANES, LOG_ENTRIES, 4)``, exact
     entries (triangle, value) and the count of each per lane."""
-    far = np.empty((LANES, rows, 4))
+    far = np.empty((LANES, rows, LOG_FIELDS))
     exact_tri = np.empty((LANES, rows), dtype=np.int64)
     exact_value = np.empty((LANES, rows))
     counts = np.zeros((LANES, 2), dtype=np.int64)
@@ -488,8 +506,9 @@ def deposit_log(rows):
 
 
 @jit_serial
-def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size):
-    """Log each lane's far-field VALUE at its disc point (D) and SPREAD."""
+def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny, enz, flat):
+    """Log each lane's far-field VALUE at its disc point (D) and SPREAD, with
+    the element's unit normal (world space) and flatness for its image."""
     L = LANES
     for l in range(m):
         v = ln[VALUE * L + l]
@@ -497,31 +516,51 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size):
             continue
         n = counts[l, 0]
         if n == LOG_ENTRIES:
-            replay_far(cov, l, far, n, cells, rings, sectors, cell_size)
+            replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size)
             n = 0
         far[l, n, 0] = ln[D_X * L + l]
         far[l, n, 1] = ln[D_Y * L + l]
         far[l, n, 2] = ln[SPREAD * L + l]
         far[l, n, 3] = v
+        far[l, n, 4] = enx
+        far[l, n, 5] = eny
+        far[l, n, 6] = enz
+        far[l, n, 7] = flat
         counts[l, 0] = n + 1
 
 
 @jit_serial
-def replay_far(cov, l, far, n, cells, rings, sectors, cell_size):
+def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size):
     """Lay lane ``l``'s ``n`` logged far-field entries into its cells, as
-    :func:`objao.kernels.deposit_disc` would have one by one. The entries of
-    one ring of points (the common case) are found in one loop over the
-    entries that SIMD runs (seven cells each, no branches: measured 3x faster
-    than one deposit at a time), the wider ones one by one."""
+    :func:`objao.kernels.deposit_direction` would have one by one. The images'
+    axes and the cells of one ring of points (the common case) are found in one
+    loop over the entries that SIMD runs (seven cells each, no branches:
+    measured 3x faster than one deposit at a time), the wider ones one by one."""
+    L = LANES
+    tx, ty, tz = ln[T_X * L + l], ln[T_Y * L + l], ln[T_Z * L + l]
+    bx, by, bz = ln[B_X * L + l], ln[B_Y * L + l], ln[B_Z * L + l]
+    # the frame's third axis t x b, as deposit_direction takes it (a given
+    # tangent need not be quite orthogonal to the normal)
+    nx = ty * bz - tz * by
+    ny = tz * bx - tx * bz
+    nz = tx * by - ty * bx
     h = cell_size
     single = ONE_CELL * h
     one_ring = one_ring_limit(h)
     for k in range(n):
         x = far[l, k, 0]
         y = far[l, k, 1]
-        step = 0.9 * min(far[l, k, 2], 1.0) / 1.5
+        step = SPREAD_REACH * min(far[l, k, 2], 1.0) / 1.5
+        ex, ey, ez = far[l, k, 4], far[l, k, 5], far[l, k, 6]
+        a1x, a1y, a2x, a2y = image_axes(x, y, ex * tx + ey * ty + ez * tz,
+                                        ex * bx + ey * by + ez * bz,
+                                        ex * nx + ey * ny + ez * nz, far[l, k, 7])
+        far[l, k, 4] = a1x
+        far[l, k, 5] = a1y
+        far[l, k, 6] = a2x
+        far[l, k, 7] = a2y
         for j in range(SPREAD_POINTS):
-            cells[7 * k + j] = ring1_cell(x, y, step, j, rings, sectors)
+            cells[7 * k + j] = ring1_cell(x, y, step, j, a1x, a1y, a2x, a2y, rings, sectors)
     for k in range(n):
         v = far[l, k, 3]
         spread = far[l, k, 2]
@@ -532,7 +571,8 @@ def replay_far(cov, l, far, n, cells, rings, sectors, cell_size):
             for j in range(SPREAD_POINTS):
                 cov[l, cells[7 * k + j]] += share
         else:
-            deposit_disc(cov, l, v, far[l, k, 0], far[l, k, 1], spread, rings, sectors, h)
+            deposit_disc_axes(cov, l, v, far[l, k, 0], far[l, k, 1], spread, far[l, k, 4],
+                              far[l, k, 5], far[l, k, 6], far[l, k, 7], rings, sectors, h)
 
 
 @jit_serial

@@ -25,7 +25,7 @@ from .._numba import jit_parallel, prange
 from ..kernels import _MAX_SPLIT, node_term_coefficients, open_moment, split_scratch_size
 from .common import VIS_CELLS, _bent_arguments, _cells_argument, _frame, _saturated
 from .lanes import (ALL_PIECES, LOG_ENTRIES, NEAR, PIECE, TOTAL, classify, decide_node,
-                    decide_triangle, restrict_to_pieces,
+                    decide_triangle, image_normal, restrict_to_pieces,
                     deposit_cells, deposit_exact, deposit_log, exact_terms, far_terms,
                     lane_block, log_exact, log_far, packet_bound, point_terms, replay_exact,
                     replay_far)
@@ -125,11 +125,12 @@ def _make_walk(skip):
                                                          node),
                               nodes.weight[node], rad, two_sided, max_distance, falloff_mode)
                     if use_cells and (skip & SKIP_DEPOSITS) == 0:
+                        fx, fy, fz, flat = image_normal(nodes.flat_normal, nodes.area, node)
                         if deferred:
                             log_far(ln, m, cov, far_log, counts, log_cells, rings, sectors,
-                                    cell_size)
+                                    cell_size, fx, fy, fz, flat)
                         else:
-                            deposit_cells(cov, ln, m, cells, cull_hidden)
+                            deposit_cells(cov, ln, m, cells, cull_hidden, fx, fy, fz, flat)
                 if n_near == 0:
                     continue
                 if tree.child_count[node] > 0:
@@ -163,11 +164,14 @@ def _make_walk(skip):
                                        elems.normal[i, 2], t2, tri_weight, two_sided,
                                        max_distance, falloff_mode) > 0 and use_cells and (
                                 skip & SKIP_DEPOSITS) == 0:
+                            # a triangle is flat: its image foreshortened along its normal
                             if deferred:
                                 log_far(ln, m, cov, far_log, counts, log_cells, rings, sectors,
-                                    cell_size)
+                                        cell_size, elems.normal[i, 0], elems.normal[i, 1],
+                                        elems.normal[i, 2], 1.0)
                             else:
-                                deposit_cells(cov, ln, m, cells, cull_hidden)
+                                deposit_cells(cov, ln, m, cells, cull_hidden, elems.normal[i, 0],
+                                              elems.normal[i, 1], elems.normal[i, 2], 1.0)
                     if n_exact > 0 and (skip & SKIP_EXACT_TRIANGLES) == 0:
                         if exact_terms(ln, elems.corners, i, tri_weight, two_sided,
                                        max_distance, falloff_mode) > 0 and use_cells:
@@ -183,7 +187,7 @@ def _make_walk(skip):
                 r = recv.order[first + l]
                 total = ln[TOTAL * L + l]
                 if use_cells and deferred and (keep_cells or total >= cells.smallest):
-                    replay_far(cov, l, far_log, counts[l, 0], log_cells, rings, sectors,
+                    replay_far(cov, ln, l, far_log, counts[l, 0], log_cells, rings, sectors,
                                cell_size)
                     replay_exact(cov, ln, l, elems.corners, exact_tri, exact_value, counts[l, 1],
                                  local, poly, cells, grid, split_cells, split_weights)
