@@ -197,7 +197,7 @@ def per_receiver_walk(hierarchy, data, points, normals, *, opening_eps=4.0, zone
 @numba.njit(parallel=True, cache=True)
 def _winding_kernel(child_start, child_count, tri_start, tri_count, area, centre, radius,
                     normal_sum, tri_closed, tri, points, opening_eps, stack_size, out,
-                    closed_part_root):
+                    closed_part_root, box):
     inv_4pi = 0.25 / math.pi
     for r in numba.prange(points.shape[0]):
         px, py, pz = points[r, 0], points[r, 1], points[r, 2]
@@ -216,8 +216,10 @@ def _winding_kernel(child_start, child_count, tri_start, tri_count, area, centre
             rad = radius[node]
             if area[node] <= 0.0:
                 continue  # no closed part below this node
-            if closed_part_root[node] and d2 > rad * rad:
-                continue  # outside a closed part's bound its winding number is 0
+            if closed_part_root[node] and (
+                    d2 > rad * rad or px < box[node, 0] or py < box[node, 1] or pz < box[node, 2]
+                    or px > box[node, 3] or py > box[node, 4] or pz > box[node, 5]):
+                continue  # outside a closed part's bound or box its winding number is 0
             if d2 > rad * rad and d2 >= opening_eps * max(area[node], rad * rad):
                 # far: the node's dipole, sum A_i n_i, seen from the receiver
                 d3 = d2 * math.sqrt(d2)
@@ -239,15 +241,33 @@ def _winding_kernel(child_start, child_count, tri_start, tri_count, area, centre
                 total += triangle_solid_angle(local)
         out[r] = total * inv_4pi
 
+def _part_boxes(h, corners):
+    """Each closed part root's axis-aligned box: the corners of every triangle
+    in its subtree, gathered node by node (other nodes: an empty box)."""
+    box = np.tile([np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf], (len(h.child_count), 1))
+    for root in np.flatnonzero(h.closed_part_root):
+        todo, tris = [int(root)], []
+        while todo:
+            node = todo.pop()
+            if h.child_count[node] > 0:
+                todo.extend(range(h.child_start[node], h.child_start[node] + h.child_count[node]))
+            else:
+                tris.extend(range(h.tri_start[node], h.tri_start[node] + h.tri_count[node]))
+        pts = corners[tris].reshape(-1, 3)
+        box[root] = np.concatenate([pts.min(axis=0), pts.max(axis=0)])
+    return box
+
+
 def per_receiver_winding(hierarchy, data, points, opening_eps=4.0):
-    """The winding numbers of the per-receiver walk (objao 0.2)."""
+    """The winding numbers of the per-receiver walk (objao 0.2), with a closed
+    part skipped at points outside its axis-aligned box too."""
     h, d = hierarchy, data
     out = np.zeros(len(points))
     stack_size = int((h.level.max() + 2) * (h.child_count.max() + 1) + 1)
     _winding_kernel(h.child_start, h.child_count, h.tri_start, h.tri_count, d.closed_area,
                     d.centre, d.radius, d.closed_normal_sum, h.tri_closed, d.tri,
                     np.ascontiguousarray(points, dtype=np.float64), float(opening_eps),
-                    stack_size, out, h.closed_part_root)
+                    stack_size, out, h.closed_part_root, _part_boxes(h, d.tri))
     return out
 
 

@@ -257,6 +257,27 @@ def test_winding_walk_skips_closed_parts_whose_bound_a_point_is_outside():
     np.testing.assert_allclose(winding_numbers(h, d, inside), 1.0, atol=0.03)
 
 
+def test_winding_walk_skips_closed_parts_whose_box_a_point_is_outside():
+    # a stack of flat plates: a point just above a plate lies inside the
+    # bounding spheres of it and of its neighbours, but outside their boxes,
+    # where the winding number is exactly 0 (before: the walk summed solid
+    # angles and dipoles there, off by up to 0.06 from the exact sum)
+    plate = trimesh.creation.box(extents=(10.0, 10.0, 0.2))
+    v, f = scenes.combine(*[(np.asarray(plate.vertices) + [0, 0, 0.5 * k], plate.faces)
+                            for k in range(4)])
+    h = build_hierarchy(v, f)
+    d = refit(h, v)
+    rng = np.random.default_rng(3)
+    above = np.column_stack([rng.uniform(-4.9, 4.9, (50, 2)),
+                             0.5 * rng.integers(0, 4, 50) + 0.1 + rng.uniform(1e-4, 0.3, 50)])
+    for root in h.part_root:
+        assert (np.linalg.norm(above - d.centre[root], axis=1) < d.radius[root]).any()
+    np.testing.assert_array_equal(winding_numbers(h, d, above, opening_eps=2.0), 0.0)
+    inside = np.array([[1.0, 2.0, 0.05], [-3.0, 4.0, 1.45]])
+    np.testing.assert_allclose(winding_numbers(h, d, inside), 1.0, atol=0.03)
+    np.testing.assert_allclose(exact_winding_numbers(v[f], above), 0.0, atol=1e-9)
+
+
 def test_winding_numbers_on_an_assembly_match_the_exact_sum():
     # receivers pushed slightly in and out of the gearbox's parts: the
     # culled walk's winding numbers against the exact sum over closed parts'

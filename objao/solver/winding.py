@@ -22,13 +22,58 @@ __all__ = ["winding_numbers", "inside_factor", "INSIDE_RAMP"]
 
 
 @jit_serial
+def node_boxes(child_start, child_count, tri_start, tri_count, corners):
+    """Per node, the axis-aligned box of the triangles below it ``(N, 6)``:
+    min x, y, z, max x, y, z. Children follow their parents (breadth-first),
+    so one pass from the last node up fills it."""
+    n = child_start.shape[0]
+    box = np.empty((n, 6))
+    for node in range(n - 1, -1, -1):
+        for k in range(3):
+            box[node, k] = np.inf
+            box[node, 3 + k] = -np.inf
+        if child_count[node] == 0:
+            for i in range(tri_start[node], tri_start[node] + tri_count[node]):
+                for c in range(3):
+                    for k in range(3):
+                        box[node, k] = min(box[node, k], corners[i, c, k])
+                        box[node, 3 + k] = max(box[node, 3 + k], corners[i, c, k])
+        else:
+            for c in range(child_start[node], child_start[node] + child_count[node]):
+                for k in range(3):
+                    box[node, k] = min(box[node, k], box[c, k])
+                    box[node, 3 + k] = max(box[node, 3 + k], box[c, 3 + k])
+    return box
+
+
+@jit_serial
+def _outside_box(ln, l, box, node):
+    L = LANES
+    px, py, pz = ln[P_X * L + l], ln[P_Y * L + l], ln[P_Z * L + l]
+    return ((px < box[node, 0]) | (py < box[node, 1]) | (pz < box[node, 2])
+            | (px > box[node, 3]) | (py > box[node, 4]) | (pz > box[node, 5]))
+
+
+@jit_serial
+def _packet_outside_box(packet, box, node):
+    """Whether the packet's bounding sphere lies wholly outside the node's box."""
+    d2 = 0.0
+    for k in range(3):
+        below = box[node, k] - packet[k]
+        above = packet[k] - box[node, 3 + k]
+        gap = max(below, above, 0.0)
+        d2 += gap * gap
+    return d2 > packet[3] * packet[3]
+
+
+@jit_serial
 def _dipoles(ln, weights, offset, cx, cy, cz, nsx, nsy, nsz, bound2, threshold, kind,
-             closed_root):
+             closed_root, box, node):
     """One node, every lane: the node's dipole ``sum A_i n_i`` where the lane
     takes it whole (added to TOTAL), else the lane opens it (NEAR). The root of
-    a closed part adds nothing at lanes outside its bound, where its winding
-    number is exactly 0 (a dipole there would add its error). Returns the lanes
-    opening it."""
+    a closed part adds nothing at lanes outside its bound or its box, where its
+    winding number is exactly 0 (a dipole there would add its error). Returns
+    the lanes opening it."""
     L = LANES
     n_near = 0
     for l in range(L):
@@ -39,7 +84,7 @@ def _dipoles(ln, weights, offset, cx, cy, cz, nsx, nsy, nsz, bound2, threshold, 
         d2 = vx * vx + vy * vy + vz * vz
         far = (d2 > bound2) & (d2 >= threshold)
         far = True if kind == ALL_FAR else (far if kind == MIXED else False)
-        outside = closed_root & (d2 > bound2)
+        outside = closed_root & ((d2 > bound2) | _outside_box(ln, l, box, node))
         inv = 1.0 / (d2 * math.sqrt(d2))
         dipole = (nsx * vx + nsy * vy + nsz * vz) * inv
         ln[TOTAL * L + l] += dipole if far & (w > 0.0) & (not outside) else 0.0
@@ -67,7 +112,7 @@ def _solid_angles(ln, corners, i):
 
 @jit_parallel
 def _winding_kernel(tree, area, centre, radius, normal_sum, tri_closed, closed_part_root,
-                    corners, points, order, packets, opening_eps, out):
+                    corners, points, order, packets, opening_eps, box, out):
     L = LANES
     inv_4pi = 0.25 / math.pi
     for p in prange(packets.shape[0] - 1):
@@ -96,11 +141,11 @@ def _winding_kernel(tree, area, centre, radius, normal_sum, tri_closed, closed_p
             kind = classify(centre[node, 0], centre[node, 1], centre[node, 2], rad2, threshold,
                             threshold, packet)
             closed_root = closed_part_root[node] != 0
-            if closed_root and kind == ALL_FAR:
-                continue  # the whole packet outside a closed part's bound: 0
+            if closed_root and (kind == ALL_FAR or _packet_outside_box(packet, box, node)):
+                continue  # the whole packet outside a closed part's bound or box: 0
             n_near = _dipoles(ln, stack_w, sp * L, centre[node, 0], centre[node, 1],
                               centre[node, 2], normal_sum[node, 0], normal_sum[node, 1],
-                              normal_sum[node, 2], rad2, threshold, kind, closed_root)
+                              normal_sum[node, 2], rad2, threshold, kind, closed_root, box, node)
             if n_near == 0:
                 continue
             if tree.child_count[node] > 0:
@@ -117,8 +162,8 @@ def winding_numbers(hierarchy, data, points, *, opening_eps=4.0, order=None):
     """Winding number of the mesh's closed parts at each point (1 inside a closed
     part with outward normals, 0 outside), by the same hierarchy: exact solid
     angles near, node dipoles far (Barill et al. 2018, fast winding numbers);
-    a closed part is skipped whole at points outside its bound, where its
-    winding number is 0. Open parts are left out: they have no inside.
+    a closed part is skipped whole at points outside its bound or its
+    axis-aligned box, where its winding number is 0. Open parts are left out: they have no inside.
     ``order``: the points' packet order (default their Morton order), for a
     caller that walks the same points again."""
     h, d = hierarchy, data
@@ -126,10 +171,14 @@ def winding_numbers(hierarchy, data, points, *, opening_eps=4.0, order=None):
     if len(points) == 0:
         return out
     points = np.ascontiguousarray(points, dtype=np.float64)
+    # a closed part's axis-aligned box is a tighter bound than its sphere
+    # where parts are long or flat (plates stacked in a pile, shafts): a point
+    # outside it has winding number 0 too
+    box = node_boxes(h.child_start, h.child_count, h.tri_start, h.tri_count, d.tri)
     _winding_kernel(tree_record(h), d.closed_area, d.centre, d.radius, d.closed_normal_sum,
                     h.tri_closed, h.closed_part_root, d.tri, points,
                     morton_order(points) if order is None else order,
-                    packet_starts(len(points)), float(opening_eps), out)
+                    packet_starts(len(points)), float(opening_eps), box, out)
     return out
 
 
