@@ -42,7 +42,7 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                       tri, tri_area, tri_normal, tri_centre, tri_radius2, node_weight, tri_weight,
                       points, normals, tangents, opening_eps, zone, max_distance, falloff_mode,
                       visibility, rings, sectors, capacity, layout, two_sided, stack_size, out, visits,
-                      directions, bent, cells_out, skip, cull_hidden):
+                      directions, bent, cells_out, skip, cull_hidden, box):
     ncells = rings * sectors
     n_split = split_scratch_size(rings, sectors)
     for r in numba.prange(points.shape[0]):
@@ -73,8 +73,13 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
             vz = centre[node, 2] - pz
             d2 = vx * vx + vy * vy + vz * vz
             rad = radius[node]
-            # wholly below the tangent plane, or beyond the distance limit: no effect
+            # wholly below the tangent plane (its sphere or its box, as centre
+            # and half extents), or beyond the distance limit: no effect
             if vx * nx + vy * ny + vz * nz < -rad:
+                continue
+            if ((box[node, 0] - px) * nx + (box[node, 1] - py) * ny + (box[node, 2] - pz) * nz
+                    + box[node, 3] * abs(nx) + box[node, 4] * abs(ny) + box[node, 5] * abs(nz)
+                    < 0.0):
                 continue
             if falloff_mode != 0 and math.sqrt(d2) - rad >= max_distance:
                 continue
@@ -190,7 +195,7 @@ def per_receiver_walk(hierarchy, data, points, normals, *, opening_eps=4.0, zone
                       cell_capacity(rings, sectors), cell_layout(rings, sectors), bool(two_sided),
                       stack_size, out, visits,
                       directions, moments, np.zeros((0, rings * sectors), dtype=np.float32), 0,
-                      bool(cull_hidden))
+                      bool(cull_hidden), _node_box_centres(h, d.tri))
     return (out, visits, moments) if bent else (out, visits)
 
 
@@ -241,11 +246,12 @@ def _winding_kernel(child_start, child_count, tri_start, tri_count, area, centre
                 total += triangle_solid_angle(local)
         out[r] = total * inv_4pi
 
-def _part_boxes(h, corners):
-    """Each closed part root's axis-aligned box: the corners of every triangle
-    in its subtree, gathered node by node (other nodes: an empty box)."""
+def _part_boxes(h, corners, roots=None):
+    """Each closed part root's axis-aligned box (or each of ``roots``'): the
+    corners of every triangle in its subtree, gathered node by node (other
+    nodes: an empty box)."""
     box = np.tile([np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf], (len(h.child_count), 1))
-    for root in np.flatnonzero(h.closed_part_root):
+    for root in (np.flatnonzero(h.closed_part_root) if roots is None else roots):
         todo, tris = [int(root)], []
         while todo:
             node = todo.pop()
@@ -256,6 +262,13 @@ def _part_boxes(h, corners):
         pts = corners[tris].reshape(-1, 3)
         box[root] = np.concatenate([pts.min(axis=0), pts.max(axis=0)])
     return box
+
+
+def _node_box_centres(h, corners):
+    """Every node's box as centre and half extents, as the walk takes it."""
+    box = _part_boxes(h, corners, range(len(h.child_count)))
+    return np.ascontiguousarray(np.hstack([0.5 * (box[:, :3] + box[:, 3:]),
+                                           0.5 * (box[:, 3:] - box[:, :3])]))
 
 
 def per_receiver_winding(hierarchy, data, points, opening_eps=4.0):

@@ -165,6 +165,34 @@ def test_morton_order_equals_the_definition(count):
     assert morton_order(np.zeros((3, 3))).tolist() == [0, 1, 2]
 
 
+def test_a_node_whose_box_lies_below_the_tangent_plane_is_not_opened():
+    # receivers just above a stack of flat plates, facing up: every node's
+    # bounding sphere reaches above them, but its box does not, so the walk
+    # stops at the root (one visit) and the AO is exactly open
+    import trimesh
+    import scenes
+    plate = trimesh.creation.box(extents=(10.0, 10.0, 0.2))
+    v, f = scenes.combine(*[(np.asarray(plate.vertices) + [0, 0, 0.5 * k], plate.faces)
+                            for k in range(4)])
+    h = build_hierarchy(v, f)
+    d = refit(h, v)
+    rng = np.random.default_rng(0)
+    p = np.column_stack([rng.uniform(-4.9, 4.9, (64, 2)), np.full(64, 1.6 + 1e-4)])
+    n = np.tile([0.0, 0.0, 1.0], (64, 1))
+    centre_to_top = 1.6 + 1e-4 - d.centre[0, 2]
+    assert d.radius[0] > centre_to_top  # the root's sphere alone would be opened
+    occ, visits = hierarchy_occlusion(h, d, p, n)
+    np.testing.assert_array_equal(occ, 0.0)
+    np.testing.assert_array_equal(visits, 1)
+    # one plate lower, the plate above is seen, and the plates below are not opened
+    p[:, 2] = 1.1 + 1e-4
+    occ, visits = hierarchy_occlusion(h, d, p, n)
+    ref, ref_visits = per_receiver_walk(h, d, p, n)
+    np.testing.assert_allclose(occ, ref, rtol=0, atol=ROUNDING)
+    np.testing.assert_array_equal(visits, ref_visits)
+    assert occ.min() > 0.5
+
+
 def test_winding_numbers_equal_the_per_receiver_walk():
     from objao.solver import winding_numbers
     from reference_walk import per_receiver_winding

@@ -12,6 +12,8 @@ once). A test checks the visits against the kernel.
 """
 import numpy as np
 
+from objao.solver.common import box_centres
+
 
 def _blend(d2, threshold, zone):
     lo = (1.0 - zone) * threshold
@@ -29,15 +31,16 @@ def walk_counts(h, d, points, normals, opening_eps=8.0, zone=0.1, chunk=256):
     keys = ("nodes", "elements", "zero_area", "far_nodes", "point_elements", "exact_calls",
             "exact_elements")
     out = {k: np.zeros(n, dtype=np.int64) for k in keys}
+    box = box_centres(h, d)
     for s in range(0, n, chunk):
         e = min(n, s + chunk)
         _walk_chunk(h, d, points[s:e], normals[s:e], opening_eps, zone,
-                    {k: v[s:e] for k, v in out.items()})
+                    {k: v[s:e] for k, v in out.items()}, box)
     out["visits"] = out["nodes"] + out["elements"]
     return out
 
 
-def _walk_chunk(h, d, p, nrm, eps, zone, out):
+def _walk_chunk(h, d, p, nrm, eps, zone, out, box):
     m = len(p)
     r = np.arange(m)
     node = np.zeros(m, dtype=np.int64)
@@ -47,7 +50,11 @@ def _walk_chunk(h, d, p, nrm, eps, zone, out):
         v = d.centre[node] - p[r]
         d2 = (v * v).sum(axis=1)
         rad = d.radius[node]
-        keep = (v * nrm[r]).sum(axis=1) >= -rad
+        # wholly below the tangent plane by the node's sphere or its box
+        b = box[node]
+        keep = ((v * nrm[r]).sum(axis=1) >= -rad) & (
+            ((b[:, :3] - p[r]) * nrm[r]).sum(axis=1) + (b[:, 3:] * np.abs(nrm[r])).sum(axis=1)
+            >= 0.0)
         r, node, w, v, d2, rad = r[keep], node[keep], w[keep], v[keep], d2[keep], rad[keep]
         threshold = eps * np.maximum(d.area[node], rad * rad)
         far = np.where(d2 > rad * rad, _blend(d2, threshold, zone), 0.0)

@@ -29,8 +29,8 @@ from .packets import LANES
 # rows of the lane block: receiver data, then the current node's or triangle's
 P_X, P_Y, P_Z, N_X, N_Y, N_Z, T_X, T_Y, T_Z, B_X, B_Y, B_Z = range(12)
 (V_X, V_Y, V_Z, D2, FAR, NEAR, VALUE, U_X, U_Y, U_Z, DIST, TOTAL, W, SPREAD, D_X, D_Y, TRI_W,
- PIECE) = range(12, 30)
-LANE_ROWS = 30
+ PIECE, ABOVE) = range(12, 31)
+LANE_ROWS = 31
 
 # which occluders a lane takes, by the rigid piece they ride (see pieces.py):
 # all; all but its own piece's (a frame of an animation, the own piece's term
@@ -99,7 +99,7 @@ def classify(cx, cy, cz, bound2, lo, hi, packet):
 
 @jit_serial
 def decide_node(ln, weights, offset, count, cx, cy, cz, rad, lo, band, kind, falloff_mode,
-                max_distance):
+                max_distance, box):
     """One node, every lane: its weight (row W, from ``weights[offset:]``), the
     vector to the centre (V, D2), the share taken whole (FAR) and the weight
     left for the children (NEAR: 0 where the node lies wholly below the lane's
@@ -122,7 +122,15 @@ def decide_node(ln, weights, offset, count, cx, cy, cz, rad, lo, band, kind, fal
         ln[V_Z * L + l] = vz
         ln[D2 * L + l] = d2
         count[l] += w > 0.0
-        above = vx * ln[N_X * L + l] + vy * ln[N_Y * L + l] + vz * ln[N_Z * L + l] >= -rad
+        nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
+        # some of the node above the lane's tangent plane: its sphere and its
+        # box (centre, half extents) reach over it. Wholly below, everything
+        # in it adds exactly 0, so it is not opened
+        above = (vx * nx + vy * ny + vz * nz >= -rad) & (
+            (box[0] - ln[P_X * L + l]) * nx + (box[1] - ln[P_Y * L + l]) * ny
+            + (box[2] - ln[P_Z * L + l]) * nz + box[3] * abs(nx) + box[4] * abs(ny)
+            + box[5] * abs(nz) >= 0.0)
+        ln[ABOVE * L + l] = 1.0 if above else 0.0
         live = (w > 0.0) & above
         if falloff_mode != 0:
             live = live & (math.sqrt(d2) - rad < max_distance)
@@ -163,9 +171,7 @@ def restrict_to_pieces(ln, mask, piece_mode, rad, falloff_mode, max_distance):
             skip = not own
             mixed = own & (not only_own)
         w = ln[W * L + l]
-        above = (ln[V_X * L + l] * ln[N_X * L + l] + ln[V_Y * L + l] * ln[N_Y * L + l]
-                 + ln[V_Z * L + l] * ln[N_Z * L + l]) >= -rad
-        live = (w > 0.0) & above
+        live = (w > 0.0) & (ln[ABOVE * L + l] > 0.0)
         if falloff_mode != 0:
             live = live & (math.sqrt(ln[D2 * L + l]) - rad < max_distance)
         far = ln[FAR * L + l]

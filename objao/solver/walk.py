@@ -23,7 +23,8 @@ import numpy as np
 
 from .._numba import jit_parallel, prange
 from ..kernels import _MAX_SPLIT, node_term_coefficients, open_moment, split_scratch_size
-from .common import VIS_CELLS, _bent_arguments, _cells_argument, _frame, _saturated
+from .common import (VIS_CELLS, _bent_arguments, _cells_argument, _frame, _saturated,
+                     box_centres)
 from .lanes import (ALL_PIECES, LOG_ENTRIES, NEAR, PIECE, TOTAL, classify, decide_node,
                     decide_triangle, image_normal, restrict_to_pieces,
                     deposit_cells, deposit_exact, deposit_log, exact_terms, far_terms,
@@ -51,7 +52,7 @@ def _make_walk(skip):
 
     @jit_parallel
     def walk(tree, nodes, elems, recv, settings, cells, out, visits, packet_visits, directions,
-             bent, cells_out):
+             bent, cells_out, boxes):
         L = LANES
         ncells = cells.rings * cells.sectors
         rings, sectors, cell_size = cells.rings, cells.sectors, cells.cell_size
@@ -116,7 +117,7 @@ def _make_walk(skip):
                 band = 2.0 * zone * threshold
                 kind = classify(cx, cy, cz, rad * rad, lo, lo + band, packet)
                 n_far, n_near = decide_node(ln, stack_w, row * L, count, cx, cy, cz, rad, lo, band,
-                                            kind, falloff_mode, max_distance)
+                                            kind, falloff_mode, max_distance, boxes[node])
                 if use_pieces:
                     n_far, n_near = restrict_to_pieces(ln, nodes.piece_mask[node], piece_mode,
                                                        rad, falloff_mode, max_distance)
@@ -305,7 +306,8 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
                           elements_record(data, tri_weight, tri_piece), recv, settings,
                           cell_layout(rings, sectors), out, visits, packet_visits,
                           directions, bent_arr,
-                          _cells_argument(cells_out, n, visibility, rings, sectors))
+                          _cells_argument(cells_out, n, visibility, rings, sectors),
+                          box_centres(hierarchy, data))
     if stats is not None:
         stats["walk"] = WalkStats(visits, packet_visits)
     return out, visits

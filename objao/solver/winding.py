@@ -13,37 +13,13 @@ import numpy as np
 
 from .._numba import jit_parallel, jit_serial, prange
 from ..kernels import atan2_branchless, solid_angle_terms
+from .common import node_boxes
 from .lanes import (ALL_FAR, LANE_ROWS, MIXED, NEAR, P_X, P_Y, P_Z, TOTAL, classify, packet_bound,
                     push_children)
 from .packets import LANES, morton_order, packet_starts
 from .records import tree_record
 
 __all__ = ["winding_numbers", "inside_factor", "INSIDE_RAMP"]
-
-
-@jit_serial
-def node_boxes(child_start, child_count, tri_start, tri_count, corners):
-    """Per node, the axis-aligned box of the triangles below it ``(N, 6)``:
-    min x, y, z, max x, y, z. Children follow their parents (breadth-first),
-    so one pass from the last node up fills it."""
-    n = child_start.shape[0]
-    box = np.empty((n, 6))
-    for node in range(n - 1, -1, -1):
-        for k in range(3):
-            box[node, k] = np.inf
-            box[node, 3 + k] = -np.inf
-        if child_count[node] == 0:
-            for i in range(tri_start[node], tri_start[node] + tri_count[node]):
-                for c in range(3):
-                    for k in range(3):
-                        box[node, k] = min(box[node, k], corners[i, c, k])
-                        box[node, 3 + k] = max(box[node, 3 + k], corners[i, c, k])
-        else:
-            for c in range(child_start[node], child_start[node] + child_count[node]):
-                for k in range(3):
-                    box[node, k] = min(box[node, k], box[c, k])
-                    box[node, 3 + k] = max(box[node, 3 + k], box[c, 3 + k])
-    return box
 
 
 @jit_serial
