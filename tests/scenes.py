@@ -56,6 +56,15 @@ def combine(*parts):
     return np.vstack(vs), np.vstack(fs)
 
 
+def box_stack(count=4, extents=(10.0, 10.0, 0.2), pitch=0.5):
+    """``count`` closed axis-aligned boxes stacked along z, ``pitch`` apart
+    (the lowest centred at the origin): flat parts whose bounding spheres hold
+    their neighbours."""
+    box = trimesh.creation.box(extents=extents)
+    return combine(*[(np.asarray(box.vertices) + [0, 0, pitch * k], box.faces)
+                     for k in range(count)])
+
+
 def sphere_above_plane(radius=0.3, height=0.6, cells=24, subdivisions=3):
     """A floating sphere over a plane: no occluder hides another from the plane."""
     return combine(grid(size=3.0, cells=cells), sphere(radius, (0, 0, height), subdivisions))

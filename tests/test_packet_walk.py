@@ -169,11 +169,8 @@ def test_a_node_whose_box_lies_below_the_tangent_plane_is_not_opened():
     # receivers just above a stack of flat plates, facing up: every node's
     # bounding sphere reaches above them, but its box does not, so the walk
     # stops at the root (one visit) and the AO is exactly open
-    import trimesh
     import scenes
-    plate = trimesh.creation.box(extents=(10.0, 10.0, 0.2))
-    v, f = scenes.combine(*[(np.asarray(plate.vertices) + [0, 0, 0.5 * k], plate.faces)
-                            for k in range(4)])
+    v, f = scenes.box_stack()
     h = build_hierarchy(v, f)
     d = refit(h, v)
     rng = np.random.default_rng(0)

@@ -262,9 +262,7 @@ def test_winding_walk_skips_closed_parts_whose_box_a_point_is_outside():
     # bounding spheres of it and of its neighbours, but outside their boxes,
     # where the winding number is exactly 0 (before: the walk summed solid
     # angles and dipoles there, off by up to 0.06 from the exact sum)
-    plate = trimesh.creation.box(extents=(10.0, 10.0, 0.2))
-    v, f = scenes.combine(*[(np.asarray(plate.vertices) + [0, 0, 0.5 * k], plate.faces)
-                            for k in range(4)])
+    v, f = scenes.box_stack()
     h = build_hierarchy(v, f)
     d = refit(h, v)
     rng = np.random.default_rng(3)
