@@ -22,7 +22,7 @@ from .._numba import jit_serial
 from ..kernels import (SPREAD_POINTS, atan2_nonnegative, clip_triangle_to_hemisphere,
                        deposit_direction, deposit_disc_axes, deposit_polygon, falloff_weight,
                        image_axes, one_ring_limit, projected_area_from, ring1_cell)
-from ..kernels.cells import _ONE_CELL as ONE_CELL, SPREAD_REACH
+from ..kernels.cells import _ONE_CELL as ONE_CELL, _RING1_X, _RING1_Y, SPREAD_REACH, disc_cell
 from .common import _hidden
 from .packets import LANES
 
@@ -493,17 +493,17 @@ def deposit_cells(cov, ln, m, layout, cull_hidden, enx, eny, enz, flat):
 # A full log is laid into the cells at once, which changes nothing either (the
 # cover of a cell is a sum; only the rounding of its order differs).
 LOG_ENTRIES = 128
-# a far entry: disc point (x, y), spread, value, the element's unit normal
-# (world space) and flatness; the replay overwrites the last four with the
-# image's axes
-LOG_FIELDS = 8
+# a far entry: disc point (x, y), spread, value (far[l, 0, k]), and the
+# element's unit normal (world space) and flatness (far[l, 1, k]): two blocks of
+# four, so that the replay's loop reads each block at the stride it vectorises
+# (one block of eight kept that loop scalar)
 
 
 @jit_serial
 def deposit_log(rows):
-    """A packet's log: far-field entries ``(LANES, LOG_ENTRIES, 4)``, exact
+    """A packet's log: far-field entries ``(LANES, 2, LOG_ENTRIES, 4)``, exact
     entries (triangle, value) and the count of each per lane."""
-    far = np.empty((LANES, rows, LOG_FIELDS))
+    far = np.empty((LANES, 2, rows, 4))
     exact_tri = np.empty((LANES, rows), dtype=np.int64)
     exact_value = np.empty((LANES, rows))
     counts = np.zeros((LANES, 2), dtype=np.int64)
@@ -524,14 +524,14 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny,
         if n == LOG_ENTRIES:
             replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size)
             n = 0
-        far[l, n, 0] = ln[D_X * L + l]
-        far[l, n, 1] = ln[D_Y * L + l]
-        far[l, n, 2] = ln[SPREAD * L + l]
-        far[l, n, 3] = v
-        far[l, n, 4] = enx
-        far[l, n, 5] = eny
-        far[l, n, 6] = enz
-        far[l, n, 7] = flat
+        far[l, 0, n, 0] = ln[D_X * L + l]
+        far[l, 0, n, 1] = ln[D_Y * L + l]
+        far[l, 0, n, 2] = ln[SPREAD * L + l]
+        far[l, 0, n, 3] = v
+        far[l, 1, n, 0] = enx
+        far[l, 1, n, 1] = eny
+        far[l, 1, n, 2] = enz
+        far[l, 1, n, 3] = flat
         counts[l, 0] = n + 1
 
 
@@ -553,23 +553,28 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size):
     h = cell_size
     single = ONE_CELL * h
     one_ring = one_ring_limit(h)
+    points = np.empty(2 * SPREAD_POINTS * n)
     for k in range(n):
-        x = far[l, k, 0]
-        y = far[l, k, 1]
-        step = SPREAD_REACH * min(far[l, k, 2], 1.0) / 1.5
-        ex, ey, ez = far[l, k, 4], far[l, k, 5], far[l, k, 6]
+        x = far[l, 0, k, 0]
+        y = far[l, 0, k, 1]
+        step = SPREAD_REACH * min(far[l, 0, k, 2], 1.0) / 1.5
+        ex, ey, ez = far[l, 1, k, 0], far[l, 1, k, 1], far[l, 1, k, 2]
         a1x, a1y, a2x, a2y = image_axes(x, y, ex * tx + ey * ty + ez * tz,
                                         ex * bx + ey * by + ez * bz,
-                                        ex * nx + ey * ny + ez * nz, far[l, k, 7])
-        far[l, k, 4] = a1x
-        far[l, k, 5] = a1y
-        far[l, k, 6] = a2x
-        far[l, k, 7] = a2y
+                                        ex * nx + ey * ny + ez * nz, far[l, 1, k, 3])
         for j in range(SPREAD_POINTS):
-            cells[7 * k + j] = ring1_cell(x, y, step, j, a1x, a1y, a2x, a2y, rings, sectors)
+            ox = step * _RING1_X[j]
+            oy = step * _RING1_Y[j]
+            points[2 * (7 * k + j)] = x + ox * a1x + oy * a2x
+            points[2 * (7 * k + j) + 1] = y + ox * a1y + oy * a2y
+    # the points' cells in a loop of their own: with the axes' arithmetic in
+    # the same loop, LLVM left it scalar (objao bench simd: 0 packed
+    # instructions against 268)
+    for q in range(SPREAD_POINTS * n):
+        cells[q] = disc_cell(points[2 * q], points[2 * q + 1], rings, sectors)
     for k in range(n):
-        v = far[l, k, 3]
-        spread = far[l, k, 2]
+        v = far[l, 0, k, 3]
+        spread = far[l, 0, k, 2]
         if spread <= single:
             cov[l, cells[7 * k]] += v
         elif spread <= one_ring:
@@ -577,8 +582,14 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size):
             for j in range(SPREAD_POINTS):
                 cov[l, cells[7 * k + j]] += share
         else:
-            deposit_disc_axes(cov, l, v, far[l, k, 0], far[l, k, 1], spread, far[l, k, 4],
-                              far[l, k, 5], far[l, k, 6], far[l, k, 7], rings, sectors, h)
+            # the axes again: written back in the loop above, they kept it scalar
+            x = far[l, 0, k, 0]
+            y = far[l, 0, k, 1]
+            ex, ey, ez = far[l, 1, k, 0], far[l, 1, k, 1], far[l, 1, k, 2]
+            a1x, a1y, a2x, a2y = image_axes(x, y, ex * tx + ey * ty + ez * tz,
+                                            ex * bx + ey * by + ez * bz,
+                                            ex * nx + ey * ny + ez * nz, far[l, 1, k, 3])
+            deposit_disc_axes(cov, l, v, x, y, spread, a1x, a1y, a2x, a2y, rings, sectors, h)
 
 
 @jit_serial
