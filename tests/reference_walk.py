@@ -222,8 +222,9 @@ def _winding_kernel(child_start, child_count, tri_start, tri_count, area, centre
             if area[node] <= 0.0:
                 continue  # no closed part below this node
             if closed_part_root[node] and (
-                    d2 > rad * rad or px < box[node, 0] or py < box[node, 1] or pz < box[node, 2]
-                    or px > box[node, 3] or py > box[node, 4] or pz > box[node, 5]):
+                    d2 > rad * rad or abs(px - box[node, 0]) > box[node, 3]
+                    or abs(py - box[node, 1]) > box[node, 4]
+                    or abs(pz - box[node, 2]) > box[node, 5]):
                 continue  # outside a closed part's bound or box its winding number is 0
             if d2 > rad * rad and d2 >= opening_eps * max(area[node], rad * rad):
                 # far: the node's dipole, sum A_i n_i, seen from the receiver
@@ -280,7 +281,7 @@ def per_receiver_winding(hierarchy, data, points, opening_eps=4.0):
     _winding_kernel(h.child_start, h.child_count, h.tri_start, h.tri_count, d.closed_area,
                     d.centre, d.radius, d.closed_normal_sum, h.tri_closed, d.tri,
                     np.ascontiguousarray(points, dtype=np.float64), float(opening_eps),
-                    stack_size, out, h.closed_part_root, _part_boxes(h, d.tri))
+                    stack_size, out, h.closed_part_root, _node_box_centres(h, d.tri))
     return out
 
 

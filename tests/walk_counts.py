@@ -12,8 +12,6 @@ once). A test checks the visits against the kernel.
 """
 import numpy as np
 
-from objao.solver.common import box_centres
-
 
 def _blend(d2, threshold, zone):
     lo = (1.0 - zone) * threshold
@@ -31,7 +29,7 @@ def walk_counts(h, d, points, normals, opening_eps=8.0, zone=0.1, chunk=256):
     keys = ("nodes", "elements", "zero_area", "far_nodes", "point_elements", "exact_calls",
             "exact_elements")
     out = {k: np.zeros(n, dtype=np.int64) for k in keys}
-    box = box_centres(h, d)
+    box = d.box
     for s in range(0, n, chunk):
         e = min(n, s + chunk)
         _walk_chunk(h, d, points[s:e], normals[s:e], opening_eps, zone,

@@ -40,6 +40,10 @@ class NodeData:
         self.closed_area = closed_area              # (N,) area of closed parts' triangles
         self.closed_normal_sum = closed_normal_sum  # (N, 3) their sum of A_i n_i
         self.tri_radius2 = tri_radius2  # (F,) squared distance of the farthest corner from the centre
+        # (N, 6) each node's axis-aligned box of its elements' corners, as
+        # centre and half extents (for tests of a box against a plane or a
+        # point); filled by refit with the rest
+        self.box = np.empty((len(area), 6))
 
 
 @jit_serial
@@ -203,6 +207,36 @@ def _refit_kernel(vertices, faces, tri_order, tri_bary, child_start, child_count
         radius[node] = r
 
 
+@jit_serial
+def _box_kernel(child_start, child_count, tri_start, tri_count, corners, box):
+    """Per node, the axis-aligned box of the element corners below it, as
+    centre and half extents (``box``, ``(N, 6)``). Children follow their
+    parents (breadth-first), so one pass from the last node up fills it: first
+    as min and max, then turned into centre and half extents."""
+    n = child_start.shape[0]
+    lo = np.empty((n, 3))
+    hi = np.empty((n, 3))
+    for node in range(n - 1, -1, -1):
+        for k in range(3):
+            lo[node, k] = np.inf
+            hi[node, k] = -np.inf
+        if child_count[node] == 0:
+            for i in range(tri_start[node], tri_start[node] + tri_count[node]):
+                for c in range(3):
+                    for k in range(3):
+                        lo[node, k] = min(lo[node, k], corners[i, c, k])
+                        hi[node, k] = max(hi[node, k], corners[i, c, k])
+        else:
+            for c in range(child_start[node], child_start[node] + child_count[node]):
+                for k in range(3):
+                    lo[node, k] = min(lo[node, k], lo[c, k])
+                    hi[node, k] = max(hi[node, k], hi[c, k])
+    for node in range(n):
+        for k in range(3):
+            box[node, k] = 0.5 * (lo[node, k] + hi[node, k])
+            box[node, 3 + k] = 0.5 * (hi[node, k] - lo[node, k])
+
+
 def refit(hierarchy, vertices, out=None):
     """Node geometry for one frame's vertex positions, bottom up, O(N).
 
@@ -232,4 +266,5 @@ def refit(hierarchy, vertices, out=None):
                   out.tri_centre, out.area, out.centre, out.radius, out.normal_sum, out.sh,
                   out.flat_normal, out.sh_residual, out.closed_area, out.closed_normal_sum,
                   out.tri_radius2)
+    _box_kernel(h.child_start, h.child_count, h.tri_start, h.tri_count, out.tri, out.box)
     return out

@@ -37,40 +37,6 @@ def _saturated(cov, row, capacity):
     return total
 
 
-@jit_serial
-def node_boxes(child_start, child_count, tri_start, tri_count, corners):
-    """Per node, the axis-aligned box of the triangles below it ``(N, 6)``:
-    min x, y, z, max x, y, z. Children follow their parents (breadth-first),
-    so one pass from the last node up fills it."""
-    n = child_start.shape[0]
-    box = np.empty((n, 6))
-    for node in range(n - 1, -1, -1):
-        for k in range(3):
-            box[node, k] = np.inf
-            box[node, 3 + k] = -np.inf
-        if child_count[node] == 0:
-            for i in range(tri_start[node], tri_start[node] + tri_count[node]):
-                for c in range(3):
-                    for k in range(3):
-                        box[node, k] = min(box[node, k], corners[i, c, k])
-                        box[node, 3 + k] = max(box[node, 3 + k], corners[i, c, k])
-        else:
-            for c in range(child_start[node], child_start[node] + child_count[node]):
-                for k in range(3):
-                    box[node, k] = min(box[node, k], box[c, k])
-                    box[node, 3 + k] = max(box[node, 3 + k], box[c, 3 + k])
-    return box
-
-
-def box_centres(hierarchy, data):
-    """:func:`node_boxes` as centre and half extents ``(N, 6)``, for tests of
-    a box against a plane."""
-    h = hierarchy
-    box = node_boxes(h.child_start, h.child_count, h.tri_start, h.tri_count, data.tri)
-    return np.ascontiguousarray(np.hstack([0.5 * (box[:, :3] + box[:, 3:]),
-                                           0.5 * (box[:, 3:] - box[:, :3])]))
-
-
 def _tangent_array(tangents):
     if tangents is None:
         return np.zeros((0, 3))

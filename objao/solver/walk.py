@@ -23,8 +23,7 @@ import numpy as np
 
 from .._numba import jit_parallel, prange
 from ..kernels import _MAX_SPLIT, node_term_coefficients, open_moment, split_scratch_size
-from .common import (VIS_CELLS, _bent_arguments, _cells_argument, _frame, _saturated,
-                     box_centres)
+from .common import VIS_CELLS, _bent_arguments, _cells_argument, _frame, _saturated
 from .lanes import (ALL_PIECES, LOG_ENTRIES, NEAR, PIECE, TOTAL, classify, decide_node,
                     decide_triangle, image_normal, restrict_to_pieces,
                     deposit_cells, deposit_exact, deposit_log, exact_terms, far_terms,
@@ -307,7 +306,7 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
                           cell_layout(rings, sectors), out, visits, packet_visits,
                           directions, bent_arr,
                           _cells_argument(cells_out, n, visibility, rings, sectors),
-                          box_centres(hierarchy, data))
+                          data.box)
     if stats is not None:
         stats["walk"] = WalkStats(visits, packet_visits)
     return out, visits

@@ -13,7 +13,6 @@ import numpy as np
 
 from .._numba import jit_parallel, jit_serial, prange
 from ..kernels import atan2_branchless, solid_angle_terms
-from .common import node_boxes
 from .lanes import (ALL_FAR, LANE_ROWS, MIXED, NEAR, P_X, P_Y, P_Z, TOTAL, classify, packet_bound,
                     push_children)
 from .packets import LANES, morton_order, packet_starts
@@ -24,10 +23,11 @@ __all__ = ["winding_numbers", "inside_factor", "INSIDE_RAMP"]
 
 @jit_serial
 def _outside_box(ln, l, box, node):
+    """Whether lane ``l``'s point lies outside the node's box (centre, half extents)."""
     L = LANES
-    px, py, pz = ln[P_X * L + l], ln[P_Y * L + l], ln[P_Z * L + l]
-    return ((px < box[node, 0]) | (py < box[node, 1]) | (pz < box[node, 2])
-            | (px > box[node, 3]) | (py > box[node, 4]) | (pz > box[node, 5]))
+    return ((abs(ln[P_X * L + l] - box[node, 0]) > box[node, 3])
+            | (abs(ln[P_Y * L + l] - box[node, 1]) > box[node, 4])
+            | (abs(ln[P_Z * L + l] - box[node, 2]) > box[node, 5]))
 
 
 @jit_serial
@@ -35,9 +35,7 @@ def _packet_outside_box(packet, box, node):
     """Whether the packet's bounding sphere lies wholly outside the node's box."""
     d2 = 0.0
     for k in range(3):
-        below = box[node, k] - packet[k]
-        above = packet[k] - box[node, 3 + k]
-        gap = max(below, above, 0.0)
+        gap = max(abs(packet[k] - box[node, k]) - box[node, 3 + k], 0.0)
         d2 += gap * gap
     return d2 > packet[3] * packet[3]
 
@@ -147,14 +145,13 @@ def winding_numbers(hierarchy, data, points, *, opening_eps=4.0, order=None):
     if len(points) == 0:
         return out
     points = np.ascontiguousarray(points, dtype=np.float64)
-    # a closed part's axis-aligned box is a tighter bound than its sphere
-    # where parts are long or flat (plates stacked in a pile, shafts): a point
-    # outside it has winding number 0 too
-    box = node_boxes(h.child_start, h.child_count, h.tri_start, h.tri_count, d.tri)
+    # a closed part's axis-aligned box (d.box) is a tighter bound than its
+    # sphere where parts are long or flat (plates stacked in a pile, shafts): a
+    # point outside it has winding number 0 too
     _winding_kernel(tree_record(h), d.closed_area, d.centre, d.radius, d.closed_normal_sum,
                     h.tri_closed, h.closed_part_root, d.tri, points,
                     morton_order(points) if order is None else order,
-                    packet_starts(len(points)), float(opening_eps), box, out)
+                    packet_starts(len(points)), float(opening_eps), d.box, out)
     return out
 
 
