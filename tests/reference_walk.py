@@ -247,29 +247,24 @@ def _winding_kernel(child_start, child_count, tri_start, tri_count, area, centre
                 total += triangle_solid_angle(local)
         out[r] = total * inv_4pi
 
-def _part_boxes(h, corners, roots=None):
-    """Each closed part root's axis-aligned box (or each of ``roots``'): the
-    corners of every triangle in its subtree, gathered node by node (other
-    nodes: an empty box)."""
-    box = np.tile([np.inf, np.inf, np.inf, -np.inf, -np.inf, -np.inf], (len(h.child_count), 1))
-    for root in (np.flatnonzero(h.closed_part_root) if roots is None else roots):
-        todo, tris = [int(root)], []
+def _node_box_centres(h, corners):
+    """Every node's axis-aligned box as centre and half extents, as the walks
+    take it: the corners of every triangle in its subtree, gathered node by
+    node (a node with none: an empty box)."""
+    lo = np.full((len(h.child_count), 3), np.inf)
+    hi = np.full((len(h.child_count), 3), -np.inf)
+    for root in range(len(h.child_count)):
+        todo, tris = [root], []
         while todo:
             node = todo.pop()
             if h.child_count[node] > 0:
                 todo.extend(range(h.child_start[node], h.child_start[node] + h.child_count[node]))
             else:
                 tris.extend(range(h.tri_start[node], h.tri_start[node] + h.tri_count[node]))
-        pts = corners[tris].reshape(-1, 3)
-        box[root] = np.concatenate([pts.min(axis=0), pts.max(axis=0)])
-    return box
-
-
-def _node_box_centres(h, corners):
-    """Every node's box as centre and half extents, as the walk takes it."""
-    box = _part_boxes(h, corners, range(len(h.child_count)))
-    return np.ascontiguousarray(np.hstack([0.5 * (box[:, :3] + box[:, 3:]),
-                                           0.5 * (box[:, 3:] - box[:, :3])]))
+        if tris:
+            pts = corners[tris].reshape(-1, 3)
+            lo[root], hi[root] = pts.min(axis=0), pts.max(axis=0)
+    return np.ascontiguousarray(np.hstack([0.5 * (lo + hi), 0.5 * (hi - lo)]))
 
 
 def per_receiver_winding(hierarchy, data, points, opening_eps=4.0):

@@ -1,10 +1,11 @@
 """Numba kernels on scalars and small arrays, no objects: form factors
 (:mod:`.form_factors`), hemisphere cells and their deposits (:mod:`.cells`),
 far-field node terms (:mod:`.far_field`)."""
-from .cells import (_MAX_SPLIT, RINGS, SECTORS, SPREAD_POINTS, CellLayout, _cone_deposit,
-                    _disc_cells, cell_capacity, cell_directions, cell_layout, deposit_direction,
-                    deposit_disc, deposit_disc_axes, deposit_polygon, diamond_angle, disc_cell,
-                    image_axes, open_moment, round_axes, one_ring_limit, ring1_cell, split_scratch_size, spread_cell,
+from .cells import (_MAX_SPLIT, RINGS, SECTORS, SPREAD_POINTS, SPREAD_REACH, CellLayout,
+                    _cone_deposit, _disc_cells, cell_capacity, cell_directions, cell_layout,
+                    deposit_direction, deposit_disc, deposit_disc_axes, deposit_polygon,
+                    diamond_angle, disc_cell, frame_image_axes, image_axes, open_moment,
+                    one_ring_limit, ring1_point, round_axes, split_scratch_size, spread_cell,
                     spread_rings)
 from .far_field import (FLAT_SHARE_SCALE, SH_CLAMPED_COSINE, SH_COEFFICIENTS,
                         add_clamped_cosine_sh, flat_share, node_projected_area,
@@ -22,10 +23,10 @@ __all__ = ["clip_triangle_to_hemisphere", "polygon_form_factor", "triangle_form_
            "triangle_solid_angle", "solid_angle_terms", "atan2_nonnegative", "atan2_branchless", "FALLOFF_NONE", "FALLOFF_STEP", "FALLOFF_QUADRATIC",
            "cell_capacity", "cell_directions", "cell_layout", "CellLayout", "open_moment",
            "split_scratch_size", "spread_rings", "disc_cell", "diamond_angle",
-           "deposit_direction", "deposit_disc", "deposit_disc_axes", "image_axes", "round_axes",
-           "deposit_polygon", "spread_cell", "RINGS", "SECTORS",
-           "SPREAD_POINTS",
+           "deposit_direction", "deposit_disc", "deposit_disc_axes", "image_axes",
+           "frame_image_axes", "round_axes", "deposit_polygon", "spread_cell", "RINGS", "SECTORS",
+           "SPREAD_POINTS", "SPREAD_REACH",
            "sh_basis", "add_clamped_cosine_sh", "sh_projected_area", "node_projected_area",
            "flat_share", "node_term_coefficients", "projected_area_from", "SH_CLAMPED_COSINE",
-           "SH_COEFFICIENTS", "FLAT_SHARE_SCALE", "one_ring_limit", "ring1_cell", "INV_TWO_PI",
+           "SH_COEFFICIENTS", "FLAT_SHARE_SCALE", "one_ring_limit", "ring1_point", "INV_TWO_PI",
            "_MAX_SPLIT", "_cone_deposit", "_disc_cells"]

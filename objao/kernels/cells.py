@@ -10,8 +10,9 @@ from .._numba import jit_serial
 
 __all__ = ["cell_capacity", "cell_directions", "cell_layout", "CellLayout", "open_moment",
            "disc_cell", "diamond_angle", "deposit_direction", "deposit_disc", "deposit_polygon",
-           "spread_cell", "ring1_cell", "image_axes", "round_axes", "deposit_disc_axes", "spread_rings", "one_ring_limit", "split_scratch_size", "RINGS", "SECTORS",
-           "SPREAD_POINTS", "SPREAD_REACH"]
+           "spread_cell", "ring1_point", "image_axes", "frame_image_axes", "round_axes",
+           "deposit_disc_axes", "spread_rings", "one_ring_limit", "split_scratch_size", "RINGS",
+           "SECTORS", "SPREAD_POINTS", "SPREAD_REACH"]
 
 # ---------------------------------------------------------------------------
 # Per-receiver visibility: hemisphere cells that saturate.
@@ -247,11 +248,25 @@ def image_axes(x, y, nx, ny, nz, flat):
 
 
 @jit_serial(inline=True)
-def ring1_cell(x, y, step, k, a1x, a1y, a2x, a2y, rings, sectors):
-    """:func:`spread_cell` for the seven points of one ring (``k < 7``)."""
+def frame_image_axes(x, y, nx, ny, nz, flat, tx, ty, tz, bx, by, bz):
+    """:func:`image_axes` of an element of unit normal n given in world space,
+    taken into the receiver's frame: tangent t, bitangent b and their cross
+    product (a given tangent need not be quite orthogonal to the normal)."""
+    qx = ty * bz - tz * by
+    qy = tz * bx - tx * bz
+    qz = tx * by - ty * bx
+    return image_axes(x, y, nx * tx + ny * ty + nz * tz, nx * bx + ny * by + nz * bz,
+                      nx * qx + ny * qy + nz * qz, flat)
+
+
+@jit_serial(inline=True)
+def ring1_point(x, y, step, k, a1x, a1y, a2x, a2y):
+    """Point ``k`` (``k < 7``) of one ring of a spread deposit centred at disc
+    point (x, y) with ring spacing ``step`` along the image's axes (the points
+    of :func:`spread_cell` with k = 1, without their cells)."""
     ox = step * _RING1_X[k]
     oy = step * _RING1_Y[k]
-    return disc_cell(x + ox * a1x + oy * a2x, y + ox * a1y + oy * a2y, rings, sectors)
+    return x + ox * a1x + oy * a2x, y + ox * a1y + oy * a2y
 
 
 @jit_serial(inline=True)
@@ -300,12 +315,7 @@ def deposit_direction(cov, row, value, dx, dy, dz, spread, tx, ty, tz, bx, by, b
     unit normal n (world space) and flatness ``flat`` (0: round)."""
     x = dx * tx + dy * ty + dz * tz
     y = dx * bx + dy * by + dz * bz
-    qx = ty * bz - tz * by
-    qy = tz * bx - tx * bz
-    qz = tx * by - ty * bx
-    a1x, a1y, a2x, a2y = image_axes(x, y, nx * tx + ny * ty + nz * tz,
-                                    nx * bx + ny * by + nz * bz, nx * qx + ny * qy + nz * qz,
-                                    flat)
+    a1x, a1y, a2x, a2y = frame_image_axes(x, y, nx, ny, nz, flat, tx, ty, tz, bx, by, bz)
     deposit_disc_axes(cov, row, value, x, y, spread, a1x, a1y, a2x, a2y, layout.rings,
                       layout.sectors, layout.cell_size)
 

@@ -19,10 +19,11 @@ import math
 import numpy as np
 
 from .._numba import jit_serial
-from ..kernels import (SPREAD_POINTS, atan2_nonnegative, clip_triangle_to_hemisphere,
-                       deposit_direction, deposit_disc_axes, deposit_polygon, falloff_weight,
-                       image_axes, one_ring_limit, projected_area_from, ring1_cell)
-from ..kernels.cells import _ONE_CELL as ONE_CELL, _RING1_X, _RING1_Y, SPREAD_REACH, disc_cell
+from ..kernels import (SPREAD_POINTS, SPREAD_REACH, atan2_nonnegative,
+                       clip_triangle_to_hemisphere, deposit_direction, deposit_disc_axes,
+                       deposit_polygon, disc_cell, falloff_weight, frame_image_axes,
+                       one_ring_limit, projected_area_from, ring1_point)
+from ..kernels.cells import _ONE_CELL as ONE_CELL
 from .common import _hidden
 from .packets import LANES
 
@@ -539,17 +540,13 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny,
 def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size):
     """Lay lane ``l``'s ``n`` logged far-field entries into its cells, as
     :func:`objao.kernels.deposit_direction` would have one by one. The images'
-    axes and the cells of one ring of points (the common case) are found in one
-    loop over the entries that SIMD runs (seven cells each, no branches:
-    measured 3x faster than one deposit at a time), the wider ones one by one."""
+    axes and the points of one ring (the common case) are found in one loop
+    over the entries, and the points' cells in a loop of their own; both run
+    as SIMD code (no branches: measured 3x faster than one deposit at a time).
+    The wider ones go one by one."""
     L = LANES
     tx, ty, tz = ln[T_X * L + l], ln[T_Y * L + l], ln[T_Z * L + l]
     bx, by, bz = ln[B_X * L + l], ln[B_Y * L + l], ln[B_Z * L + l]
-    # the frame's third axis t x b, as deposit_direction takes it (a given
-    # tangent need not be quite orthogonal to the normal)
-    nx = ty * bz - tz * by
-    ny = tz * bx - tx * bz
-    nz = tx * by - ty * bx
     h = cell_size
     single = ONE_CELL * h
     one_ring = one_ring_limit(h)
@@ -558,18 +555,16 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size):
         x = far[l, 0, k, 0]
         y = far[l, 0, k, 1]
         step = SPREAD_REACH * min(far[l, 0, k, 2], 1.0) / 1.5
-        ex, ey, ez = far[l, 1, k, 0], far[l, 1, k, 1], far[l, 1, k, 2]
-        a1x, a1y, a2x, a2y = image_axes(x, y, ex * tx + ey * ty + ez * tz,
-                                        ex * bx + ey * by + ez * bz,
-                                        ex * nx + ey * ny + ez * nz, far[l, 1, k, 3])
+        a1x, a1y, a2x, a2y = frame_image_axes(x, y, far[l, 1, k, 0], far[l, 1, k, 1],
+                                              far[l, 1, k, 2], far[l, 1, k, 3], tx, ty, tz, bx,
+                                              by, bz)
         for j in range(SPREAD_POINTS):
-            ox = step * _RING1_X[j]
-            oy = step * _RING1_Y[j]
-            points[2 * (7 * k + j)] = x + ox * a1x + oy * a2x
-            points[2 * (7 * k + j) + 1] = y + ox * a1y + oy * a2y
-    # the points' cells in a loop of their own: with the axes' arithmetic in
-    # the same loop, LLVM left it scalar (objao bench simd: 0 packed
-    # instructions against 268)
+            px, py = ring1_point(x, y, step, j, a1x, a1y, a2x, a2y)
+            points[2 * (7 * k + j)] = px
+            points[2 * (7 * k + j) + 1] = py
+    # the points' cells in a loop of their own: in the loop above, with the
+    # axes' arithmetic, LLVM left it scalar (objao bench simd: 0 packed
+    # instructions against 172)
     for q in range(SPREAD_POINTS * n):
         cells[q] = disc_cell(points[2 * q], points[2 * q + 1], rings, sectors)
     for k in range(n):
@@ -582,13 +577,12 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size):
             for j in range(SPREAD_POINTS):
                 cov[l, cells[7 * k + j]] += share
         else:
-            # the axes again: written back in the loop above, they kept it scalar
+            # rare: its axes again, rather than a store of every entry's above
             x = far[l, 0, k, 0]
             y = far[l, 0, k, 1]
-            ex, ey, ez = far[l, 1, k, 0], far[l, 1, k, 1], far[l, 1, k, 2]
-            a1x, a1y, a2x, a2y = image_axes(x, y, ex * tx + ey * ty + ez * tz,
-                                            ex * bx + ey * by + ez * bz,
-                                            ex * nx + ey * ny + ez * nz, far[l, 1, k, 3])
+            a1x, a1y, a2x, a2y = frame_image_axes(x, y, far[l, 1, k, 0], far[l, 1, k, 1],
+                                                  far[l, 1, k, 2], far[l, 1, k, 3], tx, ty, tz,
+                                                  bx, by, bz)
             deposit_disc_axes(cov, l, v, x, y, spread, a1x, a1y, a2x, a2y, rings, sectors, h)
 
 

@@ -137,7 +137,8 @@ def winding_numbers(hierarchy, data, points, *, opening_eps=4.0, order=None):
     part with outward normals, 0 outside), by the same hierarchy: exact solid
     angles near, node dipoles far (Barill et al. 2018, fast winding numbers);
     a closed part is skipped whole at points outside its bound or its
-    axis-aligned box, where its winding number is 0. Open parts are left out: they have no inside.
+    axis-aligned box, where its winding number is 0. Open parts are left out:
+    they have no inside.
     ``order``: the points' packet order (default their Morton order), for a
     caller that walks the same points again."""
     h, d = hierarchy, data
