@@ -31,7 +31,7 @@ VISIBILITY = ("cells", "sum", "bunnell")
 # the accuracy knob: a node is used whole when d^2 >= opening_eps * max(A, R^2);
 # larger is more accurate and slower (see the README's accuracy-vs-time table)
 DEFAULT_OPENING_EPS = 8.0
-# the hemisphere cells of every receiver: rings x sectors (see objao.kernels.cells)
+# the hemisphere cells of every receiver: rings x sectors (see objao.kernels.layout)
 DEFAULT_CELL_LAYOUT = (4, 12)
 # weightings inside max_distance, and the kernels' code for each
 FALLOFFS = {"step": FALLOFF_STEP, "quadratic": FALLOFF_QUADRATIC}

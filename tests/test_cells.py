@@ -9,7 +9,9 @@ import objao
 from objao.errors import InvalidOptionError
 from objao.kernels import (cell_layout, deposit_disc, deposit_polygon, image_axes, round_axes,
                            triangle_form_factor)
-from objao.kernels.cells import _MAX_SPLIT, _disc_cells, split_scratch_size
+from objao.kernels.cells import _disc_cells
+from objao.kernels.polygon_cells import _MAX_SPLIT, _under_samples, split_scratch_size
+from objao.kernels.form_factors import clip_triangle_to_hemisphere
 from objao.procedural import stacked_plates
 
 from conftest import shared_mesh
@@ -65,6 +67,109 @@ def test_a_mid_sized_polygon_is_cut_to_the_cells(layout):
     assert cov.sum() == pytest.approx(value, rel=1e-12)
     assert np.count_nonzero(cov) >= 3  # spread, not dumped into one cell
     assert (cov / cells.capacity).max() <= 1.2
+
+
+def _split_reference(layout, value, poly, m):
+    """The cut of a polygon into ``m x m`` pieces per fan triangle, written
+    plainly: each piece's image weighted by its area on the disc, laid into
+    the cell of its centroid (what deposit_polygon does between its one-cell
+    and cone cases)."""
+    def disc(p):
+        p = np.asarray(p, dtype=np.float64)
+        return p[:2] / np.linalg.norm(p)  # frame t = x, b = y
+
+    cov = np.zeros(layout.rings * layout.sectors)
+    pieces = []
+    for f in range(1, len(poly) - 1):
+        a, u, v = poly[0], poly[f] - poly[0], poly[f + 1] - poly[0]
+        grid = {(i, j): disc(a + (i / m) * u + (j / m) * v)
+                for i in range(m + 1) for j in range(m + 1 - i)}
+        for i in range(m):
+            for j in range(m - i):
+                pieces.append((grid[i, j], grid[i + 1, j], grid[i, j + 1]))
+                if j < m - i - 1:
+                    pieces.append((grid[i + 1, j], grid[i + 1, j + 1], grid[i, j + 1]))
+    areas = [0.5 * abs((p1[0] - p0[0]) * (p2[1] - p0[1]) - (p2[0] - p0[0]) * (p1[1] - p0[1]))
+             for p0, p1, p2 in pieces]
+    out = np.empty(1, dtype=np.int64)
+    for (p0, p1, p2), w in zip(pieces, areas):
+        c = (p0 + p1 + p2) / 3.0
+        _disc_cells(c[:1], c[1:], layout.rings, layout.sectors, out)
+        cov[out[0]] += value * w / sum(areas)
+    return cov
+
+
+@pytest.mark.parametrize("layout", [(4, 12), (8, 24)])
+def test_a_cut_polygon_matches_the_plain_cut(layout):
+    # mid-sized images (one to 2.3 cell sizes across): the kernel's cut, from
+    # its tables of grid points and pieces, against the plain one, for
+    # triangles and for quadrilaterals clipped at the horizon
+    cells = cell_layout(*layout)
+    h = cells.cell_size
+    rng = np.random.default_rng(3)
+    checked = 0
+    for _ in range(60):
+        c = rng.normal(size=3)
+        c[2] = abs(c[2]) + 0.3
+        c /= np.linalg.norm(c)
+        u = np.cross(c, [0.0, 0.0, 1.0])
+        u /= np.linalg.norm(u)
+        w = np.cross(c, u)
+        size = rng.uniform(0.6, 1.2) * h
+        tri = np.array([c + size * (math.cos(a) * u + math.sin(a) * w)
+                        for a in rng.uniform(0, 2 * math.pi, 3)])
+        poly = np.empty((4, 3))
+        count = clip_triangle_to_hemisphere(tri.copy(), 0.0, 0.0, 1.0, poly)
+        if count < 3:
+            continue
+        disc = poly[:count, :2] / np.linalg.norm(poly[:count], axis=1)[:, None]
+        extent = (disc.max(axis=0) - disc.min(axis=0)).max()
+        if not cells.one_cell_polygon * h < extent <= 2.35 * h:
+            continue  # the one-cell and cone cases are not the cut
+        m = min(int(math.ceil(extent / (cells.polygon_step * h))), _MAX_SPLIT)
+        n = split_scratch_size(cells.rings, cells.sectors)
+        cov = np.zeros((1, cells.rings * cells.sectors))
+        deposit_polygon(cov, 0, 0.1, poly, count, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, cells,
+                        np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2)),
+                        np.empty(n, dtype=np.int64), np.empty(n))
+        np.testing.assert_allclose(cov[0], _split_reference(cells, 0.1, poly[:count], m),
+                                   rtol=1e-12, atol=1e-15)
+        checked += 1
+    assert checked >= 20
+
+
+def _inside_cone(poly, d):
+    """Whether unit direction d lies inside the cone of a convex polygon
+    (corners relative to its apex), on the inner side of every edge's plane."""
+    sides = [np.dot(np.cross(poly[i], poly[(i + 1) % len(poly)]), d) for i in range(len(poly))]
+    return all(s >= 0 for s in sides) or all(s <= 0 for s in sides)
+
+
+def test_a_polygon_under_the_cone_samples_holds_none_of_them():
+    # _under_samples lets a wide polygon along the horizon skip the cone
+    # deposit's sample test: it must say so only where no sample lies inside
+    # the polygon (brute force over all 192), and say it for most slivers
+    cells = cell_layout(4, 12)
+    dirs = cells.samples.T
+    rng = np.random.default_rng(7)
+    said = slivers = 0
+    for k in range(400):
+        low = k % 2 == 0  # half slivers hugging the horizon, half anywhere
+        tri = rng.normal(size=(3, 3))
+        tri[:, 2] = rng.uniform(-0.05, 0.2, 3) if low else rng.uniform(-0.5, 1.0, 3)
+        tri[:, :2] *= rng.uniform(0.5, 3.0)
+        poly = np.empty((4, 3))
+        count = clip_triangle_to_hemisphere(tri.copy(), 0.0, 0.0, 1.0, poly)
+        if count < 3:
+            continue
+        under = _under_samples(poly, count, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, cells.sample_floor)
+        if under:
+            said += 1
+            assert not any(_inside_cone(poly[:count], d) for d in dirs)
+        unit = poly[:count] / np.linalg.norm(poly[:count], axis=1)[:, None]
+        if low and unit[:, 2].max() < 0.2:
+            slivers += 1
+    assert slivers >= 50 and said >= 0.5 * slivers
 
 
 def _image_cells(layout, x, y, spread, axes, samples=4000):

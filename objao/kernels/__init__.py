@@ -1,12 +1,13 @@
 """Numba kernels on scalars and small arrays, no objects: form factors
-(:mod:`.form_factors`), hemisphere cells and their deposits (:mod:`.cells`),
-far-field node terms (:mod:`.far_field`)."""
-from .cells import (_MAX_SPLIT, RINGS, SECTORS, SPREAD_POINTS, SPREAD_REACH, CellLayout,
-                    _cone_deposit, _disc_cells, cell_capacity, cell_directions, cell_layout,
-                    deposit_direction, deposit_disc, deposit_disc_axes, deposit_polygon,
-                    diamond_angle, disc_cell, frame_image_axes, image_axes, open_moment,
-                    one_ring_limit, ring1_point, round_axes, split_scratch_size, spread_cell,
-                    spread_rings)
+(:mod:`.form_factors`), hemisphere cells and the far-field deposits
+(:mod:`.cells`), exact polygons' deposits (:mod:`.polygon_cells`), the cells'
+layout (:mod:`.layout`), far-field node terms (:mod:`.far_field`)."""
+from .cells import (SPREAD_POINTS, SPREAD_REACH, _disc_cells, cell_capacity, cell_directions,
+                    deposit_direction, deposit_disc, deposit_disc_axes, diamond_angle, disc_cell,
+                    frame_image_axes, image_axes, open_moment, one_ring_limit, ring1_point,
+                    round_axes, spread_cell, spread_rings)
+from .layout import RINGS, SECTORS, CellLayout, cell_layout
+from .polygon_cells import _MAX_SPLIT, _cone_deposit, deposit_polygon, split_scratch_size
 from .far_field import (FLAT_SHARE_SCALE, SH_CLAMPED_COSINE, SH_COEFFICIENTS,
                         add_clamped_cosine_sh, flat_share, node_projected_area,
                         node_term_coefficients, projected_area_from, sh_basis,
