@@ -87,7 +87,8 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
             far = _blend(d2, threshold, zone) if d2 > rad * rad else 0.0
             if far > 0.0 and (skip & SKIP_NODES) == 0:
                 d = math.sqrt(d2)
-                ux, uy, uz = vx / d, vy / d, vz / d
+                inv_d = 1.0 / d  # the walk's directions, rounded as it rounds them
+                ux, uy, uz = vx * inv_d, vy * inv_d, vz * inv_d
                 cos_r = ux * nx + uy * ny + uz * nz
                 if cos_r > 0.0:
                     # the exact term of the node's vector area plus nine SH terms
@@ -104,7 +105,7 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                              * falloff_weight(d, max_distance, falloff_mode))
                     total += value
                     if (visibility == 1 and value > 0.0 and (skip & SKIP_DEPOSITS) == 0
-                            and not (cull_hidden and _hidden(cov, 0, capacity, ux, uy, uz, rad / d,
+                            and not (cull_hidden and _hidden(cov, 0, capacity, ux, uy, uz, rad * inv_d,
                                                              tx, ty, tz, bx, by, bz, rings,
                                                              sectors))):
                         # the image of the node's flat part: its unit normal, and
@@ -113,7 +114,7 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                         flen = math.sqrt(fx * fx + fy * fy + fz * fz)
                         flat = min(flen / area[node], 1.0) if area[node] > 0.0 and flen > 0.0 else 0.0
                         inv = 1.0 / flen if flen > 0.0 else 0.0
-                        deposit_direction(cov, 0, value, ux, uy, uz, rad / d, tx, ty, tz,
+                        deposit_direction(cov, 0, value, ux, uy, uz, rad * inv_d, tx, ty, tz,
                                           bx, by, bz, layout, fx * inv, fy * inv, fz * inv, flat)
             near = w * (1.0 - far)
             if near <= 0.0:
@@ -146,12 +147,15 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                                                tri_normal[i, 2], nx, ny, nz, two_sided)
                              * tw * tfar * falloff_weight(e, max_distance, falloff_mode))
                     total += value
-                    spread = math.sqrt(t2) / e
+                    inv_e = 1.0 / e
+                    spread = math.sqrt(t2) * inv_e
                     if (visibility == 1 and value > 0.0 and (skip & SKIP_DEPOSITS) == 0
-                            and not (cull_hidden and _hidden(cov, 0, capacity, wx / e, wy / e,
-                                                             wz / e, spread, tx, ty, tz, bx, by,
-                                                             bz, rings, sectors))):
-                        deposit_direction(cov, 0, value, wx / e, wy / e, wz / e, spread,
+                            and not (cull_hidden and _hidden(cov, 0, capacity, wx * inv_e,
+                                                             wy * inv_e, wz * inv_e, spread, tx,
+                                                             ty, tz, bx, by, bz, rings,
+                                                             sectors))):
+                        deposit_direction(cov, 0, value, wx * inv_e, wy * inv_e, wz * inv_e,
+                                          spread,
                                           tx, ty, tz, bx, by, bz, layout, tri_normal[i, 0],
                                           tri_normal[i, 1], tri_normal[i, 2], 1.0)
                 if tfar < 1.0 and (skip & SKIP_EXACT_TRIANGLES) == 0:

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from objao.kernels import (FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP,
-                           clip_triangle_to_hemisphere, disc_form_factor, falloff_weight,
+from objao.kernels import (FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP, atan2_branchless,
+                           atan2_nonnegative, clip_triangle_to_hemisphere, disc_form_factor, falloff_weight,
                            point_form_factor, polygon_form_factor, triangle_form_factor)
 from objao.solver import exact_occlusion_sum
 
@@ -27,6 +27,23 @@ def random_triangle(rng):
     tri = rng.normal(size=(3, 3))
     tri[:, 2] += 1.0
     return tri
+
+
+def test_branch_free_arctangent_matches_libm():
+    # atan2_nonnegative (y >= 0) and atan2_branchless stand in for math.atan2
+    # in the exact triangles' edge terms and the winding numbers: within a few
+    # ulps of pi everywhere, including both sides of the 0.66 switch, the axes
+    # and (0, 0)
+    rng = np.random.default_rng(4)
+    ys = np.concatenate([rng.exponential(size=3000), [0.0, 1.0, 0.66, 1e-300, 5e300]])
+    xs = np.concatenate([rng.normal(size=3000) * rng.exponential(size=3000),
+                         [0.0, 0.0, 1.0, -1.0, 3.0]])
+    ratio = rng.uniform(0.6, 0.72, 2000)  # around the switch, both signs of x
+    ys = np.concatenate([ys, ratio, np.ones(2000)])
+    xs = np.concatenate([xs, np.ones(2000), -1.0 / ratio])
+    for y, x in zip(ys, xs):
+        assert abs(atan2_nonnegative(y, x) - math.atan2(y, x)) <= 4.5e-16
+        assert abs(atan2_branchless(-y, x) - math.atan2(-y, x)) <= 4.5e-16
 
 
 def test_triangle_matches_quadrature_on_random_triangles(rng):

@@ -235,12 +235,13 @@ def far_terms(ln, coeffs, weight, rad, two_sided, max_distance, falloff_mode):
     inv_pi = 1.0 / math.pi
     for l in range(L):
         d = math.sqrt(ln[D2 * L + l])
+        # one division a lane, the rest multiplied (divisions bound these
+        # loops); tests/reference_walk.py makes the directions the same way, so
+        # that the cells they fall in round alike
         inv_d = 1.0 / d
-        # divided, not multiplied by inv_d: the cells follow these directions,
-        # which then round as a walk of the receiver alone does
-        ux = ln[V_X * L + l] / d
-        uy = ln[V_Y * L + l] / d
-        uz = ln[V_Z * L + l] / d
+        ux = ln[V_X * L + l] * inv_d
+        uy = ln[V_Y * L + l] * inv_d
+        uz = ln[V_Z * L + l] * inv_d
         cos_r = ux * ln[N_X * L + l] + uy * ln[N_Y * L + l] + uz * ln[N_Z * L + l]
         # the exact term of the node's flat part plus nine SH terms of the rest,
         # as a point kernel at the centre. Not regularised (d^2 + A/pi, exact on
@@ -259,7 +260,7 @@ def far_terms(ln, coeffs, weight, rad, two_sided, max_distance, falloff_mode):
         ln[U_Y * L + l] = uy
         ln[U_Z * L + l] = uz
         ln[DIST * L + l] = d
-        ln[SPREAD * L + l] = rad / d
+        ln[SPREAD * L + l] = rad * inv_d
         ln[D_X * L + l] = ux * ln[T_X * L + l] + uy * ln[T_Y * L + l] + uz * ln[T_Z * L + l]
         ln[D_Y * L + l] = ux * ln[B_X * L + l] + uy * ln[B_Y * L + l] + uz * ln[B_Z * L + l]
 
@@ -305,13 +306,13 @@ def point_terms(ln, area, enx, eny, enz, t2, tri_weight, two_sided, max_distance
         v = v if ok else 0.0
         ln[VALUE * L + l] = v
         ln[TOTAL * L + l] += v
-        ux = vx / e
-        uy = vy / e
-        uz = vz / e
+        ux = vx * inv_e
+        uy = vy * inv_e
+        uz = vz * inv_e
         ln[U_X * L + l] = ux
         ln[U_Y * L + l] = uy
         ln[U_Z * L + l] = uz
-        ln[SPREAD * L + l] = radius / e
+        ln[SPREAD * L + l] = radius * inv_e
         ln[D_X * L + l] = ux * ln[T_X * L + l] + uy * ln[T_Y * L + l] + uz * ln[T_Z * L + l]
         ln[D_Y * L + l] = ux * ln[B_X * L + l] + uy * ln[B_Y * L + l] + uz * ln[B_Z * L + l]
         n_point += v > 0.0
