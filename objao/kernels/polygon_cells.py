@@ -186,21 +186,22 @@ def _under_samples(poly, count, tx, ty, tz, bx, by, bz, floor):
     below = 0
     for i in range(count):
         j = i + 1 if i + 1 < count else 0
+        # corners i and i + 1 in the receiver's frame (t, b, n): a and q
         ax, ay, az = _frame_point(poly, i, tx, ty, tz, bx, by, bz, nx, ny, nz)
-        bx_, by_, bz_ = _frame_point(poly, j, tx, ty, tz, bx, by, bz, nx, ny, nz)
+        qx, qy, qz = _frame_point(poly, j, tx, ty, tz, bx, by, bz, nx, ny, nz)
         la = math.sqrt(ax * ax + ay * ay + az * az)
-        lb = math.sqrt(bx_ * bx_ + by_ * by_ + bz_ * bz_)
+        lb = math.sqrt(qx * qx + qy * qy + qz * qz)
         if not (la > 0.0 and lb > 0.0):
             return False
         ax, ay, az = ax / la, ay / la, az / la
-        bx_, by_, bz_ = bx_ / lb, by_ / lb, bz_ / lb
-        sx, sy, sz = ax + bx_, ay + by_, az + bz_
+        qx, qy, qz = qx / lb, qy / lb, qz / lb
+        sx, sy, sz = ax + qx, ay + qy, az + qz
         half = 0.5 * math.sqrt(sx * sx + sy * sy + sz * sz)
         if not half > 1e-3:
             return False  # an edge of nearly 180 degrees: no useful bound
-        top = max(top, max(az, bz_) / half)
-        # the zenith's side of the edge's plane: the z of a x b
-        side = ax * by_ - ay * bx_
+        top = max(top, max(az, qz) / half)
+        # the zenith's side of the edge's plane: the z of a x q
+        side = ax * qy - ay * qx
         above += side > 0.0
         below += side < 0.0
     if above == count or below == count:
