@@ -13,7 +13,7 @@ import math
 
 from .._numba import jit_serial
 
-__all__ = ["clip_triangle_to_hemisphere", "polygon_form_factor", "triangle_form_factor",
+__all__ = ["clip_triangle_to_hemisphere", "polygon_form_factor", "polygon_vertex_sum", "triangle_form_factor",
            "point_form_factor", "disc_form_factor", "falloff_weight", "orthonormal_basis",
            "triangle_solid_angle", "solid_angle_terms", "atan2_nonnegative", "atan2_branchless", "FALLOFF_NONE", "FALLOFF_STEP", "FALLOFF_QUADRATIC"]
 
@@ -95,6 +95,20 @@ def clip_triangle_to_hemisphere(tri, nx, ny, nz, poly):
                 poly[count, k] = tri[i, k] + t * (tri[j, k] - tri[i, k])
             count += 1
     return count
+
+
+@jit_serial(inline=True)
+def polygon_vertex_sum(poly, count):
+    """The sum of a clipped polygon's ``count`` corners (``count`` times their
+    mean: the direction of the polygon's middle as the receiver sees it)."""
+    mx = 0.0
+    my = 0.0
+    mz = 0.0
+    for i in range(count):
+        mx += poly[i, 0]
+        my += poly[i, 1]
+        mz += poly[i, 2]
+    return mx, my, mz
 
 
 @jit_serial
@@ -212,13 +226,7 @@ def triangle_form_factor(tri, nx, ny, nz, poly, two_sided=False):
     if count < 3:
         return 0.0, 0.0
     f = polygon_form_factor(poly, count, nx, ny, nz)
-    mx = 0.0
-    my = 0.0
-    mz = 0.0
-    for i in range(count):
-        mx += poly[i, 0]
-        my += poly[i, 1]
-        mz += poly[i, 2]
+    mx, my, mz = polygon_vertex_sum(poly, count)
     return f, math.sqrt(mx * mx + my * my + mz * mz) / count
 
 

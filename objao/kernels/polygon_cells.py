@@ -7,6 +7,7 @@ import numpy as np
 
 from .._numba import jit_serial
 from .cells import disc_cell
+from .form_factors import polygon_vertex_sum
 
 __all__ = ["deposit_polygon", "split_scratch_size", "polygon_pieces"]
 
@@ -249,13 +250,7 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
         ymax = max(ymax, y)
     extent = max(xmax - xmin, ymax - ymin)
     if extent <= one_cell * cell_size:
-        cx = 0.0
-        cy = 0.0
-        cz = 0.0
-        for i in range(count):
-            cx += poly[i, 0]
-            cy += poly[i, 1]
-            cz += poly[i, 2]
+        cx, cy, cz = polygon_vertex_sum(poly, count)
         x, y = _disc_point(cx, cy, cz, tx, ty, tz, bx, by, bz)
         cov[row, disc_cell(x, y, rings, sectors)] += value
         return
