@@ -42,7 +42,8 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                       tri, tri_area, tri_normal, tri_centre, tri_radius2, node_weight, tri_weight,
                       points, normals, tangents, opening_eps, zone, max_distance, falloff_mode,
                       visibility, rings, sectors, capacity, layout, two_sided, stack_size, out, visits,
-                      directions, bent, cells_out, skip, cull_hidden, box):
+                      directions, bent, cells_out, skip, cull_hidden, box, fan_start, fan_count,
+                      fan_corners):
     ncells = rings * sectors
     n_split = split_scratch_size(rings, sectors)
     for r in numba.prange(points.shape[0]):
@@ -118,6 +119,17 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                                           bx, by, bz, layout, fx * inv, fy * inv, fz * inv, flat)
             near = w * (1.0 - far)
             if near <= 0.0:
+                continue
+            if fan_count[node] > 0:
+                # a polygon node: its region's flat convex polygon, exactly
+                for t in range(fan_start[node], fan_start[node] + fan_count[node]):
+                    count += 1
+                    if (skip & SKIP_EXACT_TRIANGLES) == 0:
+                        total += _exact_triangle(fan_corners, t, px, py, pz, nx, ny, nz, tx, ty,
+                                                 tz, bx, by, bz, local, poly, max_distance,
+                                                 falloff_mode, near * node_weight[node],
+                                                 visibility, cov, 0, layout, grid, cells,
+                                                 weights, two_sided)
                 continue
             if child_count[node] > 0:
                 for c in range(child_start[node], child_start[node] + child_count[node]):
@@ -199,7 +211,10 @@ def per_receiver_walk(hierarchy, data, points, normals, *, opening_eps=4.0, zone
                       cell_capacity(rings, sectors), cell_layout(rings, sectors), bool(two_sided),
                       stack_size, out, visits,
                       directions, moments, np.zeros((0, rings * sectors), dtype=np.float32), 0,
-                      bool(cull_hidden), _node_box_centres(h, d.tri))
+                      bool(cull_hidden), _node_box_centres(h, d.tri), d.fan_start,
+                      # polygon nodes are opened under a distance falloff
+                      d.fan_count if falloff_mode == 0 else np.zeros_like(d.fan_count),
+                      d.fan_corners)
     return (out, visits, moments) if bent else (out, visits)
 
 

@@ -20,7 +20,8 @@ from hypothesis import assume, given, strategies as st
 
 import objao
 from objao.raytrace import clamped_offsets, raytraced_accessibility
-from objao.solver import VIS_CELLS, exact_occlusion_sum, exact_winding_numbers, hierarchy_occlusion
+from objao.solver import (VIS_CELLS, VIS_SUM, exact_occlusion_sum, exact_winding_numbers,
+                          hierarchy_occlusion)
 from objao.hierarchy import build_hierarchy, refit
 
 from reference import distance_to_triangles
@@ -170,12 +171,20 @@ def test_most_accurate_hierarchy_equals_exact(spec):
     n = objao.vertex_normals(v, f)
     t = objao.geometry.vertex_tangents(v, f, n)
     p = v + 1e-4 * n
-    h = build_hierarchy(v, f)
+    # without polygon nodes every triangle is then exact, cells and all
+    h = build_hierarchy(v, f, polygons=False)
     d = refit(h, v)
     hier, _ = hierarchy_occlusion(h, d, p, n, opening_eps=1e12, visibility=VIS_CELLS, tangents=t)
     exact = exact_occlusion_sum(v[f], p, n, visibility=VIS_CELLS, tangents=t)
     assume(exact.max() > 0.1)
     np.testing.assert_allclose(hier, exact, atol=1e-4)
+    # with them, a flat convex region is one exact polygon: the same sum (its
+    # cells' cover differs by the cut's resolution, tests/test_planar.py)
+    h = build_hierarchy(v, f)
+    d = refit(h, v)
+    hier, _ = hierarchy_occlusion(h, d, p, n, opening_eps=1e12, visibility=VIS_SUM)
+    exact = exact_occlusion_sum(v[f], p, n, visibility=VIS_SUM)
+    np.testing.assert_allclose(hier, exact, atol=1e-9)
 
 
 @given(scenes_st, parts)

@@ -136,10 +136,19 @@ def test_tree_promises_on_every_mesh(name):
     assert d.area[0] == pytest.approx(face_area.sum(), rel=1e-9)
     np.testing.assert_allclose(d.area[h.part_root], part_area, rtol=1e-9)
     assert d.area[h.child_count == 0].sum() == pytest.approx(face_area.sum(), rel=1e-9)
+    # a part's flat convex regions have subtrees of their own beside its
+    # decimation levels: the bottom clusters (level 0) cover the part, and each
+    # level above with the regions' roots
+    region_area = np.bincount(h.node_part[h.polygon_node], weights=d.area[h.polygon_node],
+                              minlength=len(part_area))
     for p in np.flatnonzero(h.part_decimated_levels):
         for lvl in range(h.part_decimated_levels[p]):
             sel = (h.decimation_level == lvl) & (h.node_part == p)
-            assert d.area[sel].sum() == pytest.approx(part_area[p], rel=1e-9)
+            regions = region_area[p] if lvl > 0 else 0.0
+            assert d.area[sel].sum() + regions == pytest.approx(part_area[p], rel=1e-9)
+    # at the build's own positions every polygon node is one (flat, filling its polygon)
+    assert (d.fan_count[h.polygon_node] > 0).all()
+    assert d.fan_count.sum() == d.fan_corners.shape[0]
 
 
 @pytest.mark.parametrize("kw", [dict(decimate=True), dict(decimate=False),

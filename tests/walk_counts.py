@@ -8,7 +8,9 @@ nodes evaluated, elements taken by the point kernel, elements handed to the
 exact kernel (``exact_calls``: inside the opening distance) and those of them
 evaluated exactly (``exact_elements``: a corner above the receiver's tangent
 plane, where the clipped form factor is computed; the others are rejected at
-once). A test checks the visits against the kernel.
+once), and polygon nodes' fan triangles (``polygon_triangles``: exact, where
+the walk takes a polygon node instead of opening it). A test checks the
+visits against the kernel.
 """
 import numpy as np
 
@@ -27,14 +29,14 @@ def walk_counts(h, d, points, normals, opening_eps=8.0, zone=0.1, chunk=256):
     normals = np.asarray(normals, dtype=np.float64)
     n = len(points)
     keys = ("nodes", "elements", "zero_area", "far_nodes", "point_elements", "exact_calls",
-            "exact_elements")
+            "exact_elements", "polygon_triangles")
     out = {k: np.zeros(n, dtype=np.int64) for k in keys}
     box = d.box
     for s in range(0, n, chunk):
         e = min(n, s + chunk)
         _walk_chunk(h, d, points[s:e], normals[s:e], opening_eps, zone,
                     {k: v[s:e] for k, v in out.items()}, box)
-    out["visits"] = out["nodes"] + out["elements"]
+    out["visits"] = out["nodes"] + out["elements"] + out["polygon_triangles"]
     return out
 
 
@@ -61,6 +63,12 @@ def _walk_chunk(h, d, p, nrm, eps, zone, out, box):
         near = w * (1.0 - far)
         keep = near > 0
         r, node, near = r[keep], node[keep], near[keep]
+        # polygon nodes: their fan triangles, exact, instead of their children
+        fans = d.fan_count[node]
+        polygon = fans > 0
+        out["polygon_triangles"] += np.bincount(r[polygon], weights=fans[polygon],
+                                                minlength=m).astype(np.int64)
+        r, node, near = r[~polygon], node[~polygon], near[~polygon]
         inner = h.child_count[node] > 0
         # bottom clusters: their elements
         lr, ln, lw = r[~inner], node[~inner], near[~inner]

@@ -34,6 +34,13 @@ fast-simplification; no Python loop over nodes):
   elements (:mod:`objao.hierarchy.split`): measured better on the assemblies
   (box of balls MAE 0.0118 -> 0.0114, assembly-60 0.0103 -> 0.0098), worse
   for big parts, even CAD ones (featuretype 0.0105 -> 0.0112).
+* **Flat convex faces as polygon nodes.** A CAD face cut into many
+  triangles in one plane, whose union is a convex polygon of at most 8
+  corners (:mod:`objao.hierarchy.planar`: a box's side, a plate), is taken out
+  of decimation and median-split in a subtree of its own; its root is a
+  polygon node, which the walk takes as one exact clipped polygon instead of
+  opening it (stacked plates: 4342 lane visits per receiver -> 95 and 83 fan
+  triangles; the box of balls 2883 -> 856 and 44).
 * **Bounded bottom clusters.** No bottom cluster holds more than
   ``leaf_size`` (median split) or ``cluster_size`` (decimated) elements: a
   decimated cluster with more (a fan of many triangles around one first
@@ -62,6 +69,7 @@ import numpy as np
 from .._numba import jit_serial
 from ..geometry import mesh_parts
 from .elements import element_centres, occluder_elements, vertex_spacing
+from .planar import planar_regions
 from .split import split_groups
 
 __all__ = ["Hierarchy", "build_hierarchy", "collapse_map", "LEAF_SIZE", "CLUSTER_SIZE"]
@@ -139,8 +147,10 @@ class Hierarchy:
         0 for bottom nodes, one above the highest child for the others.
     decimation_level : (N,) int64
         The decimation level a node came from (0 for bottom clusters), -1 for
-        nodes of a median split; within each decimated part, the nodes of
-        each of its decimation levels partition the part's elements.
+        nodes of a median split; within each decimated part, the bottom
+        clusters partition the part's elements, and the nodes of each
+        decimation level above partition those outside its flat convex
+        regions (polygon nodes' subtrees).
     tri_closed : (E,) float64
         1 for elements of closed parts, 0 otherwise, in tree order; the inside
         test counts closed parts only, since an open surface has no inside.
@@ -157,12 +167,17 @@ class Hierarchy:
     closed_part_root : (N,) int8
         1 at the root of a closed part: its winding number is 0 at any point
         outside the node's bounding sphere.
+    polygon_node : (P,) int64
+        The root of each flat convex region's subtree (:mod:`.planar`).
+    polygon_corners : (P, K) int64
+        Its polygon's corners, vertex indices counter-clockwise about the
+        region's normal, padded with -1.
     """
 
     def __init__(self, faces, vertex_count, tri_order, child_start, child_count,
                  tri_start, tri_count, level, decimated_levels, decimation_level, tri_closed,
                  tri_bary=None, part_root=None, part_closed=None, part_decimated_levels=None,
-                 node_part=None):
+                 node_part=None, polygon_node=None, polygon_corners=None):
         self.faces = faces
         self.vertex_count = vertex_count
         self.tri_order = tri_order
@@ -189,6 +204,11 @@ class Hierarchy:
         self.node_part = node_part
         self.closed_part_root = np.zeros(n, dtype=np.int8)
         self.closed_part_root[part_root[part_closed]] = 1
+        if polygon_node is None:
+            polygon_node = np.zeros(0, dtype=np.int64)
+            polygon_corners = np.zeros((0, 3), dtype=np.int64)
+        self.polygon_node = np.asarray(polygon_node, dtype=np.int64)
+        self.polygon_corners = np.asarray(polygon_corners, dtype=np.int64)
 
     @property
     def node_count(self):
@@ -329,7 +349,7 @@ def _breadth_first(parent, root):
 def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=LEAF_SIZE,
                     aspect=ASPECT, min_piece=MIN_PIECE, split_edge=SPLIT_EDGE,
                     max_per_face=MAX_ELEMENTS_PER_FACE, decimate="auto", together=True,
-                    cluster_size=CLUSTER_SIZE):
+                    cluster_size=CLUSTER_SIZE, polygons=True):
     """Build the occluder tree of a mesh (once per topology).
 
     Parameters
@@ -360,6 +380,9 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
         ``leaf_size`` faces; False none (median splits only).
     together : bool
         Decimate those parts in one call (True) or one by one.
+    polygons : bool
+        Give each flat convex region of many faces a subtree whose root is a
+        polygon node (:mod:`objao.hierarchy.planar`).
 
     Returns
     -------
@@ -381,6 +404,13 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
     _face_geometry(unit, faces, vector_area, face_area, face_centre)
     face_part, part_closed = mesh_parts(vertices, faces, face_vector_area=vector_area)
     n_parts = len(part_closed)
+    if polygons:
+        face_region, polygon_corners = planar_regions(unit, faces, face_part)
+    else:
+        face_region = np.full(n_faces, -1, dtype=np.int64)
+        polygon_corners = np.zeros((0, 2), dtype=np.int64)
+    in_region = face_region >= 0
+    n_regions = len(polygon_corners)
 
     found = _elements(unit, faces, face_area, aspect, min_piece, split_edge, max_per_face)
     if found is None or len(found[0]) == n_faces:
@@ -393,7 +423,8 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
 
     # which parts decimate: the big ones, unless cut into pieces (a decimated
     # cluster holds whole faces; the pieces of a long face want a spatial split)
-    part_faces = np.bincount(face_part, minlength=n_parts)
+    # (a region's faces are split in a subtree of their own, not decimated)
+    part_faces = np.bincount(face_part[~in_region], minlength=n_parts)
     if decimate == "auto":
         decimated = part_faces >= max(DECIMATE_MIN_FACES, leaf_size + 1)
         if bary is not None:
@@ -413,11 +444,12 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
     # two parts, and the quadric order is global) or one by one.
     face_group = np.full(n_faces, -1, dtype=np.int64)
     units = []                       # (faces, decimation labels)
-    sel = decimated[face_part]
+    sel = decimated[face_part] & ~in_region
     if together:
         members = [np.flatnonzero(sel)] if sel.any() else []
     else:
-        by_part = np.argsort(face_part, kind="stable")
+        outside = np.flatnonzero(~in_region)
+        by_part = outside[np.argsort(face_part[outside], kind="stable")]
         bounds = np.concatenate([[0], np.cumsum(part_faces)])
         members = [by_part[bounds[p]:bounds[p + 1]] for p in np.flatnonzero(decimated)]
     n_groups = 0
@@ -436,9 +468,13 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
     spatial = np.flatnonzero(~decimated)
     spatial_group = np.full(n_parts, -1, dtype=np.int64)
     spatial_group[spatial] = n_groups + np.arange(len(spatial))
-    plain = ~decimated[face_part]
+    plain = ~decimated[face_part] & ~in_region
     face_group[plain] = spatial_group[face_part[plain]]
-    group_part = np.concatenate([group_part, spatial]).astype(np.int64)
+    region_group = n_groups + len(spatial) + np.arange(n_regions)
+    face_group[in_region] = region_group[face_region[in_region]]
+    region_part = np.zeros(n_regions, dtype=np.int64)
+    region_part[face_region[in_region]] = face_part[in_region]
+    group_part = np.concatenate([group_part, spatial, region_part]).astype(np.int64)
     group_limit = np.where(np.arange(len(group_part)) < n_groups, cluster_size, leaf_size)
     el_group = face_group[element_face]
 
@@ -542,6 +578,7 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     tri_start = np.where(child_count == 0, starts, 0).astype(np.int64)
     tri_count = np.where(child_count == 0, counts, 0).astype(np.int64)
+    polygon_node = new_id[group_root[region_group]] if n_regions else np.zeros(0, np.int64)
     dl = np.empty(n, dtype=np.int64)
     dl[new_id] = dlevel
     node_part = np.empty(n, dtype=np.int64)
@@ -552,7 +589,8 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
                      part_closed[el_part[perm]].astype(np.float64),
                      tri_bary=None if bary is None else np.ascontiguousarray(bary[perm]),
                      part_root=new_id[part_root], part_closed=part_closed,
-                     part_decimated_levels=part_levels, node_part=node_part)
+                     part_decimated_levels=part_levels, node_part=node_part,
+                     polygon_node=polygon_node, polygon_corners=polygon_corners)
 
 
 def _heights(parent, level):

@@ -267,4 +267,50 @@ def refit(hierarchy, vertices, out=None):
                   out.flat_normal, out.sh_residual, out.closed_area, out.closed_normal_sum,
                   out.tri_radius2)
     _box_kernel(h.child_start, h.child_count, h.tri_start, h.tri_count, out.tri, out.box)
+    _refit_polygons(h, vertices, out)
     return out
+
+
+# a polygon node stays one polygon while its region is flat and fills the
+# polygon to this share (rigid motion and scaling keep both to rounding)
+POLYGON_TOLERANCE = 1e-9
+
+
+def polygon_fans(polygon_corners):
+    """The fan triangles of polygon nodes: corner indices ``(T, 3)`` into each
+    polygon's row of ``polygon_corners`` and each polygon's first fan and count."""
+    counts = np.maximum((np.asarray(polygon_corners) >= 0).sum(axis=1) - 2, 0)
+    start = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    owner = np.repeat(np.arange(len(counts)), counts)
+    k = np.arange(int(counts.sum())) - start[owner] + 1
+    corner = np.column_stack([np.zeros_like(k), k, k + 1])
+    return owner, corner, start, counts.astype(np.int64)
+
+
+def _refit_polygons(h, vertices, out):
+    """The fan triangles of each polygon node at these positions
+    (``out.fan_corners``), and per node its first fan triangle and their count
+    (``out.fan_start``, ``out.fan_count``; 0 for a node that is no polygon, or
+    whose region is no longer flat or no longer fills its polygon)."""
+    n = h.node_count
+    owner, corner, start, counts = polygon_fans(h.polygon_corners)
+    ids = h.polygon_corners[owner[:, None], corner]
+    fans = np.ascontiguousarray(vertices[ids]) if len(ids) else np.zeros((0, 3, 3))
+    out.fan_corners = fans
+    out.fan_start = np.zeros(n, dtype=np.int64)
+    out.fan_count = np.zeros(n, dtype=np.int64)
+    if not len(h.polygon_node):
+        return
+    cross = np.cross(fans[:, 1] - fans[:, 0], fans[:, 2] - fans[:, 0])
+    vector_area = np.zeros((len(counts), 3))
+    np.add.at(vector_area, owner, 0.5 * cross)
+    node = h.polygon_node
+    area = out.area[node]
+    normal_sum = out.normal_sum[node]
+    polygon_area = np.linalg.norm(vector_area, axis=1)
+    tol = POLYGON_TOLERANCE * area
+    valid = ((np.abs(polygon_area - area) <= tol)
+             & (np.linalg.norm(normal_sum, axis=1) >= area - tol)
+             & (np.einsum("ij,ij->i", vector_area, normal_sum) > 0.0) & (area > 0.0))
+    out.fan_start[node] = start
+    out.fan_count[node] = np.where(valid, counts, 0)

@@ -588,9 +588,23 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size):
 
 
 @jit_serial
-def log_exact(ln, m, i, cov, corners, exact_tri, exact_value, counts, local, poly, layout,
+def take_polygon(ln, count, fans):
+    """Before a polygon node's fan triangles: each lane's share of the node
+    that it would have opened (NEAR) is taken exactly (TRI_W; FAR 0), and
+    counted as ``fans`` triangle visits."""
+    L = LANES
+    for l in range(L):
+        near = ln[NEAR * L + l]
+        ln[TRI_W * L + l] = near
+        ln[FAR * L + l] = 0.0
+        count[l] += fans if near > 0.0 else 0
+
+
+@jit_serial
+def log_exact(ln, m, i, cov, corners, fans, exact_tri, exact_value, counts, local, poly, layout,
               grid, split_cells, split_weights):
-    """Log each lane's exact VALUE of triangle ``i``."""
+    """Log each lane's exact VALUE of triangle ``i`` (``i < 0``: fan triangle
+    ``-1 - i`` of a polygon node)."""
     L = LANES
     for l in range(m):
         v = ln[VALUE * L + l]
@@ -598,8 +612,8 @@ def log_exact(ln, m, i, cov, corners, exact_tri, exact_value, counts, local, pol
             continue
         n = counts[l, 1]
         if n == LOG_ENTRIES:
-            replay_exact(cov, ln, l, corners, exact_tri, exact_value, n, local, poly, layout,
-                         grid, split_cells, split_weights)
+            replay_exact(cov, ln, l, corners, fans, exact_tri, exact_value, n, local, poly,
+                         layout, grid, split_cells, split_weights)
             n = 0
         exact_tri[l, n] = i
         exact_value[l, n] = v
@@ -607,19 +621,22 @@ def log_exact(ln, m, i, cov, corners, exact_tri, exact_value, counts, local, pol
 
 
 @jit_serial
-def replay_exact(cov, ln, l, corners, exact_tri, exact_value, n, local, poly, layout, grid,
+def replay_exact(cov, ln, l, corners, fans, exact_tri, exact_value, n, local, poly, layout, grid,
                  split_cells, split_weights):
-    """Lay lane ``l``'s logged exact triangles into its cells by their clipped
-    polygons' images (:func:`objao.kernels.deposit_polygon`)."""
+    """Lay lane ``l``'s logged exact triangles (elements, or polygon nodes'
+    fan triangles) into its cells by their clipped polygons' images
+    (:func:`objao.kernels.deposit_polygon`)."""
     L = LANES
     px, py, pz = ln[P_X * L + l], ln[P_Y * L + l], ln[P_Z * L + l]
     nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
     for k in range(n):
         i = exact_tri[l, k]
+        src = corners if i >= 0 else fans
+        j = i if i >= 0 else -1 - i
         for c in range(3):
-            local[c, 0] = corners[i, c, 0] - px
-            local[c, 1] = corners[i, c, 1] - py
-            local[c, 2] = corners[i, c, 2] - pz
+            local[c, 0] = src[j, c, 0] - px
+            local[c, 1] = src[j, c, 1] - py
+            local[c, 2] = src[j, c, 2] - pz
         count = clip_triangle_to_hemisphere(local, nx, ny, nz, poly)
         deposit_polygon(cov, l, exact_value[l, k], poly, count, ln[T_X * L + l],
                         ln[T_Y * L + l], ln[T_Z * L + l], ln[B_X * L + l], ln[B_Y * L + l],

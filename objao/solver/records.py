@@ -19,12 +19,15 @@ Tree.__doc__ = """The tree's shape (breadth-first; children contiguous) and the
 walk stack's size: a depth-first walk holds at most one node's children per
 level below the root."""
 
-Nodes = namedtuple("Nodes", "area centre radius flat_normal sh_residual weight piece_mask")
+Nodes = namedtuple("Nodes", "area centre radius flat_normal sh_residual weight piece_mask "
+                   "fan_start fan_count fan_corners")
 Nodes.__doc__ = """Per-frame far-field data of every node (see
 :func:`objao.kernels.node_projected_area`) and a factor on its contribution
 (1, or the first pass's accessibility for Bunnell's second pass), and which
 rigid pieces' occluders it holds (a bit each, bit 63 for occluders riding
-none; empty when the walk takes every occluder alike)."""
+none; empty when the walk takes every occluder alike), and the fan triangles
+of polygon nodes (:mod:`objao.hierarchy.planar`): each node's first and count
+(0: no polygon), and their corners."""
 
 Elements = namedtuple("Elements", "corners area normal centre radius2 weight piece")
 Elements.__doc__ = """The occluder triangles in tree order: corners ``(F, 3, 3)``,
@@ -59,10 +62,15 @@ def _pieces(values):
     return _NO_PIECES if values is None else np.ascontiguousarray(values, dtype=np.int64)
 
 
-def nodes_record(data, node_weight=None, piece_mask=None):
+def nodes_record(data, node_weight=None, piece_mask=None, polygons=True):
     d = data
+    n = len(d.area)
+    if polygons and hasattr(d, "fan_count"):
+        fans = (d.fan_start, d.fan_count, d.fan_corners)
+    else:
+        fans = (np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64), np.zeros((0, 3, 3)))
     return Nodes(d.area, d.centre, d.radius, d.flat_normal, d.sh_residual,
-                 _weights(node_weight, len(d.area)), _pieces(piece_mask))
+                 _weights(node_weight, n), _pieces(piece_mask), *fans)
 
 
 def elements_record(data, tri_weight=None, tri_piece=None):

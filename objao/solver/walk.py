@@ -17,6 +17,9 @@ to node centre, ``A``: area, ``R``: bounding radius), else its children are
 visited; across ``(1 +- zone)`` times the threshold the two are blended so that
 AO changes continuously as geometry moves. Bottom clusters are opened into
 their triangles, each taken by the point kernel or exactly by the same rule.
+A polygon node (a flat convex region of the mesh, :mod:`objao.hierarchy.planar`)
+is never opened: what a lane would open it for is taken exactly, as the
+clipped polygon (its fan triangles), wherever the node is.
 """
 
 import numpy as np
@@ -28,6 +31,7 @@ from .lanes import (ALL_PIECES, LOG_ENTRIES, NEAR, PIECE, TOTAL, classify, decid
                     decide_triangle, image_normal, restrict_to_pieces,
                     deposit_cells, deposit_exact, deposit_log, exact_terms, far_terms,
                     lane_block, log_exact, log_far, packet_bound, point_terms, replay_exact,
+                    take_polygon,
                     replay_far)
 from .packets import LANES, morton_order, packet_starts
 from ..kernels import cell_layout
@@ -133,6 +137,26 @@ def _make_walk(skip):
                             deposit_cells(cov, ln, m, cells, cull_hidden, fx, fy, fz, flat)
                 if n_near == 0:
                     continue
+                fans = nodes.fan_count[node]
+                if fans > 0:
+                    # a flat convex region: what a lane would open it for is its
+                    # polygon, exactly, as the fan triangles' sum
+                    take_polygon(ln, count, fans)
+                    steps += fans
+                    if (skip & SKIP_EXACT_TRIANGLES) != 0:
+                        continue
+                    w_node = nodes.weight[node]
+                    for t in range(nodes.fan_start[node], nodes.fan_start[node] + fans):
+                        if exact_terms(ln, nodes.fan_corners, t, w_node, two_sided,
+                                       max_distance, falloff_mode) > 0 and use_cells:
+                            if deferred:
+                                log_exact(ln, m, -1 - t, cov, elems.corners, nodes.fan_corners,
+                                          exact_tri, exact_value, counts, local, poly, cells,
+                                          grid, split_cells, split_weights)
+                            else:
+                                deposit_exact(cov, ln, m, nodes.fan_corners, t, local, poly,
+                                              cells, grid, split_cells, split_weights)
+                    continue
                 if tree.child_count[node] > 0:
                     for l in range(L):
                         stack_w[free_row * L + l] = ln[NEAR * L + l]
@@ -176,7 +200,8 @@ def _make_walk(skip):
                         if exact_terms(ln, elems.corners, i, tri_weight, two_sided,
                                        max_distance, falloff_mode) > 0 and use_cells:
                             if deferred:
-                                log_exact(ln, m, i, cov, elems.corners, exact_tri, exact_value,
+                                log_exact(ln, m, i, cov, elems.corners, nodes.fan_corners,
+                                          exact_tri, exact_value,
                                           counts, local, poly, cells, grid, split_cells,
                                           split_weights)
                             else:
@@ -189,7 +214,8 @@ def _make_walk(skip):
                 if use_cells and deferred and (keep_cells or total >= cells.smallest):
                     replay_far(cov, ln, l, far_log, counts[l, 0], log_cells, rings, sectors,
                                cell_size)
-                    replay_exact(cov, ln, l, elems.corners, exact_tri, exact_value, counts[l, 1],
+                    replay_exact(cov, ln, l, elems.corners, nodes.fan_corners, exact_tri,
+                                 exact_value, counts[l, 1],
                                  local, poly, cells, grid, split_cells, split_weights)
                 if use_cells and (total >= cells.smallest or not deferred):
                     out[r] = _saturated(cov, l, capacity)
@@ -301,7 +327,13 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
                             int(mode))
     packet_visits = np.zeros(len(recv.packets) - 1, dtype=np.int64)
     directions, bent_arr = _bent_arguments(bent, n, visibility, rings, sectors)
-    _walk_for(int(_skip))(tree_record(hierarchy), nodes_record(data, node_weight, masks),
+    # polygon nodes are opened as any other node by a walk that takes some
+    # rigid pieces only (a region may ride several) and under a distance
+    # falloff (the exact kernel weighs a clipped triangle by the mean distance
+    # of its corners, meant for small triangles, not a whole face)
+    polygons = pieces is None and int(falloff_mode) == 0
+    _walk_for(int(_skip))(tree_record(hierarchy),
+                          nodes_record(data, node_weight, masks, polygons=polygons),
                           elements_record(data, tri_weight, tri_piece), recv, settings,
                           cell_layout(rings, sectors), out, visits, packet_visits,
                           directions, bent_arr,
