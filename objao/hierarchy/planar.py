@@ -35,16 +35,31 @@ PLANE_TOLERANCE = 1e-9
 AREA_TOLERANCE = 1e-9
 
 
-def _coplanar_pairs(unit, faces, normal, face_part):
-    """Pairs of faces that share an edge (used by exactly two faces, in
-    opposite directions), lie in one plane and face the same way."""
+def _plane_candidates(unit, faces, normal, good, min_faces):
+    """Faces whose plane (normal and offset, rounded to 1e-6) at least
+    ``min_faces`` faces share: the others lie in no region. Rounding may part
+    one plane's faces into two keys, which loses a region, never makes one."""
+    offset = np.einsum("ij,ij->i", unit[faces[:, 0]], normal)
+    key = np.round(np.column_stack([normal, offset])[good] * 1e6).astype(np.int64)
+    # one integer per plane (a collision only adds candidates)
+    mixed = (key[:, 0] * 1000003 + key[:, 1]) * 998244353 + key[:, 2] * 1000033 + key[:, 3]
+    _, inverse, count = np.unique(mixed, return_inverse=True, return_counts=True)
+    out = np.zeros(len(faces), dtype=bool)
+    out[np.flatnonzero(good)[count[inverse] >= min_faces]] = True
+    return out
+
+
+def _coplanar_pairs(unit, faces, normal, face_part, candidate):
+    """Pairs of candidate faces that share an edge (used by exactly two faces,
+    in opposite directions), lie in one plane and face the same way."""
     n = len(faces)
-    a = faces.ravel()
-    b = faces[:, [1, 2, 0]].ravel()
-    owner = np.repeat(np.arange(n), 3)
+    keep = np.repeat(candidate, 3)
+    a = faces.ravel()[keep]
+    b = faces[:, [1, 2, 0]].ravel()[keep]
+    owner = np.repeat(np.arange(n), 3)[keep]
     lo, hi = np.minimum(a, b), np.maximum(a, b)
     key = lo * (int(a.max(initial=0)) + 1) + hi
-    order = np.argsort(key, kind="stable")
+    order = np.argsort(key)
     key, owner, forward = key[order], owner[order], (a < b)[order]
     start = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
     count = np.diff(np.r_[start, len(key)])
@@ -120,9 +135,10 @@ def planar_regions(unit, faces, face_part, *, min_faces=MIN_REGION_FACES,
     length = np.linalg.norm(cross, axis=1)
     good = length > 1e-14
     normal = np.where(good[:, None], cross / np.where(good, length, 1.0)[:, None], 0.0)
-    f, g = _coplanar_pairs(unit, faces, normal, face_part)
-    keep = good[f] & good[g]
-    f, g = f[keep], g[keep]
+    candidate = _plane_candidates(unit, faces, normal, good, min_faces)
+    if not candidate.any():
+        return face_region, empty
+    f, g = _coplanar_pairs(unit, faces, normal, face_part, candidate)
     graph = coo_matrix((np.ones(len(f)), (f, g)), shape=(n, n))
     _, label = connected_components(graph, directed=False)
     size = np.bincount(label, minlength=n)
