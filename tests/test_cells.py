@@ -69,18 +69,34 @@ def test_a_mid_sized_polygon_is_cut_to_the_cells(layout):
     assert (cov / cells.capacity).max() <= 1.2
 
 
-def _split_reference(layout, value, poly, m):
-    """The cut of a polygon into ``m x m`` pieces per fan triangle, written
-    plainly: each piece's image weighted by its area on the disc, laid into
-    the cell of its centroid (what deposit_polygon does between its one-cell
-    and cone cases)."""
+def _split_reference(layout, value, poly, m, strips=True):
+    """The cut of a polygon into ``m x m`` pieces per fan triangle (or, for a
+    triangle whose image is at most one piece wide, ``(3 m + 1) // 2`` strips
+    across its length), written plainly: each piece's image weighted by its area on the
+    disc, laid into the cell of its centroid (what deposit_polygon does between
+    its one-cell and cone cases)."""
     def disc(p):
         p = np.asarray(p, dtype=np.float64)
         return p[:2] / np.linalg.norm(p)  # frame t = x, b = y
 
     cov = np.zeros(layout.rings * layout.sectors)
     pieces = []
-    for f in range(1, len(poly) - 1):
+    image = [disc(p) for p in poly]
+    sides = [np.linalg.norm(image[(k + 1) % 3] - image[(k + 2) % 3]) for k in range(3)]
+    d1, d2 = image[1] - image[0], image[2] - image[0]
+    if strips and len(poly) == 3 and abs(d1[0] * d2[1] - d1[1] * d2[0]) <= (
+            layout.polygon_step * layout.cell_size * max(sides)):
+        # a thin triangle: m strips across its length from the corner
+        # opposite its shortest side, each strip two pieces
+        k0 = int(np.argmin(sides))
+        a, b, c = poly[k0], poly[(k0 + 1) % 3], poly[(k0 + 2) % 3]
+        m = (3 * m + 1) // 2  # 1.5 strips per piece of the m x m cut
+        line = [(disc(a + (k / m) * (b - a)), disc(a + (k / m) * (c - a)))
+                for k in range(1, m + 1)]
+        pieces.append((disc(a), line[0][0], line[0][1]))
+        for (p, q), (p2, q2) in zip(line[:-1], line[1:]):
+            pieces += [(p, p2, q2), (p, q2, q)]
+    for f in range(1, len(poly) - 1) if not pieces else ():
         a, u, v = poly[0], poly[f] - poly[0], poly[f + 1] - poly[0]
         grid = {(i, j): disc(a + (i / m) * u + (j / m) * v)
                 for i in range(m + 1) for j in range(m + 1 - i)}
@@ -136,6 +152,51 @@ def test_a_cut_polygon_matches_the_plain_cut(layout):
                                    rtol=1e-12, atol=1e-15)
         checked += 1
     assert checked >= 20
+
+
+def test_a_thin_triangle_is_cut_into_strips_no_worse_than_the_grid():
+    # slivers one to three cell sizes long, 0.02 to 0.3 wide: the kernel
+    # against the plain strips (rounding), and both cuts against a fine plain
+    # cut (40 x 40): the strips' cover is on average at least as close to it
+    # as the m x m grid's (measured: L1 0.0138 against 0.0165 of a value of
+    # 0.1, with 9.2 pieces against 10.9)
+    cells = cell_layout(4, 12)
+    h = cells.cell_size
+    n = split_scratch_size(cells.rings, cells.sectors)
+    rng = np.random.default_rng(5)
+    strip_error, grid_error = [], []
+    for _ in range(200):
+        c = rng.normal(size=3)
+        c[2] = abs(c[2]) + 0.3
+        c /= np.linalg.norm(c)
+        u = np.cross(c, rng.normal(size=3))
+        u /= np.linalg.norm(u)
+        w = np.cross(c, u)
+        length, width = rng.uniform(1.0, 3.0) * h, rng.uniform(0.02, 0.3) * h
+        tri = np.array([c - 0.5 * length * u, c + 0.5 * length * u + width * w,
+                        c + 0.5 * length * u - width * rng.uniform(0, 1) * w])
+        poly = np.empty((4, 3))
+        if clip_triangle_to_hemisphere(tri.copy(), 0.0, 0.0, 1.0, poly) != 3:
+            continue
+        disc = poly[:3, :2] / np.linalg.norm(poly[:3], axis=1)[:, None]
+        extent = (disc.max(axis=0) - disc.min(axis=0)).max()
+        if not cells.one_cell_polygon * h < extent <= 2.35 * h:
+            continue
+        m = min(int(math.ceil(extent / (cells.polygon_step * h))), _MAX_SPLIT)
+        cov = np.zeros((1, cells.rings * cells.sectors))
+        deposit_polygon(cov, 0, 0.1, poly, 3, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, cells,
+                        np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2)),
+                        np.empty(n, dtype=np.int64), np.empty(n))
+        strips = _split_reference(cells, 0.1, poly[:3], m)
+        np.testing.assert_allclose(cov[0], strips, rtol=1e-12, atol=1e-15)
+        grid = _split_reference(cells, 0.1, poly[:3], m, strips=False)
+        fine = _split_reference(cells, 0.1, poly[:3], 40, strips=False)
+        strip_error.append(np.abs(strips - fine).sum())
+        grid_error.append(np.abs(grid - fine).sum())
+    assert len(strip_error) >= 60
+    # the strips are a cut of their own (most slivers land in other cells' shares)
+    assert np.mean(np.array(strip_error) != np.array(grid_error)) > 0.5
+    assert np.mean(strip_error) <= np.mean(grid_error)
 
 
 def _inside_cone(poly, d):

@@ -70,6 +70,38 @@ _SPLIT_S, _SPLIT_R, _SPLIT_PIECES, _SPLIT_POINT_START, _SPLIT_PIECE_START = _spl
     _MAX_SPLIT)
 
 
+def _strip_tables(largest):
+    """A split of a thin triangle into m strips across its length (m = 1 to
+    ``largest``), in the layout of :func:`_split_tables`: the apex (0, 0), then
+    for k = 1 to m the points k/m along each of its two long edges; the piece
+    at the apex, then each strip between k/m and (k+1)/m as two pieces."""
+    s_all, r_all, pieces, point_start, piece_start = [], [], [], [0], [0]
+    for m in range(1, largest + 1):
+        s_all.append(0.0)
+        r_all.append(0.0)
+        for k in range(1, m + 1):
+            s_all += [k / m, 0.0]
+            r_all += [0.0, k / m]
+        pieces.append((0, 1, 2))
+        for k in range(1, m):
+            pieces.append((2 * k - 1, 2 * k + 1, 2 * k + 2))
+            pieces.append((2 * k - 1, 2 * k + 2, 2 * k))
+        point_start.append(len(s_all))
+        piece_start.append(len(pieces))
+    return (np.array(s_all), np.array(r_all), np.array(pieces, dtype=np.int64),
+            np.array(point_start, dtype=np.int64), np.array(piece_start, dtype=np.int64))
+
+
+# A triangle whose image is narrower than one piece of the cut (its width,
+# twice its area over its longest side, at most the cut's step) gains
+# nothing from m pieces across it: it is cut into m strips across its length
+# instead (2m - 1 pieces, not m^2), from the corner opposite its shortest side.
+# Long CAD slivers, assembly-60: 98 % of the exact triangles that the cut takes
+# whole, 20 pieces on average -> 7.4
+_STRIP_S, _STRIP_R, _STRIP_PIECES, _STRIP_POINT_START, _STRIP_PIECE_START = _strip_tables(
+    (3 * _MAX_SPLIT + 1) // 2)
+
+
 def polygon_pieces(rings, sectors):
     """(one-cell threshold, split step, cone samples per side) for a layout:
     the coarse pieces up to 48 cells (the default 4 x 12), the fine ones above."""
@@ -264,26 +296,36 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
     m = int(math.ceil(extent / (step * cell_size)))
     if m > _MAX_SPLIT:
         m = _MAX_SPLIT
+    apex, strips = _thin_apex(poly, count, tx, ty, tz, bx, by, bz, step * cell_size)
+    if strips:
+        m = (3 * m + 1) // 2
     # the grid's points and its pieces from the tables of an m x m split
-    # (_split_tables), in loops of their own so that the points' projections
-    # and the pieces' cells run as SIMD code; the sums stay in the pieces' order
+    # (_split_tables) or of m strips (_strip_tables), in loops of their own so
+    # that the points' projections and the pieces' cells run as SIMD code; the
+    # sums stay in the pieces' order
     flat = grid.reshape(grid.size)
     half = flat.shape[0] // 2
     grid_x = flat[:half]
     grid_y = flat[half:]
-    p_lo = _SPLIT_POINT_START[m - 1]
-    points = _SPLIT_POINT_START[m] - p_lo
-    split_s = _SPLIT_S[p_lo:p_lo + points]
-    split_r = _SPLIT_R[p_lo:p_lo + points]
-    t_lo = _SPLIT_PIECE_START[m - 1]
-    pieces = _SPLIT_PIECE_START[m] - t_lo
-    piece_points = _SPLIT_PIECES[t_lo:t_lo + pieces]
+    point_start = _STRIP_POINT_START if strips else _SPLIT_POINT_START
+    piece_start = _STRIP_PIECE_START if strips else _SPLIT_PIECE_START
+    p_lo = point_start[m - 1]
+    points = point_start[m] - p_lo
+    split_s = (_STRIP_S if strips else _SPLIT_S)[p_lo:p_lo + points]
+    split_r = (_STRIP_R if strips else _SPLIT_R)[p_lo:p_lo + points]
+    t_lo = piece_start[m - 1]
+    pieces = piece_start[m] - t_lo
+    piece_points = (_STRIP_PIECES if strips else _SPLIT_PIECES)[t_lo:t_lo + pieces]
     n_out = 0
     total = 0.0
     for f in range(1, count - 1):
-        ax, ay, az = poly[0, 0], poly[0, 1], poly[0, 2]
-        ux, uy, uz = poly[f, 0] - ax, poly[f, 1] - ay, poly[f, 2] - az
-        vx, vy, vz = poly[f + 1, 0] - ax, poly[f + 1, 1] - ay, poly[f + 1, 2] - az
+        # the fan from corner 0, or a thin triangle from its apex
+        i0 = apex
+        i1 = (apex + f) % count
+        i2 = (apex + f + 1) % count
+        ax, ay, az = poly[i0, 0], poly[i0, 1], poly[i0, 2]
+        ux, uy, uz = poly[i1, 0] - ax, poly[i1, 1] - ay, poly[i1, 2] - az
+        vx, vy, vz = poly[i2, 0] - ax, poly[i2, 1] - ay, poly[i2, 2] - az
         for q in range(points):
             s = split_s[q]
             r = split_r[q]
@@ -314,6 +356,28 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
     scale = value / total
     for k in range(n_out):
         cov[row, cells[k]] += weights[k] * scale
+
+
+@jit_serial(inline=True)
+def _thin_apex(poly, count, tx, ty, tz, bx, by, bz, piece):
+    """For a triangle whose image is at most ``piece`` wide (twice its area
+    over its longest side): the corner opposite its shortest side, and True;
+    else (0, False)."""
+    if count != 3:
+        return 0, False
+    x0, y0 = _disc_point(poly[0, 0], poly[0, 1], poly[0, 2], tx, ty, tz, bx, by, bz)
+    x1, y1 = _disc_point(poly[1, 0], poly[1, 1], poly[1, 2], tx, ty, tz, bx, by, bz)
+    x2, y2 = _disc_point(poly[2, 0], poly[2, 1], poly[2, 2], tx, ty, tz, bx, by, bz)
+    e0 = (x1 - x2) ** 2 + (y1 - y2) ** 2
+    e1 = (x2 - x0) ** 2 + (y2 - y0) ** 2
+    e2 = (x0 - x1) ** 2 + (y0 - y1) ** 2
+    twice_area = abs((x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0))
+    longest = math.sqrt(max(e0, e1, e2))
+    if twice_area > piece * longest:
+        return 0, False
+    if e0 <= e1 and e0 <= e2:
+        return 0, True
+    return (1, True) if e1 <= e2 else (2, True)
 
 
 @jit_serial
