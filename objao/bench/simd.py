@@ -33,8 +33,8 @@ __all__ = ["KERNEL_MODULES", "WARM_UPS", "instruction_counts", "inspect_kernels"
 COMMAND = "simd"
 HELP = "packed (SIMD) instructions in the assembly of the walks' lane loops, per kernel"
 
-KERNEL_MODULES = ("objao.solver.lanes", "objao.solver.winding", "objao.solver.segments",
-                  "objao.solver.walk")
+KERNEL_MODULES = ("objao.solver.lanes", "objao.solver.deposits", "objao.solver.winding",
+                  "objao.solver.segments", "objao.solver.walk")
 WARM_UPS = ("solve", "lanes")
 
 _INSTRUCTION = re.compile(r"^\s+([a-z][a-z0-9]*)\b([^\n]*)$", re.M)

@@ -19,12 +19,7 @@ import math
 import numpy as np
 
 from .._numba import jit_serial
-from ..kernels import (SPREAD_POINTS, SPREAD_REACH, atan2_nonnegative,
-                       clip_triangle_to_hemisphere, deposit_direction, deposit_disc_axes,
-                       deposit_polygon, disc_cell, falloff_weight, frame_image_axes,
-                       one_ring_limit, projected_area_from, ring1_point)
-from ..kernels.cells import _ONE_CELL as ONE_CELL
-from .common import _hidden
+from ..kernels import atan2_nonnegative, falloff_weight, projected_area_from
 from .packets import LANES
 
 # rows of the lane block: receiver data, then the current node's or triangle's
@@ -440,154 +435,6 @@ def exact_terms(ln, corners, i, tri_weight, two_sided, max_distance, falloff_mod
 
 
 @jit_serial
-def deposit_exact(cov, ln, m, corners, i, local, poly, layout, grid, split_cells,
-                  split_weights):
-    """Each lane's exact value (row VALUE) laid into its cells by the clipped
-    polygon's image (:func:`objao.kernels.deposit_polygon`), lane by lane."""
-    L = LANES
-    for l in range(m):
-        v = ln[VALUE * L + l]
-        if v <= 0.0:
-            continue
-        nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
-        for c in range(3):
-            local[c, 0] = corners[i, c, 0] - ln[P_X * L + l]
-            local[c, 1] = corners[i, c, 1] - ln[P_Y * L + l]
-            local[c, 2] = corners[i, c, 2] - ln[P_Z * L + l]
-        count = clip_triangle_to_hemisphere(local, nx, ny, nz, poly)
-        deposit_polygon(cov, l, v, poly, count, ln[T_X * L + l], ln[T_Y * L + l],
-                        ln[T_Z * L + l], ln[B_X * L + l], ln[B_Y * L + l], ln[B_Z * L + l],
-                        layout, grid, split_cells, split_weights)
-
-
-@jit_serial
-def deposit_cells(cov, ln, m, layout, cull_hidden, enx, eny, enz, flat):
-    """Each lane's VALUE laid into its cells (:func:`objao.kernels.deposit_direction`:
-    direction U, spread over the image of an element of angular radius SPREAD
-    and unit normal (enx, eny, enz) of flatness ``flat`` when that is wide),
-    lane by lane. Vectorised over the lanes (the cells of a centre and six
-    points for all 16 lanes at once, then the additions) it was slower:
-    measured 270-420 against about 170 ns per packet, because half the lanes
-    have nothing to deposit at a typical node."""
-    L = LANES
-    for l in range(m):
-        v = ln[VALUE * L + l]
-        if v <= 0.0:
-            continue
-        ux, uy, uz = ln[U_X * L + l], ln[U_Y * L + l], ln[U_Z * L + l]
-        spread = ln[SPREAD * L + l]
-        tx, ty, tz = ln[T_X * L + l], ln[T_Y * L + l], ln[T_Z * L + l]
-        bx, by, bz = ln[B_X * L + l], ln[B_Y * L + l], ln[B_Z * L + l]
-        if cull_hidden and _hidden(cov, l, layout.capacity, ux, uy, uz, spread, tx, ty, tz, bx, by,
-                                   bz, layout.rings, layout.sectors):
-            continue  # behind a full cell: its spread would leak to the cells beside
-        deposit_direction(cov, l, v, ux, uy, uz, spread, tx, ty, tz, bx, by, bz, layout, enx, eny,
-                          enz, flat)
-
-
-# Deferred cell deposits. The far-field terms of a packet (nodes and
-# point-kernel triangles) are logged per lane as (disc x, disc y, spread, value)
-# and laid into the cells afterwards, all entries of a lane in one loop that
-# SIMD runs over the entries (every lane of that loop has work, and the cells
-# of the points come without branches), and exact triangles as (index,
-# value). A receiver whose whole occlusion stays below the smallest cell's
-# share cannot fill any cell, so its cells change nothing: its log is dropped.
-# A full log is laid into the cells at once, which changes nothing either (the
-# cover of a cell is a sum; only the rounding of its order differs).
-LOG_ENTRIES = 128
-# a far entry: disc point (x, y), spread, value (far[l, 0, k]), and the
-# element's unit normal (world space) and flatness (far[l, 1, k]): two blocks of
-# four, so that the replay's loop reads each block at the stride it vectorises
-# (one block of eight kept that loop scalar)
-
-
-@jit_serial
-def deposit_log(rows):
-    """A packet's log: far-field entries ``(LANES, 2, LOG_ENTRIES, 4)``, exact
-    entries (triangle, value) and the count of each per lane."""
-    far = np.empty((LANES, 2, rows, 4))
-    exact_tri = np.empty((LANES, rows), dtype=np.int64)
-    exact_value = np.empty((LANES, rows))
-    counts = np.zeros((LANES, 2), dtype=np.int64)
-    cells = np.empty(rows * SPREAD_POINTS, dtype=np.int64)
-    return far, exact_tri, exact_value, counts, cells
-
-
-@jit_serial
-def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny, enz, flat):
-    """Log each lane's far-field VALUE at its disc point (D) and SPREAD, with
-    the element's unit normal (world space) and flatness for its image."""
-    L = LANES
-    for l in range(m):
-        v = ln[VALUE * L + l]
-        if v <= 0.0:
-            continue
-        n = counts[l, 0]
-        if n == LOG_ENTRIES:
-            replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size)
-            n = 0
-        far[l, 0, n, 0] = ln[D_X * L + l]
-        far[l, 0, n, 1] = ln[D_Y * L + l]
-        far[l, 0, n, 2] = ln[SPREAD * L + l]
-        far[l, 0, n, 3] = v
-        far[l, 1, n, 0] = enx
-        far[l, 1, n, 1] = eny
-        far[l, 1, n, 2] = enz
-        far[l, 1, n, 3] = flat
-        counts[l, 0] = n + 1
-
-
-@jit_serial
-def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size):
-    """Lay lane ``l``'s ``n`` logged far-field entries into its cells, as
-    :func:`objao.kernels.deposit_direction` would have one by one. The images'
-    axes and the points of one ring (the common case) are found in one loop
-    over the entries, and the points' cells in a loop of their own; both run
-    as SIMD code (no branches: measured 3x faster than one deposit at a time).
-    The wider ones go one by one."""
-    L = LANES
-    tx, ty, tz = ln[T_X * L + l], ln[T_Y * L + l], ln[T_Z * L + l]
-    bx, by, bz = ln[B_X * L + l], ln[B_Y * L + l], ln[B_Z * L + l]
-    h = cell_size
-    single = ONE_CELL * h
-    one_ring = one_ring_limit(h)
-    points = np.empty(2 * SPREAD_POINTS * n)
-    for k in range(n):
-        x = far[l, 0, k, 0]
-        y = far[l, 0, k, 1]
-        step = SPREAD_REACH * min(far[l, 0, k, 2], 1.0) / 1.5
-        a1x, a1y, a2x, a2y = frame_image_axes(x, y, far[l, 1, k, 0], far[l, 1, k, 1],
-                                              far[l, 1, k, 2], far[l, 1, k, 3], tx, ty, tz, bx,
-                                              by, bz)
-        for j in range(SPREAD_POINTS):
-            px, py = ring1_point(x, y, step, j, a1x, a1y, a2x, a2y)
-            points[2 * (7 * k + j)] = px
-            points[2 * (7 * k + j) + 1] = py
-    # the points' cells in a loop of their own: in the loop above, with the
-    # axes' arithmetic, LLVM left it scalar (objao bench simd: 0 packed
-    # instructions against 172)
-    for q in range(SPREAD_POINTS * n):
-        cells[q] = disc_cell(points[2 * q], points[2 * q + 1], rings, sectors)
-    for k in range(n):
-        v = far[l, 0, k, 3]
-        spread = far[l, 0, k, 2]
-        if spread <= single:
-            cov[l, cells[7 * k]] += v
-        elif spread <= one_ring:
-            share = v / 7.0
-            for j in range(SPREAD_POINTS):
-                cov[l, cells[7 * k + j]] += share
-        else:
-            # rare: its axes again, rather than a store of every entry's above
-            x = far[l, 0, k, 0]
-            y = far[l, 0, k, 1]
-            a1x, a1y, a2x, a2y = frame_image_axes(x, y, far[l, 1, k, 0], far[l, 1, k, 1],
-                                                  far[l, 1, k, 2], far[l, 1, k, 3], tx, ty, tz,
-                                                  bx, by, bz)
-            deposit_disc_axes(cov, l, v, x, y, spread, a1x, a1y, a2x, a2y, rings, sectors, h)
-
-
-@jit_serial
 def take_polygon(ln, count, fans):
     """Before a polygon node's fan triangles: each lane's share of the node
     that it would have opened (NEAR) is taken exactly (TRI_W; FAR 0), and
@@ -598,49 +445,6 @@ def take_polygon(ln, count, fans):
         ln[TRI_W * L + l] = near
         ln[FAR * L + l] = 0.0
         count[l] += fans if near > 0.0 else 0
-
-
-@jit_serial
-def log_exact(ln, m, i, cov, corners, fans, exact_tri, exact_value, counts, local, poly, layout,
-              grid, split_cells, split_weights):
-    """Log each lane's exact VALUE of triangle ``i`` (``i < 0``: fan triangle
-    ``-1 - i`` of a polygon node)."""
-    L = LANES
-    for l in range(m):
-        v = ln[VALUE * L + l]
-        if v <= 0.0:
-            continue
-        n = counts[l, 1]
-        if n == LOG_ENTRIES:
-            replay_exact(cov, ln, l, corners, fans, exact_tri, exact_value, n, local, poly,
-                         layout, grid, split_cells, split_weights)
-            n = 0
-        exact_tri[l, n] = i
-        exact_value[l, n] = v
-        counts[l, 1] = n + 1
-
-
-@jit_serial
-def replay_exact(cov, ln, l, corners, fans, exact_tri, exact_value, n, local, poly, layout, grid,
-                 split_cells, split_weights):
-    """Lay lane ``l``'s logged exact triangles (elements, or polygon nodes'
-    fan triangles) into its cells by their clipped polygons' images
-    (:func:`objao.kernels.deposit_polygon`)."""
-    L = LANES
-    px, py, pz = ln[P_X * L + l], ln[P_Y * L + l], ln[P_Z * L + l]
-    nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
-    for k in range(n):
-        i = exact_tri[l, k]
-        src = corners if i >= 0 else fans
-        j = i if i >= 0 else -1 - i
-        for c in range(3):
-            local[c, 0] = src[j, c, 0] - px
-            local[c, 1] = src[j, c, 1] - py
-            local[c, 2] = src[j, c, 2] - pz
-        count = clip_triangle_to_hemisphere(local, nx, ny, nz, poly)
-        deposit_polygon(cov, l, exact_value[l, k], poly, count, ln[T_X * L + l],
-                        ln[T_Y * L + l], ln[T_Z * L + l], ln[B_X * L + l], ln[B_Y * L + l],
-                        ln[B_Z * L + l], layout, grid, split_cells, split_weights)
 
 
 @jit_serial

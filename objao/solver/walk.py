@@ -27,12 +27,11 @@ import numpy as np
 from .._numba import jit_parallel, prange
 from ..kernels import _MAX_SPLIT, node_term_coefficients, open_moment, split_scratch_size
 from .common import VIS_CELLS, _bent_arguments, _cells_argument, _frame, _saturated
-from .lanes import (ALL_PIECES, LOG_ENTRIES, NEAR, PIECE, TOTAL, classify, decide_node,
-                    decide_triangle, image_normal, restrict_to_pieces,
-                    deposit_cells, deposit_exact, deposit_log, exact_terms, far_terms,
-                    lane_block, log_exact, log_far, packet_bound, point_terms, replay_exact,
-                    take_polygon,
-                    replay_far)
+from .deposits import (LOG_ENTRIES, deposit_cells, deposit_exact, deposit_log, log_exact,
+                       log_far, replay_exact, replay_far)
+from .lanes import (ALL_PIECES, NEAR, PIECE, TOTAL, classify, decide_node, decide_triangle,
+                    exact_terms, far_terms, image_normal, lane_block, packet_bound, point_terms,
+                    restrict_to_pieces, take_polygon)
 from .packets import LANES, morton_order, packet_starts
 from ..kernels import cell_layout
 from .records import (WalkSettings, elements_record, nodes_record, receivers_record,
