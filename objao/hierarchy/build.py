@@ -69,7 +69,7 @@ import numpy as np
 from .._numba import jit_serial
 from ..geometry import mesh_parts
 from .elements import element_centres, occluder_elements, vertex_spacing
-from .planar import planar_regions
+from .planar import MAX_CORNERS, planar_regions, polygon_fans
 from .split import split_groups
 
 __all__ = ["Hierarchy", "build_hierarchy", "collapse_map", "LEAF_SIZE", "CLUSTER_SIZE"]
@@ -172,6 +172,10 @@ class Hierarchy:
     polygon_corners : (P, K) int64
         Its polygon's corners, vertex indices counter-clockwise about the
         region's normal, padded with -1.
+    fan_vertices, fan_polygon : (T, 3), (T,) int64
+        The polygons' fan triangles (vertex indices) and the polygon of each.
+    fan_start, fan_count : (N,) int64
+        Each node's first fan triangle and their count (0: no polygon).
     """
 
     def __init__(self, faces, vertex_count, tri_order, child_start, child_count,
@@ -206,9 +210,11 @@ class Hierarchy:
         self.closed_part_root[part_root[part_closed]] = 1
         if polygon_node is None:
             polygon_node = np.zeros(0, dtype=np.int64)
-            polygon_corners = np.zeros((0, 3), dtype=np.int64)
+            polygon_corners = np.zeros((0, MAX_CORNERS), dtype=np.int64)
         self.polygon_node = np.asarray(polygon_node, dtype=np.int64)
         self.polygon_corners = np.asarray(polygon_corners, dtype=np.int64)
+        (self.fan_vertices, self.fan_polygon, self.fan_start,
+         self.fan_count) = polygon_fans(self.polygon_node, self.polygon_corners, n)
 
     @property
     def node_count(self):
@@ -408,7 +414,7 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
         face_region, polygon_corners = planar_regions(unit, faces, face_part)
     else:
         face_region = np.full(n_faces, -1, dtype=np.int64)
-        polygon_corners = np.zeros((0, 2), dtype=np.int64)
+        polygon_corners = np.zeros((0, MAX_CORNERS), dtype=np.int64)
     in_region = face_region >= 0
     n_regions = len(polygon_corners)
 
@@ -578,7 +584,7 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     tri_start = np.where(child_count == 0, starts, 0).astype(np.int64)
     tri_count = np.where(child_count == 0, counts, 0).astype(np.int64)
-    polygon_node = new_id[group_root[region_group]] if n_regions else np.zeros(0, np.int64)
+    polygon_node = new_id[group_root[region_group]]
     dl = np.empty(n, dtype=np.int64)
     dl[new_id] = dlevel
     node_part = np.empty(n, dtype=np.int64)

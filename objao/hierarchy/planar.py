@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-__all__ = ["planar_regions", "MIN_REGION_FACES", "MAX_CORNERS"]
+__all__ = ["planar_regions", "polygon_fans", "MIN_REGION_FACES", "MAX_CORNERS"]
 
 # a region of fewer faces gains nothing from being taken as one polygon: its
 # fan has nearly as many triangles
@@ -146,10 +146,8 @@ def planar_regions(unit, faces, face_part, *, min_faces=MIN_REGION_FACES,
     first = np.concatenate([[0], np.cumsum(size)[:-1]])
     regions = []
     for comp in np.flatnonzero(size >= min_faces):
+        # (only good candidate faces are paired: a component of several is good)
         members = by_label[first[comp]:first[comp] + size[comp]]
-        members = members[good[members]]
-        if len(members) < min_faces:
-            continue
         m = normal[members[0]]
         verts = np.unique(faces[members])
         pts = unit[verts]
@@ -176,3 +174,22 @@ def planar_regions(unit, faces, face_part, *, min_faces=MIN_REGION_FACES,
         row[:len(hull)] = verts[hull]
         regions.append(row)
     return face_region, (np.array(regions, dtype=np.int64) if regions else empty)
+
+
+def polygon_fans(polygon_node, polygon_corners, node_count):
+    """The fan triangles of polygon nodes, from the tree's topology alone:
+    their corners' vertex indices ``(T, 3)`` (each polygon's fan from its
+    first corner), the polygon each belongs to ``(T,)``, and per node the
+    first fan triangle and their count ``(N,)`` (0 for a node that is no
+    polygon)."""
+    corners = np.asarray(polygon_corners, dtype=np.int64)
+    counts = np.maximum((corners >= 0).sum(axis=1) - 2, 0)
+    start = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    owner = np.repeat(np.arange(len(counts)), counts)
+    k = np.arange(int(counts.sum())) - start[owner] + 1
+    vertices = corners[owner[:, None], np.column_stack([np.zeros_like(k), k, k + 1])]
+    first = np.zeros(node_count, dtype=np.int64)
+    fans = np.zeros(node_count, dtype=np.int64)
+    first[polygon_node] = start
+    fans[polygon_node] = counts
+    return vertices.reshape(-1, 3), owner, first, fans

@@ -44,6 +44,11 @@ class NodeData:
         # centre and half extents (for tests of a box against a plane or a
         # point); filled by refit with the rest
         self.box = np.empty((len(area), 6))
+        # polygon nodes' fan triangles and per node their first and count
+        # (0: no polygon, or none this frame); filled by refit
+        self.fan_corners = np.zeros((0, 3, 3))
+        self.fan_start = np.zeros(len(area), dtype=np.int64)
+        self.fan_count = np.zeros(len(area), dtype=np.int64)
 
 
 @jit_serial
@@ -276,34 +281,20 @@ def refit(hierarchy, vertices, out=None):
 POLYGON_TOLERANCE = 1e-9
 
 
-def polygon_fans(polygon_corners):
-    """The fan triangles of polygon nodes: corner indices ``(T, 3)`` into each
-    polygon's row of ``polygon_corners`` and each polygon's first fan and count."""
-    counts = np.maximum((np.asarray(polygon_corners) >= 0).sum(axis=1) - 2, 0)
-    start = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
-    owner = np.repeat(np.arange(len(counts)), counts)
-    k = np.arange(int(counts.sum())) - start[owner] + 1
-    corner = np.column_stack([np.zeros_like(k), k, k + 1])
-    return owner, corner, start, counts.astype(np.int64)
-
-
 def _refit_polygons(h, vertices, out):
     """The fan triangles of each polygon node at these positions
-    (``out.fan_corners``), and per node its first fan triangle and their count
-    (``out.fan_start``, ``out.fan_count``; 0 for a node that is no polygon, or
-    whose region is no longer flat or no longer fills its polygon)."""
-    n = h.node_count
-    owner, corner, start, counts = polygon_fans(h.polygon_corners)
-    ids = h.polygon_corners[owner[:, None], corner]
-    fans = np.ascontiguousarray(vertices[ids]) if len(ids) else np.zeros((0, 3, 3))
-    out.fan_corners = fans
-    out.fan_start = np.zeros(n, dtype=np.int64)
-    out.fan_count = np.zeros(n, dtype=np.int64)
+    (``out.fan_corners``), and per node their first and count (``out.fan_start``,
+    ``out.fan_count``: 0 for a node that is no polygon, or whose region is no
+    longer flat or no longer fills its polygon)."""
+    out.fan_corners = np.ascontiguousarray(vertices[h.fan_vertices])
+    out.fan_start = h.fan_start
     if not len(h.polygon_node):
+        out.fan_count = h.fan_count
         return
+    fans = out.fan_corners
     cross = np.cross(fans[:, 1] - fans[:, 0], fans[:, 2] - fans[:, 0])
-    vector_area = np.zeros((len(counts), 3))
-    np.add.at(vector_area, owner, 0.5 * cross)
+    vector_area = np.zeros((len(h.polygon_node), 3))
+    np.add.at(vector_area, h.fan_polygon, 0.5 * cross)
     node = h.polygon_node
     area = out.area[node]
     normal_sum = out.normal_sum[node]
@@ -312,5 +303,5 @@ def _refit_polygons(h, vertices, out):
     valid = ((np.abs(polygon_area - area) <= tol)
              & (np.linalg.norm(normal_sum, axis=1) >= area - tol)
              & (np.einsum("ij,ij->i", vector_area, normal_sum) > 0.0) & (area > 0.0))
-    out.fan_start[node] = start
-    out.fan_count[node] = np.where(valid, counts, 0)
+    out.fan_count = h.fan_count.copy()
+    out.fan_count[node[~valid]] = 0

@@ -13,7 +13,8 @@ import math
 
 from .._numba import jit_serial
 
-__all__ = ["clip_triangle_to_hemisphere", "polygon_form_factor", "polygon_vertex_sum", "triangle_form_factor",
+__all__ = ["clip_triangle_to_hemisphere", "polygon_form_factor", "polygon_vertex_sum",
+           "triangle_form_factor",
            "point_form_factor", "disc_form_factor", "falloff_weight", "orthonormal_basis",
            "triangle_solid_angle", "solid_angle_terms", "atan2_nonnegative", "atan2_branchless", "FALLOFF_NONE", "FALLOFF_STEP", "FALLOFF_QUADRATIC"]
 

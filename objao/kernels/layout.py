@@ -22,8 +22,10 @@ smallest capacity (a receiver occluded less than that in all cannot fill any
 cell); the cell size ``sqrt(pi / (rings sectors))`` on the Nusselt disc (cells
 have equal areas but for the sectors' widths), in whose units the deposits
 spread and split; sample directions in each cell for the cone deposit; each
-sector's angular width; and how finely exact polygons are cut
-(:func:`polygon_pieces`)."""
+sector's angular width; how finely exact polygons are cut
+(:func:`polygon_pieces`); and the lowest height above the tangent plane of
+any sample direction (an image wholly below it holds none,
+:func:`polygon_cells._under_samples`)."""
 
 
 @functools.lru_cache(maxsize=16)

@@ -274,8 +274,14 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
     one_cell, step = layout.one_cell_polygon, layout.polygon_step
     x0, y0 = _disc_point(poly[0, 0], poly[0, 1], poly[0, 2], tx, ty, tz, bx, by, bz)
     xmin, xmax, ymin, ymax = x0, x0, y0, y0
+    # the second and third corners' images, kept for the thin-triangle test
+    x1, y1, x2, y2 = x0, y0, x0, y0
     for i in range(1, count):
         x, y = _disc_point(poly[i, 0], poly[i, 1], poly[i, 2], tx, ty, tz, bx, by, bz)
+        if i == 1:
+            x1, y1 = x, y
+        elif i == 2:
+            x2, y2 = x, y
         xmin = min(xmin, x)
         xmax = max(xmax, x)
         ymin = min(ymin, y)
@@ -296,7 +302,7 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
     m = int(math.ceil(extent / (step * cell_size)))
     if m > _MAX_SPLIT:
         m = _MAX_SPLIT
-    apex, strips = _thin_apex(poly, count, tx, ty, tz, bx, by, bz, step * cell_size)
+    apex, strips = _thin_apex(count, x0, y0, x1, y1, x2, y2, step * cell_size)
     if strips:
         m = (3 * m + 1) // 2
     # the grid's points and its pieces from the tables of an m x m split
@@ -359,15 +365,12 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
 
 
 @jit_serial(inline=True)
-def _thin_apex(poly, count, tx, ty, tz, bx, by, bz, piece):
-    """For a triangle whose image is at most ``piece`` wide (twice its area
-    over its longest side): the corner opposite its shortest side, and True;
-    else (0, False)."""
+def _thin_apex(count, x0, y0, x1, y1, x2, y2, piece):
+    """For a triangle (``count`` 3, its corners' images on the disc given)
+    whose image is at most ``piece`` wide (twice its area over its longest
+    side): the corner opposite its shortest side, and True; else (0, False)."""
     if count != 3:
         return 0, False
-    x0, y0 = _disc_point(poly[0, 0], poly[0, 1], poly[0, 2], tx, ty, tz, bx, by, bz)
-    x1, y1 = _disc_point(poly[1, 0], poly[1, 1], poly[1, 2], tx, ty, tz, bx, by, bz)
-    x2, y2 = _disc_point(poly[2, 0], poly[2, 1], poly[2, 2], tx, ty, tz, bx, by, bz)
     e0 = (x1 - x2) ** 2 + (y1 - y2) ** 2
     e1 = (x2 - x0) ** 2 + (y2 - y0) ** 2
     e2 = (x0 - x1) ** 2 + (y0 - y1) ** 2

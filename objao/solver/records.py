@@ -65,7 +65,7 @@ def _pieces(values):
 def nodes_record(data, node_weight=None, piece_mask=None, polygons=True):
     d = data
     n = len(d.area)
-    if polygons and hasattr(d, "fan_count"):
+    if polygons:
         fans = (d.fan_start, d.fan_count, d.fan_corners)
     else:
         fans = (np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64), np.zeros((0, 3, 3)))
