@@ -13,10 +13,13 @@ import pytest
 
 from objao.hierarchy import build_hierarchy, refit
 from objao.hierarchy.planar import MAX_CORNERS, MIN_REGION_FACES, planar_regions
-from objao.procedural import _box, stacked_plates
+from objao.geometry import mesh_parts
+from objao.hierarchy.planar import _coplanar_pairs, _plane_candidates
+from objao.procedural import _box, assembly, box_of_balls, gearbox, stacked_plates
 from objao.solver import VIS_CELLS, VIS_SUM, hierarchy_occlusion
 from objao.solver.exact import exact_occlusion_sum
 
+from reference_planar import coplanar_pairs, planar_regions_reference
 from reference_walk import per_receiver_walk
 
 
@@ -98,6 +101,78 @@ def test_what_is_not_a_region():
     flip = v[f].mean(axis=1)[:, 0] > 0.0
     f[flip] = f[flip][:, ::-1]
     assert len(_regions(v, f)[1]) == 2
+
+
+def _unit_frame(v):
+    return (v - 0.5 * (v.min(0) + v.max(0))) / np.linalg.norm(np.ptp(v, axis=0))
+
+
+def _awkward_cases():
+    """Meshes whose regions test the kernels' edges: the CAD scenes, the
+    cases above, a plate with one corner nudged off its plane by
+    0.5x and 2x the tolerance (grids: their edges' vertices lie on the hull,
+    and a monotone chain must drop them), duplicated vertices and a
+    non-manifold edge (three faces on it: none of them pairs across it)."""
+    yield "plates", stacked_plates(plates=3)
+    yield "balls", box_of_balls(balls=6)
+    yield "assembly", assembly(parts=12)
+    yield "gearbox", gearbox(detail=0.5)
+    for scale in (0.5, 2.0):
+        v, f = _grid(6, 6)
+        v = v.copy()
+        # the far corner (the heights are measured along the first face's normal)
+        v[-1, 2] += scale * 1e-9 * np.linalg.norm(np.ptp(v, axis=0))
+        yield f"nudged {scale}", (v, f)
+    yield "ell", _grid(4, 4, keep=lambda i, j: not (i >= 2 and j >= 2))
+    v, f = _grid(8, 8)
+    dup = np.vstack([v, v[:5]])
+    f2 = f.copy()
+    at = np.flatnonzero((f == 3).any(axis=1))[0]
+    f2[at][f2[at] == 3] = len(v) + 3  # one face takes a copy of vertex 3
+    yield "duplicate", (dup, f2)
+    v, f = _grid(4, 4)
+    wing = np.vstack([v, [[0.0, 0.0, 0.5]]])
+    # a wing on the diagonal of the first square: three faces on that edge
+    yield "non-manifold", (wing, np.vstack([f, [[f[0, 0], f[0, 2], len(v)]]]))
+
+
+@pytest.mark.parametrize("name, mesh", list(_awkward_cases()), ids=lambda x: x
+                         if isinstance(x, str) else "")
+def test_region_kernels_equal_the_plain_reference(name, mesh):
+    # the numba kernels (the edge pairing by a counting sort, the monotone
+    # chain) against the plain numpy / Qhull loop they replaced: the same
+    # pairs, faces in the same regions, the same corners in the same
+    # counter-clockwise order (up to the corner a polygon starts at)
+    v, f = (mesh.vertices, mesh.faces) if hasattr(mesh, "vertices") else mesh
+    v = np.asarray(v, dtype=np.float64)
+    f = np.asarray(f, dtype=np.int64)
+    unit = _unit_frame(v)
+    face_part, _ = mesh_parts(v, f)
+    cross = np.cross(unit[f[:, 1]] - unit[f[:, 0]], unit[f[:, 2]] - unit[f[:, 0]])
+    length = np.linalg.norm(cross, axis=1)
+    good = length > 1e-14
+    normal = np.where(good[:, None], cross / np.where(good, length, 1.0)[:, None], 0.0)
+    candidate = _plane_candidates(unit, f, normal, good, MIN_REGION_FACES)
+    a, b = _coplanar_pairs(unit, f, normal, face_part, candidate)
+    c, d = coplanar_pairs(unit, f, normal, face_part, candidate)
+    assert (a < b).all()
+    assert set(zip(a.tolist(), b.tolist())) == set(zip(np.minimum(c, d).tolist(),
+                                                       np.maximum(c, d).tolist()))
+    region, corners = planar_regions(unit, f, face_part)
+    ref_region, ref_corners = planar_regions_reference(unit, f, face_part)
+    np.testing.assert_array_equal(region, ref_region)
+    assert len(corners) == len(ref_corners)
+    for row, ref in zip(corners, ref_corners):
+        got = list(row[row >= 0])
+        ref = list(ref)
+        assert len(got) == len(ref) and got[0] in ref
+        k = ref.index(got[0])
+        assert ref[k:] + ref[:k] == got
+    if name.startswith("nudged"):
+        assert (len(corners) == 1) == (name == "nudged 0.5")
+    if name == "non-manifold":
+        # the square's faces still join through their other edges; the wing does not
+        assert len(corners) == 1 and region[-1] == -1 and (region[:-1] == 0).all()
 
 
 def _plate_case(nx=16):

@@ -19,6 +19,8 @@ import math
 
 import numpy as np
 
+from .._numba import jit_serial
+
 __all__ = ["planar_regions", "polygon_fans", "MIN_REGION_FACES", "MAX_CORNERS"]
 
 # a region of fewer faces gains nothing from being taken as one polygon: its
@@ -49,54 +51,172 @@ def _plane_candidates(unit, faces, normal, good, min_faces):
     return out
 
 
+@jit_serial
 def _coplanar_pairs(unit, faces, normal, face_part, candidate):
-    """Pairs of candidate faces that share an edge (used by exactly two faces,
-    in opposite directions), lie in one plane and face the same way."""
-    n = len(faces)
-    keep = np.repeat(candidate, 3)
-    a = faces.ravel()[keep]
-    b = faces[:, [1, 2, 0]].ravel()[keep]
-    owner = np.repeat(np.arange(n), 3)[keep]
-    lo, hi = np.minimum(a, b), np.maximum(a, b)
-    key = lo * (int(a.max(initial=0)) + 1) + hi
-    order = np.argsort(key)
-    key, owner, forward = key[order], owner[order], (a < b)[order]
-    start = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
-    count = np.diff(np.r_[start, len(key)])
-    two = start[count == 2]
-    f, g = owner[two], owner[two + 1]
-    ok = (forward[two] != forward[two + 1]) & (face_part[f] == face_part[g]) & (f != g)
-    f, g = f[ok], g[ok]
-    ok = np.einsum("ij,ij->i", normal[f], normal[g]) > 1.0 - _NORMAL_TOLERANCE
-    f, g = f[ok], g[ok]
-    # every corner of g on f's plane
-    off = np.abs(np.einsum("ikj,ij->ik", unit[faces[g]] - unit[faces[f, 0]][:, None, :],
-                           normal[f]))
-    ok = off.max(axis=1) <= PLANE_TOLERANCE
-    return f[ok], g[ok]
+    """Pairs ``(f, g)``, ``f < g``, of candidate faces that share an edge
+    (used by exactly these two candidates, in opposite directions), lie in one
+    plane (g's corners on f's plane) and face the same way. Each vertex's
+    candidate faces are listed by a counting sort, and an edge's users are
+    found among its first vertex's faces (a numpy sort of all half-edges took
+    10-18 ms on the CAD scenes)."""
+    n_vertices = len(unit)
+    start = np.zeros(n_vertices + 1, dtype=np.int64)
+    for f in range(len(faces)):
+        if candidate[f]:
+            for c in range(3):
+                start[faces[f, c] + 1] += 1
+    for v in range(n_vertices):
+        start[v + 1] += start[v]
+    fill = start[:-1].copy()
+    listed = np.empty(start[n_vertices], dtype=np.int64)
+    for f in range(len(faces)):
+        if candidate[f]:
+            for c in range(3):
+                v = faces[f, c]
+                listed[fill[v]] = f
+                fill[v] += 1
+    first = np.empty(3 * len(faces), dtype=np.int64)
+    second = np.empty(3 * len(faces), dtype=np.int64)
+    found = 0
+    for f in range(len(faces)):
+        if not candidate[f]:
+            continue
+        for c in range(3):
+            a, b = faces[f, c], faces[f, (c + 1) % 3]
+            users = 1
+            partner = -1
+            opposite = False
+            for k in range(start[a], start[a + 1]):
+                g = listed[k]
+                if g == f:
+                    continue
+                for e in range(3):
+                    if faces[g, e] == a and faces[g, (e + 1) % 3] == b:
+                        users += 1
+                    elif faces[g, e] == b and faces[g, (e + 1) % 3] == a:
+                        users += 1
+                        partner = g
+                        opposite = True
+            if users != 2 or not opposite or partner < f or face_part[partner] != face_part[f]:
+                continue
+            g = partner
+            if (normal[f, 0] * normal[g, 0] + normal[f, 1] * normal[g, 1]
+                    + normal[f, 2] * normal[g, 2]) <= 1.0 - _NORMAL_TOLERANCE:
+                continue
+            o = faces[f, 0]
+            flat = True
+            for e in range(3):
+                w = faces[g, e]
+                off = ((unit[w, 0] - unit[o, 0]) * normal[f, 0]
+                       + (unit[w, 1] - unit[o, 1]) * normal[f, 1]
+                       + (unit[w, 2] - unit[o, 2]) * normal[f, 2])
+                flat = flat and abs(off) <= PLANE_TOLERANCE
+            if flat:
+                first[found] = f
+                second[found] = g
+                found += 1
+    return first[:found], second[:found]
 
 
-def _hull_2d(q):
-    """Counter-clockwise convex hull of 2D points (indices), without points
-    on its edges or within rounding of them."""
-    from scipy.spatial import ConvexHull, QhullError
-
-    try:
-        hull = ConvexHull(q).vertices  # counter-clockwise in 2D
-    except (QhullError, ValueError):
-        return np.zeros(0, dtype=np.int64)
-    # Qhull may keep a point within rounding of an edge: drop corners that do
-    # not turn
-    tol = 1e-12 * float(np.ptp(q, axis=0).max()) ** 2
-    while len(hull) >= 3:
-        k = len(hull)
-        a, b, c = q[hull[np.arange(-1, k - 1)]], q[hull], q[hull[np.arange(1, k + 1) % k]]
-        turn = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
-        flat = turn <= tol
-        if not flat.any():
+@jit_serial(inline=True)
+def _chain_push(chain, top, floor, p, qx, qy, tol):
+    """Push point p on a monotone chain of ``top`` points, first popping those
+    (down to ``floor`` points) where the chain does not turn left by more
+    than ``tol``; returns the new length."""
+    while top >= floor:
+        o, a = chain[top - 2], chain[top - 1]
+        if (qx[a] - qx[o]) * (qy[p] - qy[o]) - (qy[a] - qy[o]) * (qx[p] - qx[o]) > tol:
             break
-        hull = hull[~flat] if (~flat).sum() >= 3 else hull[:0]
-    return hull.astype(np.int64)
+        top -= 1
+    chain[top] = p
+    return top + 1
+
+
+@jit_serial
+def _region_polygons(unit, faces, normal, length, by_label, first, size, components,
+                     max_corners, face_region, corners):
+    """The polygon of each component of coplanar faces (``components``: labels
+    of at least the fewest faces; a label's faces are
+    ``by_label[first[c]:first[c] + size[c]]``) where it is a region: flat to
+    PLANE_TOLERANCE, a convex hull of 3 to ``max_corners`` corners (a monotone
+    chain that drops corners which turn by no more than rounding) whose area
+    is the faces' to AREA_TOLERANCE. Writes ``face_region`` and the rows of
+    ``corners`` (counter-clockwise about the faces' normal, from the corner of
+    least (e1, e2)); returns the number of regions. One Python loop per
+    component with scipy's Qhull took 60-130 ms on the CAD scenes."""
+    stamp = np.full(len(unit), -1, dtype=np.int64)
+    verts = np.empty(len(unit), dtype=np.int64)
+    qx = np.empty(len(unit))
+    qy = np.empty(len(unit))
+    chain = np.empty(2 * len(unit) + 2, dtype=np.int64)
+    n_regions = 0
+    for comp in components:
+        begin = first[comp]
+        count = size[comp]
+        m0 = normal[by_label[begin], 0]
+        m1 = normal[by_label[begin], 1]
+        m2 = normal[by_label[begin], 2]
+        nv = 0
+        area = 0.0
+        for k in range(begin, begin + count):
+            face = by_label[k]
+            area += 0.5 * length[face]
+            for c in range(3):
+                v = faces[face, c]
+                if stamp[v] != comp:
+                    stamp[v] = comp
+                    verts[nv] = v
+                    nv += 1
+        lo = np.inf
+        hi = -np.inf
+        for j in range(nv):
+            h = unit[verts[j], 0] * m0 + unit[verts[j], 1] * m1 + unit[verts[j], 2] * m2
+            lo = min(lo, h)
+            hi = max(hi, h)
+        if hi - lo > PLANE_TOLERANCE:
+            continue
+        # a basis (e1, e2) of the plane with e1 x e2 = m
+        ax, ay = (1.0, 0.0) if abs(m0) < 0.9 else (0.0, 1.0)
+        dot = ax * m0 + ay * m1
+        e10, e11, e12 = ax - dot * m0, ay - dot * m1, -dot * m2
+        norm = math.sqrt(e10 * e10 + e11 * e11 + e12 * e12)
+        e10, e11, e12 = e10 / norm, e11 / norm, e12 / norm
+        e20 = m1 * e12 - m2 * e11
+        e21 = m2 * e10 - m0 * e12
+        e22 = m0 * e11 - m1 * e10
+        for j in range(nv):
+            x, y, z = unit[verts[j], 0], unit[verts[j], 1], unit[verts[j], 2]
+            qx[j] = x * e10 + y * e11 + z * e12
+            qy[j] = x * e20 + y * e21 + z * e22
+        # lexicographic order (x, then y): two stable sorts
+        by_y = np.argsort(qy[:nv], kind="mergesort")
+        order = by_y[np.argsort(qx[:nv][by_y], kind="mergesort")]
+        span = max(qx[order[nv - 1]] - qx[order[0]], np.max(qy[:nv]) - np.min(qy[:nv]))
+        tol = 1e-12 * span * span
+        # Andrew's monotone chain: the lower hull left to right, then the
+        # upper back, which keeps the lower's points (the last point closes it)
+        top = 0
+        for j in range(nv):
+            top = _chain_push(chain, top, 2, order[j], qx, qy, tol)
+        lower = top + 1
+        for j in range(nv - 2, -1, -1):
+            top = _chain_push(chain, top, lower, order[j], qx, qy, tol)
+        n_hull = top - 1
+        if n_hull < 3 or n_hull > max_corners:
+            continue
+        hull_area = 0.0
+        for j in range(n_hull):
+            a, b = chain[j], chain[(j + 1) % n_hull]
+            hull_area += qx[a] * qy[b] - qx[b] * qy[a]
+        hull_area *= 0.5
+        if not hull_area > 0.0 or abs(hull_area - area) > AREA_TOLERANCE * hull_area:
+            continue
+        for k in range(begin, begin + count):
+            face_region[by_label[k]] = n_regions
+        for j in range(n_hull):
+            corners[n_regions, j] = verts[chain[j]]
+        n_regions += 1
+    return n_regions
 
 
 def planar_regions(unit, faces, face_part, *, min_faces=MIN_REGION_FACES,
@@ -144,36 +264,12 @@ def planar_regions(unit, faces, face_part, *, min_faces=MIN_REGION_FACES,
     size = np.bincount(label, minlength=n)
     by_label = np.argsort(label, kind="stable")
     first = np.concatenate([[0], np.cumsum(size)[:-1]])
-    regions = []
-    for comp in np.flatnonzero(size >= min_faces):
-        # (only good candidate faces are paired: a component of several is good)
-        members = by_label[first[comp]:first[comp] + size[comp]]
-        m = normal[members[0]]
-        verts = np.unique(faces[members])
-        pts = unit[verts]
-        height = pts @ m
-        if height.max() - height.min() > PLANE_TOLERANCE:
-            continue
-        # a basis (e1, e2) of the plane with e1 x e2 = m
-        a = np.array([1.0, 0.0, 0.0]) if abs(m[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        e1 = a - (a @ m) * m
-        e1 /= math.sqrt(e1 @ e1)
-        e2 = np.array([m[1] * e1[2] - m[2] * e1[1], m[2] * e1[0] - m[0] * e1[2],
-                       m[0] * e1[1] - m[1] * e1[0]])
-        q = np.column_stack([pts @ e1, pts @ e2])
-        hull = _hull_2d(q)
-        if len(hull) < 3 or len(hull) > max_corners:
-            continue
-        h = q[hull]
-        hull_area = 0.5 * np.sum(h[:, 0] * np.roll(h[:, 1], -1) - np.roll(h[:, 0], -1) * h[:, 1])
-        area = 0.5 * length[members].sum()
-        if hull_area <= 0.0 or abs(hull_area - area) > AREA_TOLERANCE * hull_area:
-            continue
-        face_region[members] = len(regions)
-        row = np.full(max_corners, -1, dtype=np.int64)
-        row[:len(hull)] = verts[hull]
-        regions.append(row)
-    return face_region, (np.array(regions, dtype=np.int64) if regions else empty)
+    corners = np.full((int(np.count_nonzero(size >= min_faces)), max_corners), -1,
+                      dtype=np.int64)
+    found = _region_polygons(np.ascontiguousarray(unit, dtype=np.float64), faces, normal, length,
+                             by_label, first, size, np.flatnonzero(size >= min_faces),
+                             max_corners, face_region, corners)
+    return face_region, corners[:found]
 
 
 def polygon_fans(polygon_node, polygon_corners, node_count):
