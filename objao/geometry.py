@@ -294,6 +294,35 @@ def _weld_labels(vertices):
     return label
 
 
+@jit_serial
+def _vertex_components(faces, n):
+    """Each vertex's component of the graph of the faces' edges, named by one
+    of its vertices (union-find with path halving; scipy's connected
+    components of the 3F edges, through a sparse matrix, took 26-41 ms on
+    igea's 268k faces)."""
+    parent = np.arange(n)
+    for f in range(len(faces)):
+        for c in range(2):
+            a, b = faces[f, c], faces[f, c + 1]
+            while parent[a] != a:
+                parent[a] = parent[parent[a]]
+                a = parent[a]
+            while parent[b] != b:
+                parent[b] = parent[parent[b]]
+                b = parent[b]
+            if a != b:
+                if a < b:
+                    parent[b] = a
+                else:
+                    parent[a] = b
+    for v in range(n):
+        r = v
+        while parent[r] != r:
+            r = parent[r]
+        parent[v] = r
+    return parent
+
+
 def mesh_parts(vertices, faces, tolerance=0.01, face_vector_area=None):
     """The mesh's parts and which of them are closed.
 
@@ -315,25 +344,17 @@ def mesh_parts(vertices, faces, tolerance=0.01, face_vector_area=None):
         Each face's part, numbered in the order of their first faces.
     part_closed : (P,) bool
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     vertices = np.asarray(vertices, dtype=np.float64)
-    faces = np.asarray(faces, dtype=np.int64)
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
     if len(faces) == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=bool)
-    def components(f, n):
-        edges = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-        graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
-        return connected_components(graph, directed=False)
-
     f = faces
-    _, label = components(f, len(vertices))
+    label = _vertex_components(f, len(vertices))
     if (label[faces[:, 0]] != label[faces[0, 0]]).any():
         # welding can only join components: needed only where there are several
         weld = _weld_labels(vertices)
         f = weld[faces]
-        _, label = components(f, int(weld.max()) + 1)
+        label = _vertex_components(f, int(weld.max()) + 1)
     # renumber the parts in the order of their first faces (independent of how
     # scipy names components)
     component = label[f[:, 0]]

@@ -10,7 +10,21 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, QhullError
 
 from objao.hierarchy.planar import (AREA_TOLERANCE, MAX_CORNERS, MIN_REGION_FACES,
-                                    PLANE_TOLERANCE, _NORMAL_TOLERANCE, _plane_candidates)
+                                    PLANE_TOLERANCE, _NORMAL_TOLERANCE)
+
+
+def plane_candidates(unit, faces, normal, good, min_faces):
+    """Faces whose plane (normal and offset, rounded to 1e-6) at least
+    ``min_faces`` faces share: the others lie in no region. Rounding may part
+    one plane's faces into two keys, which loses a region, never makes one."""
+    offset = np.einsum("ij,ij->i", unit[faces[:, 0]], normal)
+    key = np.round(np.column_stack([normal, offset])[good] * 1e6).astype(np.int64)
+    # one integer per plane (a collision only adds candidates)
+    mixed = (key[:, 0] * 1000003 + key[:, 1]) * 998244353 + key[:, 2] * 1000033 + key[:, 3]
+    _, inverse, count = np.unique(mixed, return_inverse=True, return_counts=True)
+    out = np.zeros(len(faces), dtype=bool)
+    out[np.flatnonzero(good)[count[inverse] >= min_faces]] = True
+    return out
 
 
 def coplanar_pairs(unit, faces, normal, face_part, candidate):
@@ -70,7 +84,7 @@ def planar_regions_reference(unit, faces, face_part, min_faces=MIN_REGION_FACES,
     length = np.linalg.norm(cross, axis=1)
     good = length > 1e-14
     normal = np.where(good[:, None], cross / np.where(good, length, 1.0)[:, None], 0.0)
-    candidate = _plane_candidates(unit, faces, normal, good, min_faces)
+    candidate = plane_candidates(unit, faces, normal, good, min_faces)
     f, g = coplanar_pairs(unit, faces, normal, face_part, candidate)
     _, label = connected_components(coo_matrix((np.ones(len(f)), (f, g)), shape=(n, n)),
                                     directed=False)

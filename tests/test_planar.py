@@ -14,12 +14,12 @@ import pytest
 from objao.hierarchy import build_hierarchy, refit
 from objao.hierarchy.planar import MAX_CORNERS, MIN_REGION_FACES, planar_regions
 from objao.geometry import mesh_parts
-from objao.hierarchy.planar import _coplanar_pairs, _plane_candidates
+from objao.hierarchy.planar import _coplanar_pairs, _face_planes, _plane_candidates
 from objao.procedural import _box, assembly, box_of_balls, gearbox, stacked_plates
 from objao.solver import VIS_CELLS, VIS_SUM, hierarchy_occlusion
 from objao.solver.exact import exact_occlusion_sum
 
-from reference_planar import coplanar_pairs, planar_regions_reference
+from reference_planar import coplanar_pairs, plane_candidates, planar_regions_reference
 from reference_walk import per_receiver_walk
 
 
@@ -139,10 +139,11 @@ def _awkward_cases():
 @pytest.mark.parametrize("name, mesh", list(_awkward_cases()), ids=lambda x: x
                          if isinstance(x, str) else "")
 def test_region_kernels_equal_the_plain_reference(name, mesh):
-    # the numba kernels (the edge pairing by a counting sort, the monotone
-    # chain) against the plain numpy / Qhull loop they replaced: the same
-    # pairs, faces in the same regions, the same corners in the same
-    # counter-clockwise order (up to the corner a polygon starts at)
+    # the numba kernels (face planes, the planes counted in a hash table, the
+    # edge pairing by a counting sort, the monotone chain) against the plain
+    # numpy / Qhull code they replaced: the same candidates and pairs, faces in
+    # the same regions, the same corners in the same counter-clockwise order
+    # (up to the corner a polygon starts at)
     v, f = (mesh.vertices, mesh.faces) if hasattr(mesh, "vertices") else mesh
     v = np.asarray(v, dtype=np.float64)
     f = np.asarray(f, dtype=np.int64)
@@ -152,7 +153,13 @@ def test_region_kernels_equal_the_plain_reference(name, mesh):
     length = np.linalg.norm(cross, axis=1)
     good = length > 1e-14
     normal = np.where(good[:, None], cross / np.where(good, length, 1.0)[:, None], 0.0)
+    got_length, got_normal, got_good = _face_planes(unit, f)
+    np.testing.assert_array_equal(got_good, good)
+    np.testing.assert_allclose(got_length, length, rtol=1e-12, atol=1e-300)
+    np.testing.assert_allclose(got_normal, normal, rtol=0, atol=1e-14)
     candidate = _plane_candidates(unit, f, normal, good, MIN_REGION_FACES)
+    np.testing.assert_array_equal(candidate, plane_candidates(unit, f, normal, good,
+                                                              MIN_REGION_FACES))
     a, b = _coplanar_pairs(unit, f, normal, face_part, candidate)
     c, d = coplanar_pairs(unit, f, normal, face_part, candidate)
     assert (a < b).all()

@@ -317,6 +317,31 @@ def test_mesh_parts_weld_touching_parts_and_number_by_first_face():
     assert closed.tolist() == [True, True, False]
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_vertex_components_equal_scipys(seed):
+    # the union-find behind mesh_parts against scipy's connected components of
+    # the faces' edges: the same partition of the vertices (unreferenced
+    # vertices alone), on random faces over few or many vertices and on the
+    # gearbox's 117 parts
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from objao.geometry import _vertex_components
+
+    rng = np.random.default_rng(seed)
+    cases = [(rng.integers(0, n, size=(m, 3)), n) for n, m in ((50, 10), (400, 150), (3000, 900))]
+    gv, gf = gearbox(detail=0.5)
+    cases.append((np.asarray(gf, dtype=np.int64), len(gv)))
+    for faces, n in cases:
+        faces = np.ascontiguousarray(faces, dtype=np.int64)
+        edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+        graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+        _, want = connected_components(graph, directed=False)
+        got = _vertex_components(faces, n)
+        # one label of ours per label of scipy's, and back
+        pairs = np.unique(np.column_stack([got, want]), axis=0)
+        assert len(pairs) == len(np.unique(got)) == len(np.unique(want))
+
+
 def test_gearbox_is_a_cad_assembly():
     v, f = gearbox()
     v2, f2 = gearbox()

@@ -37,17 +37,72 @@ PLANE_TOLERANCE = 1e-9
 AREA_TOLERANCE = 1e-9
 
 
+@jit_serial
+def _face_planes(unit, faces):
+    """Each face's doubled area (the length of its corners' cross product),
+    unit normal (0 where degenerate) and whether it is not degenerate."""
+    n = len(faces)
+    length = np.empty(n)
+    normal = np.zeros((n, 3))
+    good = np.zeros(n, dtype=np.bool_)
+    for f in range(n):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        e1x, e1y, e1z = unit[b, 0] - unit[a, 0], unit[b, 1] - unit[a, 1], unit[b, 2] - unit[a, 2]
+        e2x, e2y, e2z = unit[c, 0] - unit[a, 0], unit[c, 1] - unit[a, 1], unit[c, 2] - unit[a, 2]
+        gx = e1y * e2z - e1z * e2y
+        gy = e1z * e2x - e1x * e2z
+        gz = e1x * e2y - e1y * e2x
+        g = math.sqrt(gx * gx + gy * gy + gz * gz)
+        length[f] = g
+        if g > 1e-14:
+            good[f] = True
+            normal[f, 0] = gx / g
+            normal[f, 1] = gy / g
+            normal[f, 2] = gz / g
+    return length, normal, good
+
+
+@jit_serial
 def _plane_candidates(unit, faces, normal, good, min_faces):
     """Faces whose plane (normal and offset, rounded to 1e-6) at least
     ``min_faces`` faces share: the others lie in no region. Rounding may part
-    one plane's faces into two keys, which loses a region, never makes one."""
-    offset = np.einsum("ij,ij->i", unit[faces[:, 0]], normal)
-    key = np.round(np.column_stack([normal, offset])[good] * 1e6).astype(np.int64)
-    # one integer per plane (a collision only adds candidates)
-    mixed = (key[:, 0] * 1000003 + key[:, 1]) * 998244353 + key[:, 2] * 1000033 + key[:, 3]
-    _, inverse, count = np.unique(mixed, return_inverse=True, return_counts=True)
-    out = np.zeros(len(faces), dtype=bool)
-    out[np.flatnonzero(good)[count[inverse] >= min_faces]] = True
+    one plane's faces into two keys, which loses a region, never makes one.
+    The planes are counted in a hash table (open addressing on the four
+    rounded integers): np.unique's sort of them took 27-42 ms on igea's 268k
+    faces, which have no region."""
+    n = len(faces)
+    capacity = 16
+    while capacity < 2 * n:
+        capacity *= 2
+    # one 64-bit fingerprint per plane, as the sort counted them (a collision
+    # only adds candidates); the small table stays in cache
+    table = np.zeros(capacity, dtype=np.int64)
+    count = np.zeros(capacity, dtype=np.int32)
+    slot = np.full(n, -1, dtype=np.int64)
+    for f in range(n):
+        if not good[f]:
+            continue
+        o = faces[f, 0]
+        offset = unit[o, 0] * normal[f, 0] + unit[o, 1] * normal[f, 1] + unit[o, 2] * normal[f, 2]
+        k0 = np.int64(np.rint(normal[f, 0] * 1e6))
+        k1 = np.int64(np.rint(normal[f, 1] * 1e6))
+        k2 = np.int64(np.rint(normal[f, 2] * 1e6))
+        k3 = np.int64(np.rint(offset * 1e6))
+        key = (k0 * 1000003 + k1) * 998244353 + k2 * 1000033 + k3
+        # splitmix64's finaliser spreads the key over the table's bits
+        z = np.uint64(key) + np.uint64(0x9E3779B97F4A7C15)
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        z = z ^ (z >> np.uint64(31))
+        h = np.int64(z & np.uint64(capacity - 1))
+        while count[h] > 0 and table[h] != key:
+            h = (h + 1) & (capacity - 1)
+        table[h] = key
+        count[h] += 1
+        slot[f] = h
+    out = np.zeros(n, dtype=np.bool_)
+    for f in range(n):
+        out[f] = slot[f] >= 0 and count[slot[f]] >= min_faces
     return out
 
 
@@ -250,12 +305,9 @@ def planar_regions(unit, faces, face_part, *, min_faces=MIN_REGION_FACES,
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
-    tri = unit[faces]
-    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    length = np.linalg.norm(cross, axis=1)
-    good = length > 1e-14
-    normal = np.where(good[:, None], cross / np.where(good, length, 1.0)[:, None], 0.0)
-    candidate = _plane_candidates(unit, faces, normal, good, min_faces)
+    unit = np.ascontiguousarray(unit, dtype=np.float64)
+    length, normal, good = _face_planes(unit, faces)
+    candidate = _plane_candidates(unit, faces, normal, good, int(min_faces))
     if not candidate.any():
         return face_region, empty
     f, g = _coplanar_pairs(unit, faces, normal, face_part, candidate)
@@ -266,7 +318,7 @@ def planar_regions(unit, faces, face_part, *, min_faces=MIN_REGION_FACES,
     first = np.concatenate([[0], np.cumsum(size)[:-1]])
     corners = np.full((int(np.count_nonzero(size >= min_faces)), max_corners), -1,
                       dtype=np.int64)
-    found = _region_polygons(np.ascontiguousarray(unit, dtype=np.float64), faces, normal, length,
+    found = _region_polygons(unit, faces, normal, length,
                              by_label, first, size, np.flatnonzero(size >= min_faces),
                              max_corners, face_region, corners)
     return face_region, corners[:found]
