@@ -263,7 +263,8 @@ def ambient_occlusion_at(mesh, points, normals, faces=None, *, method=DEFAULT_ME
                                          max_distance=limit, falloff_mode=falloff_mode,
                                          visibility=vis, rings=rings, sectors=sectors,
                                          tangents=receivers.tangents[s:e], order=order)
-            winding = (winding_numbers(h, d, at, opening_eps=WINDING_EPS, order=order)
+            winding = (winding_numbers(h, d, at, opening_eps=WINDING_EPS, order=order,
+                                       directions=normals[s:e])
                        if vis == VIS_CELLS else None)
             return combine_cells(occ, winding)
         return _in_chunks(walk, len(points), progress)

@@ -168,7 +168,8 @@ class HierarchicalAO:
         self.last_reuse = float(reused.mean())
         capacity = cell_capacity(*self.cell_layout)
         saturated = np.minimum(cover, capacity)
-        winding = winding_numbers(h, d, receivers.points, opening_eps=WINDING_EPS, order=order)
+        winding = winding_numbers(h, d, receivers.points, opening_eps=WINDING_EPS, order=order,
+                                  directions=normals)
         ao = combine_cells(saturated.sum(axis=1), winding)
         if not bent_normals:
             return ao
@@ -243,7 +244,7 @@ class HierarchicalAO:
         elif self.visibility == "cells":
             ao = combine_cells(walk(VIS_CELLS),
                                winding_numbers(h, d, points, opening_eps=WINDING_EPS,
-                                               order=order))
+                                               order=order, directions=normals))
         else:
             ao = combine_cells(walk(VIS_SUM))
         result = ao if not bent_normals else (

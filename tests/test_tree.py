@@ -285,6 +285,92 @@ def test_winding_walk_skips_closed_parts_whose_box_a_point_is_outside():
     np.testing.assert_allclose(exact_winding_numbers(v[f], above), 0.0, atol=1e-9)
 
 
+def _ray_hits_brute_force(tri, points, directions, reach, margin):
+    """Whether each ray meets any triangle, Moller-Trumbore over all of them
+    (numpy), the barycentric test widened by ``margin``."""
+    hit = np.zeros(len(points), dtype=bool)
+    a = tri[:, 0]
+    e1, e2 = tri[:, 1] - a, tri[:, 2] - a
+    for r, (o, dvec) in enumerate(zip(points, directions)):
+        h = np.cross(dvec, e2)
+        det = np.einsum("ij,ij->i", e1, h)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / det
+            s = o - a
+            u = np.einsum("ij,ij->i", s, h) * inv
+            q = np.cross(s, e1)
+            v = (q @ dvec) * inv
+            t = np.einsum("ij,ij->i", e2, q) * inv
+            ok = ((u >= -margin) & (v >= -margin) & (u + v <= 1 + margin)
+                  & (t >= -margin * reach) & (t <= reach))
+        hit[r] = bool((ok | (det == 0.0)).any())
+    return hit
+
+
+def test_rays_escape_equals_a_brute_force_ray_cast():
+    # the escape test's packet walk against every triangle: the same answer for
+    # rays that miss or hit clearly, and rays aimed exactly at a grid's
+    # vertices and edge midpoints (between two or more triangles) hit
+    from objao.solver.segments import ESCAPE_MARGIN, rays_escape
+
+    ball = trimesh.creation.icosphere(subdivisions=3)
+    plane = scenes.grid(size=3.0, cells=12, height=-1.5)
+    v, f = scenes.combine((ball.vertices, ball.faces), plane)
+    h = build_hierarchy(v, f)
+    d = refit(h, v)
+    rng = np.random.default_rng(7)
+    pts = rng.uniform(-2.0, 2.0, size=(300, 3))
+    dirs = rng.normal(size=(300, 3))
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    # from above the plane straight at its vertices and edge midpoints
+    gv = plane[0][plane[0][:, 0] < 1.4]
+    mid = 0.5 * (plane[0][plane[1][:, 0]] + plane[0][plane[1][:, 1]])
+    targets = np.vstack([gv[np.abs(gv[:, :2]).max(axis=1) > 1.05], mid[np.abs(mid[:, :2]).max(1) > 1.05]])
+    at = targets + [0.0, 0.0, 0.7]
+    pts = np.vstack([pts, at])
+    dirs = np.vstack([dirs, np.tile([0.0, 0.0, -1.0], (len(at), 1))])
+    reach = 4.0 * d.radius[0]
+    escaped = rays_escape(h, d, pts, dirs, reach)
+    assert not escaped[300:].any()
+    strict = _ray_hits_brute_force(v[f], pts, dirs, reach, 0.0)
+    wide = _ray_hits_brute_force(v[f], pts, dirs, reach, ESCAPE_MARGIN)
+    # conservative: no escape where an exact test hits; the same as the
+    # widened brute force everywhere
+    assert not (escaped & strict).any()
+    np.testing.assert_array_equal(escaped, ~wide)
+    assert 0.2 < escaped.mean() < 0.8
+
+
+def test_winding_numbers_with_escaping_rays_equal_the_walk():
+    # one closed part that passes through itself (a small ball inside a big
+    # one, touching it at one vertex, welded there into one part): the small
+    # ball's receivers must stay buried when rays along the normals spare the
+    # walk elsewhere; every spared point's number is the walk's (0 within the
+    # dipoles' error)
+    ball = trimesh.creation.icosphere(subdivisions=3)
+    vb, fb = np.asarray(ball.vertices), np.asarray(ball.faces)
+    small = 0.4 * vb + 0.6 * vb[0]
+    small[0] = vb[0]
+    v, f = scenes.combine((vb, fb), (small, fb))
+    part, closed = mesh_parts(v, f)
+    assert part.max() == 0 and closed.all()
+    h = build_hierarchy(v, f)
+    d = refit(h, v)
+    n = objao.vertex_normals(v, f)
+    pts = v + 1e-3 * n
+    walked = winding_numbers(h, d, pts, opening_eps=2.0)
+    with_rays = winding_numbers(h, d, pts, opening_eps=2.0, directions=n)
+    want = exact_winding_numbers(v[f], pts)
+    buried = want > 0.5
+    assert buried.sum() >= 10 and (~buried).sum() > 100
+    assert (with_rays[buried] > 0.75).all()
+    spared = with_rays != walked
+    assert spared.sum() >= 0.9 * (~buried).sum()  # the big ball's receivers, all but a few
+    np.testing.assert_array_equal(with_rays[spared], 0.0)
+    assert np.abs(walked[spared]).max() < 0.1
+    np.testing.assert_array_equal(with_rays[~spared], walked[~spared])
+
+
 def test_winding_numbers_on_an_assembly_match_the_exact_sum():
     # receivers pushed slightly in and out of the gearbox's parts: the
     # culled walk's winding numbers against the exact sum over closed parts'

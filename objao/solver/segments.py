@@ -16,7 +16,7 @@ from .lanes import (D2, LANE_ROWS, N_X, N_Y, N_Z, NEAR, P_X, P_Y, P_Z, TOTAL, pa
 from .packets import LANES, morton_order, packet_starts
 from .records import tree_record
 
-__all__ = ["surface_above"]
+__all__ = ["surface_above", "rays_escape", "ESCAPE_MARGIN"]
 
 # rows of the lane block here: P the segment's start, N its direction, D2 its
 # reach, TOTAL the nearest hit so far, NEAR the lanes a node's sphere meets
@@ -138,4 +138,122 @@ def surface_above(hierarchy, data, points, normals, start, length):
     _segment_hit_kernel(tree_record(h), d.centre, d.radius, d.tri, points,
                         np.ascontiguousarray(normals, dtype=np.float64), float(start), length,
                         morton_order(points), packet_starts(n), out)
+    return out
+
+
+# the escape test's hit test is widened by this much (barycentrics and
+# distance along the ray): a ray through an edge or a corner then counts as a
+# hit on both sides, so rounding never lets it pass between two triangles
+ESCAPE_MARGIN = 1e-7
+
+
+@jit_serial
+def _any_hits(ln, corners, i, margin):
+    """Each meeting lane's ray against triangle ``i`` (either side, widened by
+    ``margin``): a hit ends the lane (row TOTAL set to 0, which no sphere test
+    passes again)."""
+    L = LANES
+    ax, ay, az = corners[i, 0, 0], corners[i, 0, 1], corners[i, 0, 2]
+    e1x, e1y, e1z = corners[i, 1, 0] - ax, corners[i, 1, 1] - ay, corners[i, 1, 2] - az
+    e2x, e2y, e2z = corners[i, 2, 0] - ax, corners[i, 2, 1] - ay, corners[i, 2, 2] - az
+    for l in range(L):
+        nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
+        hx = ny * e2z - nz * e2y
+        hy = nz * e2x - nx * e2z
+        hz = nx * e2y - ny * e2x
+        det = e1x * hx + e1y * hy + e1z * hz
+        inv = 1.0 / det
+        tx = ln[P_X * L + l] - ax
+        ty = ln[P_Y * L + l] - ay
+        tz = ln[P_Z * L + l] - az
+        u = (tx * hx + ty * hy + tz * hz) * inv
+        kx = ty * e1z - tz * e1y
+        ky = tz * e1x - tx * e1z
+        kz = tx * e1y - ty * e1x
+        v = (nx * kx + ny * ky + nz * kz) * inv
+        t = (e2x * kx + e2y * ky + e2z * kz) * inv
+        # a ray in the triangle's plane (det 0) counts as a hit too
+        hit = (ln[NEAR * L + l] > 0.0) & (
+            (det == 0.0) | ((u >= -margin) & (v >= -margin) & (u + v <= 1.0 + margin)
+                            & (t >= -margin * ln[D2 * L + l]) & (t <= ln[D2 * L + l])))
+        ln[TOTAL * L + l] = 0.0 if hit else ln[TOTAL * L + l]
+
+
+@jit_serial
+def _rays_met(ln, weights, offset, cx, cy, cz, rad):
+    """Each active lane whose ray has met nothing yet (row TOTAL still inf)
+    and whose ray ``o + s n``, ``0 <= s <= reach``, meets the sphere: row
+    NEAR; returns how many."""
+    L = LANES
+    bound = rad * rad * (1.0 + 1e-9) + 1e-300
+    n_met = 0
+    for l in range(L):
+        nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
+        qx = cx - ln[P_X * L + l]
+        qy = cy - ln[P_Y * L + l]
+        qz = cz - ln[P_Z * L + l]
+        s = min(max(qx * nx + qy * ny + qz * nz, 0.0), ln[D2 * L + l])
+        qx -= s * nx
+        qy -= s * ny
+        qz -= s * nz
+        met = ((weights[offset + l] > 0.0) & (ln[TOTAL * L + l] > 0.0)
+               & (qx * qx + qy * qy + qz * qz <= bound))
+        ln[NEAR * L + l] = 1.0 if met else 0.0
+        n_met += met
+    return n_met
+
+
+@jit_parallel
+def _escape_kernel(tree, centre, radius, corners, points, directions, reach, order, packets,
+                   margin, out):
+    L = LANES
+    for p in prange(packets.shape[0] - 1):
+        first = packets[p]
+        m = packets[p + 1] - first
+        ln = np.zeros(LANE_ROWS * L)
+        stack = np.empty(tree.stack_size, dtype=np.int64)
+        stack_w = np.zeros(tree.stack_size * L)
+        for l in range(m):
+            r = order[first + l]
+            for k in range(3):
+                ln[(N_X + k) * L + l] = directions[r, k]
+                ln[(P_X + k) * L + l] = points[r, k]
+            ln[D2 * L + l] = reach
+            ln[TOTAL * L + l] = math.inf
+            stack_w[l] = 1.0
+        stack[0] = 0
+        sp = 1
+        while sp > 0:
+            sp -= 1
+            node = stack[sp]
+            if _rays_met(ln, stack_w, sp * L, centre[node, 0], centre[node, 1],
+                         centre[node, 2], radius[node]) == 0:
+                continue
+            if tree.child_count[node] > 0:
+                sp = push_children(tree, node, stack, stack_w, sp, ln)
+                continue
+            for i in range(tree.tri_start[node], tree.tri_start[node] + tree.tri_count[node]):
+                _any_hits(ln, corners, i, margin)
+        for l in range(m):
+            out[order[first + l]] = ln[TOTAL * L + l] > 0.0
+
+
+def rays_escape(hierarchy, data, points, directions, reach):
+    """Whether the ray from each point along its unit direction, up to
+    ``reach``, meets no triangle of the refitted tree (a conservative test:
+    the hit test is widened by ``ESCAPE_MARGIN``, so a ray that grazes an
+    edge or passes through a corner counts as a hit).
+
+    Where the ray leaves every closed part's bound without a hit, the point
+    lies outside them all: their winding number there is exactly 0, for a
+    winding number changes only where a path crosses the surface."""
+    h, d = hierarchy, data
+    n = len(points)
+    out = np.zeros(n, dtype=np.bool_)
+    if n == 0:
+        return out
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    _escape_kernel(tree_record(h), d.centre, d.radius, d.tri, points,
+                   np.ascontiguousarray(directions, dtype=np.float64), float(reach),
+                   morton_order(points), packet_starts(n), ESCAPE_MARGIN, out)
     return out

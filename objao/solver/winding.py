@@ -17,6 +17,7 @@ from .lanes import (ALL_FAR, LANE_ROWS, MIXED, NEAR, P_X, P_Y, P_Z, TOTAL, class
                     push_children)
 from .packets import LANES, morton_order, packet_starts
 from .records import tree_record
+from .segments import rays_escape
 
 __all__ = ["winding_numbers", "inside_factor", "INSIDE_RAMP"]
 
@@ -132,7 +133,7 @@ def _winding_kernel(tree, area, centre, radius, normal_sum, tri_closed, closed_p
             out[order[first + l]] = ln[TOTAL * L + l] * inv_4pi
 
 
-def winding_numbers(hierarchy, data, points, *, opening_eps=4.0, order=None):
+def winding_numbers(hierarchy, data, points, *, opening_eps=4.0, order=None, directions=None):
     """Winding number of the mesh's closed parts at each point (1 inside a closed
     part with outward normals, 0 outside), by the same hierarchy: exact solid
     angles near, node dipoles far (Barill et al. 2018, fast winding numbers);
@@ -140,12 +141,30 @@ def winding_numbers(hierarchy, data, points, *, opening_eps=4.0, order=None):
     axis-aligned box, where its winding number is 0. Open parts are left out:
     they have no inside.
     ``order``: the points' packet order (default their Morton order), for a
-    caller that walks the same points again."""
+    caller that walks the same points again.
+
+    ``directions`` (unit, one per point; the receivers' normals): where the
+    mesh is one closed part, a point whose ray along its direction leaves the
+    mesh's bound without meeting a triangle (:func:`rays_escape`) lies
+    outside, and its winding number is 0 without the walk. Only the others
+    are walked. A receiver on a single closed part lies inside it only where
+    the part passes through itself, and its walk is the part's whole near
+    field: on igea (one closed part, 134k receivers) the inside test took
+    621 ms on one thread, 160 ms with the rays (all of them escape). Where
+    there are several parts the rays mostly meet another part (the box of
+    balls: 27 % escape) and the walk already skips each part outside whose
+    box a point lies, so the rays are not cast."""
     h, d = hierarchy, data
     out = np.zeros(len(points))
     if len(points) == 0:
         return out
     points = np.ascontiguousarray(points, dtype=np.float64)
+    if directions is not None and h.part_count == 1 and bool(h.part_closed[0]):
+        # the root's sphere holds the mesh: from inside it, 4 radii leave it
+        walked = np.flatnonzero(~rays_escape(h, d, points, directions, 4.0 * d.radius[0]))
+        if len(walked) < len(points):
+            out[walked] = winding_numbers(h, d, points[walked], opening_eps=opening_eps)
+            return out
     # a closed part's axis-aligned box (d.box) is a tighter bound than its
     # sphere where parts are long or flat (plates stacked in a pile, shafts): a
     # point outside it has winding number 0 too
