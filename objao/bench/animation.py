@@ -24,7 +24,8 @@ __all__ = ["load_clip", "time_reference_frames", "flicker_sequences", "flicker",
 # the parts of a frame that frame_time_split reports: (name, file the
 # function is defined in, function name)
 SPLIT_PARTS = (("walk", "solver/walk.py", "walk"),
-               ("winding", "solver/winding.py", "_winding_kernel"),   # the inside test
+               ("winding", "solver/winding.py", "_winding_kernel"),   # the inside test's walk
+               ("inside_rays", "solver/segments.py", "_escape_kernel"),  # and its rays
                ("offsets", "solver/segments.py", "_segment_hit_kernel"),  # offset search
                ("refit", "hierarchy/refit.py", "_refit_kernel"),
                ("normals", "geometry.py", "vertex_normals"),

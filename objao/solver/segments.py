@@ -180,32 +180,59 @@ def _any_hits(ln, corners, i, margin):
 
 
 @jit_serial
-def _rays_met(ln, weights, offset, cx, cy, cz, rad):
+def _rays_met(ln, weights, offset, cx, cy, cz, rad, box):
     """Each active lane whose ray has met nothing yet (row TOTAL still inf)
-    and whose ray ``o + s n``, ``0 <= s <= reach``, meets the sphere: row
-    NEAR; returns how many."""
+    and whose ray ``o + s n``, ``0 <= s <= reach``, meets the sphere and the
+    node's box (centre, half extents; widened by a millionth of the radius,
+    so that a ray along a face of it still meets it): row NEAR; returns how
+    many. A receiver's ray starts inside the spheres of the bottom clusters
+    around it; their boxes often lie below it, which the box test sees (the
+    rays, one thread: elephant 8.3 -> 3.5 ms, rocker-arm 13 -> 8.9, fandisk
+    3 -> 1; igea's dense patches hold their receivers' points, 178 -> 179)."""
     L = LANES
     bound = rad * rad * (1.0 + 1e-9) + 1e-300
+    pad = 1e-6 * rad + 1e-300
+    lo_x, hi_x = box[0] - box[3] - pad, box[0] + box[3] + pad
+    lo_y, hi_y = box[1] - box[4] - pad, box[1] + box[4] + pad
+    lo_z, hi_z = box[2] - box[5] - pad, box[2] + box[5] + pad
     n_met = 0
     for l in range(L):
         nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
-        qx = cx - ln[P_X * L + l]
-        qy = cy - ln[P_Y * L + l]
-        qz = cz - ln[P_Z * L + l]
-        s = min(max(qx * nx + qy * ny + qz * nz, 0.0), ln[D2 * L + l])
+        px, py, pz = ln[P_X * L + l], ln[P_Y * L + l], ln[P_Z * L + l]
+        reach = ln[D2 * L + l]
+        qx = cx - px
+        qy = cy - py
+        qz = cz - pz
+        s = min(max(qx * nx + qy * ny + qz * nz, 0.0), reach)
         qx -= s * nx
         qy -= s * ny
         qz -= s * nz
+        # the slabs: the part of [0, reach] inside each pair of planes
+        ix, iy, iz = 1.0 / nx, 1.0 / ny, 1.0 / nz
+        # a ray parallel to a slab: no bound from it (0 * inf would be NaN),
+        # only whether it starts between its planes (inside_* below)
+        ax = -math.inf if nx == 0.0 else (lo_x - px) * ix
+        bx = math.inf if nx == 0.0 else (hi_x - px) * ix
+        ay = -math.inf if ny == 0.0 else (lo_y - py) * iy
+        by = math.inf if ny == 0.0 else (hi_y - py) * iy
+        az = -math.inf if nz == 0.0 else (lo_z - pz) * iz
+        bz = math.inf if nz == 0.0 else (hi_z - pz) * iz
+        enter = max(max(min(ax, bx), min(ay, by)), max(min(az, bz), 0.0))
+        leave = min(min(max(ax, bx), max(ay, by)), min(max(az, bz), reach))
+        inside_x = (nx != 0.0) | ((px >= lo_x) & (px <= hi_x))
+        inside_y = (ny != 0.0) | ((py >= lo_y) & (py <= hi_y))
+        inside_z = (nz != 0.0) | ((pz >= lo_z) & (pz <= hi_z))
+        in_box = (enter <= leave) & inside_x & inside_y & inside_z
         met = ((weights[offset + l] > 0.0) & (ln[TOTAL * L + l] > 0.0)
-               & (qx * qx + qy * qy + qz * qz <= bound))
+               & (qx * qx + qy * qy + qz * qz <= bound) & in_box)
         ln[NEAR * L + l] = 1.0 if met else 0.0
         n_met += met
     return n_met
 
 
 @jit_parallel
-def _escape_kernel(tree, centre, radius, corners, points, directions, reach, order, packets,
-                   margin, out):
+def _escape_kernel(tree, centre, radius, box, corners, points, directions, reach, order,
+                   packets, margin, out):
     L = LANES
     for p in prange(packets.shape[0] - 1):
         first = packets[p]
@@ -227,7 +254,7 @@ def _escape_kernel(tree, centre, radius, corners, points, directions, reach, ord
             sp -= 1
             node = stack[sp]
             if _rays_met(ln, stack_w, sp * L, centre[node, 0], centre[node, 1],
-                         centre[node, 2], radius[node]) == 0:
+                         centre[node, 2], radius[node], box[node]) == 0:
                 continue
             if tree.child_count[node] > 0:
                 sp = push_children(tree, node, stack, stack_w, sp, ln)
@@ -253,7 +280,7 @@ def rays_escape(hierarchy, data, points, directions, reach):
     if n == 0:
         return out
     points = np.ascontiguousarray(points, dtype=np.float64)
-    _escape_kernel(tree_record(h), d.centre, d.radius, d.tri, points,
+    _escape_kernel(tree_record(h), d.centre, d.radius, d.box, d.tri, points,
                    np.ascontiguousarray(directions, dtype=np.float64), float(reach),
                    morton_order(points), packet_starts(n), ESCAPE_MARGIN, out)
     return out
