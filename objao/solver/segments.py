@@ -23,23 +23,30 @@ __all__ = ["surface_above", "rays_escape", "ESCAPE_MARGIN"]
 
 
 @jit_serial
-def _spheres_met(ln, weights, offset, cx, cy, cz, rad):
+def _spheres_met(ln, weights, offset, cx, cy, cz, rad, box):
     """Each active lane whose segment ``o + s n``, ``0 <= s <= min(reach, best)``,
-    meets the sphere: row NEAR; returns how many."""
+    meets the sphere and the node's box (widened as in :func:`_rays_met`):
+    row NEAR; returns how many."""
     L = LANES
     bound = rad * rad * (1.0 + 1e-9) + 1e-300
+    pad = 1e-6 * rad + 1e-300
+    lo_x, hi_x = box[0] - box[3] - pad, box[0] + box[3] + pad
+    lo_y, hi_y = box[1] - box[4] - pad, box[1] + box[4] + pad
+    lo_z, hi_z = box[2] - box[5] - pad, box[2] + box[5] + pad
     n_met = 0
     for l in range(L):
         nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
-        qx = cx - ln[P_X * L + l]
-        qy = cy - ln[P_Y * L + l]
-        qz = cz - ln[P_Z * L + l]
+        px, py, pz = ln[P_X * L + l], ln[P_Y * L + l], ln[P_Z * L + l]
+        qx = cx - px
+        qy = cy - py
+        qz = cz - pz
         top = min(ln[D2 * L + l], ln[TOTAL * L + l])
         s = min(max(qx * nx + qy * ny + qz * nz, 0.0), top)
         qx -= s * nx
         qy -= s * ny
         qz -= s * nz
-        met = (weights[offset + l] > 0.0) & (qx * qx + qy * qy + qz * qz <= bound)
+        in_box = _meets_box(px, py, pz, nx, ny, nz, top, lo_x, lo_y, lo_z, hi_x, hi_y, hi_z)
+        met = (weights[offset + l] > 0.0) & (qx * qx + qy * qy + qz * qz <= bound) & in_box
         ln[NEAR * L + l] = 1.0 if met else 0.0
         n_met += met
     return n_met
@@ -76,8 +83,8 @@ def _hits(ln, corners, i):
 
 
 @jit_parallel
-def _segment_hit_kernel(tree, centre, radius, corners, points, normals, start, length, order,
-                        packets, out):
+def _segment_hit_kernel(tree, centre, radius, box, corners, points, normals, start, length,
+                        order, packets, out):
     L = LANES
     for p in prange(packets.shape[0] - 1):
         first = packets[p]
@@ -111,7 +118,7 @@ def _segment_hit_kernel(tree, centre, radius, corners, points, normals, start, l
             gap = math.sqrt(dx * dx + dy * dy + dz * dz) - reach_all
             if gap > rad * (1.0 + 1e-9):
                 continue
-            if _spheres_met(ln, stack_w, sp * L, cx, cy, cz, rad) == 0:
+            if _spheres_met(ln, stack_w, sp * L, cx, cy, cz, rad, box[node]) == 0:
                 continue
             if tree.child_count[node] > 0:
                 sp = push_children(tree, node, stack, stack_w, sp, ln)
@@ -135,7 +142,7 @@ def surface_above(hierarchy, data, points, normals, start, length):
         return out
     points = np.ascontiguousarray(points, dtype=np.float64)
     length = np.ascontiguousarray(np.broadcast_to(np.asarray(length, dtype=np.float64), (n,)))
-    _segment_hit_kernel(tree_record(h), d.centre, d.radius, d.tri, points,
+    _segment_hit_kernel(tree_record(h), d.centre, d.radius, d.box, d.tri, points,
                         np.ascontiguousarray(normals, dtype=np.float64), float(start), length,
                         morton_order(points), packet_starts(n), out)
     return out
@@ -179,6 +186,26 @@ def _any_hits(ln, corners, i, margin):
         ln[TOTAL * L + l] = 0.0 if hit else ln[TOTAL * L + l]
 
 
+@jit_serial(inline=True)
+def _meets_box(px, py, pz, nx, ny, nz, reach, lo_x, lo_y, lo_z, hi_x, hi_y, hi_z):
+    """Whether the segment ``p + s n``, ``0 <= s <= reach``, meets the box
+    ``[lo, hi]`` (slabs; a segment parallel to a slab is bounded by it only
+    where it starts between its planes, since 0 * inf would be NaN)."""
+    ix, iy, iz = 1.0 / nx, 1.0 / ny, 1.0 / nz
+    ax = -math.inf if nx == 0.0 else (lo_x - px) * ix
+    bx = math.inf if nx == 0.0 else (hi_x - px) * ix
+    ay = -math.inf if ny == 0.0 else (lo_y - py) * iy
+    by = math.inf if ny == 0.0 else (hi_y - py) * iy
+    az = -math.inf if nz == 0.0 else (lo_z - pz) * iz
+    bz = math.inf if nz == 0.0 else (hi_z - pz) * iz
+    enter = max(max(min(ax, bx), min(ay, by)), max(min(az, bz), 0.0))
+    leave = min(min(max(ax, bx), max(ay, by)), min(max(az, bz), reach))
+    inside_x = (nx != 0.0) | ((px >= lo_x) & (px <= hi_x))
+    inside_y = (ny != 0.0) | ((py >= lo_y) & (py <= hi_y))
+    inside_z = (nz != 0.0) | ((pz >= lo_z) & (pz <= hi_z))
+    return (enter <= leave) & inside_x & inside_y & inside_z
+
+
 @jit_serial
 def _rays_met(ln, weights, offset, cx, cy, cz, rad, box):
     """Each active lane whose ray has met nothing yet (row TOTAL still inf)
@@ -207,22 +234,7 @@ def _rays_met(ln, weights, offset, cx, cy, cz, rad, box):
         qx -= s * nx
         qy -= s * ny
         qz -= s * nz
-        # the slabs: the part of [0, reach] inside each pair of planes
-        ix, iy, iz = 1.0 / nx, 1.0 / ny, 1.0 / nz
-        # a ray parallel to a slab: no bound from it (0 * inf would be NaN),
-        # only whether it starts between its planes (inside_* below)
-        ax = -math.inf if nx == 0.0 else (lo_x - px) * ix
-        bx = math.inf if nx == 0.0 else (hi_x - px) * ix
-        ay = -math.inf if ny == 0.0 else (lo_y - py) * iy
-        by = math.inf if ny == 0.0 else (hi_y - py) * iy
-        az = -math.inf if nz == 0.0 else (lo_z - pz) * iz
-        bz = math.inf if nz == 0.0 else (hi_z - pz) * iz
-        enter = max(max(min(ax, bx), min(ay, by)), max(min(az, bz), 0.0))
-        leave = min(min(max(ax, bx), max(ay, by)), min(max(az, bz), reach))
-        inside_x = (nx != 0.0) | ((px >= lo_x) & (px <= hi_x))
-        inside_y = (ny != 0.0) | ((py >= lo_y) & (py <= hi_y))
-        inside_z = (nz != 0.0) | ((pz >= lo_z) & (pz <= hi_z))
-        in_box = (enter <= leave) & inside_x & inside_y & inside_z
+        in_box = _meets_box(px, py, pz, nx, ny, nz, reach, lo_x, lo_y, lo_z, hi_x, hi_y, hi_z)
         met = ((weights[offset + l] > 0.0) & (ln[TOTAL * L + l] > 0.0)
                & (qx * qx + qy * qy + qz * qz <= bound) & in_box)
         ln[NEAR * L + l] = 1.0 if met else 0.0
