@@ -117,7 +117,7 @@ def _winding_kernel(tree, area, centre, radius, normal_sum, tri_closed, closed_p
                             threshold, packet)
             closed_root = closed_part_root[node] != 0
             if closed_root and (kind == ALL_FAR or _packet_outside_box(packet, box, node)):
-                continue  # the whole packet outside a closed part's bound or box: 0
+                continue  # the whole packet outside these closed parts' bound or box: 0
             n_near = _dipoles(ln, stack_w, sp * L, centre[node, 0], centre[node, 1],
                               centre[node, 2], normal_sum[node, 0], normal_sum[node, 1],
                               normal_sum[node, 2], rad2, threshold, kind, closed_root, box, node)
@@ -168,8 +168,12 @@ def winding_numbers(hierarchy, data, points, *, opening_eps=4.0, order=None, dir
     # a closed part's axis-aligned box (d.box) is a tighter bound than its
     # sphere where parts are long or flat (plates stacked in a pile, shafts): a
     # point outside it has winding number 0 too
+    # the nodes above the parts hold whole parts too: outside their bound or
+    # box the closed parts below them add exactly 0 (the box receivers of the
+    # box of balls: inside test 47.6 -> 45.3 ms one thread, gearbox 34.8 -> 30.7)
+    whole_parts = ((h.closed_part_root != 0) | (h.node_part < 0)).astype(np.int8)
     _winding_kernel(tree_record(h), d.closed_area, d.centre, d.radius, d.closed_normal_sum,
-                    h.tri_closed, h.closed_part_root, d.tri, points,
+                    h.tri_closed, whole_parts, d.tri, points,
                     morton_order(points) if order is None else order,
                     packet_starts(len(points)), float(opening_eps), d.box, out)
     return out
