@@ -23,10 +23,18 @@ __all__ = ["surface_above", "rays_escape", "ESCAPE_MARGIN"]
 
 
 @jit_serial
-def _spheres_met(ln, weights, offset, cx, cy, cz, rad, box):
-    """Each active lane whose segment ``o + s n``, ``0 <= s <= min(reach, best)``,
-    meets the sphere and the node's box (widened as in :func:`_rays_met`):
-    row NEAR; returns how many."""
+def _segments_met(ln, weights, offset, cx, cy, cz, rad, box):
+    """Each active lane whose segment ``o + s n``, ``0 <= s <= min(reach,
+    best)`` (row D2 the reach, row TOTAL the nearest hit so far; a lane whose
+    best is 0 has nothing left to find) meets the node's sphere and its box
+    (centre, half extents; widened by a millionth of the radius, so that a
+    segment along a face of it still meets it): row NEAR; returns how many.
+    The offset search and the escape rays walk with it. A receiver's segment
+    starts inside the spheres of the bottom clusters around it; their boxes
+    often lie below it, which the box test sees (the escape rays, one thread:
+    elephant 8.3 -> 3.5 ms, rocker-arm 13 -> 8.9, fandisk 3 -> 1; igea's dense
+    patches hold their receivers' points, 178 -> 179; the offset search:
+    stacked plates 46 -> 12 ms, box of balls 34 -> 16)."""
     L = LANES
     bound = rad * rad * (1.0 + 1e-9) + 1e-300
     pad = 1e-6 * rad + 1e-300
@@ -40,16 +48,41 @@ def _spheres_met(ln, weights, offset, cx, cy, cz, rad, box):
         qx = cx - px
         qy = cy - py
         qz = cz - pz
-        top = min(ln[D2 * L + l], ln[TOTAL * L + l])
+        best = ln[TOTAL * L + l]
+        top = min(ln[D2 * L + l], best)
         s = min(max(qx * nx + qy * ny + qz * nz, 0.0), top)
         qx -= s * nx
         qy -= s * ny
         qz -= s * nz
         in_box = _meets_box(px, py, pz, nx, ny, nz, top, lo_x, lo_y, lo_z, hi_x, hi_y, hi_z)
-        met = (weights[offset + l] > 0.0) & (qx * qx + qy * qy + qz * qz <= bound) & in_box
+        met = ((weights[offset + l] > 0.0) & (best > 0.0)
+               & (qx * qx + qy * qy + qz * qz <= bound) & in_box)
         ln[NEAR * L + l] = 1.0 if met else 0.0
         n_met += met
     return n_met
+
+
+@jit_serial(inline=True)
+def _moller_trumbore(ln, l, ax, ay, az, e1x, e1y, e1z, e2x, e2y, e2z):
+    """Lane ``l``'s segment against the triangle with corner a and edges e1,
+    e2: the determinant and the hit's barycentrics u, v and distance t."""
+    L = LANES
+    nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
+    hx = ny * e2z - nz * e2y
+    hy = nz * e2x - nx * e2z
+    hz = nx * e2y - ny * e2x
+    det = e1x * hx + e1y * hy + e1z * hz
+    inv = 1.0 / det
+    tx = ln[P_X * L + l] - ax
+    ty = ln[P_Y * L + l] - ay
+    tz = ln[P_Z * L + l] - az
+    u = (tx * hx + ty * hy + tz * hz) * inv
+    kx = ty * e1z - tz * e1y
+    ky = tz * e1x - tx * e1z
+    kz = tx * e1y - ty * e1x
+    v = (nx * kx + ny * ky + nz * kz) * inv
+    t = (e2x * kx + e2y * ky + e2z * kz) * inv
+    return det, u, v, t
 
 
 @jit_serial
@@ -61,21 +94,7 @@ def _hits(ln, corners, i):
     e1x, e1y, e1z = corners[i, 1, 0] - ax, corners[i, 1, 1] - ay, corners[i, 1, 2] - az
     e2x, e2y, e2z = corners[i, 2, 0] - ax, corners[i, 2, 1] - ay, corners[i, 2, 2] - az
     for l in range(L):
-        nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
-        hx = ny * e2z - nz * e2y
-        hy = nz * e2x - nx * e2z
-        hz = nx * e2y - ny * e2x
-        det = e1x * hx + e1y * hy + e1z * hz
-        inv = 1.0 / det
-        tx = ln[P_X * L + l] - ax
-        ty = ln[P_Y * L + l] - ay
-        tz = ln[P_Z * L + l] - az
-        u = (tx * hx + ty * hy + tz * hz) * inv
-        kx = ty * e1z - tz * e1y
-        ky = tz * e1x - tx * e1z
-        kz = tx * e1y - ty * e1x
-        v = (nx * kx + ny * ky + nz * kz) * inv
-        t = (e2x * kx + e2y * ky + e2z * kz) * inv
+        det, u, v, t = _moller_trumbore(ln, l, ax, ay, az, e1x, e1y, e1z, e2x, e2y, e2z)
         best = ln[TOTAL * L + l]
         hit = ((ln[NEAR * L + l] > 0.0) & (det != 0.0) & (u >= 0.0) & (u <= 1.0) & (v >= 0.0)
                & (u + v <= 1.0) & (t >= 0.0) & (t <= ln[D2 * L + l]) & (t < best))
@@ -118,7 +137,7 @@ def _segment_hit_kernel(tree, centre, radius, box, corners, points, normals, sta
             gap = math.sqrt(dx * dx + dy * dy + dz * dz) - reach_all
             if gap > rad * (1.0 + 1e-9):
                 continue
-            if _spheres_met(ln, stack_w, sp * L, cx, cy, cz, rad, box[node]) == 0:
+            if _segments_met(ln, stack_w, sp * L, cx, cy, cz, rad, box[node]) == 0:
                 continue
             if tree.child_count[node] > 0:
                 sp = push_children(tree, node, stack, stack_w, sp, ln)
@@ -157,28 +176,14 @@ ESCAPE_MARGIN = 1e-7
 @jit_serial
 def _any_hits(ln, corners, i, margin):
     """Each meeting lane's ray against triangle ``i`` (either side, widened by
-    ``margin``): a hit ends the lane (row TOTAL set to 0, which no sphere test
+    ``margin``): a hit ends the lane (row TOTAL set to 0, which no node test
     passes again)."""
     L = LANES
     ax, ay, az = corners[i, 0, 0], corners[i, 0, 1], corners[i, 0, 2]
     e1x, e1y, e1z = corners[i, 1, 0] - ax, corners[i, 1, 1] - ay, corners[i, 1, 2] - az
     e2x, e2y, e2z = corners[i, 2, 0] - ax, corners[i, 2, 1] - ay, corners[i, 2, 2] - az
     for l in range(L):
-        nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
-        hx = ny * e2z - nz * e2y
-        hy = nz * e2x - nx * e2z
-        hz = nx * e2y - ny * e2x
-        det = e1x * hx + e1y * hy + e1z * hz
-        inv = 1.0 / det
-        tx = ln[P_X * L + l] - ax
-        ty = ln[P_Y * L + l] - ay
-        tz = ln[P_Z * L + l] - az
-        u = (tx * hx + ty * hy + tz * hz) * inv
-        kx = ty * e1z - tz * e1y
-        ky = tz * e1x - tx * e1z
-        kz = tx * e1y - ty * e1x
-        v = (nx * kx + ny * ky + nz * kz) * inv
-        t = (e2x * kx + e2y * ky + e2z * kz) * inv
+        det, u, v, t = _moller_trumbore(ln, l, ax, ay, az, e1x, e1y, e1z, e2x, e2y, e2z)
         # a ray in the triangle's plane (det 0) counts as a hit too
         hit = (ln[NEAR * L + l] > 0.0) & (
             (det == 0.0) | ((u >= -margin) & (v >= -margin) & (u + v <= 1.0 + margin)
@@ -206,42 +211,6 @@ def _meets_box(px, py, pz, nx, ny, nz, reach, lo_x, lo_y, lo_z, hi_x, hi_y, hi_z
     return (enter <= leave) & inside_x & inside_y & inside_z
 
 
-@jit_serial
-def _rays_met(ln, weights, offset, cx, cy, cz, rad, box):
-    """Each active lane whose ray has met nothing yet (row TOTAL still inf)
-    and whose ray ``o + s n``, ``0 <= s <= reach``, meets the sphere and the
-    node's box (centre, half extents; widened by a millionth of the radius,
-    so that a ray along a face of it still meets it): row NEAR; returns how
-    many. A receiver's ray starts inside the spheres of the bottom clusters
-    around it; their boxes often lie below it, which the box test sees (the
-    rays, one thread: elephant 8.3 -> 3.5 ms, rocker-arm 13 -> 8.9, fandisk
-    3 -> 1; igea's dense patches hold their receivers' points, 178 -> 179)."""
-    L = LANES
-    bound = rad * rad * (1.0 + 1e-9) + 1e-300
-    pad = 1e-6 * rad + 1e-300
-    lo_x, hi_x = box[0] - box[3] - pad, box[0] + box[3] + pad
-    lo_y, hi_y = box[1] - box[4] - pad, box[1] + box[4] + pad
-    lo_z, hi_z = box[2] - box[5] - pad, box[2] + box[5] + pad
-    n_met = 0
-    for l in range(L):
-        nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
-        px, py, pz = ln[P_X * L + l], ln[P_Y * L + l], ln[P_Z * L + l]
-        reach = ln[D2 * L + l]
-        qx = cx - px
-        qy = cy - py
-        qz = cz - pz
-        s = min(max(qx * nx + qy * ny + qz * nz, 0.0), reach)
-        qx -= s * nx
-        qy -= s * ny
-        qz -= s * nz
-        in_box = _meets_box(px, py, pz, nx, ny, nz, reach, lo_x, lo_y, lo_z, hi_x, hi_y, hi_z)
-        met = ((weights[offset + l] > 0.0) & (ln[TOTAL * L + l] > 0.0)
-               & (qx * qx + qy * qy + qz * qz <= bound) & in_box)
-        ln[NEAR * L + l] = 1.0 if met else 0.0
-        n_met += met
-    return n_met
-
-
 @jit_parallel
 def _escape_kernel(tree, centre, radius, box, corners, points, directions, reach, order,
                    packets, margin, out):
@@ -265,7 +234,7 @@ def _escape_kernel(tree, centre, radius, box, corners, points, directions, reach
         while sp > 0:
             sp -= 1
             node = stack[sp]
-            if _rays_met(ln, stack_w, sp * L, centre[node, 0], centre[node, 1],
+            if _segments_met(ln, stack_w, sp * L, centre[node, 0], centre[node, 1],
                          centre[node, 2], radius[node], box[node]) == 0:
                 continue
             if tree.child_count[node] > 0:
