@@ -17,6 +17,8 @@ default name) and, with ``--json``, JSON. One module per study:
 * ``hbao`` (:mod:`.hbao`): screen space against object space and rays.
 * ``simd`` (:mod:`.simd`): packed instructions in the walks' lane loops.
 * ``aomap`` (:mod:`.aomap`): AO maps, the hierarchy against Embree per texel.
+* ``cell-model`` (:mod:`.cell_model`): how the cells combine covers (today's sum
+  against per-part rules), with exact deposits.
 
 Each study separates measuring (timing), scoring and printing, and takes
 ``out=None`` to print nothing; :mod:`.common` holds what they share.

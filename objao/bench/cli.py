@@ -3,14 +3,14 @@ and explicit defaults (a default can also be given by hand)."""
 import argparse
 import re
 
-from . import (animation, aomap, compare, cost_floor, hbao, hierarchy_error, rigid_scene, simd,
-               study)
+from . import (animation, aomap, cell_model, compare, cost_floor, hbao, hierarchy_error,
+               rigid_scene, simd, study)
 
 __all__ = ["STUDIES", "add_arguments", "run_from_args", "main"]
 
 # each study module: COMMAND, HELP, add_arguments(parser), run(args)
 STUDIES = (compare, study, hierarchy_error, cost_floor, animation, rigid_scene, hbao, simd,
-           aomap)
+           aomap, cell_model)
 
 
 def add_arguments(parser):
