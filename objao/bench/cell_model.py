@@ -24,9 +24,11 @@ test over closed parts applied as the solver applies it):
 Seconds are for the exact per-part covers (shared by the first three kinds of
 rule) and for each rule itself (a slots rule lays the triangles in again);
 a first run includes numba's compilation. A mesh of one part gives the same
-under every rule. The rules change only how
-covers combine, so what a rule gains here is what the walk could gain from
-it; the walk's far field adds its own error on top.
+under every rule. The rules change only how covers combine, so this is what
+a rule can gain where the cells' sum is the error; the walk's far field adds
+its own (a prototype of ``slots:3:1.5`` in the walk gained about as much on
+assembly-60 and the gearbox, far less on the stacked plates: README, "Where
+the assemblies' error lies").
 """
 import sys
 
