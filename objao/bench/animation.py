@@ -25,8 +25,10 @@ __all__ = ["load_clip", "time_reference_frames", "flicker_sequences", "flicker",
 # function is defined in, function name)
 SPLIT_PARTS = (("walk", "solver/walk.py", "walk"),
                ("winding", "solver/winding.py", "_winding_kernel"),   # the inside test's walk
-               ("inside_rays", "solver/segments.py", "_escape_kernel"),  # and its rays
-               ("offsets", "solver/segments.py", "_segment_hit_kernel"),  # offset search
+               # the inside test's rays and the offset search share one kernel: each
+               # is timed by its entry point
+               ("inside_rays", "solver/segments.py", "rays_escape"),
+               ("offsets", "solver/segments.py", "surface_above"),
                ("refit", "hierarchy/refit.py", "_refit_kernel"),
                ("normals", "geometry.py", "vertex_normals"),
                ("tangents", "geometry.py", "vertex_tangents"),

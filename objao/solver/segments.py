@@ -102,8 +102,12 @@ def _hits(ln, corners, i):
 
 
 @jit_parallel
-def _segment_hit_kernel(tree, centre, radius, box, corners, points, normals, start, length,
-                        order, packets, out):
+def _segments_kernel(tree, centre, radius, box, corners, points, directions, start, length,
+                     order, packets, nearest, margin, out):
+    """Each receiver's segment ``p + s n``, ``start <= s <= length``, walked
+    against the tree a packet at a time: the nearest hit's distance from
+    ``p + start n`` (``nearest``; inf where none), or, for rays, 0 where any
+    triangle is met (widened by ``margin``) and inf where none is (row TOTAL)."""
     L = LANES
     for p in prange(packets.shape[0] - 1):
         first = packets[p]
@@ -116,12 +120,13 @@ def _segment_hit_kernel(tree, centre, radius, box, corners, points, normals, sta
         for l in range(m):
             r = order[first + l]
             for k in range(3):
-                ln[(N_X + k) * L + l] = normals[r, k]
-                ln[(P_X + k) * L + l] = points[r, k] + start * normals[r, k]
+                ln[(N_X + k) * L + l] = directions[r, k]
+                ln[(P_X + k) * L + l] = points[r, k] + start * directions[r, k]
             reach = length[r] - start
             ln[D2 * L + l] = reach
             ln[TOTAL * L + l] = math.inf
-            stack_w[l] = 1.0 if reach > 0.0 else 0.0
+            # an empty segment has nothing to find; a ray is always walked
+            stack_w[l] = 1.0 if (reach > 0.0) | (not nearest) else 0.0
             longest = max(longest, reach)
         packet_bound(ln, m, packet)
         # a sphere holding every point of every segment of the packet
@@ -133,9 +138,11 @@ def _segment_hit_kernel(tree, centre, radius, box, corners, points, normals, sta
             node = stack[sp]
             cx, cy, cz = centre[node, 0], centre[node, 1], centre[node, 2]
             rad = radius[node]
+            # short segments: skip what lies beyond all of them (rays reach past
+            # the root's bound, where this never skips)
             dx, dy, dz = cx - packet[0], cy - packet[1], cz - packet[2]
             gap = math.sqrt(dx * dx + dy * dy + dz * dz) - reach_all
-            if gap > rad * (1.0 + 1e-9):
+            if nearest and gap > rad * (1.0 + 1e-9):
                 continue
             if _segments_met(ln, stack_w, sp * L, cx, cy, cz, rad, box[node]) == 0:
                 continue
@@ -143,10 +150,12 @@ def _segment_hit_kernel(tree, centre, radius, box, corners, points, normals, sta
                 sp = push_children(tree, node, stack, stack_w, sp, ln)
                 continue
             for i in range(tree.tri_start[node], tree.tri_start[node] + tree.tri_count[node]):
-                _hits(ln, corners, i)
+                if nearest:
+                    _hits(ln, corners, i)
+                else:
+                    _any_hits(ln, corners, i, margin)
         for l in range(m):
-            best = ln[TOTAL * L + l]
-            out[order[first + l]] = best + start if best < math.inf else math.inf
+            out[order[first + l]] = ln[TOTAL * L + l]
 
 
 def surface_above(hierarchy, data, points, normals, start, length):
@@ -161,10 +170,10 @@ def surface_above(hierarchy, data, points, normals, start, length):
         return out
     points = np.ascontiguousarray(points, dtype=np.float64)
     length = np.ascontiguousarray(np.broadcast_to(np.asarray(length, dtype=np.float64), (n,)))
-    _segment_hit_kernel(tree_record(h), d.centre, d.radius, d.box, d.tri, points,
-                        np.ascontiguousarray(normals, dtype=np.float64), float(start), length,
-                        morton_order(points), packet_starts(n), out)
-    return out
+    _segments_kernel(tree_record(h), d.centre, d.radius, d.box, d.tri, points,
+                     np.ascontiguousarray(normals, dtype=np.float64), float(start), length,
+                     morton_order(points), packet_starts(n), True, 0.0, out)
+    return np.where(out < math.inf, out + float(start), math.inf)
 
 
 # the escape test's hit test is widened by this much (barycentrics and
@@ -211,41 +220,6 @@ def _meets_box(px, py, pz, nx, ny, nz, reach, lo_x, lo_y, lo_z, hi_x, hi_y, hi_z
     return (enter <= leave) & inside_x & inside_y & inside_z
 
 
-@jit_parallel
-def _escape_kernel(tree, centre, radius, box, corners, points, directions, reach, order,
-                   packets, margin, out):
-    L = LANES
-    for p in prange(packets.shape[0] - 1):
-        first = packets[p]
-        m = packets[p + 1] - first
-        ln = np.zeros(LANE_ROWS * L)
-        stack = np.empty(tree.stack_size, dtype=np.int64)
-        stack_w = np.zeros(tree.stack_size * L)
-        for l in range(m):
-            r = order[first + l]
-            for k in range(3):
-                ln[(N_X + k) * L + l] = directions[r, k]
-                ln[(P_X + k) * L + l] = points[r, k]
-            ln[D2 * L + l] = reach
-            ln[TOTAL * L + l] = math.inf
-            stack_w[l] = 1.0
-        stack[0] = 0
-        sp = 1
-        while sp > 0:
-            sp -= 1
-            node = stack[sp]
-            if _segments_met(ln, stack_w, sp * L, centre[node, 0], centre[node, 1],
-                         centre[node, 2], radius[node], box[node]) == 0:
-                continue
-            if tree.child_count[node] > 0:
-                sp = push_children(tree, node, stack, stack_w, sp, ln)
-                continue
-            for i in range(tree.tri_start[node], tree.tri_start[node] + tree.tri_count[node]):
-                _any_hits(ln, corners, i, margin)
-        for l in range(m):
-            out[order[first + l]] = ln[TOTAL * L + l] > 0.0
-
-
 def rays_escape(hierarchy, data, points, directions, reach):
     """Whether the ray from each point along its unit direction, up to
     ``reach``, meets no triangle of the refitted tree (a conservative test:
@@ -257,11 +231,12 @@ def rays_escape(hierarchy, data, points, directions, reach):
     winding number changes only where a path crosses the surface."""
     h, d = hierarchy, data
     n = len(points)
-    out = np.zeros(n, dtype=np.bool_)
     if n == 0:
-        return out
+        return np.zeros(0, dtype=np.bool_)
     points = np.ascontiguousarray(points, dtype=np.float64)
-    _escape_kernel(tree_record(h), d.centre, d.radius, d.box, d.tri, points,
-                   np.ascontiguousarray(directions, dtype=np.float64), float(reach),
-                   morton_order(points), packet_starts(n), ESCAPE_MARGIN, out)
-    return out
+    nearest = np.empty(n)
+    _segments_kernel(tree_record(h), d.centre, d.radius, d.box, d.tri, points,
+                     np.ascontiguousarray(directions, dtype=np.float64), 0.0,
+                     np.full(n, float(reach)), morton_order(points), packet_starts(n), False,
+                     ESCAPE_MARGIN, nearest)
+    return nearest > 0.0
