@@ -294,7 +294,12 @@ def cell_model_study(meshes=DEFAULT_MESHES, rules=DEFAULT_RULES, receivers=1500,
         factor = (inside_factor(exact_winding_numbers(tri[closed], points)) if closed.any()
                   else np.ones(len(pick)))
         capacity = np.asarray(cell_layout().capacity)
-        (cover, depth), cover_s = timed(part_covers, tri, face_part, points, normals, tangents)
+        # the per-part covers serve every rule but the slots (which lay the
+        # triangles in themselves): made only where such a rule is asked for
+        cover_s = 0.0
+        if any(rule[0] != "slots" for rule, _ in parsed):
+            (cover, depth), cover_s = timed(part_covers, tri, face_part, points, normals,
+                                            tangents)
         for rule, text in parsed:
             if rule[0] == "sum":
                 occ, s = timed(combine_sum, cover, capacity)
