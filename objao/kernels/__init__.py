@@ -5,7 +5,7 @@ layout (:mod:`.layout`), far-field node terms (:mod:`.far_field`)."""
 from .cells import (SPREAD_POINTS, SPREAD_REACH, _disc_cells, cell_capacity, cell_directions,
                     deposit_direction, deposit_disc, deposit_disc_axes, diamond_angle, disc_cell,
                     frame_image_axes, image_axes, open_moment, one_ring_limit, ring1_point,
-                    round_axes, spread_cell, spread_rings)
+                    round_axes, spread_cell, spread_layout, spread_point, spread_rings)
 from .layout import RINGS, SECTORS, CellLayout, cell_layout
 from .polygon_cells import _MAX_SPLIT, _cone_deposit, deposit_polygon, split_scratch_size
 from .far_field import (FLAT_SHARE_SCALE, SH_CLAMPED_COSINE, SH_COEFFICIENTS,
@@ -23,7 +23,7 @@ __all__ = ["clip_triangle_to_hemisphere", "polygon_form_factor", "triangle_form_
            "point_form_factor", "disc_form_factor", "falloff_weight", "orthonormal_basis",
            "triangle_solid_angle", "solid_angle_terms", "atan2_nonnegative", "atan2_branchless", "FALLOFF_NONE", "FALLOFF_STEP", "FALLOFF_QUADRATIC",
            "cell_capacity", "cell_directions", "cell_layout", "CellLayout", "open_moment",
-           "split_scratch_size", "spread_rings", "disc_cell", "diamond_angle",
+           "split_scratch_size", "spread_rings", "spread_point", "spread_layout", "disc_cell", "diamond_angle",
            "deposit_direction", "deposit_disc", "deposit_disc_axes", "image_axes",
            "frame_image_axes", "round_axes", "deposit_polygon", "spread_cell", "RINGS", "SECTORS",
            "SPREAD_POINTS", "SPREAD_REACH",

@@ -10,7 +10,8 @@ from .._numba import jit_serial
 
 __all__ = ["cell_capacity", "cell_directions", "open_moment", "disc_cell", "diamond_angle",
            "deposit_direction", "deposit_disc", "spread_cell", "ring1_point", "image_axes",
-           "frame_image_axes", "round_axes", "deposit_disc_axes", "spread_rings",
+           "frame_image_axes", "round_axes", "deposit_disc_axes", "spread_rings", "spread_point",
+           "spread_layout",
            "one_ring_limit", "SPREAD_POINTS", "SPREAD_REACH"]
 
 # ---------------------------------------------------------------------------
@@ -115,8 +116,11 @@ def disc_cell(x, y, rings, sectors):
     ring). Written with selects for the quadrant's branches, the same
     arithmetic: deposits land in random quadrants, and the mispredicted
     branches made a seven-point deposit cost about twice as much (97 against
-    50 ns measured)."""
-    ring = min(int((x * x + y * y) * rings), rings - 1)
+    50 ns measured). The ring and sector are truncated to 32-bit integers,
+    which AVX2 converts four at a time (to 64 bits it has no packed
+    conversion, and a loop of these took 3.0 against 1.7 ns a point); every
+    index is the same."""
+    ring = min(np.int32((x * x + y * y) * rings), np.int32(rings - 1))
     upper = y >= 0.0
     right = x >= 0.0
     # diamond_angle(x, y) = base + num / den in each quadrant
@@ -125,8 +129,8 @@ def disc_cell(x, y, rings, sectors):
     den = (x + y if right else y - x) if upper else (-x - y if not right else x - y)
     frac = num / den
     frac = frac if den > 0.0 else 0.0
-    sector = min(int((base + frac) * (0.25 * sectors)), sectors - 1)
-    return ring * sectors + sector
+    sector = min(np.int32((base + frac) * (0.25 * sectors)), np.int32(sectors - 1))
+    return ring * np.int32(sectors) + sector
 
 
 @jit_serial
@@ -173,6 +177,11 @@ def _spread_pattern(rings_of_points):
 # element narrower than 0.47 cell sizes goes into one cell.
 SPREAD_RINGS_MAX = 4
 _SPREAD_X, _SPREAD_Y, _SPREAD_RING = _spread_pattern(SPREAD_RINGS_MAX)
+# the same as arrays for indexing by a variable: numba lays a tuple indexed so
+# out on the stack at every use (a wide deposit cost about 400 ns, 10 a point)
+_SPREAD_X_ARRAY = np.array(_SPREAD_X)
+_SPREAD_Y_ARRAY = np.array(_SPREAD_Y)
+_SPREAD_RING_ARRAY = np.array(_SPREAD_RING)
 SPREAD_POINTS = 7   # the points of one ring (k = 1)
 SPREAD_REACH = 0.7  # the outermost ring's radius over the element's, at most
 _ONE_CELL = 0.47    # in cell sizes: the element goes whole into one cell
@@ -269,15 +278,30 @@ def ring1_point(x, y, step, k, a1x, a1y, a2x, a2y):
 
 
 @jit_serial(inline=True)
+def spread_point(x, y, step, k, a1x, a1y, a2x, a2y):
+    """Point ``k`` of a spread deposit centred at disc point (x, y) with ring
+    spacing ``step`` along the image's axes (:func:`image_axes`)."""
+    r = step * _SPREAD_RING_ARRAY[k]
+    ox = r * _SPREAD_X_ARRAY[k]
+    oy = r * _SPREAD_Y_ARRAY[k]
+    return x + ox * a1x + oy * a2x, y + ox * a1y + oy * a2y
+
+
+@jit_serial(inline=True)
 def spread_cell(x, y, step, k, a1x, a1y, a2x, a2y, rings, sectors):
-    """The cell of point ``k`` of a spread deposit centred at disc point (x, y)
-    with ring spacing ``step`` along the image's axes (:func:`image_axes`). A
-    point beyond the disc's rim needs no pulling back: the diamond angle does
-    not change with scale, and the ring is clamped to the outermost."""
-    r = step * _SPREAD_RING[k]
-    ox = r * _SPREAD_X[k]
-    oy = r * _SPREAD_Y[k]
-    return disc_cell(x + ox * a1x + oy * a2x, y + ox * a1y + oy * a2y, rings, sectors)
+    """The cell of :func:`spread_point` ``k``. A point beyond the disc's rim
+    needs no pulling back: the diamond angle does not change with scale, and
+    the ring is clamped to the outermost."""
+    px, py = spread_point(x, y, step, k, a1x, a1y, a2x, a2y)
+    return disc_cell(px, py, rings, sectors)
+
+
+@jit_serial(inline=True)
+def spread_layout(spread, cell_size):
+    """The points of a wide deposit (``spread`` past one ring) and their ring
+    spacing, as :func:`deposit_disc_axes` lays them."""
+    k = spread_rings(spread, cell_size)
+    return 1 + 3 * k * (k + 1), SPREAD_REACH * min(spread, 1.0) / (k + 0.5)
 
 
 @jit_serial
@@ -290,9 +314,7 @@ def deposit_disc_axes(cov, row, value, x, y, spread, a1x, a1y, a2x, a2y, rings, 
     if spread <= _ONE_CELL * cell_size:
         cov[row, disc_cell(x, y, rings, sectors)] += value
         return
-    k = spread_rings(spread, cell_size)
-    points = 1 + 3 * k * (k + 1)
-    step = SPREAD_REACH * min(spread, 1.0) / (k + 0.5)
+    points, step = spread_layout(spread, cell_size)
     share = value / points
     for p in range(points):
         cov[row, spread_cell(x, y, step, p, a1x, a1y, a2x, a2y, rings, sectors)] += share

@@ -7,8 +7,8 @@ import numpy as np
 
 from .._numba import jit_serial
 from ..kernels import (SPREAD_POINTS, SPREAD_REACH, clip_triangle_to_hemisphere,
-                       deposit_direction, deposit_disc_axes, deposit_polygon, disc_cell,
-                       frame_image_axes, one_ring_limit, ring1_point)
+                       deposit_direction, deposit_polygon, disc_cell, frame_image_axes,
+                       one_ring_limit, ring1_point, spread_layout, spread_point)
 from ..kernels.cells import _ONE_CELL as ONE_CELL
 from .common import _hidden
 from .lanes import (B_X, B_Y, B_Z, D_X, D_Y, N_X, N_Y, N_Z, P_X, P_Y, P_Z, SPREAD, T_X, T_Y,
@@ -75,21 +75,22 @@ def deposit_cells(cov, ln, m, layout, cull_hidden, enx, eny, enz, flat):
 # A full log is laid into the cells at once, which changes nothing either (the
 # cover of a cell is a sum; only the rounding of its order differs).
 LOG_ENTRIES = 128
-# a far entry: disc point (x, y), spread, value (far[l, 0, k]), and the
-# element's unit normal (world space) and flatness (far[l, 1, k]): two blocks of
-# four, so that the replay's loop reads each block at the stride it vectorises
-# (one block of eight kept that loop scalar)
+# a far entry k of lane l: disc point (x, y), spread, value, and the element's
+# unit normal (world space) and flatness, far[l, 0:8, k]: each quantity a row
+# of its own, so that the replay's loops over the entries read them as
+# contiguous vectors (entries as rows of 4 + 4, read at a stride, made the
+# images' axes cost 15 against 4 ns an entry)
 
 
 @jit_serial
 def deposit_log(rows):
-    """A packet's log: far-field entries ``(LANES, 2, LOG_ENTRIES, 4)``, exact
+    """A packet's log: far-field entries ``(LANES, 8, LOG_ENTRIES)``, exact
     entries (triangle, value) and the count of each per lane."""
-    far = np.empty((LANES, 2, rows, 4))
+    far = np.empty((LANES, 8, rows))
     exact_tri = np.empty((LANES, rows), dtype=np.int64)
     exact_value = np.empty((LANES, rows))
     counts = np.zeros((LANES, 2), dtype=np.int64)
-    cells = np.empty(rows * SPREAD_POINTS, dtype=np.int64)
+    cells = np.empty(rows * SPREAD_POINTS, dtype=np.int32)
     return far, exact_tri, exact_value, counts, cells
 
 
@@ -106,14 +107,14 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny,
         if n == LOG_ENTRIES:
             replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size)
             n = 0
-        far[l, 0, n, 0] = ln[D_X * L + l]
-        far[l, 0, n, 1] = ln[D_Y * L + l]
-        far[l, 0, n, 2] = ln[SPREAD * L + l]
-        far[l, 0, n, 3] = v
-        far[l, 1, n, 0] = enx
-        far[l, 1, n, 1] = eny
-        far[l, 1, n, 2] = enz
-        far[l, 1, n, 3] = flat
+        far[l, 0, n] = ln[D_X * L + l]
+        far[l, 1, n] = ln[D_Y * L + l]
+        far[l, 2, n] = ln[SPREAD * L + l]
+        far[l, 3, n] = v
+        far[l, 4, n] = enx
+        far[l, 5, n] = eny
+        far[l, 6, n] = enz
+        far[l, 7, n] = flat
         counts[l, 0] = n + 1
 
 
@@ -124,7 +125,9 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size):
     axes and the points of one ring (the common case) are found in one loop
     over the entries, and the points' cells in a loop of their own; both run
     as SIMD code (no branches: measured 3x faster than one deposit at a time).
-    The wider ones go one by one."""
+    The wider ones (past one ring: a quarter of the bunny's far entries at
+    eps 2, none at eps 8) are gathered and laid the same way, their points in
+    one loop and the points' cells in another (:func:`_replay_wide`)."""
     L = LANES
     tx, ty, tz = ln[T_X * L + l], ln[T_Y * L + l], ln[T_Z * L + l]
     bx, by, bz = ln[B_X * L + l], ln[B_Y * L + l], ln[B_Z * L + l]
@@ -133,11 +136,11 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size):
     one_ring = one_ring_limit(h)
     points = np.empty(2 * SPREAD_POINTS * n)
     for k in range(n):
-        x = far[l, 0, k, 0]
-        y = far[l, 0, k, 1]
-        step = SPREAD_REACH * min(far[l, 0, k, 2], 1.0) / 1.5
-        a1x, a1y, a2x, a2y = frame_image_axes(x, y, far[l, 1, k, 0], far[l, 1, k, 1],
-                                              far[l, 1, k, 2], far[l, 1, k, 3], tx, ty, tz, bx,
+        x = far[l, 0, k]
+        y = far[l, 1, k]
+        step = SPREAD_REACH * min(far[l, 2, k], 1.0) / 1.5
+        a1x, a1y, a2x, a2y = frame_image_axes(x, y, far[l, 4, k], far[l, 5, k],
+                                              far[l, 6, k], far[l, 7, k], tx, ty, tz, bx,
                                               by, bz)
         for j in range(SPREAD_POINTS):
             px, py = ring1_point(x, y, step, j, a1x, a1y, a2x, a2y)
@@ -148,9 +151,10 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size):
     # instructions against 172)
     for q in range(SPREAD_POINTS * n):
         cells[q] = disc_cell(points[2 * q], points[2 * q + 1], rings, sectors)
+    wide = 0
     for k in range(n):
-        v = far[l, 0, k, 3]
-        spread = far[l, 0, k, 2]
+        v = far[l, 3, k]
+        spread = far[l, 2, k]
         if spread <= single:
             cov[l, cells[7 * k]] += v
         elif spread <= one_ring:
@@ -158,13 +162,48 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size):
             for j in range(SPREAD_POINTS):
                 cov[l, cells[7 * k + j]] += share
         else:
-            # rare: its axes again, rather than a store of every entry's above
-            x = far[l, 0, k, 0]
-            y = far[l, 0, k, 1]
-            a1x, a1y, a2x, a2y = frame_image_axes(x, y, far[l, 1, k, 0], far[l, 1, k, 1],
-                                                  far[l, 1, k, 2], far[l, 1, k, 3], tx, ty, tz,
-                                                  bx, by, bz)
-            deposit_disc_axes(cov, l, v, x, y, spread, a1x, a1y, a2x, a2y, rings, sectors, h)
+            # its ring-one cells are not needed: the slot holds its index now
+            cells[wide] = k
+            wide += 1
+    if wide > 0:
+        _replay_wide(cov, l, far, cells, wide, tx, ty, tz, bx, by, bz, rings, sectors, h)
+
+
+@jit_serial
+def _replay_wide(cov, l, far, entries, count, tx, ty, tz, bx, by, bz, rings, sectors, cell_size):
+    """Lay far entries ``entries[:count]`` of lane ``l``, each wider than one
+    ring, into its cells: the points of :func:`objao.kernels.deposit_disc_axes`
+    (the same points, shares and cells), all entries' points in one loop, their
+    cells in another, then the additions. One deposit at a time, each point's
+    cell found beside its arithmetic, ran scalar."""
+    total = 0
+    for w in range(count):
+        total += spread_layout(far[l, 2, entries[w]], cell_size)[0]
+    px = np.empty(total)
+    py = np.empty(total)
+    start = 0
+    for w in range(count):
+        k = entries[w]
+        x = far[l, 0, k]
+        y = far[l, 1, k]
+        points, step = spread_layout(far[l, 2, k], cell_size)
+        a1x, a1y, a2x, a2y = frame_image_axes(x, y, far[l, 4, k], far[l, 5, k],
+                                              far[l, 6, k], far[l, 7, k], tx, ty, tz, bx,
+                                              by, bz)
+        for p in range(points):
+            px[start + p], py[start + p] = spread_point(x, y, step, p, a1x, a1y, a2x, a2y)
+        start += points
+    cell = np.empty(total, dtype=np.int32)
+    for q in range(total):
+        cell[q] = disc_cell(px[q], py[q], rings, sectors)
+    start = 0
+    for w in range(count):
+        k = entries[w]
+        points = spread_layout(far[l, 2, k], cell_size)[0]
+        share = far[l, 3, k] / points
+        for p in range(points):
+            cov[l, cell[start + p]] += share
+        start += points
 
 
 @jit_serial
