@@ -402,3 +402,86 @@ def test_cell_layout_is_an_option_everywhere():
     for bad in ((0, 12), (4, 3), (4,), "4x12", (4.5, 12)):
         with pytest.raises(InvalidOptionError, match="cell_layout"):
             objao.ambient_occlusion(mesh, cell_layout=bad)
+
+
+def _plain_disc_cell(x, y, rings, sectors):
+    """The cell of a disc point from its definition: ring by rho^2, sector by
+    the diamond angle (base quadrant plus num / den), in plain Python."""
+    ring = min(int((x * x + y * y) * rings), rings - 1)
+    if y >= 0:
+        base, num, den = (0.0, y, x + y) if x >= 0 else (1.0, -x, y - x)
+    else:
+        base, num, den = (2.0, -y, -x - y) if x < 0 else (3.0, x, x - y)
+    frac = num / den if den > 0 else 0.0
+    return ring * sectors + min(int((base + frac) * 0.25 * sectors), sectors - 1)
+
+
+@pytest.mark.parametrize("layout", [(4, 12), (8, 24), (5, 7)])
+def test_disc_cells_follow_the_definition(layout):
+    # the kernel truncates to 32-bit integers (AVX2 packs those); every index
+    # must be the one the definition gives, also on the axes and quadrant lines
+    rings, sectors = layout
+    rng = np.random.default_rng(3)
+    xy = np.vstack([rng.uniform(-1.3, 1.3, (20000, 2)),
+                    [(0.0, 0.0), (0.5, 0.0), (0.0, 0.5), (-0.5, 0.0), (0.0, -0.5), (0.3, 0.3),
+                     (-0.3, 0.3), (-0.3, -0.3), (0.3, -0.3), (1.0, 0.0), (0.0, -1.0)]])
+    out = np.empty(len(xy), dtype=np.int64)
+    _disc_cells(np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]), rings, sectors,
+                out)
+    plain = [_plain_disc_cell(x, y, rings, sectors) for x, y in xy]
+    np.testing.assert_array_equal(out, plain)
+
+
+@pytest.mark.parametrize("layout", [(4, 12), (8, 24)])
+def test_the_far_log_lays_what_one_deposit_at_a_time_lays(layout):
+    # the packet walk logs far-field entries and lays them in SIMD loops (one
+    # ring of points, the wider ones gathered apart, a full log flushed at
+    # once); each cell must get what deposit_direction gives one entry at a
+    # time, to rounding. Spreads from one cell to past the fourth ring of points
+    from objao.solver.deposits import LOG_ENTRIES, deposit_log, log_far
+    from objao.solver.lanes import (D_X, D_Y, LANE_ROWS, SPREAD, VALUE, B_X, B_Y, B_Z, T_X, T_Y,
+                                    T_Z)
+    from objao.solver.packets import LANES
+    from objao.kernels import deposit_direction
+    cells = cell_layout(*layout)
+    ncells = cells.rings * cells.sectors
+    rng = np.random.default_rng(5)
+    L = LANES
+    ln = np.zeros(LANE_ROWS * L)
+    frames = []
+    for l in range(L):
+        t = rng.normal(size=3)
+        t /= np.linalg.norm(t)
+        b = np.cross(rng.normal(size=3), t)
+        b /= np.linalg.norm(b)
+        ln[[T_X * L + l, T_Y * L + l, T_Z * L + l]] = t
+        ln[[B_X * L + l, B_Y * L + l, B_Z * L + l]] = b
+        frames.append((t, b, np.cross(t, b)))
+    far, _, _, counts, scratch = deposit_log(LOG_ENTRIES)
+    cov = np.zeros((L, ncells))
+    ref = np.zeros((L, ncells))
+    entries = 3 * LOG_ENTRIES // 2  # a flush of the full log on the way
+    for _ in range(entries):
+        normal = rng.normal(size=3)
+        normal /= np.linalg.norm(normal)
+        flat = float(rng.choice([0.0, rng.random(), 1.0]))
+        for l in range(L):
+            t, b, nrm = frames[l]
+            u = rng.normal(size=3)
+            u /= np.linalg.norm(u)
+            u = u if u @ nrm > 0 else u - 2 * (u @ nrm) * nrm
+            spread = float(rng.choice([0.02, rng.uniform(0.0, 1.1)]))
+            value = float(rng.random()) if rng.random() > 0.1 else 0.0
+            ln[D_X * L + l], ln[D_Y * L + l] = u @ t, u @ b
+            ln[SPREAD * L + l], ln[VALUE * L + l] = spread, value
+            if value > 0:
+                deposit_direction(ref, l, value, *u, spread, *t, *b, cells, *normal, flat)
+        log_far(ln, L, cov, far, counts, scratch, cells.rings, cells.sectors, cells.cell_size,
+                *normal, flat)
+    from objao.solver.deposits import replay_far
+    for l in range(L):
+        replay_far(cov, ln, l, far, counts[l, 0], scratch, cells.rings, cells.sectors,
+                   cells.cell_size)
+    assert (ref > 0).sum() > L * ncells // 2  # most cells got something
+    # the sums' order differs (a wide entry's points come after the narrow ones)
+    np.testing.assert_allclose(cov, ref, rtol=1e-12, atol=1e-12)

@@ -53,6 +53,8 @@ SETTINGS = [
          max_distance=0.3),
     dict(opening_eps=3.0, visibility=VIS_SUM, falloff_mode=FALLOFF_STEP, max_distance=0.2),
     dict(opening_eps=4.0, visibility=VIS_CELLS, cull_hidden=True),
+    # far nodes up to 0.96 rad wide: deposits of two to four rings of points
+    dict(opening_eps=1.2, visibility=VIS_CELLS),
 ]
 
 
