@@ -436,8 +436,9 @@ def test_disc_cells_follow_the_definition(layout):
 def test_the_far_log_lays_what_one_deposit_at_a_time_lays(layout):
     # the packet walk logs far-field entries and lays them in SIMD loops (one
     # ring of points, the wider ones gathered apart, a full log flushed at
-    # once); each cell must get what deposit_direction gives one entry at a
-    # time, to rounding. Spreads from one cell to past the fourth ring of points
+    # once, the one-cell entries in a log of their own); each cell must get
+    # what deposit_direction gives one entry at a time, to rounding. Spreads
+    # from one cell to past the fourth ring of points
     from objao.solver.deposits import LOG_ENTRIES, deposit_log, log_far
     from objao.solver.lanes import (D_X, D_Y, LANE_ROWS, SPREAD, VALUE, B_X, B_Y, B_Z, T_X, T_Y,
                                     T_Z)
@@ -460,7 +461,7 @@ def test_the_far_log_lays_what_one_deposit_at_a_time_lays(layout):
     far, _, _, counts, scratch = deposit_log(LOG_ENTRIES)
     cov = np.zeros((L, ncells))
     ref = np.zeros((L, ncells))
-    entries = 3 * LOG_ENTRIES // 2  # a flush of the full log on the way
+    entries = 3 * LOG_ENTRIES  # both logs flushed on the way
     for _ in range(entries):
         normal = rng.normal(size=3)
         normal /= np.linalg.norm(normal)
@@ -478,9 +479,9 @@ def test_the_far_log_lays_what_one_deposit_at_a_time_lays(layout):
                 deposit_direction(ref, l, value, *u, spread, *t, *b, cells, *normal, flat)
         log_far(ln, L, cov, far, counts, scratch, cells.rings, cells.sectors, cells.cell_size,
                 *normal, flat)
-    from objao.solver.deposits import replay_far
+    from objao.solver.deposits import replay_log
     for l in range(L):
-        replay_far(cov, ln, l, far, counts[l, 0], scratch, cells.rings, cells.sectors,
+        replay_log(cov, ln, l, far, counts, scratch, cells.rings, cells.sectors,
                    cells.cell_size)
     assert (ref > 0).sum() > L * ncells // 2  # most cells got something
     # the sums' order differs (a wide entry's points come after the narrow ones)

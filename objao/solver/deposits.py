@@ -16,7 +16,7 @@ from .lanes import (B_X, B_Y, B_Z, D_X, D_Y, N_X, N_Y, N_Z, P_X, P_Y, P_Z, SPREA
 from .packets import LANES
 
 __all__ = ["deposit_exact", "deposit_cells", "LOG_ENTRIES", "deposit_log", "log_far",
-           "replay_far", "log_exact", "replay_exact"]
+           "replay_far", "replay_single", "replay_log", "log_exact", "replay_exact"]
 
 
 @jit_serial
@@ -84,12 +84,14 @@ LOG_ENTRIES = 128
 
 @jit_serial
 def deposit_log(rows):
-    """A packet's log: far-field entries ``(LANES, 8, LOG_ENTRIES)``, exact
-    entries (triangle, value) and the count of each per lane."""
-    far = np.empty((LANES, 8, rows))
+    """A packet's log: far-field entries ``(LANES, 11, LOG_ENTRIES)`` (rows 0-7
+    the entries wider than one cell, rows 8-10 those that go into one cell:
+    x, y, value), exact entries (triangle, value) and the counts per lane (far
+    entries, exact entries, one-cell entries)."""
+    far = np.empty((LANES, 11, rows))
     exact_tri = np.empty((LANES, rows), dtype=np.int64)
     exact_value = np.empty((LANES, rows))
-    counts = np.zeros((LANES, 2), dtype=np.int64)
+    counts = np.zeros((LANES, 3), dtype=np.int64)
     cells = np.empty(rows * SPREAD_POINTS, dtype=np.int32)
     return far, exact_tri, exact_value, counts, cells
 
@@ -97,11 +99,26 @@ def deposit_log(rows):
 @jit_serial
 def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny, enz, flat):
     """Log each lane's far-field VALUE at its disc point (D) and SPREAD, with
-    the element's unit normal (world space) and flatness for its image."""
+    the element's unit normal (world space) and flatness for its image. One
+    narrower than a cell goes into a log of its own (its disc point and value
+    alone): a third to two fifths of the entries at eps 8, which then skip the
+    image's axes and six points."""
     L = LANES
+    single = ONE_CELL * cell_size
     for l in range(m):
         v = ln[VALUE * L + l]
         if v <= 0.0:
+            continue
+        spread = ln[SPREAD * L + l]
+        if spread <= single:
+            n = counts[l, 2]
+            if n == LOG_ENTRIES:
+                replay_single(cov, l, far, n, cells, rings, sectors)
+                n = 0
+            far[l, 8, n] = ln[D_X * L + l]
+            far[l, 9, n] = ln[D_Y * L + l]
+            far[l, 10, n] = v
+            counts[l, 2] = n + 1
             continue
         n = counts[l, 0]
         if n == LOG_ENTRIES:
@@ -109,13 +126,30 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny,
             n = 0
         far[l, 0, n] = ln[D_X * L + l]
         far[l, 1, n] = ln[D_Y * L + l]
-        far[l, 2, n] = ln[SPREAD * L + l]
+        far[l, 2, n] = spread
         far[l, 3, n] = v
         far[l, 4, n] = enx
         far[l, 5, n] = eny
         far[l, 6, n] = enz
         far[l, 7, n] = flat
         counts[l, 0] = n + 1
+
+
+@jit_serial
+def replay_log(cov, ln, l, far, counts, cells, rings, sectors, cell_size):
+    """Lay all of lane ``l``'s logged far-field entries into its cells."""
+    replay_single(cov, l, far, counts[l, 2], cells, rings, sectors)
+    replay_far(cov, ln, l, far, counts[l, 0], cells, rings, sectors, cell_size)
+
+
+@jit_serial
+def replay_single(cov, l, far, n, cells, rings, sectors):
+    """Lay lane ``l``'s ``n`` logged one-cell entries into its cells: their
+    cells in one SIMD loop, then the additions."""
+    for k in range(n):
+        cells[k] = disc_cell(far[l, 8, k], far[l, 9, k], rings, sectors)
+    for k in range(n):
+        cov[l, cells[k]] += far[l, 10, k]
 
 
 @jit_serial
@@ -152,19 +186,29 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size):
     for q in range(SPREAD_POINTS * n):
         cells[q] = disc_cell(points[2 * q], points[2 * q + 1], rings, sectors)
     wide = 0
+    # each of the pattern's points adds into a row of its own, so that the
+    # seven additions of an entry whose points share a cell do not wait on
+    # one another; the rows are summed at the end
+    ncells = rings * sectors
+    acc = np.zeros((SPREAD_POINTS, ncells))
     for k in range(n):
         v = far[l, 3, k]
         spread = far[l, 2, k]
         if spread <= single:
-            cov[l, cells[7 * k]] += v
+            acc[0, cells[7 * k]] += v
         elif spread <= one_ring:
             share = v / 7.0
             for j in range(SPREAD_POINTS):
-                cov[l, cells[7 * k + j]] += share
+                acc[j, cells[7 * k + j]] += share
         else:
             # its ring-one cells are not needed: the slot holds its index now
             cells[wide] = k
             wide += 1
+    for c in range(ncells):
+        total = 0.0
+        for j in range(SPREAD_POINTS):
+            total += acc[j, c]
+        cov[l, c] += total
     if wide > 0:
         _replay_wide(cov, l, far, cells, wide, tx, ty, tz, bx, by, bz, rings, sectors, h)
 

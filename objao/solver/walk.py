@@ -28,7 +28,7 @@ from .._numba import jit_parallel, prange
 from ..kernels import _MAX_SPLIT, node_term_coefficients, open_moment, split_scratch_size
 from .common import VIS_CELLS, _bent_arguments, _cells_argument, _frame, _saturated
 from .deposits import (LOG_ENTRIES, deposit_cells, deposit_exact, deposit_log, log_exact,
-                       log_far, replay_exact, replay_far)
+                       log_far, replay_exact, replay_log)
 from .lanes import (ALL_PIECES, NEAR, PIECE, TOTAL, classify, decide_node, decide_triangle,
                     exact_terms, far_terms, image_normal, lane_block, packet_bound, point_terms,
                     restrict_to_pieces, take_polygon)
@@ -211,7 +211,7 @@ def _make_walk(skip):
                 r = recv.order[first + l]
                 total = ln[TOTAL * L + l]
                 if use_cells and deferred and (keep_cells or total >= cells.smallest):
-                    replay_far(cov, ln, l, far_log, counts[l, 0], log_cells, rings, sectors,
+                    replay_log(cov, ln, l, far_log, counts, log_cells, rings, sectors,
                                cell_size)
                     replay_exact(cov, ln, l, elems.corners, nodes.fan_corners, exact_tri,
                                  exact_value, counts[l, 1],
