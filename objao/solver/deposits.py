@@ -76,8 +76,9 @@ def deposit_cells(cov, ln, m, layout, cull_hidden, enx, eny, enz, flat):
 # cover of a cell is a sum; only the rounding of its order differs).
 LOG_ENTRIES = 128
 # a far entry k of lane l: disc point (x, y), spread, value, and the element's
-# unit normal (world space) and flatness, far[l, 0:8, k]: each quantity a row
-# of its own, so that the replay's loops over the entries read them as
+# unit normal (world space) and flatness, far[l, 0:8, k]; one that goes into one
+# cell, its disc point and value, far[l, 8:11, k] (counted apart). Each quantity
+# a row of its own, so that the replay's loops over the entries read them as
 # contiguous vectors (entries as rows of 4 + 4, read at a stride, made the
 # images' axes cost 15 against 4 ns an entry)
 
