@@ -35,6 +35,17 @@ _MAX_SPLIT = 8
 # 0.0013), which costs 12-20 % of a default call on rocker-arm and the bunny;
 # 3 x 3 overfilled the cells of two plates 0.01 apart (AO 0.04, not 0.009).
 _WIDE_IMAGE = 2.35
+# A polygon whose form factor is below this share of the smallest cell's
+# capacity goes whole into its centre's cell, however wide its image: where the
+# cells do not fill, where in them it lies changes nothing, and where they do,
+# at most its value. These are mostly the receiver's neighbours, nearly in its
+# tangent plane (on the bunny at eps 8, 56-58 % of the polygons cut into pieces
+# have a form factor below 1e-4). At 0.05 (9e-4 at 4 x 12 cells), measured at
+# eps 8, one thread: the walk 8 % faster on the bunny, 10 % on assembly-60, 18 %
+# on fandisk; AO within 0.0015, 0.0028 and 0.0010 of cutting them; the MAE of
+# fandisk, rocker-arm, the bunny, assembly-60, nested shells, stacked plates and
+# the box of balls the same to 1e-5 (assembly-60 0.00713 -> 0.00710)
+_TINY_SHARE = 0.05
 COARSE_PIECES = (0.94, 0.586, 2)   # one cell, step, samples per side
 FINE_PIECES = (0.3, 0.3, 4)
 _MAX_SIDE = 4
@@ -272,6 +283,11 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
     """
     rings, sectors, cell_size = layout.rings, layout.sectors, layout.cell_size
     one_cell, step = layout.one_cell_polygon, layout.polygon_step
+    if value <= _TINY_SHARE * layout.smallest:
+        cx, cy, cz = polygon_vertex_sum(poly, count)
+        x, y = _disc_point(cx, cy, cz, tx, ty, tz, bx, by, bz)
+        cov[row, disc_cell(x, y, rings, sectors)] += value
+        return
     x0, y0 = _disc_point(poly[0, 0], poly[0, 1], poly[0, 2], tx, ty, tz, bx, by, bz)
     xmin, xmax, ymin, ymax = x0, x0, y0, y0
     # the second and third corners' images, kept for the thin-triangle test
