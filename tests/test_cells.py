@@ -486,3 +486,31 @@ def test_the_far_log_lays_what_one_deposit_at_a_time_lays(layout):
     assert (ref > 0).sum() > L * ncells // 2  # most cells got something
     # the sums' order differs (a wide entry's points come after the narrow ones)
     np.testing.assert_allclose(cov, ref, rtol=1e-12, atol=1e-12)
+
+
+def test_a_polygon_of_tiny_form_factor_goes_into_one_cell():
+    # a long triangle low over the horizon spans several sectors; with a form
+    # factor below the rule's share of the smallest capacity it goes whole into
+    # the cell of its centre, above it it is cut across those sectors; the
+    # total is its value either way
+    from objao.kernels.polygon_cells import _TINY_SHARE
+    layout = cell_layout(4, 12)
+    tri = np.array([[1.0, -0.8, 0.05], [1.0, 0.8, 0.05], [1.2, 0.0, 0.08]])
+    poly = np.empty((4, 3))
+    count = clip_triangle_to_hemisphere(tri, 0.0, 0.0, 1.0, poly)
+    n = split_scratch_size(layout.rings, layout.sectors)
+    scratch = (np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2)), np.empty(n, dtype=np.int64),
+               np.empty(n))
+    tiny = 0.5 * _TINY_SHARE * layout.smallest
+    for value, cells_hit in ((tiny, 1), (100 * tiny, None)):
+        cov = np.zeros((1, layout.rings * layout.sectors))
+        deposit_polygon(cov, 0, value, poly, count, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, layout,
+                        *scratch)
+        assert cov.sum() == pytest.approx(value, rel=1e-12)
+        hit = np.flatnonzero(cov[0])
+        if cells_hit == 1:
+            assert len(hit) == 1
+            # the centre's cell: outer ring, the sector straight ahead (+x)
+            assert hit[0] // layout.sectors == layout.rings - 1
+        else:
+            assert len(hit) >= 3  # cut across the sectors it spans
