@@ -472,7 +472,9 @@ def test_the_far_log_lays_what_one_deposit_at_a_time_lays(layout):
             u /= np.linalg.norm(u)
             u = u if u @ nrm > 0 else u - 2 * (u @ nrm) * nrm
             spread = float(rng.choice([0.02, rng.uniform(0.0, 1.1)]))
-            value = float(rng.random()) if rng.random() > 0.1 else 0.0
+            # some too small to matter where they lie (they go into one cell)
+            value = float(rng.choice([rng.random(), 1e-4 * rng.random(), 0.0],
+                                     p=[0.8, 0.1, 0.1]))
             ln[D_X * L + l], ln[D_Y * L + l] = u @ t, u @ b
             ln[SPREAD * L + l], ln[VALUE * L + l] = spread, value
             if value > 0:
@@ -493,7 +495,7 @@ def test_a_polygon_of_tiny_form_factor_goes_into_one_cell():
     # factor below the rule's share of the smallest capacity it goes whole into
     # the cell of its centre, above it it is cut across those sectors; the
     # total is its value either way
-    from objao.kernels.polygon_cells import _TINY_SHARE
+    from objao.kernels import tiny_value
     layout = cell_layout(4, 12)
     tri = np.array([[1.0, -0.8, 0.05], [1.0, 0.8, 0.05], [1.2, 0.0, 0.08]])
     poly = np.empty((4, 3))
@@ -501,7 +503,7 @@ def test_a_polygon_of_tiny_form_factor_goes_into_one_cell():
     n = split_scratch_size(layout.rings, layout.sectors)
     scratch = (np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2)), np.empty(n, dtype=np.int64),
                np.empty(n))
-    tiny = 0.5 * _TINY_SHARE * layout.smallest
+    tiny = 0.5 * tiny_value(layout.cell_size)
     for value, cells_hit in ((tiny, 1), (100 * tiny, None)):
         cov = np.zeros((1, layout.rings * layout.sectors))
         deposit_polygon(cov, 0, value, poly, count, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, layout,

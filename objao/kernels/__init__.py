@@ -5,7 +5,8 @@ layout (:mod:`.layout`), far-field node terms (:mod:`.far_field`)."""
 from .cells import (SPREAD_POINTS, SPREAD_REACH, _disc_cells, cell_capacity, cell_directions,
                     deposit_direction, deposit_disc, deposit_disc_axes, diamond_angle, disc_cell,
                     frame_image_axes, image_axes, open_moment, one_ring_limit, ring1_point,
-                    round_axes, spread_cell, spread_layout, spread_point, spread_rings)
+                    round_axes, spread_cell, spread_layout, spread_point, spread_rings,
+                    TINY_SHARE, tiny_value)
 from .layout import RINGS, SECTORS, CellLayout, cell_layout
 from .polygon_cells import _MAX_SPLIT, _cone_deposit, deposit_polygon, split_scratch_size
 from .far_field import (FLAT_SHARE_SCALE, SH_CLAMPED_COSINE, SH_COEFFICIENTS,
@@ -26,7 +27,7 @@ __all__ = ["clip_triangle_to_hemisphere", "polygon_form_factor", "triangle_form_
            "split_scratch_size", "spread_rings", "spread_point", "spread_layout", "disc_cell", "diamond_angle",
            "deposit_direction", "deposit_disc", "deposit_disc_axes", "image_axes",
            "frame_image_axes", "round_axes", "deposit_polygon", "spread_cell", "RINGS", "SECTORS",
-           "SPREAD_POINTS", "SPREAD_REACH",
+           "SPREAD_POINTS", "SPREAD_REACH", "TINY_SHARE", "tiny_value",
            "sh_basis", "add_clamped_cosine_sh", "sh_projected_area", "node_projected_area",
            "flat_share", "node_term_coefficients", "projected_area_from", "SH_CLAMPED_COSINE",
            "SH_COEFFICIENTS", "FLAT_SHARE_SCALE", "one_ring_limit", "ring1_point", "INV_TWO_PI",

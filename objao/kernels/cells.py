@@ -12,7 +12,7 @@ __all__ = ["cell_capacity", "cell_directions", "open_moment", "disc_cell", "diam
            "deposit_direction", "deposit_disc", "spread_cell", "ring1_point", "image_axes",
            "frame_image_axes", "round_axes", "deposit_disc_axes", "spread_rings", "spread_point",
            "spread_layout",
-           "one_ring_limit", "SPREAD_POINTS", "SPREAD_REACH"]
+           "one_ring_limit", "SPREAD_POINTS", "SPREAD_REACH", "TINY_SHARE", "tiny_value"]
 
 # ---------------------------------------------------------------------------
 # Per-receiver visibility: hemisphere cells that saturate.
@@ -188,6 +188,25 @@ _ONE_CELL = 0.47    # in cell sizes: the element goes whole into one cell
 _SPREAD_SPACING = 0.9  # in cell sizes: the largest spacing of the points
 
 
+# A deposit whose value is below this share of a cell's mean capacity
+# (cell_size^2 / pi: 1e-3 at 4 x 12 cells) goes whole into the cell of its
+# centre, however wide its image, far-field element or exact polygon: where
+# the cells do not fill, where in them it lies changes nothing, and where they
+# do, at most its value. The exact ones are mostly the receiver's neighbours,
+# nearly in its tangent plane (on the bunny at eps 8, 56-58 % of the polygons
+# cut into pieces have a form factor below 1e-4); the far ones, distant
+# elements (README "Tiny deposits into one cell": the walk 16-27 % faster at
+# eps 2, 9-10 % at eps 8, AO within 0.004 of laying them out, the MAE of the
+# study's cases the same to 5e-5)
+TINY_SHARE = 0.05
+
+
+@jit_serial(inline=True)
+def tiny_value(cell_size):
+    """The value below which a deposit goes into one cell (see ``TINY_SHARE``)."""
+    return TINY_SHARE * cell_size * cell_size / math.pi
+
+
 @jit_serial(inline=True)
 def one_ring_limit(cell_size):
     """The widest spread that one ring of points covers (k = 1)."""
@@ -311,7 +330,7 @@ def deposit_disc_axes(cov, row, value, x, y, spread, a1x, a1y, a2x, a2y, rings, 
     over the image of an element of angular radius ``spread`` along the axes
     ``a1``, ``a2`` (:func:`image_axes`) when that is wide against the cells
     (see above); every point takes an equal share."""
-    if spread <= _ONE_CELL * cell_size:
+    if spread <= _ONE_CELL * cell_size or value <= tiny_value(cell_size):
         cov[row, disc_cell(x, y, rings, sectors)] += value
         return
     points, step = spread_layout(spread, cell_size)

@@ -6,7 +6,7 @@ import math
 import numpy as np
 
 from .._numba import jit_serial
-from .cells import disc_cell
+from .cells import disc_cell, tiny_value
 from .form_factors import polygon_vertex_sum
 
 __all__ = ["deposit_polygon", "split_scratch_size", "polygon_pieces"]
@@ -35,17 +35,6 @@ _MAX_SPLIT = 8
 # 0.0013), which costs 12-20 % of a default call on rocker-arm and the bunny;
 # 3 x 3 overfilled the cells of two plates 0.01 apart (AO 0.04, not 0.009).
 _WIDE_IMAGE = 2.35
-# A polygon whose form factor is below this share of the smallest cell's
-# capacity goes whole into its centre's cell, however wide its image: where the
-# cells do not fill, where in them it lies changes nothing, and where they do,
-# at most its value. These are mostly the receiver's neighbours, nearly in its
-# tangent plane (on the bunny at eps 8, 56-58 % of the polygons cut into pieces
-# have a form factor below 1e-4). At 0.05 (9e-4 at 4 x 12 cells), measured at
-# eps 8, one thread: the walk 8 % faster on the bunny, 10 % on assembly-60, 18 %
-# on fandisk; AO within 0.0015, 0.0028 and 0.0010 of cutting them; the MAE of
-# fandisk, rocker-arm, the bunny, assembly-60, nested shells, stacked plates and
-# the box of balls the same to 1e-5 (assembly-60 0.00713 -> 0.00710)
-_TINY_SHARE = 0.05
 COARSE_PIECES = (0.94, 0.586, 2)   # one cell, step, samples per side
 FINE_PIECES = (0.3, 0.3, 4)
 _MAX_SIDE = 4
@@ -283,7 +272,8 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
     """
     rings, sectors, cell_size = layout.rings, layout.sectors, layout.cell_size
     one_cell, step = layout.one_cell_polygon, layout.polygon_step
-    if value <= _TINY_SHARE * layout.smallest:
+    if value <= tiny_value(cell_size):
+        # too little to matter where it lies (kernels.cells.TINY_SHARE)
         cx, cy, cz = polygon_vertex_sum(poly, count)
         x, y = _disc_point(cx, cy, cz, tx, ty, tz, bx, by, bz)
         cov[row, disc_cell(x, y, rings, sectors)] += value

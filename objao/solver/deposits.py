@@ -8,7 +8,7 @@ import numpy as np
 from .._numba import jit_serial
 from ..kernels import (SPREAD_POINTS, SPREAD_REACH, clip_triangle_to_hemisphere,
                        deposit_direction, deposit_polygon, disc_cell, frame_image_axes,
-                       one_ring_limit, ring1_point, spread_layout, spread_point)
+                       one_ring_limit, ring1_point, spread_layout, spread_point, tiny_value)
 from ..kernels.cells import _ONE_CELL as ONE_CELL
 from .common import _hidden
 from .lanes import (B_X, B_Y, B_Z, D_X, D_Y, N_X, N_Y, N_Z, P_X, P_Y, P_Z, SPREAD, T_X, T_Y,
@@ -101,17 +101,19 @@ def deposit_log(rows):
 def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny, enz, flat):
     """Log each lane's far-field VALUE at its disc point (D) and SPREAD, with
     the element's unit normal (world space) and flatness for its image. One
-    narrower than a cell goes into a log of its own (its disc point and value
-    alone): a third to two fifths of the entries at eps 8, which then skip the
-    image's axes and six points."""
+    narrower than a cell (a third to two fifths of the entries at eps 8), or of
+    a value too small to matter where it lies (:func:`objao.kernels.tiny_value`),
+    goes into a log of its own (its disc point and value alone), and then skips
+    the image's axes and points."""
     L = LANES
     single = ONE_CELL * cell_size
+    tiny = tiny_value(cell_size)
     for l in range(m):
         v = ln[VALUE * L + l]
         if v <= 0.0:
             continue
         spread = ln[SPREAD * L + l]
-        if spread <= single:
+        if spread <= single or v <= tiny:
             n = counts[l, 2]
             if n == LOG_ENTRIES:
                 replay_single(cov, l, far, n, cells, rings, sectors)
@@ -192,10 +194,11 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size):
     # one another; the rows are summed at the end
     ncells = rings * sectors
     acc = np.zeros((SPREAD_POINTS, ncells))
+    tiny = tiny_value(h)
     for k in range(n):
         v = far[l, 3, k]
         spread = far[l, 2, k]
-        if spread <= single:
+        if spread <= single or v <= tiny:
             acc[0, cells[7 * k]] += v
         elif spread <= one_ring:
             share = v / 7.0
