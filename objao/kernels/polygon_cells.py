@@ -274,9 +274,7 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
     one_cell, step = layout.one_cell_polygon, layout.polygon_step
     if value <= tiny_value(cell_size):
         # too little to matter where it lies (kernels.cells.TINY_SHARE)
-        cx, cy, cz = polygon_vertex_sum(poly, count)
-        x, y = _disc_point(cx, cy, cz, tx, ty, tz, bx, by, bz)
-        cov[row, disc_cell(x, y, rings, sectors)] += value
+        _deposit_at_centre(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors)
         return
     x0, y0 = _disc_point(poly[0, 0], poly[0, 1], poly[0, 2], tx, ty, tz, bx, by, bz)
     xmin, xmax, ymin, ymax = x0, x0, y0, y0
@@ -294,9 +292,7 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
         ymax = max(ymax, y)
     extent = max(xmax - xmin, ymax - ymin)
     if extent <= one_cell * cell_size:
-        cx, cy, cz = polygon_vertex_sum(poly, count)
-        x, y = _disc_point(cx, cy, cz, tx, ty, tz, bx, by, bz)
-        cov[row, disc_cell(x, y, rings, sectors)] += value
+        _deposit_at_centre(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors)
         return
     # a wide image that lies along the horizon below every cone sample (the
     # receiver's neighbouring triangles, nearly in its tangent plane: nine in
@@ -368,6 +364,14 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
     scale = value / total
     for k in range(n_out):
         cov[row, cells[k]] += weights[k] * scale
+
+
+@jit_serial(inline=True)
+def _deposit_at_centre(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors):
+    """The whole ``value`` into the cell of the polygon's centre direction."""
+    cx, cy, cz = polygon_vertex_sum(poly, count)
+    x, y = _disc_point(cx, cy, cz, tx, ty, tz, bx, by, bz)
+    cov[row, disc_cell(x, y, rings, sectors)] += value
 
 
 @jit_serial(inline=True)

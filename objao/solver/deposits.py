@@ -164,12 +164,13 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size):
     as SIMD code (no branches: measured 3x faster than one deposit at a time).
     The wider ones (past one ring: a quarter of the bunny's far entries at
     eps 2, none at eps 8) are gathered and laid the same way, their points in
-    one loop and the points' cells in another (:func:`_replay_wide`)."""
+    one loop and the points' cells in another (:func:`_replay_wide`). Entries
+    that go into one cell are not here: :func:`log_far` keeps them in a log
+    of their own (:func:`replay_single`)."""
     L = LANES
     tx, ty, tz = ln[T_X * L + l], ln[T_Y * L + l], ln[T_Z * L + l]
     bx, by, bz = ln[B_X * L + l], ln[B_Y * L + l], ln[B_Z * L + l]
     h = cell_size
-    single = ONE_CELL * h
     one_ring = one_ring_limit(h)
     points = np.empty(2 * SPREAD_POINTS * n)
     for k in range(n):
@@ -194,13 +195,9 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size):
     # one another; the rows are summed at the end
     ncells = rings * sectors
     acc = np.zeros((SPREAD_POINTS, ncells))
-    tiny = tiny_value(h)
     for k in range(n):
         v = far[l, 3, k]
-        spread = far[l, 2, k]
-        if spread <= single or v <= tiny:
-            acc[0, cells[7 * k]] += v
-        elif spread <= one_ring:
+        if far[l, 2, k] <= one_ring:
             share = v / 7.0
             for j in range(SPREAD_POINTS):
                 acc[j, cells[7 * k + j]] += share
@@ -224,9 +221,11 @@ def _replay_wide(cov, l, far, entries, count, tx, ty, tz, bx, by, bz, rings, sec
     (the same points, shares and cells), all entries' points in one loop, their
     cells in another, then the additions. One deposit at a time, each point's
     cell found beside its arithmetic, ran scalar."""
-    total = 0
+    sizes = np.empty(count, dtype=np.int64)
+    steps = np.empty(count)
     for w in range(count):
-        total += spread_layout(far[l, 2, entries[w]], cell_size)[0]
+        sizes[w], steps[w] = spread_layout(far[l, 2, entries[w]], cell_size)
+    total = sizes.sum()
     px = np.empty(total)
     py = np.empty(total)
     start = 0
@@ -234,7 +233,7 @@ def _replay_wide(cov, l, far, entries, count, tx, ty, tz, bx, by, bz, rings, sec
         k = entries[w]
         x = far[l, 0, k]
         y = far[l, 1, k]
-        points, step = spread_layout(far[l, 2, k], cell_size)
+        points, step = sizes[w], steps[w]
         a1x, a1y, a2x, a2y = frame_image_axes(x, y, far[l, 4, k], far[l, 5, k],
                                               far[l, 6, k], far[l, 7, k], tx, ty, tz, bx,
                                               by, bz)
@@ -246,9 +245,8 @@ def _replay_wide(cov, l, far, entries, count, tx, ty, tz, bx, by, bz, rings, sec
         cell[q] = disc_cell(px[q], py[q], rings, sectors)
     start = 0
     for w in range(count):
-        k = entries[w]
-        points = spread_layout(far[l, 2, k], cell_size)[0]
-        share = far[l, 3, k] / points
+        points = sizes[w]
+        share = far[l, 3, entries[w]] / points
         for p in range(points):
             cov[l, cell[start + p]] += share
         start += points
