@@ -5,6 +5,7 @@ from .errors import InvalidOptionError
 from .geometry import (as_vertices_faces, closed_triangle_mask, validate_normals,
                        validate_vertices, vertex_normals)
 from .hierarchical import HierarchicalAO
+from .hole_caps import find_hole_caps
 from .hierarchy import build_hierarchy, refit
 from .raytrace import EmbreeOccluder, raytraced_accessibility, require_embree
 from .solver import (VIS_CELLS, VIS_SUM, exact_occlusion_sum, exact_winding_numbers,
@@ -33,7 +34,7 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
                       seed=0, max_distance=None, falloff="step", offset=None,
                       opening_eps=DEFAULT_OPENING_EPS, visibility=None,
                       workers=None, progress=None, bent_normals=False, cull_hidden=False,
-                      cell_layout=DEFAULT_CELL_LAYOUT):
+                      cell_layout=DEFAULT_CELL_LAYOUT, hole_caps=True):
     """Per-vertex ambient occlusion (accessibility) of a triangle mesh.
 
     Parameters
@@ -100,6 +101,15 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
         ``(rings, sectors)`` of every receiver's hemisphere cells (``"cells"``
         visibility): finer cells count stacked occluders more exactly and cost
         more (README: the cell layout beside ``opening_eps``).
+    hole_caps : bool
+        ``"hierarchy"`` and ``"exact"``: cap the mesh's holes with occluders
+        (:mod:`objao.hole_caps`), so that what looks into a hole of a closed
+        surface meets its inside, as a ray does (those methods count only
+        front-facing occluders, and the inside faces away). Only holes that
+        open onto the back of a surface are capped; a mesh without holes is
+        unchanged. Off with ``max_distance`` (a cap is nearer than the inside
+        it stands for) and with ``visibility="bunnell"``; ``"raytrace"`` sees
+        the inside itself.
 
     Returns
     -------
@@ -157,6 +167,9 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
     elif method == "exact":
         points, tangents = receivers.points, receivers.tangents
         limit = max_distance if max_distance is not None else 0.0
+        occ_vertices, occ_faces = _occluder_mesh(vertices, faces, hole_caps, max_distance,
+                                                 visibility)
+        triangles = occ_vertices[occ_faces]
 
         def solve(vis, tri_weight=None):
             if progress is None:
@@ -178,7 +191,7 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
             first = np.clip(1.0 - solve(VIS_SUM), 0.0, 1.0)  # each triangle's own accessibility
             ao = combine_cells(solve(VIS_SUM, first[faces].mean(axis=1)))
         elif visibility == "cells":
-            closed = closed_triangle_mask(vertices, faces)
+            closed = closed_triangle_mask(occ_vertices, occ_faces)
             ao = combine_cells(solve(VIS_CELLS), exact_winding_numbers(triangles[closed], points))
         else:
             ao = combine_cells(solve(VIS_SUM))
@@ -186,7 +199,7 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
         solver = HierarchicalAO(vertices, faces, opening_eps=opening_eps,
                                 visibility=visibility, max_distance=max_distance,
                                 falloff=falloff, offset=offset, cull_hidden=cull_hidden,
-                                cell_layout=(rings, sectors))
+                                cell_layout=(rings, sectors), hole_caps=hole_caps)
         result = solver.solve(normals=normals, bent_normals=bent_normals)
         if progress is not None:
             progress(len(vertices))
@@ -202,7 +215,8 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
 def ambient_occlusion_at(mesh, points, normals, faces=None, *, method=DEFAULT_METHOD,
                          tangents=None, rays=64, seed=0, max_distance=None, falloff="step",
                          offset=None, opening_eps=DEFAULT_OPENING_EPS, visibility="cells",
-                         cell_layout=DEFAULT_CELL_LAYOUT, workers=None, progress=None):
+                         cell_layout=DEFAULT_CELL_LAYOUT, workers=None, progress=None,
+                         hole_caps=True):
     """AO at given points on (or near) a mesh's surface, with given normals:
     the texels of an AO map, say. The mesh is the occluder; every method and
     option works as in :func:`ambient_occlusion`, whose receivers are the
@@ -222,6 +236,8 @@ def ambient_occlusion_at(mesh, points, normals, faces=None, *, method=DEFAULT_ME
         Unit tangents orienting the hemisphere cells; default: a frame from
         each normal alone (equal normals give equal frames, so that a point
         seen twice, as two texels across a UV seam, gets one AO).
+    hole_caps : bool
+        Cap the mesh's holes with occluders, as for :func:`ambient_occlusion`.
 
     Returns
     -------
@@ -250,9 +266,11 @@ def ambient_occlusion_at(mesh, points, normals, faces=None, *, method=DEFAULT_ME
         workers = check_positive_int("workers", workers)
     limit = max_distance if max_distance is not None else 0.0
     corners = vertices[np.unique(faces)]
+    occ_vertices, occ_faces = _occluder_mesh(vertices, faces, hole_caps and method != "raytrace",
+                                             max_distance, visibility)
     if method == "hierarchy":
-        h = build_hierarchy(vertices, faces)
-        d = refit(h, vertices)
+        h = build_hierarchy(occ_vertices, occ_faces)
+        d = refit(h, occ_vertices)
         receivers = point_receivers(points, normals, offset, tree_hits(h, d), corners, tangents)
         vis = VIS_CELLS if visibility == "cells" else VIS_SUM
 
@@ -279,7 +297,8 @@ def ambient_occlusion_at(mesh, points, normals, faces=None, *, method=DEFAULT_ME
                                      progress=progress, occluder=occluder)
         return np.clip(ao, 0.0, 1.0).astype(np.float32)
     vis = VIS_CELLS if visibility == "cells" else VIS_SUM
-    closed = closed_triangle_mask(vertices, faces) if vis == VIS_CELLS else None
+    closed = closed_triangle_mask(occ_vertices, occ_faces) if vis == VIS_CELLS else None
+    triangles = occ_vertices[occ_faces]
 
     def exact(s, e):
         at = receivers.points[s:e]
@@ -288,6 +307,18 @@ def ambient_occlusion_at(mesh, points, normals, faces=None, *, method=DEFAULT_ME
         winding = None if closed is None else exact_winding_numbers(triangles[closed], at)
         return combine_cells(occ, winding)
     return _in_chunks(exact, len(points), progress, _EXACT_CHUNK)
+
+
+def _occluder_mesh(vertices, faces, hole_caps, max_distance, visibility):
+    """The occluders of the hierarchy and the exact method: the mesh, and
+    caps over its holes (:mod:`objao.hole_caps`) unless they are off, a
+    distance limit is set (a cap is nearer than the inside it stands for) or
+    the visibility is Bunnell's (whose weights are the mesh's own vertices')."""
+    caps = (find_hole_caps(vertices, faces)
+            if hole_caps and max_distance is None and visibility != "bunnell" else None)
+    if caps is None:
+        return vertices, faces
+    return caps.occluder_vertices(vertices), caps.occluder_faces(faces)
 
 
 def _in_chunks(solve, count, progress, chunk=None):

@@ -11,6 +11,7 @@ from .errors import InvalidMeshError, InvalidOptionError
 from .geometry import (as_vertices_faces, validate_normals, validate_vertices, vertex_normals,
                        vertex_tangents)
 from .hierarchy import build_hierarchy, refit
+from .hole_caps import find_hole_caps
 from .kernels import cell_capacity, cell_directions
 from .skinning import skin, validate_bone_matrices, validate_skin_weights
 from .solver import VIS_CELLS, VIS_SUM, hierarchy_occlusion, winding_numbers
@@ -49,6 +50,11 @@ class HierarchicalAO:
         The dominant weight at which a vertex rides its bone rigidly. Below 1
         a kept term is the rest pose's while the vertex moves a little apart
         from its bone (README: the error it costs on the elephant clip).
+    hole_caps : bool
+        Cap the mesh's holes with occluders (:mod:`objao.hole_caps`), as
+        :func:`ambient_occlusion` does. Found once, on the rest positions;
+        the caps follow the rims in every frame. Off with ``max_distance``
+        and with ``visibility="bunnell"``.
 
     Examples
     --------
@@ -62,7 +68,8 @@ class HierarchicalAO:
 
     def __init__(self, vertices, faces, *, opening_eps=DEFAULT_OPENING_EPS, visibility="cells",
                  max_distance=None, falloff="step", offset=None, zone=0.1, cull_hidden=False,
-                 cell_layout=DEFAULT_CELL_LAYOUT, weights=None, rigid_weight=0.99):
+                 cell_layout=DEFAULT_CELL_LAYOUT, weights=None, rigid_weight=0.99,
+                 hole_caps=True):
         self.vertices, self.faces = as_vertices_faces(vertices, faces)
         settings = checked_solver_settings(opening_eps=opening_eps, visibility=visibility,
                                             max_distance=max_distance, falloff=falloff,
@@ -76,7 +83,14 @@ class HierarchicalAO:
         self.falloff_mode = settings["falloff_mode"]
         self.offset = settings["offset"]
         self.zone = float(zone)
-        self.hierarchy = build_hierarchy(self.vertices, self.faces)
+        # a cap stands for the inside seen through a hole at whatever distance
+        # it lies, so with a distance limit it would count what lies beyond
+        self.caps = (find_hole_caps(self.vertices, self.faces)
+                     if hole_caps and self.max_distance is None and self.visibility != "bunnell"
+                     else None)
+        self._occluder_faces = (self.faces if self.caps is None
+                                else self.caps.occluder_faces(self.faces))
+        self.hierarchy = build_hierarchy(self._occluders(self.vertices), self._occluder_faces)
         self._corner_vertices = np.unique(self.faces)
         self._data = None
         self.last_visits = None
@@ -86,6 +100,11 @@ class HierarchicalAO:
         if weights is not None:
             self._set_pieces(weights, rigid_weight)
 
+    def _occluders(self, vertices):
+        """The occluders' vertices for receivers at ``vertices``: the same, and
+        the caps' apexes after them."""
+        return vertices if self.caps is None else self.caps.occluder_vertices(vertices)
+
     def _set_pieces(self, weights, rigid_weight):
         w = validate_skin_weights(weights, len(self.vertices))
         threshold = check_fraction("rigid_weight", rigid_weight)
@@ -94,7 +113,11 @@ class HierarchicalAO:
                                      "visibility='cells' with weights")
         vertex_piece, bones = rigid_pieces(w, threshold)
         h = self.hierarchy
-        tri_piece = triangle_pieces(self.faces, vertex_piece)[h.tri_order]
+        # the caps' apexes ride no piece, so neither do the caps
+        apex_piece = np.full(0 if self.caps is None else self.caps.count, -1,
+                             dtype=vertex_piece.dtype)
+        tri_piece = triangle_pieces(self._occluder_faces,
+                                    np.concatenate([vertex_piece, apex_piece]))[h.tri_order]
         self.weights = w
         self.rigid_weight = threshold
         self._pieces = {"vertex": vertex_piece, "bone": bones, "tri": tri_piece,
@@ -117,7 +140,7 @@ class HierarchicalAO:
         pieces = self._pieces
         if pieces["kept"] is None:
             v = self.vertices
-            data = refit(self.hierarchy, v)
+            data = refit(self.hierarchy, self._occluders(v))
             normals = vertex_normals(v, self.faces)
             receivers = prepare_receivers(v, self.faces, normals,
                                           default_offset(v, self.offset),
@@ -137,7 +160,7 @@ class HierarchicalAO:
         rest_normals, rest_tangents, rest_offsets, kept = self._kept_terms()
         bones = np.asarray(bone_matrices, dtype=np.float64)
         vertices = skin(self.vertices, self.weights, bones)
-        self._data = refit(self.hierarchy, vertices, self._data)
+        self._data = refit(self.hierarchy, self._occluders(vertices), self._data)
         h, d = self.hierarchy, self._data
         normals = vertex_normals(vertices, self.faces)
         rigid = pieces["vertex"] >= 0
@@ -219,7 +242,7 @@ class HierarchicalAO:
         given_normals = None if normals is None else normals.copy()
         if normals is None:
             normals = vertex_normals(vertices, self.faces)
-        self._data = refit(self.hierarchy, vertices, self._data)
+        self._data = refit(self.hierarchy, self._occluders(vertices), self._data)
         h, d = self.hierarchy, self._data
         # the offset clamped as the ray methods clamp it, found on the refitted
         # tree: a short segment per vertex, no BVH built per frame; the floor from
