@@ -167,8 +167,8 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
     elif method == "exact":
         points, tangents = receivers.points, receivers.tangents
         limit = max_distance if max_distance is not None else 0.0
-        occ_vertices, occ_faces = _occluder_mesh(vertices, faces, hole_caps, max_distance,
-                                                 visibility)
+        occ_vertices, occ_faces, closed_mask = _occluder_mesh(vertices, faces, hole_caps,
+                                                              max_distance, visibility)
         triangles = occ_vertices[occ_faces]
 
         def solve(vis, tri_weight=None):
@@ -191,7 +191,7 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
             first = np.clip(1.0 - solve(VIS_SUM), 0.0, 1.0)  # each triangle's own accessibility
             ao = combine_cells(solve(VIS_SUM, first[faces].mean(axis=1)))
         elif visibility == "cells":
-            closed = closed_triangle_mask(occ_vertices, occ_faces)
+            closed = closed_mask()
             ao = combine_cells(solve(VIS_CELLS), exact_winding_numbers(triangles[closed], points))
         else:
             ao = combine_cells(solve(VIS_SUM))
@@ -266,10 +266,10 @@ def ambient_occlusion_at(mesh, points, normals, faces=None, *, method=DEFAULT_ME
         workers = check_positive_int("workers", workers)
     limit = max_distance if max_distance is not None else 0.0
     corners = vertices[np.unique(faces)]
-    occ_vertices, occ_faces = _occluder_mesh(vertices, faces, hole_caps and method != "raytrace",
-                                             max_distance, visibility)
+    occ_vertices, occ_faces, closed_mask = _occluder_mesh(
+        vertices, faces, hole_caps and method != "raytrace", max_distance, visibility)
     if method == "hierarchy":
-        h = build_hierarchy(occ_vertices, occ_faces)
+        h = build_hierarchy(occ_vertices, occ_faces, closing_faces=len(faces))
         d = refit(h, occ_vertices)
         receivers = point_receivers(points, normals, offset, tree_hits(h, d), corners, tangents)
         vis = VIS_CELLS if visibility == "cells" else VIS_SUM
@@ -297,7 +297,7 @@ def ambient_occlusion_at(mesh, points, normals, faces=None, *, method=DEFAULT_ME
                                      progress=progress, occluder=occluder)
         return np.clip(ao, 0.0, 1.0).astype(np.float32)
     vis = VIS_CELLS if visibility == "cells" else VIS_SUM
-    closed = closed_triangle_mask(occ_vertices, occ_faces) if vis == VIS_CELLS else None
+    closed = closed_mask() if vis == VIS_CELLS else None
     triangles = occ_vertices[occ_faces]
 
     def exact(s, e):
@@ -313,12 +313,15 @@ def _occluder_mesh(vertices, faces, hole_caps, max_distance, visibility):
     """The occluders of the hierarchy and the exact method: the mesh, and
     caps over its holes (:mod:`objao.hole_caps`) unless they are off, a
     distance limit is set (a cap is nearer than the inside it stands for) or
-    the visibility is Bunnell's (whose weights are the mesh's own vertices')."""
+    the visibility is Bunnell's (whose weights are the mesh's own vertices').
+    Returns the occluders' vertices and faces and a function giving their
+    closed-part mask (caps close no part: the inside test sees the mesh)."""
     caps = (find_hole_caps(vertices, faces)
             if hole_caps and max_distance is None and visibility != "bunnell" else None)
     if caps is None:
-        return vertices, faces
-    return caps.occluder_vertices(vertices), caps.occluder_faces(faces)
+        return vertices, faces, lambda: closed_triangle_mask(vertices, faces)
+    return (caps.occluder_vertices(vertices), caps.occluder_faces(faces),
+            lambda: caps.closed_mask(closed_triangle_mask(vertices, faces)))
 
 
 def _in_chunks(solve, count, progress, chunk=None):

@@ -373,13 +373,20 @@ def mesh_parts(vertices, faces, tolerance=0.01, face_vector_area=None):
         cross = 0.5 * np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     else:
         cross = np.asarray(face_vector_area, dtype=np.float64)
+    return face_part.astype(np.int64), parts_closed(face_part, cross, count, tolerance)
+
+
+def parts_closed(face_part, face_vector_area, count, tolerance=0.01):
+    """Which of ``count`` parts close up (see :func:`mesh_parts`), from their
+    faces' parts and vector areas."""
+    cross = np.asarray(face_vector_area, dtype=np.float64)
     area = np.linalg.norm(cross, axis=1)
     total = np.bincount(face_part, weights=area, minlength=count)
     vec = np.column_stack([np.bincount(face_part, weights=cross[:, k], minlength=count)
                            for k in range(3)])
     closed = np.linalg.norm(vec, axis=1) <= tolerance * np.maximum(total, 1e-300)
     closed &= total > 0
-    return face_part.astype(np.int64), closed
+    return closed
 
 
 def closed_triangle_mask(vertices, faces, tolerance=0.01):

@@ -90,7 +90,8 @@ class HierarchicalAO:
                      else None)
         self._occluder_faces = (self.faces if self.caps is None
                                 else self.caps.occluder_faces(self.faces))
-        self.hierarchy = build_hierarchy(self._occluders(self.vertices), self._occluder_faces)
+        self.hierarchy = build_hierarchy(self._occluders(self.vertices), self._occluder_faces,
+                                         closing_faces=len(self.faces))
         self._corner_vertices = np.unique(self.faces)
         self._data = None
         self.last_visits = None

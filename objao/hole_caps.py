@@ -30,7 +30,7 @@ vertices keep their order. Their apexes follow the rim in every frame
 """
 import numpy as np
 
-from ._numba import jit_serial
+from ._numba import jit_parallel, jit_serial, prange
 from .geometry import _weld_labels, bounding_diagonal, mesh_parts
 
 __all__ = ["HoleCaps", "find_hole_caps", "boundary_loops", "MAX_CAP_SHARE", "CAP_DEPTH"]
@@ -92,34 +92,49 @@ def _walk_loops(start, end, n_vertices):
 
 
 @jit_serial
-def _edge_uses(start, end, n_vertices, query):
-    """For each half-edge ``query[i]``, how many half-edges join its two ends,
-    either way (the half-edges bucketed by their start, then scanned: O(F),
-    where a sort of the 3F edges took 160 ms on igea)."""
+def _buckets(start, end, n_vertices):
+    """The half-edges bucketed by their start: each vertex's slice
+    ``first[v]:first[v + 1]`` of their ends and ids (32-bit, so that the
+    buckets stay in cache)."""
     count = len(start)
-    first = np.zeros(n_vertices + 1, dtype=np.int64)
+    first = np.zeros(n_vertices + 1, dtype=np.int32)
     for k in range(count):
         first[start[k] + 1] += 1
     for v in range(n_vertices):
         first[v + 1] += first[v]
     fill = first[:-1].copy()
-    target = np.empty(count, dtype=np.int64)
+    target = np.empty(count, dtype=np.int32)
+    edge = np.empty(count, dtype=np.int32)
     for k in range(count):
-        target[fill[start[k]]] = end[k]
+        j = fill[start[k]]
+        target[j] = end[k]
+        edge[j] = k
         fill[start[k]] += 1
-    uses = np.zeros(len(query), dtype=np.int64)
-    for i in range(len(query)):
-        k = query[i]
-        a, b = start[k], end[k]
-        u = 0
+    return first, target, edge
+
+
+@jit_parallel
+def _bucket_uses(first, target, edge):
+    """For each half-edge a -> b, the half-edges a -> b and b -> a: each
+    vertex's bucket scanned, and its neighbours' (one slot per half-edge)."""
+    uses = np.zeros(len(target), dtype=np.int32)
+    for a in prange(len(first) - 1):
         for j in range(first[a], first[a + 1]):
-            if target[j] == b:
-                u += 1
-        for j in range(first[b], first[b + 1]):
-            if target[j] == a:
-                u += 1
-        uses[i] = u
+            b = target[j]
+            u = 0
+            for i in range(first[a], first[a + 1]):
+                u += target[i] == b
+            for i in range(first[b], first[b + 1]):
+                u += target[i] == a
+            uses[edge[j]] = u
     return uses
+
+
+def _edge_uses(start, end, n_vertices):
+    """How many half-edges join each half-edge's two ends, either way. O(F):
+    on igea (806k half-edges) 31 ms on 2 threads, where a sort of the edges
+    took 160 ms."""
+    return _bucket_uses(*_buckets(start, end, n_vertices))
 
 
 def _half_edges(faces):
@@ -133,25 +148,32 @@ def boundary_loops(vertices, faces):
 
     Returns
     -------
-    list of (k, 2) int64 arrays
+    list of (k, 3) int64 arrays
         Each rim's half-edges ``(a, b)`` in the user's vertex numbering, as
-        their faces run them, in order round the rim.
+        their faces run them, in order round the rim, and the face of each.
     """
     faces = np.asarray(faces, dtype=np.int64)
     if len(faces) == 0:
         return []
     a, b = _half_edges(faces)
-    keep = np.flatnonzero(a != b)
-    raw = keep[_edge_uses(a, b, len(vertices), keep) == 1]
+    raw = np.flatnonzero((_edge_uses(a, b, len(vertices)) == 1) & (a != b))
     if len(raw) == 0:
         return []  # no boundary edge even before welding (closed meshes: no weld)
-    # welding only joins edges, so the boundary after it is among these
-    weld = _weld_labels(np.asarray(vertices, dtype=np.float64))
-    wa, wb = _half_edges(weld[faces])
-    raw = raw[wa[raw] != wb[raw]]
-    n = int(weld.max()) + 1
-    border = raw[_edge_uses(wa, wb, n, raw) == 1]
-    a, b, wa, wb = a[border], b[border], wa[border], wb[border]
+    # welding only joins edges, so the boundary after it is among these, and
+    # a seam's two sides are both on it: only its vertices are welded (a
+    # boundary edge that welds onto an interior one, a non-manifold join,
+    # stays a boundary edge)
+    ends = np.unique(np.concatenate([a[raw], b[raw]]))
+    label = np.full(len(vertices), -1, dtype=np.int64)
+    label[ends] = _weld_labels(np.asarray(vertices, dtype=np.float64)[ends])
+    wa, wb = label[a[raw]], label[b[raw]]
+    keep = wa != wb
+    raw, wa, wb = raw[keep], wa[keep], wb[keep]
+    n = len(ends)
+    border = raw[_edge_uses(wa, wb, n) == 1]
+    wa, wb = label[a[border]], label[b[border]]
+    face = border % len(faces)
+    a, b = a[border], b[border]
     if len(a) == 0:
         return []
     loop_of, order = _walk_loops(wa, wb, n)
@@ -160,7 +182,7 @@ def boundary_loops(vertices, faces):
         ids = loop_of[order]
         cuts = np.flatnonzero(np.diff(ids)) + 1
         for run in np.split(order, cuts):
-            loops.append(np.column_stack([a[run], b[run]]))
+            loops.append(np.column_stack([a[run], b[run], face[run]]))
     return loops
 
 
@@ -240,6 +262,8 @@ class HoleCaps:
     faces : (M, 3) int64
         The caps' triangles, indexing the user's vertices followed by the
         ``count`` apexes.
+    rim_faces : (M,) int64
+        The mesh's face on the other side of each cap triangle's rim edge.
     """
 
     def __init__(self, n_vertices, rims, depth):
@@ -248,6 +272,7 @@ class HoleCaps:
         self._a = np.concatenate([r[:, 0] for r in rims])
         self._b = np.concatenate([r[:, 1] for r in rims])
         self._loop = np.repeat(np.arange(self.count), [len(r) for r in rims])
+        self.rim_faces = np.concatenate([r[:, 2] for r in rims])
         self.depth = np.asarray(depth, dtype=np.float64)
         apex = self.n_vertices + self._loop
         self.faces = np.column_stack([self._b, self._a, apex]).astype(np.int64)
@@ -267,6 +292,12 @@ class HoleCaps:
     def occluder_faces(self, faces):
         """``faces`` followed by the caps' triangles."""
         return np.concatenate([np.asarray(faces, dtype=np.int64), self.faces])
+
+    def closed_mask(self, closed):
+        """A closed-part mask of the mesh's faces (F,) extended to the caps:
+        a cap closes no part, and is closed where the part it caps is."""
+        closed = np.asarray(closed, dtype=bool)
+        return np.concatenate([closed, closed[self.rim_faces]])
 
 
 def find_hole_caps(vertices, faces, max_share=MAX_CAP_SHARE, depth=CAP_DEPTH):
@@ -301,9 +332,7 @@ def find_hole_caps(vertices, faces, max_share=MAX_CAP_SHARE, depth=CAP_DEPTH):
     face_part, _ = mesh_parts(vertices, faces, face_vector_area=vector_area)
     face_area = np.linalg.norm(vector_area, axis=1)
     part_area = np.bincount(face_part, weights=face_area)
-    vertex_part = np.full(len(vertices), -1, dtype=np.int64)
-    vertex_part[faces.ravel()] = np.repeat(face_part, 3)
-    rim_part = vertex_part[a[np.searchsorted(loop, np.arange(len(rims)))]]
+    rim_part = face_part[np.array([r[0, 2] for r in rims], dtype=np.int64)]
     small = (cap_area > 0.0) & (radius > 0.0) & (cap_area <= max_share * part_area[rim_part])
     candidates = np.flatnonzero(small)
     candidates = candidates[np.argsort(-cap_area[candidates], kind="stable")][:MAX_TESTED]

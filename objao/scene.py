@@ -96,7 +96,8 @@ class SceneObject:
         # caps over its holes, as occluders (objao.hole_caps), found on the rest shape
         self.caps = find_hole_caps(vertices, faces) if hole_caps else None
         self.hierarchy = build_hierarchy(
-            self.occluders(vertices), faces if self.caps is None else self.caps.occluder_faces(faces))
+            self.occluders(vertices), faces if self.caps is None else self.caps.occluder_faces(faces),
+            closing_faces=len(faces))
         self.data = None              # refit node data, world space
         # static and rigid objects' terms are computed in their own frame, from
         # geometry fixed once, so that a term reused after a rigid motion is

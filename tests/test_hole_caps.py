@@ -57,7 +57,7 @@ def test_rims_are_the_boundary_edges_in_order():
     mesh = holed_sphere()
     rims = boundary_loops(mesh.vertices, mesh.faces)
     assert len(rims) == 1
-    rim = rims[0]
+    rim = rims[0][:, :2]
     assert sorted(map(tuple, rim.tolist())) == slow_boundary_edges(mesh.vertices, mesh.faces)
     # in order round the rim: each half-edge starts where the last one ended
     np.testing.assert_array_equal(rim[1:, 0], rim[:-1, 1])
@@ -81,7 +81,7 @@ def test_two_holes_and_a_seam():
     vertices = np.concatenate([vertices, vertices[copies]])
     rims = boundary_loops(vertices, faces)
     assert len(rims) == 2
-    got = sorted(map(tuple, np.concatenate(rims).tolist()))
+    got = sorted(map(tuple, np.concatenate(rims)[:, :2].tolist()))
     assert got == slow_boundary_edges(vertices, faces)
     caps = find_hole_caps(vertices, faces)
     assert caps is not None and caps.count == 2
@@ -117,7 +117,7 @@ def test_the_apex_follows_rigid_motion_and_scale():
     caps = find_hole_caps(mesh.vertices, mesh.faces)
     apex = caps.apexes(mesh.vertices)
     # sunk by the rim's radius (0.6) below its centre (x = 0.8), into the sphere
-    rim = np.unique(np.concatenate(boundary_loops(mesh.vertices, mesh.faces)))
+    rim = np.unique(np.concatenate(boundary_loops(mesh.vertices, mesh.faces))[:, :2])
     centre = mesh.vertices[rim].mean(axis=0)
     radius = np.linalg.norm(mesh.vertices[rim] - centre, axis=1).mean()
     np.testing.assert_allclose(apex[0], centre - [radius, 0, 0], atol=0.02 * radius)
@@ -228,7 +228,7 @@ def test_the_bunny_near_its_holes():
     # there). Bound 0.015; occlusion scaled by 0.85 or 1.15 gives 0.020 / 0.027
     mesh = objao.load_mesh(BUNNY)
     ref = np.load(os.path.join(SHARED, "gt", "stanford-bunny.obj.cos.npy"))
-    rims = np.unique(np.concatenate(boundary_loops(mesh.vertices, mesh.faces)))
+    rims = np.unique(np.concatenate(boundary_loops(mesh.vertices, mesh.faces))[:, :2])
     near = np.zeros(len(ref), bool)
     near[rims] = True
     neighbours = mesh.vertex_neighbors

@@ -67,7 +67,7 @@ The per-frame geometry of the nodes is :mod:`objao.hierarchy.refit`'s.
 import numpy as np
 
 from .._numba import jit_serial
-from ..geometry import mesh_parts
+from ..geometry import mesh_parts, parts_closed
 from .elements import element_centres, occluder_elements, vertex_spacing
 from .planar import MAX_CORNERS, planar_regions, polygon_fans
 from .split import split_groups
@@ -355,7 +355,7 @@ def _breadth_first(parent, root):
 def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=LEAF_SIZE,
                     aspect=ASPECT, min_piece=MIN_PIECE, split_edge=SPLIT_EDGE,
                     max_per_face=MAX_ELEMENTS_PER_FACE, decimate="auto", together=True,
-                    cluster_size=CLUSTER_SIZE, polygons=True):
+                    cluster_size=CLUSTER_SIZE, polygons=True, closing_faces=None):
     """Build the occluder tree of a mesh (once per topology).
 
     Parameters
@@ -389,6 +389,11 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
     polygons : bool
         Give each flat convex region of many faces a subtree whose root is a
         polygon node (:mod:`objao.hierarchy.planar`).
+    closing_faces : int, optional
+        Only the first ``closing_faces`` faces decide which parts are closed
+        (default: all). The caps over a mesh's holes (:mod:`objao.hole_caps`)
+        come after them: they close no part, so the inside test sees the
+        mesh as it is.
 
     Returns
     -------
@@ -410,6 +415,9 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
     _face_geometry(unit, faces, vector_area, face_area, face_centre)
     face_part, part_closed = mesh_parts(vertices, faces, face_vector_area=vector_area)
     n_parts = len(part_closed)
+    if closing_faces is not None and closing_faces < n_faces:
+        part_closed = parts_closed(face_part[:closing_faces], vector_area[:closing_faces],
+                                   n_parts)
     if polygons:
         face_region, polygon_corners = planar_regions(unit, faces, face_part)
     else:
