@@ -154,7 +154,7 @@ def bake_ao_map(mesh, size=1024, *, faces=None, uv=None, normals=None,
                 seed=0, max_distance=None, falloff="step", offset=None, visibility="cells",
                 cell_layout=DEFAULT_CELL_LAYOUT, padding=DEFAULT_PADDING, edges=True,
                 flip_v=True, workers=None, progress=None, return_receivers=False,
-                adaptive=False, adaptive_tolerance=ADAPTIVE_TOLERANCE):
+                adaptive=False, adaptive_tolerance=ADAPTIVE_TOLERANCE, hole_caps=True):
     """Bake AO into a texture of the mesh's UV layout.
 
     Parameters
@@ -205,6 +205,8 @@ def bake_ao_map(mesh, size=1024, *, faces=None, uv=None, normals=None,
         notes). Off: every texel is solved.
     adaptive_tolerance : float
         See ``adaptive``.
+    hole_caps : bool
+        Cap the occluders' holes, as :func:`objao.ambient_occlusion` does.
 
     Returns
     -------
@@ -255,7 +257,7 @@ def bake_ao_map(mesh, size=1024, *, faces=None, uv=None, normals=None,
     options = dict(method=method, opening_eps=opening_eps, rays=rays, seed=seed,
                    max_distance=max_distance, falloff=falloff,
                    offset=_default_offset(vertices, offset), visibility=visibility,
-                   cell_layout=cell_layout, workers=workers)
+                   cell_layout=cell_layout, workers=workers, hole_caps=hole_caps)
     if adaptive:
         stencils = texel_stencils(receivers, vertices, faces, uv_to_pixels(uv, shape, flip_v))
         values, _ = solve_texels_adaptive(occ_v, occ_f, receivers, stencils,

@@ -42,7 +42,7 @@ BATCH_FORMATS = BAKE_FORMATS + ("same",)
 _ERRORS = ("raise", "collect")
 
 _SOLVER_OPTIONS = ("opening_eps", "visibility", "max_distance", "falloff", "offset",
-                   "cull_hidden")
+                   "cull_hidden", "hole_caps")
 
 
 class FramesResult:
@@ -80,7 +80,7 @@ def _check_solver_options(options):
         raise InvalidOptionError(f"unknown option(s) {', '.join(unknown)}: solve_frames takes "
                                  f"{', '.join(_SOLVER_OPTIONS)}")
     # checked here, before any work is sent out, as each task's solver will
-    checked_solver_settings(**options)
+    checked_solver_settings(**{k: v for k, v in options.items() if k != "hole_caps"})
 
 
 def _as_frames(frames, vertex_count):

@@ -68,6 +68,10 @@ def _add_ao_options(p, file_normals=False):
                    help="ignore occluders farther than this (mesh units)")
     p.add_argument("--falloff", choices=("step", "quadratic"), default="step",
                    help="weighting inside --max-distance")
+    p.add_argument("--no-hole-caps", action="store_true",
+                   help="hierarchy and exact: do not cap the mesh's holes (by default a hole "
+                        "of a closed surface, such as a scan's missing base, is capped so that "
+                        "what looks into it meets the inside, as a ray does)")
     if file_normals:
         p.add_argument("--normals", choices=("auto", "angle", "area"), default="auto",
                        help="receiver normals: the file's own where it has them and they "
@@ -102,7 +106,7 @@ def _colors(args):
 def _ao_options(args):
     return dict(method=args.method, rays=args.rays, seed=args.seed,
                 max_distance=args.max_distance, falloff=args.falloff, opening_eps=args.eps,
-                visibility=args.visibility)
+                visibility=args.visibility, hole_caps=not args.no_hole_caps)
 
 
 def _warm_up(args):
@@ -131,7 +135,7 @@ def _compute(mesh, args, progress, bent_normals=False):
                                max_distance=args.max_distance, falloff=args.falloff,
                                opening_eps=args.eps, visibility=args.visibility,
                                normals=vertex_normals(v, f, args.normals), progress=update,
-                               bent_normals=bent_normals)
+                               bent_normals=bent_normals, hole_caps=not args.no_hole_caps)
     finally:
         if bar is not None:
             bar.close()

@@ -238,3 +238,17 @@ def test_the_bunny_near_its_holes():
     assert np.abs(ao - ref)[near].mean() < 0.015
     uncapped = objao.ambient_occlusion(mesh, hole_caps=False)
     assert (uncapped - ref)[near].mean() > 0.03
+
+
+def test_command_line_caps_and_no_caps(tmp_path):
+    from objao.cli import main
+    mesh = sphere_and_wall()
+    src = tmp_path / "holed.ply"
+    mesh.export(src)
+    loaded = objao.load_mesh(str(src))
+    for flag, caps in (([], True), (["--no-hole-caps"], False)):
+        out = tmp_path / f"ao{len(flag)}.npy"
+        assert main(["bake", str(src), "-o", str(out), "-q"] + flag) == 0
+        np.testing.assert_array_equal(objao.read_ao(out),
+                                      objao.ambient_occlusion(loaded, hole_caps=caps))
+    assert (objao.read_ao(tmp_path / "ao1.npy") - objao.read_ao(tmp_path / "ao0.npy")).mean() > 0.01
