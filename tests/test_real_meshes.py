@@ -49,9 +49,9 @@ def test_normals_and_order_match_reference_conventions():
 # flat part exact; before it igea was 19 % dark, now 7 %: the SH nodes still
 # over-occlude a little at grazing angles; the bunny 2026-12-21, with caps over
 # its holes: 0.0053 / 1.01 without). Occlusion scaled by 0.85 or 1.15
-# breaks the MAE bound and the band of 0.05 (the bunny: MAE 0.0115 / 0.0177).
+# breaks the MAE bound and the band of 0.05 (the bunny: MAE 0.0113 / 0.0175, ratio 0.88 / 1.19).
 HIERARCHY = {"featuretype.ply": (0.0110, 1.002), "fandisk.obj": (0.0029, 1.010),
-             "rocker-arm.obj": (0.0048, 1.012), "stanford-bunny.obj": (0.0040, 1.037),
+             "rocker-arm.obj": (0.0048, 1.012), "stanford-bunny.obj": (0.0038, 1.035),
              "igea.ply": (0.0024, 1.070)}
 
 
