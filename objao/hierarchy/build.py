@@ -103,6 +103,17 @@ DECIMATE_MIN_FACES = 512
 # nor when more than this share of its area is in cut faces (with aspect=):
 # pieces in decimated clusters made the gearbox's walk 2x slower
 DECIMATE_MAX_CUT_AREA = 0.1
+# fast-simplification's aggressiveness (its default 7; lower follows the
+# quadrics more closely). Measured, MAE at eps 8 with 7 / 5 / 3: fandisk
+# 0.00228 / 0.00214 / 0.00216, rocker-arm 0.00353 / 0.00328 / 0.00328, the
+# elephant 0.00386 / 0.00370 / 0.00381, the bunny 0.00384 / 0.00378 /
+# 0.00377, nested shells 0.0105 / 0.0103 / 0.0104, igea 0.0020 all,
+# featuretype 0.00912 / 0.00916 with 7 / 5, the knight 0.00652 / 0.00654; the
+# assemblies' parts take median splits (the gearbox 0.01431 / 0.01434). The
+# build's time the same; the walk's, one thread: the bunny 0.78-0.84 -> 0.71-
+# 0.75 s (visits 855 -> 769), rocker-arm 0.23-0.25 -> 0.25, the elephant and
+# fandisk within 2 %
+DECIMATE_AGGRESSIVENESS = 5.0
 
 
 def collapse_map(vertex_count, collapses):
@@ -251,7 +262,8 @@ def _decimation_levels(vertices, faces, reduction, top_nodes):
     labels = []
     while node_count > top_nodes and len(tris) >= 8:
         _, _, collapses = fast_simplification.simplify(
-            points, tris, target_reduction=reduction, return_collapses=True)
+            points, tris, target_reduction=reduction, agg=DECIMATE_AGGRESSIVENESS,
+            return_collapses=True)
         survivor = collapse_map(len(points), collapses)
         # np.unique by marks: the values are indices, so no sort is needed
         keep, dense = _dense(survivor, len(points))
