@@ -4,8 +4,8 @@ The hierarchy and the exact method count front-facing occluders alone. A ray
 that enters a hole of an otherwise closed surface (a scan's missing base)
 meets the inside of that surface, whose faces turn their backs to it, so
 those methods see open sky where ray tracing sees the inside: on the Stanford
-bunny the vertices within ten edges of its five holes came out too light by
-0.01-0.08 (a third of its whole error). A cap stands for that inside: a cone
+bunny the vertices within five edges of its five holes (5 % of them) came out
+too light by 0.015-0.08 and held a third of its whole error. A cap stands for that inside: a cone
 of triangles from the hole's rim to an apex sunk into the surface, facing
 out, so that whatever looks into the hole from outside meets it. A flat cap
 over a jagged rim rises above the rim's own tangent planes in places and
@@ -15,14 +15,14 @@ mesh's (MAE 0.0035 on 4000 vertices either way). Deeper it began to poke out
 of the body (1.5 radii: bias -0.0012).
 
 A hole is capped only where it opens onto the inside of a surface: a ray from
-its centre, inwards, must first meet the back of a face of the same part
-(an open sheet, a
-bowl seen from inside, a tube open at both ends are not capped; nor is an
-opening whose centre lies inside another part, as the mouths of nested
-shells cut through the shells within them), and the cap
-must be small against its part's area (at most ``MAX_CAP_SHARE``: a plane's
-border or a bowl's rim is not a hole). The apex sinks by the rim's mean
-radius, or half the way to that face when that is nearer.
+its centre, inwards, must first meet the back of a face of the same part (an
+open sheet, a bowl seen from inside, a tube open at both ends are not capped;
+nor is an opening whose centre lies inside another part, as the mouths of
+nested shells cut through the shells within them), and the cap must be small
+against its part's area (at most ``MAX_CAP_SHARE``: a plane's border or a
+bowl's rim is not a hole). The apex sinks by the rim's mean radius, or half
+the way to that face when that is nearer. A cap closes no part: the inside
+test sees the mesh as it is.
 
 Caps are occluders only: no receiver is added, none is moved, and the user's
 vertices keep their order. Their apexes follow the rim in every frame
