@@ -252,3 +252,27 @@ def test_command_line_caps_and_no_caps(tmp_path):
         np.testing.assert_array_equal(objao.read_ao(out),
                                       objao.ambient_occlusion(loaded, hole_caps=caps))
     assert (objao.read_ao(tmp_path / "ao1.npy") - objao.read_ao(tmp_path / "ao0.npy")).mean() > 0.01
+
+
+def test_holes_touching_at_a_vertex_and_a_degenerate_face():
+    # two one-face holes sharing a corner (the rims pinch there: their cycles
+    # are ambiguous and left out), and a zero-area face on a third hole's rim:
+    # no crash, the user's vertices untouched, AO finite in [0, 1]
+    s = trimesh.creation.icosphere(3)
+    v, f = s.vertices.copy(), s.faces.copy()
+    corner = f[0, 0]
+    around = np.flatnonzero((f == corner).any(axis=1))
+    first = around[0]
+    other = next(k for k in around[1:] if len(set(f[k]) & set(f[first])) == 1)
+    keep = np.ones(len(f), bool)
+    keep[[first, other]] = False
+    far = int(np.argmin(s.triangles_center @ s.triangles_center[first]))
+    keep[far] = False
+    f = np.vstack([f[keep], [[f[far][0], f[far][0], f[far][1]]]])
+    caps = find_hole_caps(v, f)
+    assert caps is None or caps.count <= 1
+    before = v.copy()
+    ao = objao.ambient_occlusion(v, f)
+    np.testing.assert_array_equal(v, before)
+    assert ao.shape == (len(v),) and np.isfinite(ao).all()
+    assert ao.min() >= 0.0 and ao.max() <= 1.0
