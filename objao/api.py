@@ -5,7 +5,7 @@ from .errors import InvalidOptionError
 from .geometry import (as_vertices_faces, closed_triangle_mask, validate_normals,
                        validate_vertices, vertex_normals)
 from .hierarchical import HierarchicalAO
-from .hole_caps import find_hole_caps
+from .hole_caps import solver_caps
 from .hierarchy import build_hierarchy, refit
 from .raytrace import EmbreeOccluder, raytraced_accessibility, require_embree
 from .solver import (VIS_CELLS, VIS_SUM, exact_occlusion_sum, exact_winding_numbers,
@@ -311,13 +311,10 @@ def ambient_occlusion_at(mesh, points, normals, faces=None, *, method=DEFAULT_ME
 
 def _occluder_mesh(vertices, faces, hole_caps, max_distance, visibility):
     """The occluders of the hierarchy and the exact method: the mesh, and
-    caps over its holes (:mod:`objao.hole_caps`) unless they are off, a
-    distance limit is set (a cap is nearer than the inside it stands for) or
-    the visibility is Bunnell's (whose weights are the mesh's own vertices').
+    caps over its holes where the settings use them (:func:`objao.hole_caps.solver_caps`).
     Returns the occluders' vertices and faces and a function giving their
     closed-part mask (caps close no part: the inside test sees the mesh)."""
-    caps = (find_hole_caps(vertices, faces)
-            if hole_caps and max_distance is None and visibility != "bunnell" else None)
+    caps = solver_caps(vertices, faces, hole_caps, max_distance, visibility)
     if caps is None:
         return vertices, faces, lambda: closed_triangle_mask(vertices, faces)
     return (caps.occluder_vertices(vertices), caps.occluder_faces(faces),

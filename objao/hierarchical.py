@@ -11,7 +11,7 @@ from .errors import InvalidMeshError, InvalidOptionError
 from .geometry import (as_vertices_faces, validate_normals, validate_vertices, vertex_normals,
                        vertex_tangents)
 from .hierarchy import build_hierarchy, refit
-from .hole_caps import find_hole_caps
+from .hole_caps import occluder_faces, occluder_vertices, solver_caps
 from .kernels import cell_capacity, cell_directions
 from .skinning import skin, validate_bone_matrices, validate_skin_weights
 from .solver import VIS_CELLS, VIS_SUM, hierarchy_occlusion, winding_numbers
@@ -83,15 +83,11 @@ class HierarchicalAO:
         self.falloff_mode = settings["falloff_mode"]
         self.offset = settings["offset"]
         self.zone = float(zone)
-        # a cap stands for the inside seen through a hole at whatever distance
-        # it lies, so with a distance limit it would count what lies beyond
-        self.caps = (find_hole_caps(self.vertices, self.faces)
-                     if hole_caps and self.max_distance is None and self.visibility != "bunnell"
-                     else None)
-        self._occluder_faces = (self.faces if self.caps is None
-                                else self.caps.occluder_faces(self.faces))
-        self.hierarchy = build_hierarchy(self._occluders(self.vertices), self._occluder_faces,
-                                         closing_faces=len(self.faces))
+        self.caps = solver_caps(self.vertices, self.faces, hole_caps, self.max_distance,
+                                self.visibility)
+        self._occluder_faces = occluder_faces(self.caps, self.faces)
+        self.hierarchy = build_hierarchy(occluder_vertices(self.caps, self.vertices),
+                                         self._occluder_faces, closing_faces=len(self.faces))
         self._corner_vertices = np.unique(self.faces)
         self._data = None
         self.last_visits = None
@@ -100,11 +96,6 @@ class HierarchicalAO:
         self._pieces = None
         if weights is not None:
             self._set_pieces(weights, rigid_weight)
-
-    def _occluders(self, vertices):
-        """The occluders' vertices for receivers at ``vertices``: the same, and
-        the caps' apexes after them."""
-        return vertices if self.caps is None else self.caps.occluder_vertices(vertices)
 
     def _set_pieces(self, weights, rigid_weight):
         w = validate_skin_weights(weights, len(self.vertices))
@@ -141,7 +132,7 @@ class HierarchicalAO:
         pieces = self._pieces
         if pieces["kept"] is None:
             v = self.vertices
-            data = refit(self.hierarchy, self._occluders(v))
+            data = refit(self.hierarchy, occluder_vertices(self.caps, v))
             normals = vertex_normals(v, self.faces)
             receivers = prepare_receivers(v, self.faces, normals,
                                           default_offset(v, self.offset),
@@ -161,7 +152,7 @@ class HierarchicalAO:
         rest_normals, rest_tangents, rest_offsets, kept = self._kept_terms()
         bones = np.asarray(bone_matrices, dtype=np.float64)
         vertices = skin(self.vertices, self.weights, bones)
-        self._data = refit(self.hierarchy, self._occluders(vertices), self._data)
+        self._data = refit(self.hierarchy, occluder_vertices(self.caps, vertices), self._data)
         h, d = self.hierarchy, self._data
         normals = vertex_normals(vertices, self.faces)
         rigid = pieces["vertex"] >= 0
@@ -243,7 +234,7 @@ class HierarchicalAO:
         given_normals = None if normals is None else normals.copy()
         if normals is None:
             normals = vertex_normals(vertices, self.faces)
-        self._data = refit(self.hierarchy, self._occluders(vertices), self._data)
+        self._data = refit(self.hierarchy, occluder_vertices(self.caps, vertices), self._data)
         h, d = self.hierarchy, self._data
         # the offset clamped as the ray methods clamp it, found on the refitted
         # tree: a short segment per vertex, no BVH built per frame; the floor from

@@ -33,7 +33,8 @@ import numpy as np
 from ._numba import jit_parallel, jit_serial, prange
 from .geometry import _weld_labels, bounding_diagonal, mesh_parts
 
-__all__ = ["HoleCaps", "find_hole_caps", "boundary_loops", "MAX_CAP_SHARE", "CAP_DEPTH"]
+__all__ = ["HoleCaps", "find_hole_caps", "solver_caps", "occluder_vertices", "occluder_faces",
+           "boundary_loops", "MAX_CAP_SHARE", "CAP_DEPTH"]
 
 # a cap's area against its part's: above this the opening is the part's
 # border (a plane, a bowl's rim), not a hole in it
@@ -350,3 +351,25 @@ def find_hole_caps(vertices, faces, max_share=MAX_CAP_SHARE, depth=CAP_DEPTH):
     if not kept:
         return None
     return HoleCaps(len(vertices), [rims[k] for k in kept], sink)
+
+
+def solver_caps(vertices, faces, enabled=True, max_distance=None, visibility="cells"):
+    """The caps a solver of these settings uses, or None: none when they are
+    off, with a distance limit (a cap stands for the inside seen through a
+    hole at whatever distance it lies, so it would count what lies beyond)
+    or with Bunnell's visibility (whose weights are the mesh's own vertices');
+    else :func:`find_hole_caps`."""
+    if not enabled or max_distance is not None or visibility == "bunnell":
+        return None
+    return find_hole_caps(vertices, faces)
+
+
+def occluder_vertices(caps, vertices):
+    """The occluders' vertices for positions ``vertices``: the same, and the
+    apexes of ``caps`` (None: no caps) after them."""
+    return vertices if caps is None else caps.occluder_vertices(vertices)
+
+
+def occluder_faces(caps, faces):
+    """The occluders' faces: ``faces``, and the caps' triangles after them."""
+    return faces if caps is None else caps.occluder_faces(faces)

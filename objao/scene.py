@@ -47,7 +47,7 @@ from .errors import InvalidMeshError, InvalidOptionError
 from .geometry import (as_vertices_faces, bounding_diagonal, clamp_offsets, offset_floor,
                        offset_search_start, validate_vertices, vertex_normals, vertex_tangents)
 from .hierarchy import build_hierarchy, refit
-from .hole_caps import find_hole_caps
+from .hole_caps import occluder_faces, occluder_vertices, solver_caps
 from .kernels import cell_capacity, cell_directions
 from .solver import VIS_CELLS, hierarchy_occlusion, surface_above, winding_numbers
 from .solver.packets import morton_order
@@ -85,7 +85,7 @@ class SceneResult(dict):
 class SceneObject:
     """One object of a :class:`Scene` (returned by :meth:`Scene.add`)."""
 
-    def __init__(self, index, vertices, faces, motion, transform, name, hole_caps=True):
+    def __init__(self, index, vertices, faces, motion, transform, name, caps=None):
         self.index = index
         self.name = name or f"object{index}"
         self.motion = motion
@@ -94,17 +94,16 @@ class SceneObject:
         self.transform = transform
         self.vertices = None          # current world positions
         # caps over its holes, as occluders (objao.hole_caps), found on the rest shape
-        self.caps = find_hole_caps(vertices, faces) if hole_caps else None
-        self.hierarchy = build_hierarchy(
-            self.occluders(vertices), faces if self.caps is None else self.caps.occluder_faces(faces),
-            closing_faces=len(faces))
+        self.caps = caps
+        self.hierarchy = build_hierarchy(occluder_vertices(caps, vertices),
+                                         occluder_faces(caps, faces), closing_faces=len(faces))
         self.data = None              # refit node data, world space
         # static and rigid objects' terms are computed in their own frame, from
         # geometry fixed once, so that a term reused after a rigid motion is
         # bit for bit the term computed again
         self.rest_data = self.rest_normals = self.rest_tangents = None
         if motion != "deforming":
-            self.rest_data = refit(self.hierarchy, self.occluders(vertices))
+            self.rest_data = refit(self.hierarchy, occluder_vertices(self.caps, vertices))
             self.rest_normals = vertex_normals(vertices, faces)
             self.rest_tangents = vertex_tangents(vertices, faces, self.rest_normals)
         self.version = 0              # bumped when the shape changes (deforming)
@@ -134,7 +133,7 @@ class SceneObject:
         v = self.vertices
         if self.motion == "deforming":
             self._measure(v)
-        self.data = refit(self.hierarchy, self.occluders(v), self.data)
+        self.data = refit(self.hierarchy, occluder_vertices(self.caps, v), self.data)
         self.normals = vertex_normals(v, self.faces)
         self.tangents = vertex_tangents(v, self.faces, self.normals)
         lo, hi = v.min(axis=0), v.max(axis=0)
@@ -142,11 +141,6 @@ class SceneObject:
         self.radius = float(np.linalg.norm(v - self.centre, axis=1).max())
         self._centre = tuple(float(c) for c in self.centre)
         self.moves = getattr(self, "moves", -1) + 1  # bumped by every placement
-
-    def occluders(self, vertices):
-        """The occluders' vertices at positions ``vertices``: the same, and the
-        caps' apexes after them."""
-        return vertices if self.caps is None else self.caps.occluder_vertices(vertices)
 
     def _measure(self, v):
         self.diagonal = bounding_diagonal(v)
@@ -213,7 +207,7 @@ class Scene:
         if not (self.cull_factor >= 0):
             raise InvalidOptionError(f"cull_factor must be >= 0, got {cull_factor!r}")
         self.offset = None if offset is None else check_distance("offset", offset)
-        self.hole_caps = bool(hole_caps) and self.max_distance is None
+        self.hole_caps = bool(hole_caps)
         self.objects = []
         self._cache = {}
         self._hit_cache = {}
@@ -239,7 +233,8 @@ class Scene:
         t = None if transform is None else check_transform(transform)
         if t is not None and motion == "deforming":
             raise InvalidOptionError("a deforming object takes vertices, not a transform")
-        obj = SceneObject(len(self.objects), v, f, motion, t, name, self.hole_caps)
+        obj = SceneObject(len(self.objects), v, f, motion, t, name,
+                          solver_caps(v, f, self.hole_caps, self.max_distance))
         self.objects.append(obj)
         return obj
 
@@ -343,7 +338,7 @@ class Scene:
             else:
                 rel = self._relative(a, b)
                 vb = b.rest @ rel[:3, :3].T + rel[:3, 3]
-                data = refit(b.hierarchy, b.occluders(vb))
+                data = refit(b.hierarchy, occluder_vertices(b.caps, vb))
         else:
             receivers = (a.vertices, a.normals, a.tangents)
             vb, data = b.vertices, b.data
