@@ -2,11 +2,12 @@
 import numpy as np
 
 from .errors import InvalidOptionError
-from .geometry import (as_vertices_faces, closed_triangle_mask, validate_normals,
+from .geometry import (as_vertices_faces, closed_triangle_mask, mesh_parts, validate_normals,
                        validate_vertices, vertex_normals)
 from .hierarchical import HierarchicalAO
 from .hole_caps import solver_caps
 from .hierarchy import build_hierarchy, refit
+from .kernels import auto_cell_layout
 from .raytrace import EmbreeOccluder, raytraced_accessibility, require_embree
 from .solver import (VIS_CELLS, VIS_SUM, exact_occlusion_sum, exact_winding_numbers,
                      hierarchy_occlusion, winding_numbers)
@@ -97,10 +98,12 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
         and about 8 % faster (README), while the default matches ``"exact"``
         more closely on single meshes.
 
-    cell_layout : (int, int)
+    cell_layout : (int, int), optional
         ``(rings, sectors)`` of every receiver's hemisphere cells (``"cells"``
         visibility): finer cells count stacked occluders more exactly and cost
-        more (README: the cell layout beside ``opening_eps``).
+        more. Default: 6 x 12 for a mesh of one connected part, 4 x 12 for
+        several (:func:`objao.kernels.auto_cell_layout`; README "The cells'
+        resolution against the deposits' aliasing").
     hole_caps : bool
         ``"hierarchy"`` and ``"exact"``: cap the mesh's holes with occluders
         (:mod:`objao.hole_caps`), so that what looks into a hole of a closed
@@ -144,7 +147,7 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
     check_visibility(visibility)
     bent_normals = check_bent(bent_normals, method, visibility)
     cull_hidden = check_cull(cull_hidden, method, visibility)
-    rings, sectors = check_cell_layout(cell_layout)
+    cell_layout = check_cell_layout(cell_layout)
     bent = np.empty((len(vertices), 3)) if bent_normals else None
     opening_eps = check_distance("opening_eps", opening_eps, allow_none=False)
     # checked for every method: a bad value is a mistake whichever method runs
@@ -170,6 +173,7 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
         occ_vertices, occ_faces, closed_mask = _occluder_mesh(vertices, faces, hole_caps,
                                                               max_distance, visibility)
         triangles = occ_vertices[occ_faces]
+        rings, sectors = _cells_for(cell_layout, occ_vertices, occ_faces)
 
         def solve(vis, tri_weight=None):
             if progress is None:
@@ -199,7 +203,7 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
         solver = HierarchicalAO(vertices, faces, opening_eps=opening_eps,
                                 visibility=visibility, max_distance=max_distance,
                                 falloff=falloff, offset=offset, cull_hidden=cull_hidden,
-                                cell_layout=(rings, sectors), hole_caps=hole_caps)
+                                cell_layout=cell_layout, hole_caps=hole_caps)
         result = solver.solve(normals=normals, bent_normals=bent_normals)
         if progress is not None:
             progress(len(vertices))
@@ -259,7 +263,7 @@ def ambient_occlusion_at(mesh, points, normals, faces=None, *, method=DEFAULT_ME
         raise InvalidOptionError("visibility='bunnell' needs AO at the mesh's own vertices: "
                                  "use 'cells' or 'sum' at other points")
     opening_eps = check_distance("opening_eps", opening_eps, allow_none=False)
-    rings, sectors = check_cell_layout(cell_layout)
+    cell_layout = check_cell_layout(cell_layout)
     rays = check_positive_int("rays", rays)
     check_seed(seed)
     if workers is not None:
@@ -271,6 +275,7 @@ def ambient_occlusion_at(mesh, points, normals, faces=None, *, method=DEFAULT_ME
     if method == "hierarchy":
         h = build_hierarchy(occ_vertices, occ_faces, closing_faces=len(faces))
         d = refit(h, occ_vertices)
+        rings, sectors = auto_cell_layout(cell_layout, h.part_count)
         receivers = point_receivers(points, normals, offset, tree_hits(h, d), corners, tangents)
         vis = VIS_CELLS if visibility == "cells" else VIS_SUM
 
@@ -299,6 +304,7 @@ def ambient_occlusion_at(mesh, points, normals, faces=None, *, method=DEFAULT_ME
     vis = VIS_CELLS if visibility == "cells" else VIS_SUM
     closed = closed_mask() if vis == VIS_CELLS else None
     triangles = occ_vertices[occ_faces]
+    rings, sectors = _cells_for(cell_layout, occ_vertices, occ_faces)
 
     def exact(s, e):
         at = receivers.points[s:e]
@@ -307,6 +313,14 @@ def ambient_occlusion_at(mesh, points, normals, faces=None, *, method=DEFAULT_ME
         winding = None if closed is None else exact_winding_numbers(triangles[closed], at)
         return combine_cells(occ, winding)
     return _in_chunks(exact, len(points), progress, _EXACT_CHUNK)
+
+
+def _cells_for(cell_layout, vertices, faces):
+    """The exact method's cells: as given, or by the occluders' parts (as the
+    hierarchy's, :func:`objao.kernels.auto_cell_layout`)."""
+    if cell_layout is not None:
+        return cell_layout
+    return auto_cell_layout(None, len(mesh_parts(vertices, faces)[1]))
 
 
 def _occluder_mesh(vertices, faces, hole_caps, max_distance, visibility):

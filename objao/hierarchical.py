@@ -12,7 +12,7 @@ from .geometry import (as_vertices_faces, validate_normals, validate_vertices, v
                        vertex_tangents)
 from .hierarchy import build_hierarchy, refit
 from .hole_caps import occluder_faces, occluder_vertices, solver_caps
-from .kernels import cell_capacity, cell_directions
+from .kernels import auto_cell_layout, cell_capacity, cell_directions
 from .skinning import skin, validate_bone_matrices, validate_skin_weights
 from .solver import VIS_CELLS, VIS_SUM, hierarchy_occlusion, winding_numbers
 from .solver import bent_normals as solver_bent_normals  # the argument's name is taken
@@ -88,6 +88,7 @@ class HierarchicalAO:
         self._occluder_faces = occluder_faces(self.caps, self.faces)
         self.hierarchy = build_hierarchy(occluder_vertices(self.caps, self.vertices),
                                          self._occluder_faces, closing_faces=len(self.faces))
+        self.cell_layout = auto_cell_layout(self.cell_layout, self.hierarchy.part_count)
         self._corner_vertices = np.unique(self.faces)
         self._data = None
         self.last_visits = None

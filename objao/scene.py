@@ -3,7 +3,7 @@
 Each object keeps its hierarchy (built once, when it is added) and its rest
 geometry. A pair term ``T_ij`` holds what object j does to object i's
 vertices: the unsaturated coverage of each vertex's hemisphere cells (48 at
-the default 4 x 12; the walk of j's hierarchy from i's vertices) and j's
+4 x 12, the default for several parts; the walk of j's hierarchy from i's vertices) and j's
 winding number there. AO at
 i's vertices adds the covers of every object, saturates each cell once and
 applies the inside test to the summed winding numbers, exactly as one walk
@@ -48,7 +48,7 @@ from .geometry import (as_vertices_faces, bounding_diagonal, clamp_offsets, offs
                        offset_search_start, validate_vertices, vertex_normals, vertex_tangents)
 from .hierarchy import build_hierarchy, refit
 from .hole_caps import occluder_faces, occluder_vertices, solver_caps
-from .kernels import cell_capacity, cell_directions
+from .kernels import auto_cell_layout, cell_capacity, cell_directions
 from .solver import VIS_CELLS, hierarchy_occlusion, surface_above, winding_numbers
 from .solver.packets import morton_order
 from .solver.receivers import combine_cells
@@ -176,10 +176,11 @@ class Scene:
         As for :func:`objao.ambient_occlusion`, within each pair term: a far
         node of one object behind a cell that the same object already filled
         adds no cover (covers of different objects are added afterwards).
-    cell_layout : (int, int)
+    cell_layout : (int, int), optional
         ``(rings, sectors)`` of every receiver's hemisphere cells, as for
         :func:`objao.ambient_occlusion`; each kept pair term holds that many
-        float32 covers per vertex.
+        float32 covers per vertex. Default: 6 x 12 for a scene of one object of
+        one part (what :func:`objao.ambient_occlusion` gives it), else 4 x 12.
     hole_caps : bool
         Cap each object's holes with occluders, as :func:`objao.ambient_occlusion`
         does (off with ``max_distance``).
@@ -199,7 +200,8 @@ class Scene:
                  cull_factor=1e-3, offset=None, cull_hidden=False,
                  cell_layout=DEFAULT_CELL_LAYOUT, hole_caps=True):
         self.opening_eps = check_distance("opening_eps", opening_eps, allow_none=False)
-        self.cell_layout = check_cell_layout(cell_layout)
+        self._cell_layout = check_cell_layout(cell_layout)
+        self._solved_layout = None
         self.cull_hidden = check_cull(cull_hidden, "hierarchy", "cells")
         self.max_distance = check_distance("max_distance", max_distance)
         self.falloff_mode = check_falloff(falloff, self.max_distance)
@@ -213,6 +215,17 @@ class Scene:
         self._hit_cache = {}
         self._rel_cache = {}
         self.stats = {}
+
+    @property
+    def cell_layout(self):
+        """The cells of this scene's receivers: as given, or by its objects'
+        parts (:func:`objao.kernels.auto_cell_layout`; several objects are
+        several parts)."""
+        return auto_cell_layout(self._cell_layout, self._parts())
+
+    def _parts(self):
+        # the scene's parts, as one mesh joining its objects would have them
+        return sum(o.hierarchy.part_count for o in self.objects)
 
     def add(self, mesh, faces=None, *, motion="static", transform=None, name=None):
         """Add an object; its hierarchy is built now, once.
@@ -422,7 +435,7 @@ class Scene:
                             max_distance=limit, falloff_mode=self.falloff_mode,
                             visibility=VIS_CELLS, tangents=ta, cells_out=cells,
                             rings=rings, sectors=sectors, cull_hidden=self.cull_hidden,
-                            order=order)
+                            order=order, splat=self._parts() == 1)
         winding = winding_numbers(b.hierarchy, data, points, opening_eps=WINDING_EPS, order=order)
         return cells, winding
 
@@ -447,6 +460,11 @@ class Scene:
             return {}
         stats = {"pairs": 0, "computed": 0, "reused": 0, "culled": 0, "self_computed": 0,
                  "self_reused": 0, "hits_computed": 0}
+        if self.cell_layout != self._solved_layout:
+            # an object added to a scene of one can change the cells: terms
+            # kept with the old ones no longer add up
+            self._cache = {}
+            self._solved_layout = self.cell_layout
         memo = {}  # pair geometry made this frame, shared by offsets and terms
         offsets = self._offsets(cache, stats, memo)
         fresh = {}

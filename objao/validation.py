@@ -31,8 +31,9 @@ VISIBILITY = ("cells", "sum", "bunnell")
 # the accuracy knob: a node is used whole when d^2 >= opening_eps * max(A, R^2);
 # larger is more accurate and slower (see the README's accuracy-vs-time table)
 DEFAULT_OPENING_EPS = 8.0
-# the hemisphere cells of every receiver: rings x sectors (see objao.kernels.layout)
-DEFAULT_CELL_LAYOUT = (4, 12)
+# the hemisphere cells of every receiver: rings x sectors; None: by the occluders'
+# parts, 6 x 12 for one, 4 x 12 for several (objao.kernels.layout.auto_cell_layout)
+DEFAULT_CELL_LAYOUT = None
 # weightings inside max_distance, and the kernels' code for each
 FALLOFFS = {"step": FALLOFF_STEP, "quadratic": FALLOFF_QUADRATIC}
 
@@ -132,7 +133,10 @@ def check_fraction(name, value):
 
 
 def check_cell_layout(cell_layout):
-    """``(rings, sectors)`` of the hemisphere cells: at least 1 ring and 4 sectors."""
+    """``(rings, sectors)`` of the hemisphere cells: at least 1 ring and 4 sectors;
+    ``None`` (chosen by the occluders' parts) as it is."""
+    if cell_layout is None:
+        return None
     try:
         rings, sectors = cell_layout
     except (TypeError, ValueError):

@@ -12,7 +12,8 @@ import numba
 
 from objao.kernels import (_MAX_SPLIT, deposit_direction, falloff_weight, node_projected_area,
                            open_moment, point_form_factor)
-from objao.kernels import (cell_capacity, cell_directions, cell_layout, split_scratch_size,
+from objao.kernels import (SPLAT_FROM, cell_capacity, cell_directions, cell_layout,
+                           split_scratch_size,
                            triangle_solid_angle)
 from objao.solver.common import _frame, _hidden, _saturated
 from objao.solver.exact import _exact_triangle
@@ -43,7 +44,7 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                       points, normals, tangents, opening_eps, zone, max_distance, falloff_mode,
                       visibility, rings, sectors, capacity, layout, two_sided, stack_size, out, visits,
                       directions, bent, cells_out, skip, cull_hidden, box, fan_start, fan_count,
-                      fan_corners):
+                      fan_corners, splat):
     ncells = rings * sectors
     n_split = split_scratch_size(rings, sectors)
     for r in numba.prange(points.shape[0]):
@@ -116,7 +117,8 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                         flat = min(flen / area[node], 1.0) if area[node] > 0.0 and flen > 0.0 else 0.0
                         inv = 1.0 / flen if flen > 0.0 else 0.0
                         deposit_direction(cov, 0, value, ux, uy, uz, rad * inv_d, tx, ty, tz,
-                                          bx, by, bz, layout, fx * inv, fy * inv, fz * inv, flat)
+                                          bx, by, bz, layout, fx * inv, fy * inv, fz * inv, flat,
+                                          splat[r])
             near = w * (1.0 - far)
             if near <= 0.0:
                 continue
@@ -169,7 +171,7 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                         deposit_direction(cov, 0, value, wx * inv_e, wy * inv_e, wz * inv_e,
                                           spread,
                                           tx, ty, tz, bx, by, bz, layout, tri_normal[i, 0],
-                                          tri_normal[i, 1], tri_normal[i, 2], 1.0)
+                                          tri_normal[i, 1], tri_normal[i, 2], 1.0, splat[r])
                 if tfar < 1.0 and (skip & SKIP_EXACT_TRIANGLES) == 0:
                     total += _exact_triangle(tri, i, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by,
                                              bz, local, poly, max_distance, falloff_mode,
@@ -201,6 +203,19 @@ def per_receiver_walk(hierarchy, data, points, normals, *, opening_eps=4.0, zone
     moments = np.zeros((n, 3)) if bent else np.zeros((0, 3))
     directions = cell_directions(rings, sectors) if bent else np.zeros((0, 3))
     tangents = np.zeros((0, 3)) if tangents is None else np.ascontiguousarray(tangents, float)
+    no_splat = np.zeros(n, dtype=np.bool_)
+    if visibility == 1 and not cull_hidden and h.part_count == 1:
+        # the walk splats the far field's deposits of a receiver whose plain sum
+        # reaches SPLAT_FROM, on a tree of one part (kernels.cells): the plain
+        # sums first, then the cells
+        plain = per_receiver_walk(h, d, points, normals, opening_eps=opening_eps, zone=zone,
+                                  max_distance=max_distance, falloff_mode=falloff_mode,
+                                  visibility=0, rings=rings, sectors=sectors,
+                                  node_weight=node_weight, tri_weight=tri_weight,
+                                  two_sided=two_sided, tangents=tangents if len(tangents) else None)
+        splat = plain[0] >= SPLAT_FROM
+    else:
+        splat = no_splat
     _hierarchy_kernel(h.child_start, h.child_count, h.tri_start, h.tri_count, d.area, d.centre,
                       d.radius, d.sh_residual, d.flat_normal, d.tri, d.tri_area, d.tri_normal,
                       d.tri_centre, d.tri_radius2, np.ascontiguousarray(node_weight, float),
@@ -214,7 +229,7 @@ def per_receiver_walk(hierarchy, data, points, normals, *, opening_eps=4.0, zone
                       bool(cull_hidden), _node_box_centres(h, d.tri), d.fan_start,
                       # polygon nodes are opened under a distance falloff
                       d.fan_count if falloff_mode == 0 else np.zeros_like(d.fan_count),
-                      d.fan_corners)
+                      d.fan_corners, splat)
     return (out, visits, moments) if bent else (out, visits)
 
 

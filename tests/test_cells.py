@@ -432,14 +432,15 @@ def test_disc_cells_follow_the_definition(layout):
     np.testing.assert_array_equal(out, plain)
 
 
+@pytest.mark.parametrize("splat", [False, True])
 @pytest.mark.parametrize("layout", [(4, 12), (8, 24)])
-def test_the_far_log_lays_what_one_deposit_at_a_time_lays(layout):
+def test_the_far_log_lays_what_one_deposit_at_a_time_lays(layout, splat):
     # the packet walk logs far-field entries and lays them in SIMD loops (one
     # ring of points, the wider ones gathered apart, a full log flushed at
     # once, the one-cell entries in a log of their own); each cell must get
     # what deposit_direction gives one entry at a time, to rounding. Spreads
     # from one cell to past the fourth ring of points
-    from objao.solver.deposits import LOG_ENTRIES, deposit_log, log_far
+    from objao.solver.deposits import LOG_ENTRIES, deposit_log, held_log, log_far
     from objao.solver.lanes import (D_X, D_Y, LANE_ROWS, SPREAD, VALUE, B_X, B_Y, B_Z, T_X, T_Y,
                                     T_Z)
     from objao.solver.packets import LANES
@@ -462,6 +463,8 @@ def test_the_far_log_lays_what_one_deposit_at_a_time_lays(layout):
     cov = np.zeros((L, ncells))
     ref = np.zeros((L, ncells))
     entries = 3 * LOG_ENTRIES  # both logs flushed on the way
+    # a flushed log is held both as points and splatted until the end decides
+    held = held_log(True, ncells)
     for _ in range(entries):
         normal = rng.normal(size=3)
         normal /= np.linalg.norm(normal)
@@ -478,16 +481,55 @@ def test_the_far_log_lays_what_one_deposit_at_a_time_lays(layout):
             ln[D_X * L + l], ln[D_Y * L + l] = u @ t, u @ b
             ln[SPREAD * L + l], ln[VALUE * L + l] = spread, value
             if value > 0:
-                deposit_direction(ref, l, value, *u, spread, *t, *b, cells, *normal, flat)
+                deposit_direction(ref, l, value, *u, spread, *t, *b, cells, *normal, flat,
+                                  splat)
         log_far(ln, L, cov, far, counts, scratch, cells.rings, cells.sectors, cells.cell_size,
-                *normal, flat)
-    from objao.solver.deposits import replay_log
+                *normal, flat, held)
+    from objao.solver.deposits import replay_log, take_held
     for l in range(L):
+        take_held(cov, held, l, splat)
         replay_log(cov, ln, l, far, counts, scratch, cells.rings, cells.sectors,
-                   cells.cell_size)
+                   cells.cell_size, splat)
     assert (ref > 0).sum() > L * ncells // 2  # most cells got something
     # the sums' order differs (a wide entry's points come after the narrow ones)
     np.testing.assert_allclose(cov, ref, rtol=1e-12, atol=1e-12)
+
+
+def _box_overlaps(c, count, wrap):
+    """Shares of a box [c - 1/2, c + 1/2] over cells [k, k + 1) of one axis:
+    beyond the ends it wraps round (sectors) or stays in the end cell (rings)."""
+    shares = np.zeros(count)
+    lo, hi = c - 0.5, c + 0.5
+    for k in range(int(np.floor(lo)) - 1, int(np.floor(hi)) + 2):
+        part = max(0.0, min(hi, k + 1) - max(lo, k))
+        if part > 0:
+            shares[k % count if wrap else min(max(k, 0), count - 1)] += part
+    return shares
+
+
+@pytest.mark.parametrize("layout", [(4, 12), (6, 12), (8, 24)])
+def test_a_splat_is_the_box_of_one_cell_around_its_point(layout):
+    # the plain definition: in ring (rho^2 R) and sector (diamond angle S / 4)
+    # coordinates the point's value covers a box one cell wide centred on it,
+    # each cell taking its overlap; points inside, at the rim, past it, on
+    # cell edges and at the centre
+    from objao.kernels import diamond_angle, splat_point
+    rings, sectors = layout
+    rng = np.random.default_rng(11)
+    r = np.sqrt(rng.random(300) * 1.05)
+    a = rng.random(300) * 2 * np.pi
+    xy = np.column_stack([r * np.cos(a), r * np.sin(a)])
+    xy = np.vstack([xy, [[0.0, 0.0], [1.0, 0.0], [0.0, -1.0], [np.sqrt(0.5), 0.0]]])
+    for x, y in xy:
+        cov = np.zeros((1, rings * sectors))
+        splat_point(cov, 0, x, y, 0.37, rings, sectors)
+        u = min((x * x + y * y) * rings, rings - 1e-12)
+        s_coord = diamond_angle(x, y) * sectors / 4
+        ring_share = _box_overlaps(u, rings, False)
+        sector_share = _box_overlaps(s_coord, sectors, True)
+        expected = 0.37 * np.outer(ring_share, sector_share).ravel()
+        np.testing.assert_allclose(cov[0], expected, atol=1e-12)
+        assert cov.sum() == pytest.approx(0.37, abs=1e-12)
 
 
 def test_a_polygon_of_tiny_form_factor_goes_into_one_cell():

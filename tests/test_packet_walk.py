@@ -73,6 +73,34 @@ def test_equals_the_per_receiver_walk(case, settings):
     np.testing.assert_array_equal(visits, ref_visits)
 
 
+def test_splatted_receivers_equal_the_per_receiver_walk():
+    # a fat torus (one part): the eighth of its receivers inside the hole have
+    # a plain sum past SPLAT_FROM, so their far-field deposits are splatted, and
+    # the packet walk (splatting in its log replays, a full log by the sum so
+    # far) must still agree with the per-receiver walk (splatting one deposit
+    # at a time, by its plain sum found first)
+    import trimesh
+    from objao.kernels import SPLAT_FROM
+    torus = trimesh.creation.torus(major_radius=1.0, minor_radius=0.85, major_sections=48,
+                                   minor_sections=24)
+    v, f = np.asarray(torus.vertices), np.asarray(torus.faces)
+    n = objao.vertex_normals(v, f)
+    t = vertex_tangents(v, f, n)
+    p = v + 1e-4 * np.linalg.norm(np.ptp(v, axis=0)) * n
+    h = build_hierarchy(v, f)
+    d = refit(h, v)
+    assert h.part_count == 1
+    plain, _ = hierarchy_occlusion(h, d, p, n, opening_eps=8.0, visibility=VIS_SUM, tangents=t)
+    assert (plain >= SPLAT_FROM).mean() > 0.05
+    for eps in (8.0, 1.2):
+        got, visits = hierarchy_occlusion(h, d, p, n, opening_eps=eps, visibility=VIS_CELLS,
+                                          tangents=t)
+        ref, ref_visits = per_receiver_walk(h, d, p, n, opening_eps=eps, visibility=VIS_CELLS,
+                                            tangents=t)
+        np.testing.assert_allclose(got, ref, rtol=0, atol=ROUNDING)
+        np.testing.assert_array_equal(visits, ref_visits)
+
+
 def test_weights_and_bent_moments_follow_the_per_receiver_walk(case):
     h, d, p, n, t = case
     rng = np.random.default_rng(1)

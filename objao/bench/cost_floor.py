@@ -23,6 +23,7 @@ from ..api import RECEIVER_OFFSET, WINDING_EPS
 from ..geometry import (as_vertices_faces, bounding_diagonal, clamp_offsets, offset_floor,
                         offset_search_start, vertex_normals, vertex_tangents)
 from ..hierarchy import build_hierarchy, refit
+from ..kernels import auto_cell_layout
 from ..raytrace import clamped_offsets
 from ..solver import (SKIP_DEPOSITS, SKIP_EXACT_TRIANGLES, SKIP_NODES, SKIP_POINT_TRIANGLES,
                       VIS_CELLS, hierarchy_occlusion, inside_factor, surface_above,
@@ -85,9 +86,10 @@ def solve_cells(hierarchy, data, vertices, faces, normals, opening_eps):
         offset = clamp_offsets(offset, hit, floor)
     points = v + offset[:, None] * n
     tangents = vertex_tangents(v, f, n)
+    rings, sectors = auto_cell_layout(None, h.part_count)  # the solver's cells
     occ, _ = hierarchy_occlusion(h, data, points, n, opening_eps=opening_eps, zone=0.1,
                                  max_distance=0.0, falloff_mode=0, visibility=VIS_CELLS,
-                                 tangents=tangents)
+                                 tangents=tangents, rings=rings, sectors=sectors)
     ao = np.clip(1.0 - occ, 0.0, 1.0)
     ao *= inside_factor(winding_numbers(h, data, points, opening_eps=WINDING_EPS))
     return np.clip(ao, 0.0, 1.0).astype(np.float32), data
@@ -98,10 +100,12 @@ def time_walk_parts(hierarchy, data, points, normals, tangents, opening_eps, rep
     """Per part: the median seconds of ``repeats`` walks after a first one, and
     that first walk's :class:`objao.solver.WalkStats`."""
     out = []
+    rings, sectors = auto_cell_layout(None, hierarchy.part_count)  # the solver's cells
     for part, mask in parts:
         def walk(mask=mask, stats=None):
             return hierarchy_occlusion(hierarchy, data, points, normals, opening_eps=opening_eps,
-                                       tangents=tangents, stats=stats, _skip=mask)
+                                       tangents=tangents, stats=stats, _skip=mask,
+                                       rings=rings, sectors=sectors)
 
         stats = {}
         walk(stats=stats)

@@ -12,7 +12,7 @@ __all__ = ["cell_capacity", "cell_directions", "open_moment", "disc_cell", "diam
            "deposit_direction", "deposit_disc", "spread_cell", "ring1_point", "image_axes",
            "frame_image_axes", "round_axes", "deposit_disc_axes", "spread_rings", "spread_point",
            "spread_layout",
-           "one_ring_limit", "SPREAD_POINTS", "SPREAD_REACH", "TINY_SHARE", "tiny_value"]
+           "one_ring_limit", "splat_point", "lay_point", "SPLAT_FROM", "SPREAD_POINTS", "SPREAD_REACH", "TINY_SHARE", "tiny_value"]
 
 # ---------------------------------------------------------------------------
 # Per-receiver visibility: hemisphere cells that saturate.
@@ -323,20 +323,80 @@ def spread_layout(spread, cell_size):
     return 1 + 3 * k * (k + 1), SPREAD_REACH * min(spread, 1.0) / (k + 0.5)
 
 
+# Where a receiver's cells fill, far-field deposits laid as points alias: a
+# node's image at eps 8 is about a cell wide, so one cell gets more than its
+# capacity (the excess is lost) and the one beside it less. rocker-arm at 8 x
+# 24 cells: its far field's plain sum within 0.0001 of eps 64's, its cells
+# 0.0033 lighter, 0.021 at the receivers whose reference is below 0.5. A point
+# laid as a box one cell wide (bilinearly, over the cell it falls in and the
+# neighbours nearest it in ring and sector) does not; where the cells stay
+# part empty it blurs gaps that are real (the bunny's bumps at 4 x 12: MAE
+# 0.0038 -> 0.0046), so the walk splats only for a receiver whose plain sum
+# (its occlusion before the cells) reaches SPLAT_FROM. MAE at eps 8 with 6 x
+# 12 cells, splatting from 0 / 0.3 / 0.5 / 0.6 / never: rocker-arm 0.00281 /
+# 0.00251 / 0.00239 / 0.00244 / 0.00330, the bunny 0.00399 / 0.00341 /
+# 0.00321 / 0.00318 / 0.00318, the nested shells 0.00646 / 0.00649 / 0.00654
+# / 0.00658 / 0.01178, the box of balls 0.00702 / 0.00701 / 0.00693 / 0.00692
+# / 0.00482 (README "The cells' resolution against the deposits' aliasing")
+SPLAT_FROM = 0.5
+
+
+@jit_serial(inline=True)
+def splat_point(cov, row, x, y, value, rings, sectors):
+    """Add ``value`` at disc point (x, y) to ``cov[row]`` as a box one cell wide
+    in ring (``rho^2 rings``) and sector (diamond angle) coordinates: the cell
+    of the point and, by how far the point lies from that cell's middle, the
+    next ring and sector towards it (none past the innermost or outermost
+    ring; sectors wrap). The four shares add up to ``value``."""
+    u = (x * x + y * y) * rings
+    ring = min(int(u), rings - 1)
+    fu = min(u - ring, 1.0) - 0.5
+    ring2 = ring + 1 if fu > 0.0 else ring - 1
+    a = abs(fu) if 0 <= ring2 < rings else 0.0
+    if a == 0.0:
+        ring2 = ring
+    s = diamond_angle(x, y) * (0.25 * sectors)
+    sector = min(int(s), sectors - 1)
+    fs = min(s - sector, 1.0) - 0.5
+    b = abs(fs)
+    sector2 = sector + 1 if fs > 0.0 else sector - 1
+    sector2 = sector2 - sectors if sector2 >= sectors else (
+        sector2 + sectors if sector2 < 0 else sector2)
+    own = ring * sectors
+    other = ring2 * sectors
+    cov[row, own + sector] += value * (1.0 - a) * (1.0 - b)
+    cov[row, own + sector2] += value * (1.0 - a) * b
+    cov[row, other + sector] += value * a * (1.0 - b)
+    cov[row, other + sector2] += value * a * b
+
+
+@jit_serial(inline=True)
+def lay_point(cov, row, x, y, value, rings, sectors, splat):
+    """``value`` at disc point (x, y) into its cell, or splat (:func:`splat_point`)."""
+    if splat:
+        splat_point(cov, row, x, y, value, rings, sectors)
+    else:
+        cov[row, disc_cell(x, y, rings, sectors)] += value
+
+
 @jit_serial
 def deposit_disc_axes(cov, row, value, x, y, spread, a1x, a1y, a2x, a2y, rings, sectors,
-                      cell_size):
+                      cell_size, splat=False):
     """Add ``value`` of form factor at disc point (x, y) to ``cov[row]``, spread
     over the image of an element of angular radius ``spread`` along the axes
     ``a1``, ``a2`` (:func:`image_axes`) when that is wide against the cells
     (see above); every point takes an equal share."""
     if spread <= _ONE_CELL * cell_size or value <= tiny_value(cell_size):
-        cov[row, disc_cell(x, y, rings, sectors)] += value
+        lay_point(cov, row, x, y, value, rings, sectors, splat)
         return
     points, step = spread_layout(spread, cell_size)
     share = value / points
     for p in range(points):
-        cov[row, spread_cell(x, y, step, p, a1x, a1y, a2x, a2y, rings, sectors)] += share
+        if splat:
+            px, py = spread_point(x, y, step, p, a1x, a1y, a2x, a2y)
+            splat_point(cov, row, px, py, share, rings, sectors)
+        else:
+            cov[row, spread_cell(x, y, step, p, a1x, a1y, a2x, a2y, rings, sectors)] += share
 
 
 @jit_serial
@@ -349,7 +409,7 @@ def deposit_disc(cov, row, value, x, y, spread, rings, sectors, cell_size):
 
 @jit_serial
 def deposit_direction(cov, row, value, dx, dy, dz, spread, tx, ty, tz, bx, by, bz, layout,
-                      nx=0.0, ny=0.0, nz=0.0, flat=0.0):
+                      nx=0.0, ny=0.0, nz=0.0, flat=0.0, splat=False):
     """:func:`deposit_disc_axes` of unit direction d, projected onto the
     receiver's Nusselt disc by its tangent frame (t, b), for an element of
     unit normal n (world space) and flatness ``flat`` (0: round)."""
@@ -357,4 +417,4 @@ def deposit_direction(cov, row, value, dx, dy, dz, spread, tx, ty, tz, bx, by, b
     y = dx * bx + dy * by + dz * bz
     a1x, a1y, a2x, a2y = frame_image_axes(x, y, nx, ny, nz, flat, tx, ty, tz, bx, by, bz)
     deposit_disc_axes(cov, row, value, x, y, spread, a1x, a1y, a2x, a2y, layout.rings,
-                      layout.sectors, layout.cell_size)
+                      layout.sectors, layout.cell_size, splat)

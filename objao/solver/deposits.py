@@ -8,14 +8,16 @@ import numpy as np
 from .._numba import jit_serial
 from ..kernels import (SPREAD_POINTS, SPREAD_REACH, clip_triangle_to_hemisphere,
                        deposit_direction, deposit_polygon, disc_cell, frame_image_axes,
-                       one_ring_limit, ring1_point, spread_layout, spread_point, tiny_value)
+                       one_ring_limit, ring1_point, splat_point, spread_layout,
+                       spread_point, tiny_value)
 from ..kernels.cells import _ONE_CELL as ONE_CELL
 from .common import _hidden
 from .lanes import (B_X, B_Y, B_Z, D_X, D_Y, N_X, N_Y, N_Z, P_X, P_Y, P_Z, SPREAD, T_X, T_Y,
                     T_Z, U_X, U_Y, U_Z, VALUE)
 from .packets import LANES
 
-__all__ = ["deposit_exact", "deposit_cells", "LOG_ENTRIES", "deposit_log", "log_far",
+__all__ = ["deposit_exact", "deposit_cells", "LOG_ENTRIES", "deposit_log", "log_far", "held_log",
+           "take_held",
            "replay_far", "replay_single", "replay_log", "log_exact", "replay_exact"]
 
 
@@ -98,13 +100,17 @@ def deposit_log(rows):
 
 
 @jit_serial
-def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny, enz, flat):
+def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny, enz, flat,
+            held):
     """Log each lane's far-field VALUE at its disc point (D) and SPREAD, with
     the element's unit normal (world space) and flatness for its image. One
     narrower than a cell (a third to two fifths of the entries at eps 8), or of
     a value too small to matter where it lies (:func:`objao.kernels.tiny_value`),
     goes into a log of its own (its disc point and value alone), and then skips
-    the image's axes and points."""
+    the image's axes and points. A full log is laid in at once: into ``cov``
+    where no lane splats (``held`` of length 0), else into ``held[0]`` as
+    points and ``held[1]`` splatted, since whether the lane splats is known
+    only at the end of its walk (:func:`take_held`)."""
     L = LANES
     single = ONE_CELL * cell_size
     tiny = tiny_value(cell_size)
@@ -116,7 +122,11 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny,
         if spread <= single or v <= tiny:
             n = counts[l, 2]
             if n == LOG_ENTRIES:
-                replay_single(cov, l, far, n, cells, rings, sectors)
+                if held.shape[0] == 0:
+                    replay_single(cov, l, far, n, cells, rings, sectors, False)
+                else:
+                    replay_single(held[0], l, far, n, cells, rings, sectors, False)
+                    replay_single(held[1], l, far, n, cells, rings, sectors, True)
                 n = 0
             far[l, 8, n] = ln[D_X * L + l]
             far[l, 9, n] = ln[D_Y * L + l]
@@ -125,7 +135,11 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny,
             continue
         n = counts[l, 0]
         if n == LOG_ENTRIES:
-            replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size)
+            if held.shape[0] == 0:
+                replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size, False)
+            else:
+                replay_far(held[0], ln, l, far, n, cells, rings, sectors, cell_size, False)
+                replay_far(held[1], ln, l, far, n, cells, rings, sectors, cell_size, True)
             n = 0
         far[l, 0, n] = ln[D_X * L + l]
         far[l, 1, n] = ln[D_Y * L + l]
@@ -139,16 +153,38 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny,
 
 
 @jit_serial
-def replay_log(cov, ln, l, far, counts, cells, rings, sectors, cell_size):
-    """Lay all of lane ``l``'s logged far-field entries into its cells."""
-    replay_single(cov, l, far, counts[l, 2], cells, rings, sectors)
-    replay_far(cov, ln, l, far, counts[l, 0], cells, rings, sectors, cell_size)
+def held_log(splats, ncells):
+    """The cells of flushed far-field logs, as points and splatted
+    ``(2, LANES, ncells)``, for a walk whose lanes may splat; else empty."""
+    return np.zeros((2 if splats else 0, LANES, ncells))
 
 
 @jit_serial
-def replay_single(cov, l, far, n, cells, rings, sectors):
+def take_held(cov, held, l, splat):
+    """Add lane ``l``'s flushed far-field cells (:func:`log_far`), splatted or not."""
+    if held.shape[0] == 0:
+        return
+    k = 1 if splat else 0
+    for c in range(cov.shape[1]):
+        cov[l, c] += held[k, l, c]
+
+
+@jit_serial
+def replay_log(cov, ln, l, far, counts, cells, rings, sectors, cell_size, splat):
+    """Lay all of lane ``l``'s logged far-field entries into its cells, their
+    points splatted if ``splat`` (:func:`objao.kernels.splat_point`)."""
+    replay_single(cov, l, far, counts[l, 2], cells, rings, sectors, splat)
+    replay_far(cov, ln, l, far, counts[l, 0], cells, rings, sectors, cell_size, splat)
+
+
+@jit_serial
+def replay_single(cov, l, far, n, cells, rings, sectors, splat):
     """Lay lane ``l``'s ``n`` logged one-cell entries into its cells: their
-    cells in one SIMD loop, then the additions."""
+    cells in one SIMD loop, then the additions (or each splatted)."""
+    if splat:
+        for k in range(n):
+            splat_point(cov, l, far[l, 8, k], far[l, 9, k], far[l, 10, k], rings, sectors)
+        return
     for k in range(n):
         cells[k] = disc_cell(far[l, 8, k], far[l, 9, k], rings, sectors)
     for k in range(n):
@@ -156,7 +192,7 @@ def replay_single(cov, l, far, n, cells, rings, sectors):
 
 
 @jit_serial
-def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size):
+def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size, splat):
     """Lay lane ``l``'s ``n`` logged far-field entries into its cells, as
     :func:`objao.kernels.deposit_direction` would have one by one. The images'
     axes and the points of one ring (the common case) are found in one loop
@@ -199,6 +235,11 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size):
         v = far[l, 3, k]
         if far[l, 2, k] <= one_ring:
             share = v / 7.0
+            if splat:
+                for j in range(SPREAD_POINTS):
+                    q = 2 * (7 * k + j)
+                    splat_point(cov, l, points[q], points[q + 1], share, rings, sectors)
+                continue
             for j in range(SPREAD_POINTS):
                 acc[j, cells[7 * k + j]] += share
         else:
@@ -211,11 +252,12 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size):
             total += acc[j, c]
         cov[l, c] += total
     if wide > 0:
-        _replay_wide(cov, l, far, cells, wide, tx, ty, tz, bx, by, bz, rings, sectors, h)
+        _replay_wide(cov, l, far, cells, wide, tx, ty, tz, bx, by, bz, rings, sectors, h, splat)
 
 
 @jit_serial
-def _replay_wide(cov, l, far, entries, count, tx, ty, tz, bx, by, bz, rings, sectors, cell_size):
+def _replay_wide(cov, l, far, entries, count, tx, ty, tz, bx, by, bz, rings, sectors, cell_size,
+                 splat):
     """Lay far entries ``entries[:count]`` of lane ``l``, each wider than one
     ring, into its cells: the points of :func:`objao.kernels.deposit_disc_axes`
     (the same points, shares and cells), all entries' points in one loop, their
@@ -248,7 +290,10 @@ def _replay_wide(cov, l, far, entries, count, tx, ty, tz, bx, by, bz, rings, sec
         points = sizes[w]
         share = far[l, 3, entries[w]] / points
         for p in range(points):
-            cov[l, cell[start + p]] += share
+            if splat:
+                splat_point(cov, l, px[start + p], py[start + p], share, rings, sectors)
+            else:
+                cov[l, cell[start + p]] += share
         start += points
 
 

@@ -41,7 +41,10 @@ the rigid piece each receiver rides (-1: none; empty: no pieces)."""
 
 WalkSettings = namedtuple("WalkSettings",
                           "opening_eps zone max_distance falloff_mode visibility two_sided "
-                          "cull_hidden piece_mode")
+                          "cull_hidden piece_mode splat_from")
+WalkSettings.__doc__ = """The walk's scalar settings; ``splat_from``: the plain sum
+from which a receiver's far-field deposits are splatted
+(:data:`objao.kernels.SPLAT_FROM` for a tree of one part, else inf)."""
 
 def tree_record(hierarchy):
     h = hierarchy

@@ -22,18 +22,20 @@ is never opened: what a lane would open it for is taken exactly, as the
 clipped polygon (its fan triangles), wherever the node is.
 """
 
+import math
+
 import numpy as np
 
 from .._numba import jit_parallel, prange
 from ..kernels import _MAX_SPLIT, node_term_coefficients, open_moment, split_scratch_size
 from .common import VIS_CELLS, _bent_arguments, _cells_argument, _frame, _saturated
-from .deposits import (LOG_ENTRIES, deposit_cells, deposit_exact, deposit_log, log_exact,
-                       log_far, replay_exact, replay_log)
+from .deposits import (LOG_ENTRIES, deposit_cells, deposit_exact, deposit_log, held_log,
+                       log_exact, log_far, replay_exact, replay_log, take_held)
 from .lanes import (ALL_PIECES, NEAR, PIECE, TOTAL, classify, decide_node, decide_triangle,
                     exact_terms, far_terms, image_normal, lane_block, packet_bound, point_terms,
                     restrict_to_pieces, take_polygon)
 from .packets import LANES, morton_order, packet_starts
-from ..kernels import cell_layout
+from ..kernels import RINGS, SECTORS, SPLAT_FROM, cell_layout
 from .records import (WalkSettings, elements_record, nodes_record, receivers_record,
                       tree_record)
 
@@ -63,6 +65,7 @@ def _make_walk(skip):
         max_distance, falloff_mode = settings.max_distance, settings.falloff_mode
         use_cells = settings.visibility == VIS_CELLS
         two_sided, cull_hidden = settings.two_sided, settings.cull_hidden
+        splat_from = settings.splat_from
         # deposits wait in a log and go into the cells only where they can fill
         # one; a culled deposit depends on the cells at its time, so culling
         # deposits at once
@@ -85,6 +88,7 @@ def _make_walk(skip):
             stack_w = np.zeros(tree.stack_size * L)
             packet = np.empty(4)
             far_log, exact_tri, exact_value, counts, log_cells = deposit_log(LOG_ENTRIES)
+            held = held_log(splat_from < math.inf and use_cells and deferred, ncells)
             local = np.empty((3, 3))
             poly = np.empty((4, 3))
             grid = np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2))
@@ -131,7 +135,7 @@ def _make_walk(skip):
                         fx, fy, fz, flat = image_normal(nodes.flat_normal, nodes.area, node)
                         if deferred:
                             log_far(ln, m, cov, far_log, counts, log_cells, rings, sectors,
-                                    cell_size, fx, fy, fz, flat)
+                                    cell_size, fx, fy, fz, flat, held)
                         else:
                             deposit_cells(cov, ln, m, cells, cull_hidden, fx, fy, fz, flat)
                 if n_near == 0:
@@ -191,7 +195,7 @@ def _make_walk(skip):
                             if deferred:
                                 log_far(ln, m, cov, far_log, counts, log_cells, rings, sectors,
                                         cell_size, elems.normal[i, 0], elems.normal[i, 1],
-                                        elems.normal[i, 2], 1.0)
+                                        elems.normal[i, 2], 1.0, held)
                             else:
                                 deposit_cells(cov, ln, m, cells, cull_hidden, elems.normal[i, 0],
                                               elems.normal[i, 1], elems.normal[i, 2], 1.0)
@@ -211,8 +215,9 @@ def _make_walk(skip):
                 r = recv.order[first + l]
                 total = ln[TOTAL * L + l]
                 if use_cells and deferred and (keep_cells or total >= cells.smallest):
+                    take_held(cov, held, l, total >= splat_from)
                     replay_log(cov, ln, l, far_log, counts, log_cells, rings, sectors,
-                               cell_size)
+                               cell_size, total >= splat_from)
                     replay_exact(cov, ln, l, elems.corners, nodes.fan_corners, exact_tri,
                                  exact_value, counts[l, 1],
                                  local, poly, cells, grid, split_cells, split_weights)
@@ -259,10 +264,10 @@ class WalkStats:
 
 
 def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zone=0.1,
-                        max_distance=0.0, falloff_mode=0, visibility=VIS_CELLS, rings=4,
-                        sectors=12, node_weight=None, tri_weight=None, two_sided=False,
+                        max_distance=0.0, falloff_mode=0, visibility=VIS_CELLS, rings=RINGS,
+                        sectors=SECTORS, node_weight=None, tri_weight=None, two_sided=False,
                         tangents=None, bent=None, cells_out=None, cull_hidden=False,
-                        order=None, stats=None, pieces=None, _skip=0):
+                        order=None, stats=None, pieces=None, splat=None, _skip=0):
     """Occlusion at each receiver by a packet walk of the hierarchy.
 
     Parameters
@@ -278,7 +283,8 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
     visibility : int
         ``VIS_SUM`` or ``VIS_CELLS``.
     rings, sectors : int
-        Hemisphere cells for ``VIS_CELLS``.
+        Hemisphere cells for ``VIS_CELLS`` (the solvers choose theirs by the
+        tree's parts, :func:`objao.kernels.auto_cell_layout`).
     node_weight, tri_weight : array, optional
         Per-node and per-triangle (tree order) factors (Bunnell's second pass).
     two_sided : bool
@@ -301,6 +307,10 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
         Walks that take only some rigid pieces' occluders (:mod:`objao.solver.pieces`):
         ``mode`` ``OTHER_PIECES`` (each receiver leaves out the occluders of
         the piece it rides) or ``OWN_PIECE`` (it takes those alone).
+    splat : bool, optional
+        Splat the far-field deposits of receivers whose plain sum reaches
+        :data:`objao.kernels.SPLAT_FROM` (default: where the tree is of one
+        part; a scene gives its own parts' rule to each pair's walk).
     _skip : int
         A mask of ``SKIP_*`` parts left out, for cost measurements only (the
         result is then not AO).
@@ -321,9 +331,15 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
     mode, masks, tri_piece, receiver_piece = pieces if pieces is not None else (
         ALL_PIECES, None, None, None)
     recv = receivers_record(points, normals, tangents, order, packet_starts(n), receiver_piece)
+    # far-field deposits splatted at receivers that one connected surface
+    # encloses (bores, cavities); between separate parts the gaps are real
+    # (kernels.cells.SPLAT_FROM)
+    if splat is None:
+        splat = hierarchy.part_count == 1
+    splat_from = SPLAT_FROM if splat else math.inf
     settings = WalkSettings(float(opening_eps), float(zone), float(max_distance),
                             int(falloff_mode), int(visibility), bool(two_sided), bool(cull_hidden),
-                            int(mode))
+                            int(mode), float(splat_from))
     packet_visits = np.zeros(len(recv.packets) - 1, dtype=np.int64)
     directions, bent_arr = _bent_arguments(bent, n, visibility, rings, sectors)
     # polygon nodes are opened as any other node by a walk that takes some
