@@ -418,7 +418,7 @@ class Scene:
             self._hit_cache = fresh
         return out
 
-    def _pair(self, a, b, offset, memo):
+    def _pair(self, a, b, offset, memo, layout, splat):
         (va, na, ta), data, _, _ = self._geometry(a, b, memo)
         # a's receivers are the same points for every occluder in the same
         # frame: made and ordered once a frame (the Morton order took a third
@@ -429,13 +429,13 @@ class Scene:
             memo[at] = (points, morton_order(points))
         points, order = memo[at]
         limit = self.max_distance if self.max_distance is not None else 0.0
-        rings, sectors = self.cell_layout
+        rings, sectors = layout
         cells = np.empty((len(points), rings * sectors), dtype=np.float32)
         hierarchy_occlusion(b.hierarchy, data, points, na, opening_eps=self.opening_eps,
                             max_distance=limit, falloff_mode=self.falloff_mode,
                             visibility=VIS_CELLS, tangents=ta, cells_out=cells,
                             rings=rings, sectors=sectors, cull_hidden=self.cull_hidden,
-                            order=order, splat=self._parts() == 1)
+                            order=order, splat=splat)
         winding = winding_numbers(b.hierarchy, data, points, opening_eps=WINDING_EPS, order=order)
         return cells, winding
 
@@ -460,16 +460,19 @@ class Scene:
             return {}
         stats = {"pairs": 0, "computed": 0, "reused": 0, "culled": 0, "self_computed": 0,
                  "self_reused": 0, "hits_computed": 0}
-        if self.cell_layout != self._solved_layout:
+        layout = self.cell_layout
+        # splats as one mesh joining the objects would have them (kernels.cells.SPLAT_FROM)
+        splat = self._parts() == 1
+        if layout != self._solved_layout:
             # an object added to a scene of one can change the cells: terms
             # kept with the old ones no longer add up
             self._cache = {}
-            self._solved_layout = self.cell_layout
+            self._solved_layout = layout
         memo = {}  # pair geometry made this frame, shared by offsets and terms
         offsets = self._offsets(cache, stats, memo)
         fresh = {}
         result = SceneResult()
-        capacity = cell_capacity(*self.cell_layout)
+        capacity = cell_capacity(*layout)
         for a in self.objects:
             cover = np.zeros((len(a.vertices), len(capacity)))
             winding = np.zeros(len(a.vertices))
@@ -489,7 +492,8 @@ class Scene:
                     if a is b:
                         stats["self_reused"] += 1
                 else:
-                    cells, term_winding = self._pair(a, b, offsets[a.index], memo)
+                    cells, term_winding = self._pair(a, b, offsets[a.index], memo, layout,
+                                                     splat)
                     stats["computed"] += 1
                     if a is b:
                         stats["self_computed"] += 1
@@ -503,7 +507,7 @@ class Scene:
             result[a.name] = out
             if bent_normals:
                 open_fraction = 1.0 - saturated / capacity
-                moment = open_fraction @ cell_directions(*self.cell_layout)
+                moment = open_fraction @ cell_directions(*layout)
                 bent = bent_normals_from_moments(moment, a.normals, a.tangents)
                 result.bent_normals[a] = result.bent_normals[a.name] = bent.astype(np.float32)
         if cache:

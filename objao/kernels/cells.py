@@ -12,7 +12,8 @@ __all__ = ["cell_capacity", "cell_directions", "open_moment", "disc_cell", "diam
            "deposit_direction", "deposit_disc", "spread_cell", "ring1_point", "image_axes",
            "frame_image_axes", "round_axes", "deposit_disc_axes", "spread_rings", "spread_point",
            "spread_layout",
-           "one_ring_limit", "splat_point", "lay_point", "SPLAT_FROM", "SPREAD_POINTS", "SPREAD_REACH", "TINY_SHARE", "tiny_value"]
+           "one_ring_limit", "splat_point", "lay_point", "SPLAT_FROM", "SPREAD_POINTS",
+           "SPREAD_REACH", "TINY_SHARE", "tiny_value"]
 
 # ---------------------------------------------------------------------------
 # Per-receiver visibility: hemisphere cells that saturate.
@@ -392,11 +393,8 @@ def deposit_disc_axes(cov, row, value, x, y, spread, a1x, a1y, a2x, a2y, rings, 
     points, step = spread_layout(spread, cell_size)
     share = value / points
     for p in range(points):
-        if splat:
-            px, py = spread_point(x, y, step, p, a1x, a1y, a2x, a2y)
-            splat_point(cov, row, px, py, share, rings, sectors)
-        else:
-            cov[row, spread_cell(x, y, step, p, a1x, a1y, a2x, a2y, rings, sectors)] += share
+        px, py = spread_point(x, y, step, p, a1x, a1y, a2x, a2y)
+        lay_point(cov, row, px, py, share, rings, sectors, splat)
 
 
 @jit_serial

@@ -222,9 +222,10 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size, splat):
             points[2 * (7 * k + j) + 1] = py
     # the points' cells in a loop of their own: in the loop above, with the
     # axes' arithmetic, LLVM left it scalar (objao bench simd: 0 packed
-    # instructions against 172)
-    for q in range(SPREAD_POINTS * n):
-        cells[q] = disc_cell(points[2 * q], points[2 * q + 1], rings, sectors)
+    # instructions against 172); a splat finds its own cells
+    if not splat:
+        for q in range(SPREAD_POINTS * n):
+            cells[q] = disc_cell(points[2 * q], points[2 * q + 1], rings, sectors)
     wide = 0
     # each of the pattern's points adds into a row of its own, so that the
     # seven additions of an entry whose points share a cell do not wait on
@@ -246,11 +247,12 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size, splat):
             # its ring-one cells are not needed: the slot holds its index now
             cells[wide] = k
             wide += 1
-    for c in range(ncells):
-        total = 0.0
-        for j in range(SPREAD_POINTS):
-            total += acc[j, c]
-        cov[l, c] += total
+    if not splat:  # splatted points went into cov at once
+        for c in range(ncells):
+            total = 0.0
+            for j in range(SPREAD_POINTS):
+                total += acc[j, c]
+            cov[l, c] += total
     if wide > 0:
         _replay_wide(cov, l, far, cells, wide, tx, ty, tz, bx, by, bz, rings, sectors, h, splat)
 

@@ -215,9 +215,10 @@ def _make_walk(skip):
                 r = recv.order[first + l]
                 total = ln[TOTAL * L + l]
                 if use_cells and deferred and (keep_cells or total >= cells.smallest):
-                    take_held(cov, held, l, total >= splat_from)
+                    splat = total >= splat_from
+                    take_held(cov, held, l, splat)
                     replay_log(cov, ln, l, far_log, counts, log_cells, rings, sectors,
-                               cell_size, total >= splat_from)
+                               cell_size, splat)
                     replay_exact(cov, ln, l, elems.corners, nodes.fan_corners, exact_tri,
                                  exact_value, counts[l, 1],
                                  local, poly, cells, grid, split_cells, split_weights)
