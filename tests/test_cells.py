@@ -233,6 +233,59 @@ def test_a_polygon_under_the_cone_samples_holds_none_of_them():
     assert slivers >= 50 and said >= 0.5 * slivers
 
 
+def _plain_cone_deposit(layout, value, poly, frame):
+    """The cone deposit by its definition: every sample direction of every
+    cell tested against the polygon's cone (in the receiver's frame), each
+    cell weighted by its hits times its sector's width, the weights scaled
+    to ``value``; None where no sample hits."""
+    t, b, n = frame
+    local = np.stack([poly @ t, poly @ b, poly @ n], axis=1)
+    per_cell = layout.samples.shape[1] // (layout.rings * layout.sectors)
+    hits = np.array([_inside_cone(local, d) for d in layout.samples.T], dtype=float)
+    weights = hits.reshape(-1, per_cell).sum(axis=1) * np.tile(layout.sector_share,
+                                                               layout.rings)
+    if weights.sum() <= 0:
+        return None
+    return weights * (value / weights.sum())
+
+
+@pytest.mark.parametrize("layout", [(4, 12), (6, 12), (8, 24)])
+def test_the_cone_deposit_lays_what_each_sample_test_gives(layout):
+    # the cone deposit (its samples' tests in one branch-free loop, the hits
+    # summed per cell in place) against its definition, for polygons anywhere
+    # (over the zenith, across the first sector, along the horizon, quads
+    # from the clip) in tilted frames
+    from objao.kernels.polygon_cells import _cone_deposit
+    cells = cell_layout(*layout)
+    ncells = cells.rings * cells.sectors
+    rng = np.random.default_rng(11)
+    hit = empty = 0
+    for k in range(300):
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        t = np.cross(n, rng.normal(size=3))
+        t /= np.linalg.norm(t)
+        b = np.cross(n, t)
+        tri = rng.normal(size=(3, 3)) * rng.uniform(0.2, 3.0)
+        tri += n * rng.uniform(-0.3, 1.0)
+        poly = np.empty((4, 3))
+        count = clip_triangle_to_hemisphere(tri.copy(), *n, poly)
+        if count < 3:
+            continue
+        cov = np.zeros((1, ncells))
+        scratch = np.empty(split_scratch_size(cells.rings, cells.sectors))
+        ok = _cone_deposit(cov, 0, 0.3, poly, count, *t, *b, cells, scratch)
+        want = _plain_cone_deposit(cells, 0.3, poly[:count], (t, b, n))
+        assert ok == (want is not None)
+        if want is None:
+            empty += 1
+            assert not cov.any()
+        else:
+            hit += 1
+            np.testing.assert_allclose(cov[0], want, rtol=1e-12, atol=1e-15)
+    assert hit > 150 and empty > 5
+
+
 def _image_cells(layout, x, y, spread, axes, samples=4000):
     """Cells of a dense sampling of the elliptic image ``(x, y) + r (X a1 + Y a2)``, r <= spread."""
     rng = np.random.default_rng(0)
@@ -356,15 +409,17 @@ LAYOUTS = [(4, 12), (8, 24), (12, 36)]
 
 def test_exact_cells_converge_on_a_closed_mesh():
     # fandisk, 1200 receivers against the shared 2 x 2048-ray reference:
-    # measured MAE 0.0015 / 0.0007 / 0.0006 (bias -0.0013 / -0.0001 / +0.0002);
+    # measured MAE 0.00173 / 0.00128 / 0.00068 (bias -0.0006 / +0.0008 /
+    # +0.0003), the coarse pieces up to 8 x 24 and the fine ones at 12 x 36
+    # (kernels.polygon_cells.FINE_FROM_CELLS; fine pieces at 8 x 24: 0.0007);
     # the deposits sized for 4 x 12 gave 0.0017 / 0.0055 / 0.0100 (+0.0099)
     path, ref = shared_mesh("fandisk.obj")
     m = objao.load_mesh(path)
     v, f = np.asarray(m.vertices), np.asarray(m.faces)
     pick = np.sort(np.random.default_rng(0).choice(len(v), 1200, replace=False))
     err = _exact_cells_mae(v, f, np.load(ref)[pick], pick, LAYOUTS)
-    assert err[8, 24][0] < 0.7 * err[4, 12][0]
-    assert err[12, 36][0] < 1.2 * err[8, 24][0]
+    assert err[8, 24][0] < 0.85 * err[4, 12][0]
+    assert err[12, 36][0] < 0.7 * err[8, 24][0]
     assert err[12, 36][0] < 0.0012 and abs(err[12, 36][1]) < 0.0008
 
 
@@ -372,7 +427,7 @@ def test_exact_cells_converge_on_stacked_plates():
     # plates stacked closely: every receiver between two plates sees layers
     # behind layers; 400 receivers against 2048 stratified rays (noise about
     # 0.006 per receiver, 0.0003 in the mean). Measured MAE 4x12 / 8x24 /
-    # 12x36: 0.0140 / 0.0056 / 0.0030; the deposits sized for 4 x 12 gave
+    # 12x36: 0.0149 / 0.0066 / 0.0029; the deposits sized for 4 x 12 gave
     # 0.0149 / 0.0130 / 0.0237 (bias +0.0229: too little occlusion)
     v, f = stacked_plates()
     pick = np.sort(np.random.default_rng(1).choice(len(v), 400, replace=False))
@@ -441,8 +496,8 @@ def test_the_far_log_lays_what_one_deposit_at_a_time_lays(layout, splat):
     # what deposit_direction gives one entry at a time, to rounding. Spreads
     # from one cell to past the fourth ring of points
     from objao.solver.deposits import LOG_ENTRIES, deposit_log, held_log, log_far
-    from objao.solver.lanes import (D_X, D_Y, LANE_ROWS, SPREAD, VALUE, B_X, B_Y, B_Z, T_X, T_Y,
-                                    T_Z)
+    from objao.solver.lanes import (D_X, D_Y, LANE_ROWS, SPREAD, TOTAL, VALUE, B_X, B_Y, B_Z,
+                                    T_X, T_Y, T_Z)
     from objao.solver.packets import LANES
     from objao.kernels import deposit_direction
     cells = cell_layout(*layout)
@@ -465,7 +520,16 @@ def test_the_far_log_lays_what_one_deposit_at_a_time_lays(layout, splat):
     entries = 3 * LOG_ENTRIES  # both logs flushed on the way
     # a flushed log is held both as points and splatted until the end decides
     held = held_log(True, ncells)
-    for _ in range(entries):
+    splat_from = 0.5
+    for e in range(entries):
+        if splat and e == 5 * LOG_ENTRIES // 2:
+            # the even lanes' sums reach splat_from on the way: their later
+            # flushes (the one-cell log's, near e = 350) go into the cells
+            # splatted at once, the earlier ones (the far log's, near e =
+            # 210) were held both ways
+            assert held[1, 0::2].any()
+            flushed = held.copy()
+            ln[TOTAL * L:TOTAL * L + L:2] = 1.0
         normal = rng.normal(size=3)
         normal /= np.linalg.norm(normal)
         flat = float(rng.choice([0.0, rng.random(), 1.0]))
@@ -484,7 +548,10 @@ def test_the_far_log_lays_what_one_deposit_at_a_time_lays(layout, splat):
                 deposit_direction(ref, l, value, *u, spread, *t, *b, cells, *normal, flat,
                                   splat)
         log_far(ln, L, cov, far, counts, scratch, cells.rings, cells.sectors, cells.cell_size,
-                *normal, flat, held)
+                *normal, flat, held, splat_from)
+    if splat:
+        # and the even lanes held nothing more after the switch
+        np.testing.assert_array_equal(held[:, 0::2], flushed[:, 0::2])
     from objao.solver.deposits import replay_log, take_held
     for l in range(L):
         take_held(cov, held, l, splat)

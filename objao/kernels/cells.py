@@ -12,7 +12,7 @@ __all__ = ["cell_capacity", "cell_directions", "open_moment", "disc_cell", "diam
            "deposit_direction", "deposit_disc", "spread_cell", "ring1_point", "image_axes",
            "frame_image_axes", "round_axes", "deposit_disc_axes", "spread_rings", "spread_point",
            "spread_layout",
-           "one_ring_limit", "splat_point", "lay_point", "SPLAT_FROM", "SPREAD_POINTS",
+           "one_ring_limit", "splat_point", "splat_cells", "add_splat", "lay_point", "SPLAT_FROM", "SPREAD_POINTS",
            "SPREAD_REACH", "TINY_SHARE", "tiny_value"]
 
 # ---------------------------------------------------------------------------
@@ -338,8 +338,46 @@ def spread_layout(spread, cell_size):
 # 0.00251 / 0.00239 / 0.00244 / 0.00330, the bunny 0.00399 / 0.00341 /
 # 0.00321 / 0.00318 / 0.00318, the nested shells 0.00646 / 0.00649 / 0.00654
 # / 0.00658 / 0.01178, the box of balls 0.00702 / 0.00701 / 0.00693 / 0.00692
-# / 0.00482 (README "The cells' resolution against the deposits' aliasing")
+# / 0.00482 (README "The cells' resolution against the deposits' aliasing").
+# Every tree splats: with several parts at 8 x 24 cells (kernels.layout) the
+# nested shells are 0.0179 without, 0.0103 with (the box of balls 0.0028 /
+# 0.0035, assembly-60 0.0024 / 0.0026: their gaps are real, but no rule
+# tried, the plain sum from 0.5 to 2, told the two apart)
 SPLAT_FROM = 0.5
+
+
+@jit_serial(inline=True)
+def splat_cells(x, y, rings, sectors):
+    """The cells and shares of a splat at disc point (x, y) (:func:`splat_point`):
+    the point's cell, its sector neighbour, its ring neighbour and the cell
+    diagonal to it, and the ring and sector fractions ``a``, ``b`` that go to
+    the neighbours (shares ``(1-a)(1-b)``, ``(1-a) b``, ``a (1-b)``, ``a b``).
+    Written with selects (the sector by :func:`disc_cell`'s arithmetic, which
+    is :func:`diamond_angle`'s to the last bit), so that a loop of these runs
+    as SIMD code and the scattered additions follow in a loop of their own."""
+    u = (x * x + y * y) * rings
+    ring = min(np.int32(u), np.int32(rings - 1))
+    fu = min(u - ring, 1.0) - 0.5
+    ring2 = ring + np.int32(1) if fu > 0.0 else ring - np.int32(1)
+    a = abs(fu) if (ring2 >= 0) & (ring2 < rings) else 0.0
+    ring2 = ring2 if a != 0.0 else ring
+    upper = y >= 0.0
+    right = x >= 0.0
+    base = (0.0 if right else 1.0) if upper else (2.0 if not right else 3.0)
+    num = (y if right else -x) if upper else (-y if not right else x)
+    den = (x + y if right else y - x) if upper else (-x - y if not right else x - y)
+    frac = num / den
+    frac = frac if den > 0.0 else 0.0
+    s = (base + frac) * (0.25 * sectors)
+    sector = min(np.int32(s), np.int32(sectors - 1))
+    fs = min(s - sector, 1.0) - 0.5
+    b = abs(fs)
+    sector2 = sector + np.int32(1) if fs > 0.0 else sector - np.int32(1)
+    sector2 = sector2 - np.int32(sectors) if sector2 >= sectors else (
+        sector2 + np.int32(sectors) if sector2 < 0 else sector2)
+    own = ring * np.int32(sectors)
+    other = ring2 * np.int32(sectors)
+    return own + sector, own + sector2, other + sector, other + sector2, a, b
 
 
 @jit_serial(inline=True)
@@ -349,26 +387,18 @@ def splat_point(cov, row, x, y, value, rings, sectors):
     of the point and, by how far the point lies from that cell's middle, the
     next ring and sector towards it (none past the innermost or outermost
     ring; sectors wrap). The four shares add up to ``value``."""
-    u = (x * x + y * y) * rings
-    ring = min(int(u), rings - 1)
-    fu = min(u - ring, 1.0) - 0.5
-    ring2 = ring + 1 if fu > 0.0 else ring - 1
-    a = abs(fu) if 0 <= ring2 < rings else 0.0
-    if a == 0.0:
-        ring2 = ring
-    s = diamond_angle(x, y) * (0.25 * sectors)
-    sector = min(int(s), sectors - 1)
-    fs = min(s - sector, 1.0) - 0.5
-    b = abs(fs)
-    sector2 = sector + 1 if fs > 0.0 else sector - 1
-    sector2 = sector2 - sectors if sector2 >= sectors else (
-        sector2 + sectors if sector2 < 0 else sector2)
-    own = ring * sectors
-    other = ring2 * sectors
-    cov[row, own + sector] += value * (1.0 - a) * (1.0 - b)
-    cov[row, own + sector2] += value * (1.0 - a) * b
-    cov[row, other + sector] += value * a * (1.0 - b)
-    cov[row, other + sector2] += value * a * b
+    c0, c1, c2, c3, a, b = splat_cells(x, y, rings, sectors)
+    add_splat(cov, row, c0, c1, c2, c3, a, b, value)
+
+
+@jit_serial(inline=True)
+def add_splat(cov, row, c0, c1, c2, c3, a, b, value):
+    """The four additions of a splat whose cells and fractions
+    :func:`splat_cells` found."""
+    cov[row, c0] += value * (1.0 - a) * (1.0 - b)
+    cov[row, c1] += value * (1.0 - a) * b
+    cov[row, c2] += value * a * (1.0 - b)
+    cov[row, c3] += value * a * b
 
 
 @jit_serial(inline=True)

@@ -6,32 +6,35 @@ from collections import namedtuple
 from .cells import cell_capacity, cell_directions
 from .polygon_cells import _cell_sample_directions, _sector_shares, polygon_pieces
 
-__all__ = ["CellLayout", "cell_layout", "RINGS", "SECTORS", "ONE_PART_LAYOUT", "auto_cell_layout"]
+__all__ = ["CellLayout", "cell_layout", "RINGS", "SECTORS", "ONE_PART_LAYOUT",
+           "SEVERAL_PARTS_LAYOUT", "auto_cell_layout"]
 
-# the layout of occluders of several parts (assemblies, stacked scenes)
+# the low-level kernels' default layout (the walk's, the exact method's)
 RINGS = 4
 SECTORS = 12
-# and of one connected surface. Finer cells count less twice of two occluders
-# in one cell (a scanned surface's bump behind a nearer one), but where cells
-# fill, their far-field deposits alias (kernels.cells.SPLAT_FROM, which a tree
-# of one part splats). MAE at eps 8 with 4 x 12 / 6 x 12 (and splats): fandisk
-# 0.00214 / 0.00200, rocker-arm 0.00328 / 0.00241, the bunny 0.00378 /
-# 0.00319, igea 0.00200 / 0.00167, the elephant 0.00370 / 0.00327; the whole
-# call 9-22 % longer (one thread). On assemblies the finer cells cost far more
-# (their slivers' exact deposits are cut into pieces of a cell: assembly-60's
-# call 1.9x for the same MAE) and the splats blur gaps that are real (the box
-# of balls 0.0055 -> 0.0074), so several parts keep 4 x 12 and no splats
-# (README "The cells' resolution against the deposits' aliasing")
+# The solvers' default cells by the occluders' parts. Finer cells count less
+# twice of two occluders in one cell (a scanned surface's bump behind a nearer
+# one, a part hidden behind a nearer part), but where cells fill, their
+# far-field deposits alias (kernels.cells.SPLAT_FROM: splatted). One connected
+# surface, MAE at eps 8 with 4 x 12 / 6 x 12: fandisk 0.00214 / 0.00212,
+# rocker-arm 0.00328 / 0.00244, the bunny 0.00378 / 0.00317; finer still, its
+# aliasing wins (rocker-arm at 8 x 24 0.0040). Several parts (assemblies,
+# stacked scenes), 4 x 12 / 8 x 24: assembly-60 0.00703 / 0.00257, the box of
+# balls 0.00546 / 0.00353, the stacked plates 0.01155 / 0.00448, the gearbox
+# 0.0143 / 0.0075, the nested shells 0.0103 / 0.0103 (0.0179 without the
+# splats); the call 1.6-2.7x longer, the nested shells' 2.8x (README "Cells by
+# parts, finer for several")
 ONE_PART_LAYOUT = (6, 12)
+SEVERAL_PARTS_LAYOUT = (8, 24)
 
 
 def auto_cell_layout(cell_layout, part_count):
     """The cells a solver uses: ``cell_layout`` as given, or for ``None`` (the
     default) :data:`ONE_PART_LAYOUT` where the occluders are one part and
-    ``(RINGS, SECTORS)`` where they are several."""
+    :data:`SEVERAL_PARTS_LAYOUT` where they are several."""
     if cell_layout is not None:
         return int(cell_layout[0]), int(cell_layout[1])
-    return ONE_PART_LAYOUT if part_count == 1 else (RINGS, SECTORS)
+    return ONE_PART_LAYOUT if part_count == 1 else SEVERAL_PARTS_LAYOUT
 
 
 CellLayout = namedtuple("CellLayout", "rings sectors capacity directions smallest cell_size "

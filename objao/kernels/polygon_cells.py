@@ -102,10 +102,19 @@ _STRIP_S, _STRIP_R, _STRIP_PIECES, _STRIP_POINT_START, _STRIP_PIECE_START = _str
     (3 * _MAX_SPLIT + 1) // 2)
 
 
+# Pieces in cell sizes shrink with the cells, so the coarse ones serve up to
+# 8 x 24 (192 cells): there they gave the hierarchy a lower MAE than the fine
+# (eps 8, coarse / fine: assembly-60 0.00238 / 0.00283, box of balls 0.00276
+# / 0.00288, stacked plates 0.00448 / 0.00500) at about half the call's time
+# on the assemblies, and at 6 x 12 about the same (fandisk 0.00212 / 0.00200,
+# rocker-arm 0.00244 / 0.00239, the bunny 0.00317 / 0.00321) for 6-15 % less
+FINE_FROM_CELLS = 193
+
+
 def polygon_pieces(rings, sectors):
     """(one-cell threshold, split step, cone samples per side) for a layout:
-    the coarse pieces up to 48 cells (the default 4 x 12), the fine ones above."""
-    return COARSE_PIECES if rings * sectors <= 48 else FINE_PIECES
+    the coarse pieces up to 8 x 24 cells, the fine ones above."""
+    return COARSE_PIECES if rings * sectors < FINE_FROM_CELLS else FINE_PIECES
 
 
 def _diamond_to_angle(p4):

@@ -8,12 +8,13 @@ import numpy as np
 from .._numba import jit_serial
 from ..kernels import (SPREAD_POINTS, SPREAD_REACH, clip_triangle_to_hemisphere,
                        deposit_direction, deposit_polygon, disc_cell, frame_image_axes,
-                       one_ring_limit, ring1_point, splat_point, spread_layout,
+                       one_ring_limit, ring1_point, spread_layout,
                        spread_point, tiny_value)
 from ..kernels.cells import _ONE_CELL as ONE_CELL
+from ..kernels.cells import add_splat, splat_cells
 from .common import _hidden
 from .lanes import (B_X, B_Y, B_Z, D_X, D_Y, N_X, N_Y, N_Z, P_X, P_Y, P_Z, SPREAD, T_X, T_Y,
-                    T_Z, U_X, U_Y, U_Z, VALUE)
+                    T_Z, TOTAL, U_X, U_Y, U_Z, VALUE)
 from .packets import LANES
 
 __all__ = ["deposit_exact", "deposit_cells", "LOG_ENTRIES", "deposit_log", "log_far", "held_log",
@@ -101,7 +102,7 @@ def deposit_log(rows):
 
 @jit_serial
 def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny, enz, flat,
-            held):
+            held, splat_from):
     """Log each lane's far-field VALUE at its disc point (D) and SPREAD, with
     the element's unit normal (world space) and flatness for its image. One
     narrower than a cell (a third to two fifths of the entries at eps 8), or of
@@ -110,7 +111,10 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny,
     the image's axes and points. A full log is laid in at once: into ``cov``
     where no lane splats (``held`` of length 0), else into ``held[0]`` as
     points and ``held[1]`` splatted, since whether the lane splats is known
-    only at the end of its walk (:func:`take_held`)."""
+    only at the end of its walk (:func:`take_held`); but a lane whose sum has
+    reached ``splat_from`` already will splat (every term is at least 0), so
+    its log goes into ``cov`` splatted (the receivers of the nested shells:
+    most of their logs, which laid both ways made their walk 2x as long)."""
     L = LANES
     single = ONE_CELL * cell_size
     tiny = tiny_value(cell_size)
@@ -124,6 +128,8 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny,
             if n == LOG_ENTRIES:
                 if held.shape[0] == 0:
                     replay_single(cov, l, far, n, cells, rings, sectors, False)
+                elif ln[TOTAL * L + l] >= splat_from:
+                    replay_single(cov, l, far, n, cells, rings, sectors, True)
                 else:
                     replay_single(held[0], l, far, n, cells, rings, sectors, False)
                     replay_single(held[1], l, far, n, cells, rings, sectors, True)
@@ -137,6 +143,8 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny,
         if n == LOG_ENTRIES:
             if held.shape[0] == 0:
                 replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size, False)
+            elif ln[TOTAL * L + l] >= splat_from:
+                replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size, True)
             else:
                 replay_far(held[0], ln, l, far, n, cells, rings, sectors, cell_size, False)
                 replay_far(held[1], ln, l, far, n, cells, rings, sectors, cell_size, True)
@@ -182,8 +190,10 @@ def replay_single(cov, l, far, n, cells, rings, sectors, splat):
     """Lay lane ``l``'s ``n`` logged one-cell entries into its cells: their
     cells in one SIMD loop, then the additions (or each splatted)."""
     if splat:
+        cells4, fractions = _splat_cells_of(far[l, 8, :n], far[l, 9, :n], rings, sectors)
         for k in range(n):
-            splat_point(cov, l, far[l, 8, k], far[l, 9, k], far[l, 10, k], rings, sectors)
+            add_splat(cov, l, cells4[0, k], cells4[1, k], cells4[2, k], cells4[3, k],
+                      fractions[0, k], fractions[1, k], far[l, 10, k])
         return
     for k in range(n):
         cells[k] = disc_cell(far[l, 8, k], far[l, 9, k], rings, sectors)
@@ -226,6 +236,8 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size, splat):
     if not splat:
         for q in range(SPREAD_POINTS * n):
             cells[q] = disc_cell(points[2 * q], points[2 * q + 1], rings, sectors)
+    else:
+        cells4, fractions = _splat_cells_of(points[0::2], points[1::2], rings, sectors)
     wide = 0
     # each of the pattern's points adds into a row of its own, so that the
     # seven additions of an entry whose points share a cell do not wait on
@@ -237,9 +249,9 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size, splat):
         if far[l, 2, k] <= one_ring:
             share = v / 7.0
             if splat:
-                for j in range(SPREAD_POINTS):
-                    q = 2 * (7 * k + j)
-                    splat_point(cov, l, points[q], points[q + 1], share, rings, sectors)
+                for q in range(7 * k, 7 * k + SPREAD_POINTS):
+                    add_splat(cov, l, cells4[0, q], cells4[1, q], cells4[2, q], cells4[3, q],
+                              fractions[0, q], fractions[1, q], share)
                 continue
             for j in range(SPREAD_POINTS):
                 acc[j, cells[7 * k + j]] += share
@@ -284,19 +296,44 @@ def _replay_wide(cov, l, far, entries, count, tx, ty, tz, bx, by, bz, rings, sec
         for p in range(points):
             px[start + p], py[start + p] = spread_point(x, y, step, p, a1x, a1y, a2x, a2y)
         start += points
-    cell = np.empty(total, dtype=np.int32)
-    for q in range(total):
-        cell[q] = disc_cell(px[q], py[q], rings, sectors)
+    if splat:
+        cells4, fractions = _splat_cells_of(px, py, rings, sectors)
+    else:
+        cell = np.empty(total, dtype=np.int32)
+        for q in range(total):
+            cell[q] = disc_cell(px[q], py[q], rings, sectors)
     start = 0
     for w in range(count):
         points = sizes[w]
         share = far[l, 3, entries[w]] / points
-        for p in range(points):
+        for q in range(start, start + points):
             if splat:
-                splat_point(cov, l, px[start + p], py[start + p], share, rings, sectors)
+                add_splat(cov, l, cells4[0, q], cells4[1, q], cells4[2, q], cells4[3, q],
+                          fractions[0, q], fractions[1, q], share)
             else:
-                cov[l, cell[start + p]] += share
+                cov[l, cell[q]] += share
         start += points
+
+
+@jit_serial
+def _splat_cells_of(xs, ys, rings, sectors):
+    """:func:`objao.kernels.cells.splat_cells` of every disc point (xs, ys), in
+    one loop that runs as SIMD code: the four cells ``(4, n)`` and the two
+    fractions ``(2, n)``. Splatted one at a time, beside the scattered
+    additions, a point's cells stayed scalar (a splatting receiver cost twice
+    a plain one's replay)."""
+    n = xs.shape[0]
+    cells4 = np.empty((4, n), dtype=np.int32)
+    fractions = np.empty((2, n))
+    for k in range(n):
+        c0, c1, c2, c3, a, b = splat_cells(xs[k], ys[k], rings, sectors)
+        cells4[0, k] = c0
+        cells4[1, k] = c1
+        cells4[2, k] = c2
+        cells4[3, k] = c3
+        fractions[0, k] = a
+        fractions[1, k] = b
+    return cells4, fractions
 
 
 @jit_serial

@@ -135,7 +135,7 @@ def _make_walk(skip):
                         fx, fy, fz, flat = image_normal(nodes.flat_normal, nodes.area, node)
                         if deferred:
                             log_far(ln, m, cov, far_log, counts, log_cells, rings, sectors,
-                                    cell_size, fx, fy, fz, flat, held)
+                                    cell_size, fx, fy, fz, flat, held, splat_from)
                         else:
                             deposit_cells(cov, ln, m, cells, cull_hidden, fx, fy, fz, flat)
                 if n_near == 0:
@@ -195,7 +195,7 @@ def _make_walk(skip):
                             if deferred:
                                 log_far(ln, m, cov, far_log, counts, log_cells, rings, sectors,
                                         cell_size, elems.normal[i, 0], elems.normal[i, 1],
-                                        elems.normal[i, 2], 1.0, held)
+                                        elems.normal[i, 2], 1.0, held, splat_from)
                             else:
                                 deposit_cells(cov, ln, m, cells, cull_hidden, elems.normal[i, 0],
                                               elems.normal[i, 1], elems.normal[i, 2], 1.0)
@@ -268,7 +268,7 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
                         max_distance=0.0, falloff_mode=0, visibility=VIS_CELLS, rings=RINGS,
                         sectors=SECTORS, node_weight=None, tri_weight=None, two_sided=False,
                         tangents=None, bent=None, cells_out=None, cull_hidden=False,
-                        order=None, stats=None, pieces=None, splat=None, _skip=0):
+                        order=None, stats=None, pieces=None, splat=True, _skip=0):
     """Occlusion at each receiver by a packet walk of the hierarchy.
 
     Parameters
@@ -308,10 +308,9 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
         Walks that take only some rigid pieces' occluders (:mod:`objao.solver.pieces`):
         ``mode`` ``OTHER_PIECES`` (each receiver leaves out the occluders of
         the piece it rides) or ``OWN_PIECE`` (it takes those alone).
-    splat : bool, optional
+    splat : bool
         Splat the far-field deposits of receivers whose plain sum reaches
-        :data:`objao.kernels.SPLAT_FROM` (default: where the tree is of one
-        part; a scene gives its own parts' rule to each pair's walk).
+        :data:`objao.kernels.SPLAT_FROM` (default).
     _skip : int
         A mask of ``SKIP_*`` parts left out, for cost measurements only (the
         result is then not AO).
@@ -332,11 +331,8 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
     mode, masks, tri_piece, receiver_piece = pieces if pieces is not None else (
         ALL_PIECES, None, None, None)
     recv = receivers_record(points, normals, tangents, order, packet_starts(n), receiver_piece)
-    # far-field deposits splatted at receivers that one connected surface
-    # encloses (bores, cavities); between separate parts the gaps are real
+    # far-field deposits splatted at receivers that their surroundings enclose
     # (kernels.cells.SPLAT_FROM)
-    if splat is None:
-        splat = hierarchy.part_count == 1
     splat_from = SPLAT_FROM if splat else math.inf
     settings = WalkSettings(float(opening_eps), float(zone), float(max_distance),
                             int(falloff_mode), int(visibility), bool(two_sided), bool(cull_hidden),
