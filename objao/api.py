@@ -101,9 +101,9 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
     cell_layout : (int, int), optional
         ``(rings, sectors)`` of every receiver's hemisphere cells (``"cells"``
         visibility): finer cells count stacked occluders more exactly and cost
-        more. Default: 6 x 12 for a mesh of one connected part, 8 x 24 for
-        several (:func:`objao.kernels.auto_cell_layout`; README "Cells by
-        parts, finer for several").
+        more. Default: 6 x 12 for a mesh of one connected part, 4 x 12 for
+        several (:func:`objao.kernels.auto_cell_layout`; README "The cells'
+        resolution against the deposits' aliasing").
     hole_caps : bool
         ``"hierarchy"`` and ``"exact"``: cap the mesh's holes with occluders
         (:mod:`objao.hole_caps`), so that what looks into a hole of a closed

@@ -2,8 +2,8 @@
 
 Each object keeps its hierarchy (built once, when it is added) and its rest
 geometry. A pair term ``T_ij`` holds what object j does to object i's
-vertices: the unsaturated coverage of each vertex's hemisphere cells (192 at
-8 x 24, the default for several parts; the walk of j's hierarchy from i's vertices) and j's
+vertices: the unsaturated coverage of each vertex's hemisphere cells (48 at
+4 x 12, the default for several parts; the walk of j's hierarchy from i's vertices) and j's
 winding number there. AO at
 i's vertices adds the covers of every object, saturates each cell once and
 applies the inside test to the summed winding numbers, exactly as one walk
@@ -25,12 +25,7 @@ inputs changed:
   everything beyond ``max_distance``.
 
 The cost of keeping covers is memory: a float32 per cell, vertex and kept pair
-term (a 1000-vertex object near 30 others, 8 x 24 cells: 23 MB).
-
-One difference from the joined mesh remains: a pair's walk splats the far
-field's deposits of a receiver by the plain sum of that pair alone
-(:data:`objao.kernels.SPLAT_FROM`), where the joined mesh's walk takes the
-receiver's whole sum.
+term (a 1000-vertex object near 30 others, 4 x 12 cells: 5.8 MB).
 
 :attr:`Scene.stats` counts what the last :meth:`Scene.solve` computed, reused
 and culled. A cached frame equals a full recompute (``solve(cache=False)``)
@@ -185,7 +180,7 @@ class Scene:
         ``(rings, sectors)`` of every receiver's hemisphere cells, as for
         :func:`objao.ambient_occlusion`; each kept pair term holds that many
         float32 covers per vertex. Default: 6 x 12 for a scene of one object of
-        one part (what :func:`objao.ambient_occlusion` gives it), else 8 x 24.
+        one part (what :func:`objao.ambient_occlusion` gives it), else 4 x 12.
     hole_caps : bool
         Cap each object's holes with occluders, as :func:`objao.ambient_occlusion`
         does (off with ``max_distance``).
@@ -423,7 +418,7 @@ class Scene:
             self._hit_cache = fresh
         return out
 
-    def _pair(self, a, b, offset, memo, layout):
+    def _pair(self, a, b, offset, memo, layout, splat):
         (va, na, ta), data, _, _ = self._geometry(a, b, memo)
         # a's receivers are the same points for every occluder in the same
         # frame: made and ordered once a frame (the Morton order took a third
@@ -440,7 +435,7 @@ class Scene:
                             max_distance=limit, falloff_mode=self.falloff_mode,
                             visibility=VIS_CELLS, tangents=ta, cells_out=cells,
                             rings=rings, sectors=sectors, cull_hidden=self.cull_hidden,
-                            order=order)
+                            order=order, splat=splat)
         winding = winding_numbers(b.hierarchy, data, points, opening_eps=WINDING_EPS, order=order)
         return cells, winding
 
@@ -466,6 +461,8 @@ class Scene:
         stats = {"pairs": 0, "computed": 0, "reused": 0, "culled": 0, "self_computed": 0,
                  "self_reused": 0, "hits_computed": 0}
         layout = self.cell_layout
+        # splats as one mesh joining the objects would have them (kernels.cells.SPLAT_FROM)
+        splat = self._parts() == 1
         if layout != self._solved_layout:
             # an object added to a scene of one can change the cells: terms
             # kept with the old ones no longer add up
@@ -495,7 +492,8 @@ class Scene:
                     if a is b:
                         stats["self_reused"] += 1
                 else:
-                    cells, term_winding = self._pair(a, b, offsets[a.index], memo, layout)
+                    cells, term_winding = self._pair(a, b, offsets[a.index], memo, layout,
+                                                     splat)
                     stats["computed"] += 1
                     if a is b:
                         stats["self_computed"] += 1

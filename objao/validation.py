@@ -32,7 +32,7 @@ VISIBILITY = ("cells", "sum", "bunnell")
 # larger is more accurate and slower (see the README's accuracy-vs-time table)
 DEFAULT_OPENING_EPS = 8.0
 # the hemisphere cells of every receiver: rings x sectors; None: by the occluders'
-# parts, 6 x 12 for one, 8 x 24 for several (objao.kernels.layout.auto_cell_layout)
+# parts, 6 x 12 for one, 4 x 12 for several (objao.kernels.layout.auto_cell_layout)
 DEFAULT_CELL_LAYOUT = None
 # weightings inside max_distance, and the kernels' code for each
 FALLOFFS = {"step": FALLOFF_STEP, "quadratic": FALLOFF_QUADRATIC}

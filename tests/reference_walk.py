@@ -191,7 +191,7 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
 def per_receiver_walk(hierarchy, data, points, normals, *, opening_eps=4.0, zone=0.1,
                       max_distance=0.0, falloff_mode=0, visibility=1, rings=4, sectors=12,
                       node_weight=None, tri_weight=None, two_sided=False, tangents=None,
-                      bent=False, cull_hidden=False, splat=True):
+                      bent=False, cull_hidden=False, splat=None):
     """Occlusion, visits (and open moments with ``bent=True``) of the per-receiver walk."""
     h, d = hierarchy, data
     n = len(points)
@@ -204,9 +204,11 @@ def per_receiver_walk(hierarchy, data, points, normals, *, opening_eps=4.0, zone
     directions = cell_directions(rings, sectors) if bent else np.zeros((0, 3))
     tangents = np.zeros((0, 3)) if tangents is None else np.ascontiguousarray(tangents, float)
     no_splat = np.zeros(n, dtype=np.bool_)
+    splat = h.part_count == 1 if splat is None else splat
     if visibility == 1 and not cull_hidden and splat:
         # the walk splats the far field's deposits of a receiver whose plain sum
-        # reaches SPLAT_FROM (kernels.cells): the plain sums first, then the cells
+        # reaches SPLAT_FROM, on a tree of one part (kernels.cells): the plain
+        # sums first, then the cells
         plain = per_receiver_walk(h, d, points, normals, opening_eps=opening_eps, zone=zone,
                                   max_distance=max_distance, falloff_mode=falloff_mode,
                                   visibility=0, rings=rings, sectors=sectors,

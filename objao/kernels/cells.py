@@ -339,10 +339,11 @@ def spread_layout(spread, cell_size):
 # 0.00321 / 0.00318 / 0.00318, the nested shells 0.00646 / 0.00649 / 0.00654
 # / 0.00658 / 0.01178, the box of balls 0.00702 / 0.00701 / 0.00693 / 0.00692
 # / 0.00482 (README "The cells' resolution against the deposits' aliasing").
-# Every tree splats: with several parts at 8 x 24 cells (kernels.layout) the
-# nested shells are 0.0179 without, 0.0103 with (the box of balls 0.0028 /
-# 0.0035, assembly-60 0.0024 / 0.0026: their gaps are real, but no rule
-# tried, the plain sum from 0.5 to 2, told the two apart)
+# With several parts at 8 x 24 cells the nested shells were 0.0179 without,
+# 0.0103 with (the box of balls 0.0028 / 0.0035, assembly-60 0.0024 / 0.0026:
+# their gaps are real, and no threshold of the plain sum from 0.5 to 2 told
+# the two apart); several parts keep 4 x 12 cells and no splats
+# (kernels.layout)
 SPLAT_FROM = 0.5
 
 

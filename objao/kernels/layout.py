@@ -9,23 +9,28 @@ from .polygon_cells import _cell_sample_directions, _sector_shares, polygon_piec
 __all__ = ["CellLayout", "cell_layout", "RINGS", "SECTORS", "ONE_PART_LAYOUT",
            "SEVERAL_PARTS_LAYOUT", "auto_cell_layout"]
 
-# the low-level kernels' default layout (the walk's, the exact method's)
+# the low-level kernels' default layout (the walk's, the exact method's), and
+# the solvers' for occluders of several parts (assemblies, stacked scenes)
 RINGS = 4
 SECTORS = 12
 # The solvers' default cells by the occluders' parts. Finer cells count less
 # twice of two occluders in one cell (a scanned surface's bump behind a nearer
 # one, a part hidden behind a nearer part), but where cells fill, their
-# far-field deposits alias (kernels.cells.SPLAT_FROM: splatted). One connected
-# surface, MAE at eps 8 with 4 x 12 / 6 x 12: fandisk 0.00214 / 0.00212,
-# rocker-arm 0.00328 / 0.00244, the bunny 0.00378 / 0.00317; finer still, its
-# aliasing wins (rocker-arm at 8 x 24 0.0040). Several parts (assemblies,
-# stacked scenes), 4 x 12 / 8 x 24: assembly-60 0.00703 / 0.00257, the box of
-# balls 0.00546 / 0.00353, the stacked plates 0.01155 / 0.00448, the gearbox
-# 0.0143 / 0.0075, the nested shells 0.0103 / 0.0103 (0.0179 without the
-# splats); the call 1.6-2.7x longer, the nested shells' 2.8x (README "Cells by
-# parts, finer for several")
+# far-field deposits alias (kernels.cells.SPLAT_FROM, which a tree of one part
+# splats). One connected surface, MAE at eps 8 with 4 x 12 / 6 x 12: fandisk
+# 0.00214 / 0.00212, rocker-arm 0.00328 / 0.00244, the bunny 0.00378 /
+# 0.00317; finer still, its aliasing wins (rocker-arm at 8 x 24 0.0040).
+# Several parts, 4 x 12 / 8 x 24 (with splats): assembly-60 0.00703 /
+# 0.00257, the box of balls 0.00546 / 0.00353, the stacked plates 0.01155 /
+# 0.00448, the gearbox 0.0143 / 0.0075, the nested shells 0.0103 / 0.0103
+# (0.0179 without splats); but the call took 1.4-2.2x as long, and Embree's
+# time grows slowly as its error falls there (its fixed costs): time ratio at
+# matched MAE, eps 8, one study run: assembly-60 4.04 -> 3.65, the plates
+# 0.78 -> 0.60, the box of balls 1.41 -> 1.88, the nested shells 5.25 ->
+# 11.0, the gearbox 14.7 -> 18.9. So several parts keep 4 x 12 and no splats
+# (README "Finer cells for several parts, measured")
 ONE_PART_LAYOUT = (6, 12)
-SEVERAL_PARTS_LAYOUT = (8, 24)
+SEVERAL_PARTS_LAYOUT = (RINGS, SECTORS)
 
 
 def auto_cell_layout(cell_layout, part_count):

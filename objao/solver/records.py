@@ -44,7 +44,7 @@ WalkSettings = namedtuple("WalkSettings",
                           "cull_hidden piece_mode splat_from")
 WalkSettings.__doc__ = """The walk's scalar settings; ``splat_from``: the plain sum
 from which a receiver's far-field deposits are splatted
-(:data:`objao.kernels.SPLAT_FROM`, or inf: no splats)."""
+(:data:`objao.kernels.SPLAT_FROM` for a tree of one part, else inf)."""
 
 def tree_record(hierarchy):
     h = hierarchy

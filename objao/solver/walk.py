@@ -268,7 +268,7 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
                         max_distance=0.0, falloff_mode=0, visibility=VIS_CELLS, rings=RINGS,
                         sectors=SECTORS, node_weight=None, tri_weight=None, two_sided=False,
                         tangents=None, bent=None, cells_out=None, cull_hidden=False,
-                        order=None, stats=None, pieces=None, splat=True, _skip=0):
+                        order=None, stats=None, pieces=None, splat=None, _skip=0):
     """Occlusion at each receiver by a packet walk of the hierarchy.
 
     Parameters
@@ -308,9 +308,10 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
         Walks that take only some rigid pieces' occluders (:mod:`objao.solver.pieces`):
         ``mode`` ``OTHER_PIECES`` (each receiver leaves out the occluders of
         the piece it rides) or ``OWN_PIECE`` (it takes those alone).
-    splat : bool
+    splat : bool, optional
         Splat the far-field deposits of receivers whose plain sum reaches
-        :data:`objao.kernels.SPLAT_FROM` (default).
+        :data:`objao.kernels.SPLAT_FROM` (default: where the tree is of one
+        part; a scene gives its own parts' rule to each pair's walk).
     _skip : int
         A mask of ``SKIP_*`` parts left out, for cost measurements only (the
         result is then not AO).
@@ -331,8 +332,11 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
     mode, masks, tri_piece, receiver_piece = pieces if pieces is not None else (
         ALL_PIECES, None, None, None)
     recv = receivers_record(points, normals, tangents, order, packet_starts(n), receiver_piece)
-    # far-field deposits splatted at receivers that their surroundings enclose
+    # far-field deposits splatted at receivers that one connected surface
+    # encloses (bores, cavities); between separate parts the gaps are real
     # (kernels.cells.SPLAT_FROM)
+    if splat is None:
+        splat = hierarchy.part_count == 1
     splat_from = SPLAT_FROM if splat else math.inf
     settings = WalkSettings(float(opening_eps), float(zone), float(max_distance),
                             int(falloff_mode), int(visibility), bool(two_sided), bool(cull_hidden),
