@@ -122,6 +122,15 @@ def disc_cell(x, y, rings, sectors):
     conversion, and a loop of these took 3.0 against 1.7 ns a point); every
     index is the same."""
     ring = min(np.int32((x * x + y * y) * rings), np.int32(rings - 1))
+    sector = min(np.int32(sector_coordinate(x, y, sectors)), np.int32(sectors - 1))
+    return ring * np.int32(sectors) + sector
+
+
+@jit_serial(inline=True)
+def sector_coordinate(x, y, sectors):
+    """:func:`diamond_angle` of (x, y) times ``sectors / 4`` (its integer part
+    the sector), with selects for the quadrant's branches (the same
+    arithmetic, to the last bit)."""
     upper = y >= 0.0
     right = x >= 0.0
     # diamond_angle(x, y) = base + num / den in each quadrant
@@ -130,8 +139,7 @@ def disc_cell(x, y, rings, sectors):
     den = (x + y if right else y - x) if upper else (-x - y if not right else x - y)
     frac = num / den
     frac = frac if den > 0.0 else 0.0
-    sector = min(np.int32((base + frac) * (0.25 * sectors)), np.int32(sectors - 1))
-    return ring * np.int32(sectors) + sector
+    return (base + frac) * (0.25 * sectors)
 
 
 @jit_serial
@@ -353,23 +361,16 @@ def splat_cells(x, y, rings, sectors):
     the point's cell, its sector neighbour, its ring neighbour and the cell
     diagonal to it, and the ring and sector fractions ``a``, ``b`` that go to
     the neighbours (shares ``(1-a)(1-b)``, ``(1-a) b``, ``a (1-b)``, ``a b``).
-    Written with selects (the sector by :func:`disc_cell`'s arithmetic, which
-    is :func:`diamond_angle`'s to the last bit), so that a loop of these runs
-    as SIMD code and the scattered additions follow in a loop of their own."""
+    Written with selects (the sector by :func:`sector_coordinate`, as
+    :func:`disc_cell`'s), so that a loop of these runs as SIMD code and the
+    scattered additions follow in a loop of their own."""
     u = (x * x + y * y) * rings
     ring = min(np.int32(u), np.int32(rings - 1))
     fu = min(u - ring, 1.0) - 0.5
     ring2 = ring + np.int32(1) if fu > 0.0 else ring - np.int32(1)
     a = abs(fu) if (ring2 >= 0) & (ring2 < rings) else 0.0
     ring2 = ring2 if a != 0.0 else ring
-    upper = y >= 0.0
-    right = x >= 0.0
-    base = (0.0 if right else 1.0) if upper else (2.0 if not right else 3.0)
-    num = (y if right else -x) if upper else (-y if not right else x)
-    den = (x + y if right else y - x) if upper else (-x - y if not right else x - y)
-    frac = num / den
-    frac = frac if den > 0.0 else 0.0
-    s = (base + frac) * (0.25 * sectors)
+    s = sector_coordinate(x, y, sectors)
     sector = min(np.int32(s), np.int32(sectors - 1))
     fs = min(s - sector, 1.0) - 0.5
     b = abs(fs)
