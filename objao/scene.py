@@ -48,7 +48,7 @@ from .geometry import (as_vertices_faces, bounding_diagonal, clamp_offsets, offs
                        offset_search_start, validate_vertices, vertex_normals, vertex_tangents)
 from .hierarchy import build_hierarchy, refit
 from .hole_caps import occluder_faces, occluder_vertices, solver_caps
-from .kernels import auto_cell_layout, cell_capacity, cell_directions
+from .kernels import auto_cell_layout, auto_splat, cell_capacity, cell_directions
 from .solver import VIS_CELLS, hierarchy_occlusion, surface_above, winding_numbers
 from .solver.packets import morton_order
 from .solver.receivers import combine_cells
@@ -462,7 +462,7 @@ class Scene:
                  "self_reused": 0, "hits_computed": 0}
         layout = self.cell_layout
         # splats as one mesh joining the objects would have them (kernels.cells.SPLAT_FROM)
-        splat = self._parts() == 1
+        splat = auto_splat(self._parts())
         if layout != self._solved_layout:
             # an object added to a scene of one can change the cells: terms
             # kept with the old ones no longer add up

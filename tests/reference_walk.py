@@ -12,7 +12,7 @@ import numba
 
 from objao.kernels import (_MAX_SPLIT, deposit_direction, falloff_weight, node_projected_area,
                            open_moment, point_form_factor)
-from objao.kernels import (SPLAT_FROM, cell_capacity, cell_directions, cell_layout,
+from objao.kernels import (SPLAT_FROM, auto_splat, cell_capacity, cell_directions, cell_layout,
                            split_scratch_size,
                            triangle_solid_angle)
 from objao.solver.common import _frame, _hidden, _saturated
@@ -204,7 +204,7 @@ def per_receiver_walk(hierarchy, data, points, normals, *, opening_eps=4.0, zone
     directions = cell_directions(rings, sectors) if bent else np.zeros((0, 3))
     tangents = np.zeros((0, 3)) if tangents is None else np.ascontiguousarray(tangents, float)
     no_splat = np.zeros(n, dtype=np.bool_)
-    splat = h.part_count == 1 if splat is None else splat
+    splat = auto_splat(h.part_count) if splat is None else splat
     if visibility == 1 and not cull_hidden and splat:
         # the walk splats the far field's deposits of a receiver whose plain sum
         # reaches SPLAT_FROM, on a tree of one part (kernels.cells): the plain

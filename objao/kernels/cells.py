@@ -12,8 +12,9 @@ __all__ = ["cell_capacity", "cell_directions", "open_moment", "disc_cell", "diam
            "deposit_direction", "deposit_disc", "spread_cell", "ring1_point", "image_axes",
            "frame_image_axes", "round_axes", "deposit_disc_axes", "spread_rings", "spread_point",
            "spread_layout",
-           "one_ring_limit", "splat_point", "splat_cells", "add_splat", "lay_point", "SPLAT_FROM", "SPREAD_POINTS",
-           "SPREAD_REACH", "TINY_SHARE", "tiny_value"]
+           "one_ring_limit", "splat_point", "splat_cells", "add_splat", "lay_point",
+           "sector_coordinate", "SPLAT_FROM", "SPREAD_POINTS", "SPREAD_REACH", "TINY_SHARE",
+           "tiny_value"]
 
 # ---------------------------------------------------------------------------
 # Per-receiver visibility: hemisphere cells that saturate.

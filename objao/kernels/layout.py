@@ -7,7 +7,7 @@ from .cells import cell_capacity, cell_directions
 from .polygon_cells import _cell_sample_directions, _sector_shares, polygon_pieces
 
 __all__ = ["CellLayout", "cell_layout", "RINGS", "SECTORS", "ONE_PART_LAYOUT",
-           "SEVERAL_PARTS_LAYOUT", "auto_cell_layout"]
+           "SEVERAL_PARTS_LAYOUT", "auto_cell_layout", "auto_splat"]
 
 # the low-level kernels' default layout (the walk's, the exact method's), and
 # the solvers' for occluders of several parts (assemblies, stacked scenes)
@@ -28,7 +28,8 @@ SECTORS = 12
 # matched MAE, eps 8, one study run: assembly-60 4.04 -> 3.65, the plates
 # 0.78 -> 0.60, the box of balls 1.41 -> 1.88, the nested shells 5.25 ->
 # 11.0, the gearbox 14.7 -> 18.9. So several parts keep 4 x 12 and no splats
-# (README "Finer cells for several parts, measured")
+# (README "Coarser polygon pieces at 6 x 12; finer cells for several parts
+# measured")
 ONE_PART_LAYOUT = (6, 12)
 SEVERAL_PARTS_LAYOUT = (RINGS, SECTORS)
 
@@ -40,6 +41,14 @@ def auto_cell_layout(cell_layout, part_count):
     if cell_layout is not None:
         return int(cell_layout[0]), int(cell_layout[1])
     return ONE_PART_LAYOUT if part_count == 1 else SEVERAL_PARTS_LAYOUT
+
+
+def auto_splat(part_count):
+    """Whether a solver splats the far field's deposits of its enclosed
+    receivers (:data:`objao.kernels.SPLAT_FROM`) by default: where the
+    occluders are one part, whose finer cells alias; between separate parts
+    the gaps are real."""
+    return part_count == 1
 
 
 CellLayout = namedtuple("CellLayout", "rings sectors capacity directions smallest cell_size "

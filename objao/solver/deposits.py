@@ -8,8 +8,7 @@ import numpy as np
 from .._numba import jit_serial
 from ..kernels import (SPREAD_POINTS, SPREAD_REACH, clip_triangle_to_hemisphere,
                        deposit_direction, deposit_polygon, disc_cell, frame_image_axes,
-                       one_ring_limit, ring1_point, spread_layout,
-                       spread_point, tiny_value)
+                       one_ring_limit, ring1_point, spread_layout, spread_point, tiny_value)
 from ..kernels.cells import _ONE_CELL as ONE_CELL
 from ..kernels.cells import add_splat, splat_cells
 from .common import _hidden
@@ -126,13 +125,8 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny,
         if spread <= single or v <= tiny:
             n = counts[l, 2]
             if n == LOG_ENTRIES:
-                if held.shape[0] == 0:
-                    replay_single(cov, l, far, n, cells, rings, sectors, False)
-                elif ln[TOTAL * L + l] >= splat_from:
-                    replay_single(cov, l, far, n, cells, rings, sectors, True)
-                else:
-                    replay_single(held[0], l, far, n, cells, rings, sectors, False)
-                    replay_single(held[1], l, far, n, cells, rings, sectors, True)
+                _flush(cov, held, ln, l, far, n, cells, rings, sectors, cell_size, splat_from,
+                       True)
                 n = 0
             far[l, 8, n] = ln[D_X * L + l]
             far[l, 9, n] = ln[D_Y * L + l]
@@ -141,13 +135,7 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny,
             continue
         n = counts[l, 0]
         if n == LOG_ENTRIES:
-            if held.shape[0] == 0:
-                replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size, False)
-            elif ln[TOTAL * L + l] >= splat_from:
-                replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size, True)
-            else:
-                replay_far(held[0], ln, l, far, n, cells, rings, sectors, cell_size, False)
-                replay_far(held[1], ln, l, far, n, cells, rings, sectors, cell_size, True)
+            _flush(cov, held, ln, l, far, n, cells, rings, sectors, cell_size, splat_from, False)
             n = 0
         far[l, 0, n] = ln[D_X * L + l]
         far[l, 1, n] = ln[D_Y * L + l]
@@ -158,6 +146,29 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny,
         far[l, 6, n] = enz
         far[l, 7, n] = flat
         counts[l, 0] = n + 1
+
+
+@jit_serial
+def _flush(cov, held, ln, l, far, n, cells, rings, sectors, cell_size, splat_from, single):
+    """Lay lane ``l``'s full log (the one-cell entries' if ``single``, else
+    the wider ones') in at once, as :func:`log_far` says: into ``cov`` as
+    points where no lane splats, splatted where the lane's sum has reached
+    ``splat_from``, else into ``held`` both ways."""
+    if held.shape[0] == 0:
+        _replay_entries(cov, ln, l, far, n, cells, rings, sectors, cell_size, False, single)
+    elif ln[TOTAL * LANES + l] >= splat_from:
+        _replay_entries(cov, ln, l, far, n, cells, rings, sectors, cell_size, True, single)
+    else:
+        _replay_entries(held[0], ln, l, far, n, cells, rings, sectors, cell_size, False, single)
+        _replay_entries(held[1], ln, l, far, n, cells, rings, sectors, cell_size, True, single)
+
+
+@jit_serial
+def _replay_entries(cov, ln, l, far, n, cells, rings, sectors, cell_size, splat, single):
+    if single:
+        replay_single(cov, l, far, n, cells, rings, sectors, splat)
+    else:
+        replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size, splat)
 
 
 @jit_serial
@@ -243,7 +254,7 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size, splat):
     # seven additions of an entry whose points share a cell do not wait on
     # one another; the rows are summed at the end
     ncells = rings * sectors
-    acc = np.zeros((SPREAD_POINTS, ncells))
+    acc = np.zeros((SPREAD_POINTS, 0 if splat else ncells))
     for k in range(n):
         v = far[l, 3, k]
         if far[l, 2, k] <= one_ring:

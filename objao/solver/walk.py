@@ -35,7 +35,7 @@ from .lanes import (ALL_PIECES, NEAR, PIECE, TOTAL, classify, decide_node, decid
                     exact_terms, far_terms, image_normal, lane_block, packet_bound, point_terms,
                     restrict_to_pieces, take_polygon)
 from .packets import LANES, morton_order, packet_starts
-from ..kernels import RINGS, SECTORS, SPLAT_FROM, cell_layout
+from ..kernels import RINGS, SECTORS, SPLAT_FROM, auto_splat, cell_layout
 from .records import (WalkSettings, elements_record, nodes_record, receivers_record,
                       tree_record)
 
@@ -332,11 +332,8 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
     mode, masks, tri_piece, receiver_piece = pieces if pieces is not None else (
         ALL_PIECES, None, None, None)
     recv = receivers_record(points, normals, tangents, order, packet_starts(n), receiver_piece)
-    # far-field deposits splatted at receivers that one connected surface
-    # encloses (bores, cavities); between separate parts the gaps are real
-    # (kernels.cells.SPLAT_FROM)
     if splat is None:
-        splat = hierarchy.part_count == 1
+        splat = auto_splat(hierarchy.part_count)
     splat_from = SPLAT_FROM if splat else math.inf
     settings = WalkSettings(float(opening_eps), float(zone), float(max_distance),
                             int(falloff_mode), int(visibility), bool(two_sided), bool(cull_hidden),
