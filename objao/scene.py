@@ -201,7 +201,7 @@ class Scene:
                  cell_layout=DEFAULT_CELL_LAYOUT, hole_caps=True):
         self.opening_eps = check_distance("opening_eps", opening_eps, allow_none=False)
         self._cell_layout = check_cell_layout(cell_layout)
-        self._solved_layout = None
+        self._solved_rule = None
         self.cull_hidden = check_cull(cull_hidden, "hierarchy", "cells")
         self.max_distance = check_distance("max_distance", max_distance)
         self.falloff_mode = check_falloff(falloff, self.max_distance)
@@ -461,13 +461,14 @@ class Scene:
         stats = {"pairs": 0, "computed": 0, "reused": 0, "culled": 0, "self_computed": 0,
                  "self_reused": 0, "hits_computed": 0}
         layout = self.cell_layout
-        # splats as one mesh joining the objects would have them (kernels.cells.SPLAT_FROM)
+        # splats as one mesh joining the objects would (kernels.cells.SPLAT_FROM)
         splat = auto_splat(self._parts())
-        if layout != self._solved_layout:
-            # an object added to a scene of one can change the cells: terms
-            # kept with the old ones no longer add up
+        rule = (layout, splat)
+        if rule != self._solved_rule:
+            # an object added to a scene of one can change the cells and the
+            # splats: terms kept with the old ones no longer add up
             self._cache = {}
-            self._solved_layout = layout
+            self._solved_rule = rule
         memo = {}  # pair geometry made this frame, shared by offsets and terms
         offsets = self._offsets(cache, stats, memo)
         fresh = {}

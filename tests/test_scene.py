@@ -449,3 +449,26 @@ def test_default_offset_is_each_objects_own():
     with_slab.add(*fine_slab())
     far = with_slab.add(v + [0.0, 0.0, 50.0], ball.faces)  # culled: nothing reaches it
     np.testing.assert_allclose(with_slab.solve()[far], api, atol=1e-6)
+
+
+def test_terms_kept_before_an_object_came_follow_the_new_rules():
+    """A scene of one part splats its far deposits (kernels.auto_splat), one of
+    several does not: an object added (here far away, culled) changes the rule,
+    so the terms kept before it must go even where the cells stay the same.
+    Before the fix the torus's kept self term still splatted: 240 of its 1152
+    vertices off the fresh scene, by up to 0.0053."""
+    m = trimesh.creation.torus(major_radius=0.5, minor_radius=0.46, major_sections=48,
+                               minor_sections=24)
+
+    def solved(cached_first):
+        scene = objao.Scene(cell_layout=(4, 12))
+        scene.add(m, name="torus")
+        if cached_first:
+            scene.solve()
+        scene.add(trimesh.creation.icosphere(radius=0.2), transform=translation(30.0),
+                  name="ball")
+        return scene.solve()["torus"]
+
+    cached, fresh = solved(True), solved(False)
+    assert (fresh < 0.5).sum() > 100  # receivers past SPLAT_FROM, where splats matter
+    np.testing.assert_array_equal(cached, fresh)
