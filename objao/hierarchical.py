@@ -92,6 +92,7 @@ class HierarchicalAO:
         self._corner_vertices = np.unique(self.faces)
         self._data = None
         self.last_visits = None
+        self.last_exact = None
         self._last = None   # (vertices, normals given, settings, result) of the last solve
         self.weights = None
         self._pieces = None
@@ -118,14 +119,17 @@ class HierarchicalAO:
 
     def _walk(self, points, normals, tangents, vis, data, bent=None, cells_out=None,
               node_weight=None, tri_weight=None, pieces=None, order=None):
+        stats = {}
         occ, visits = hierarchy_occlusion(
             self.hierarchy, data, points, normals, opening_eps=self.opening_eps, zone=self.zone,
             max_distance=self.max_distance if self.max_distance is not None else 0.0,
             falloff_mode=self.falloff_mode, visibility=vis, node_weight=node_weight,
             tri_weight=tri_weight, tangents=tangents, rings=self.cell_layout[0],
             sectors=self.cell_layout[1], bent=bent, cells_out=cells_out,
-            cull_hidden=self.cull_hidden and vis == VIS_CELLS, pieces=pieces, order=order)
+            cull_hidden=self.cull_hidden and vis == VIS_CELLS, pieces=pieces, order=order,
+            stats=stats)
         self.last_visits = visits
+        self.last_exact = stats["walk"].exact
         return occ
 
     def _kept_terms(self):

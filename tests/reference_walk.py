@@ -12,7 +12,7 @@ import numba
 
 from objao.kernels import (_MAX_SPLIT, deposit_direction, falloff_weight, node_projected_area,
                            open_moment, point_form_factor)
-from objao.kernels import (SPLAT_FROM, auto_splat, cell_capacity, cell_directions, cell_layout,
+from objao.kernels import (SPLAT_FROM, auto_element_eps, auto_splat, cell_capacity, cell_directions, cell_layout,
                            split_scratch_size,
                            triangle_solid_angle)
 from objao.solver.common import _frame, _hidden, _saturated
@@ -41,8 +41,8 @@ SKIP_DEPOSITS = 8
 def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, centre, radius,
                       sh_residual, flat_normal,
                       tri, tri_area, tri_normal, tri_centre, tri_radius2, node_weight, tri_weight,
-                      points, normals, tangents, opening_eps, zone, max_distance, falloff_mode,
-                      visibility, rings, sectors, capacity, layout, two_sided, stack_size, out, visits,
+                      points, normals, tangents, opening_eps, element_eps, zone, max_distance,
+                      falloff_mode, visibility, rings, sectors, capacity, layout, two_sided, stack_size, out, visits,
                       directions, bent, cells_out, skip, cull_hidden, box, fan_start, fan_count,
                       fan_corners, splat):
     ncells = rings * sectors
@@ -151,7 +151,7 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                 e2 = wx * wx + wy * wy + wz * wz
                 # the triangle's own bound: its farthest corner from its centre
                 t2 = tri_radius2[i]
-                tfar = _blend(e2, opening_eps * max(a, t2), zone) if e2 > t2 else 0.0
+                tfar = _blend(e2, element_eps * max(a, t2), zone) if e2 > t2 else 0.0
                 tw = near * tri_weight[i]
                 if tfar > 0.0 and (skip & SKIP_POINT_TRIANGLES) == 0:
                     e = math.sqrt(e2)
@@ -191,7 +191,7 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
 def per_receiver_walk(hierarchy, data, points, normals, *, opening_eps=4.0, zone=0.1,
                       max_distance=0.0, falloff_mode=0, visibility=1, rings=4, sectors=12,
                       node_weight=None, tri_weight=None, two_sided=False, tangents=None,
-                      bent=False, cull_hidden=False, splat=None):
+                      bent=False, cull_hidden=False, splat=None, element_eps=None):
     """Occlusion, visits (and open moments with ``bent=True``) of the per-receiver walk."""
     h, d = hierarchy, data
     n = len(points)
@@ -204,6 +204,8 @@ def per_receiver_walk(hierarchy, data, points, normals, *, opening_eps=4.0, zone
     directions = cell_directions(rings, sectors) if bent else np.zeros((0, 3))
     tangents = np.zeros((0, 3)) if tangents is None else np.ascontiguousarray(tangents, float)
     no_splat = np.zeros(n, dtype=np.bool_)
+    if element_eps is None:
+        element_eps = auto_element_eps(opening_eps)
     splat = auto_splat(h.part_count) if splat is None else splat
     if visibility == 1 and not cull_hidden and splat:
         # the walk splats the far field's deposits of a receiver whose plain sum
@@ -213,7 +215,8 @@ def per_receiver_walk(hierarchy, data, points, normals, *, opening_eps=4.0, zone
                                   max_distance=max_distance, falloff_mode=falloff_mode,
                                   visibility=0, rings=rings, sectors=sectors,
                                   node_weight=node_weight, tri_weight=tri_weight,
-                                  two_sided=two_sided, tangents=tangents if len(tangents) else None)
+                                  two_sided=two_sided, tangents=tangents if len(tangents) else None,
+                                  element_eps=element_eps)
         splat = plain[0] >= SPLAT_FROM
     else:
         splat = no_splat
@@ -222,7 +225,8 @@ def per_receiver_walk(hierarchy, data, points, normals, *, opening_eps=4.0, zone
                       d.tri_centre, d.tri_radius2, np.ascontiguousarray(node_weight, float),
                       np.ascontiguousarray(tri_weight, float),
                       np.ascontiguousarray(points, float), np.ascontiguousarray(normals, float),
-                      tangents, float(opening_eps), float(zone), float(max_distance),
+                      tangents, float(opening_eps), float(element_eps), float(zone),
+                      float(max_distance),
                       int(falloff_mode), int(visibility), int(rings), int(sectors),
                       cell_capacity(rings, sectors), cell_layout(rings, sectors), bool(two_sided),
                       stack_size, out, visits,

@@ -57,8 +57,8 @@ def test_cost_floor_parts_switch_off():
     decisions alone: the same visits, less occlusion, none when all are off."""
     from objao.bench import cost_floor_study
     from objao.hierarchy import build_hierarchy, refit
-    from objao.solver import (SKIP_DEPOSITS, SKIP_EXACT_TRIANGLES, SKIP_NODES,
-                              SKIP_POINT_TRIANGLES, VIS_SUM, hierarchy_occlusion)
+    from objao.solver import (SKIP_DEPOSITS, SKIP_EXACT_DEPOSITS, SKIP_EXACT_TRIANGLES,
+                              SKIP_NODES, SKIP_POINT_TRIANGLES, VIS_SUM, hierarchy_occlusion)
     mesh = objao.load_mesh(os.path.join(DATA, "knight.off"))
     v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
     n = objao.geometry.vertex_normals(v, f)
@@ -79,11 +79,17 @@ def test_cost_floor_parts_switch_off():
     # deposits off: cells get nothing from far nodes, so less cover, never more
     fewer, _ = hierarchy_occlusion(h, d, points, n, opening_eps=4.0, _skip=SKIP_DEPOSITS)
     assert np.all(fewer <= full + 1e-12) and fewer.mean() < full.mean()
+    # exact polygons' deposits off: the same for the sum, less cover in the cells
+    plain_no_exact, _ = hierarchy_occlusion(h, d, points, n, opening_eps=4.0, visibility=VIS_SUM,
+                                            _skip=SKIP_EXACT_DEPOSITS)
+    np.testing.assert_array_equal(plain_no_exact, plain)
+    no_exact, _ = hierarchy_occlusion(h, d, points, n, opening_eps=4.0, _skip=SKIP_EXACT_DEPOSITS)
+    assert np.all(no_exact <= full + 1e-12) and no_exact.mean() < full.mean()
     t0 = time.perf_counter()
     rows = cost_floor_study([os.path.join(DATA, "knight.off")], eps_values=(2.0,), repeats=1,
                             out=None)
     wall = time.perf_counter() - t0
-    assert [r["part"] for r in rows][0] == "whole walk" and len(rows) == 6
+    assert [r["part"] for r in rows][0] == "whole walk" and len(rows) == 7
     # every part makes the same decisions: the same lane visits and packet steps
     whole = rows[0]
     assert all(r["seconds"] > 0 and r["visits_per_receiver"] == whole["visits_per_receiver"]
@@ -97,6 +103,7 @@ def test_cost_floor_parts_switch_off():
     _, visits = hierarchy_occlusion(h, refit(h, v), v + offset[:, None] * n, n, opening_eps=2.0,
                                     stats=stats)
     assert whole["visits_per_receiver"] == visits.mean()
+    assert whole["exact_per_receiver"] == stats["walk"].exact.mean() > 0
     assert whole["packet_steps_per_receiver"] == stats["walk"].packet_visits.sum() / len(v)
     assert whole["packets"] == len(stats["walk"].packet_visits) == -(-len(v) // LANES)
     assert 0 < whole["lane_occupancy"] <= 1

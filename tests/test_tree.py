@@ -464,9 +464,14 @@ def test_walk_counts_reproduce_the_kernels_visits(name):
     n = objao.vertex_normals(v, f)
     p = v + 1e-4 * np.linalg.norm(v.max(axis=0) - v.min(axis=0)) * n
     idx = np.random.default_rng(0).choice(len(v), 150, replace=False)
-    _, visits = hierarchy_occlusion(h, d, p[idx], n[idx], opening_eps=8.0)
+    stats = {}
+    _, visits = hierarchy_occlusion(h, d, p[idx], n[idx], opening_eps=8.0, stats=stats)
     counts = walk_counts(h, d, p[idx], n[idx], opening_eps=8.0)
     np.testing.assert_array_equal(counts["visits"], visits)
+    # the kernel's own count of exact triangles, as the bench reports it
+    np.testing.assert_array_equal(counts["exact_calls"] + counts["polygon_triangles"],
+                                  stats["walk"].exact)
+    assert stats["walk"].exact.sum() > 0
     assert (counts["exact_elements"] <= counts["exact_calls"]).all()
     # every element visited with an area goes to the point kernel, the exact
     # kernel or both (across the blend zone)

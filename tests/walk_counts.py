@@ -14,6 +14,8 @@ visits against the kernel.
 """
 import numpy as np
 
+from objao.kernels import auto_element_eps
+
 
 def _blend(d2, threshold, zone):
     lo = (1.0 - zone) * threshold
@@ -23,8 +25,12 @@ def _blend(d2, threshold, zone):
     return np.where(d2 <= lo, 0.0, np.minimum(w, 1.0))
 
 
-def walk_counts(h, d, points, normals, opening_eps=8.0, zone=0.1, chunk=256):
-    """Per-receiver counts of the walk (dict of (R,) int64 arrays)."""
+def walk_counts(h, d, points, normals, opening_eps=8.0, zone=0.1, chunk=256,
+                element_eps=None):
+    """Per-receiver counts of the walk (dict of (R,) int64 arrays); the
+    elements' threshold ``element_eps`` by default as the walk's."""
+    if element_eps is None:
+        element_eps = auto_element_eps(opening_eps)
     points = np.asarray(points, dtype=np.float64)
     normals = np.asarray(normals, dtype=np.float64)
     n = len(points)
@@ -34,13 +40,13 @@ def walk_counts(h, d, points, normals, opening_eps=8.0, zone=0.1, chunk=256):
     box = d.box
     for s in range(0, n, chunk):
         e = min(n, s + chunk)
-        _walk_chunk(h, d, points[s:e], normals[s:e], opening_eps, zone,
+        _walk_chunk(h, d, points[s:e], normals[s:e], opening_eps, element_eps, zone,
                     {k: v[s:e] for k, v in out.items()}, box)
     out["visits"] = out["nodes"] + out["elements"] + out["polygon_triangles"]
     return out
 
 
-def _walk_chunk(h, d, p, nrm, eps, zone, out, box):
+def _walk_chunk(h, d, p, nrm, eps, element_eps, zone, out, box):
     m = len(p)
     r = np.arange(m)
     node = np.zeros(m, dtype=np.int64)
@@ -84,7 +90,7 @@ def _walk_chunk(h, d, p, nrm, eps, zone, out, box):
         wv = d.tri_centre[ei] - p[er]
         e2 = (wv * wv).sum(axis=1)
         t2 = d.tri_radius2[ei]
-        tfar = np.where(e2 > t2, _blend(e2, eps * np.maximum(a, t2), zone), 0.0)
+        tfar = np.where(e2 > t2, _blend(e2, element_eps * np.maximum(a, t2), zone), 0.0)
         out["point_elements"] += np.bincount(er[tfar > 0], minlength=m)
         exact = tfar < 1
         er, ei = er[exact], ei[exact]

@@ -25,8 +25,8 @@ from ..geometry import (as_vertices_faces, bounding_diagonal, clamp_offsets, off
 from ..hierarchy import build_hierarchy, refit
 from ..kernels import auto_cell_layout
 from ..raytrace import clamped_offsets
-from ..solver import (SKIP_DEPOSITS, SKIP_EXACT_TRIANGLES, SKIP_NODES, SKIP_POINT_TRIANGLES,
-                      VIS_CELLS, hierarchy_occlusion, inside_factor, surface_above,
+from ..solver import (SKIP_DEPOSITS, SKIP_EXACT_DEPOSITS, SKIP_EXACT_TRIANGLES, SKIP_NODES,
+                      SKIP_POINT_TRIANGLES, VIS_CELLS, hierarchy_occlusion, inside_factor, surface_above,
                       winding_numbers)
 from .common import (Column, Table, add_output_arguments, load_case, positive_int, timed,
                      write_outputs, write_rows)
@@ -46,6 +46,7 @@ COST_PARTS = (("whole walk", 0),
               ("without far-field deposits", SKIP_DEPOSITS),
               ("without far-field node evaluations", SKIP_NODES),
               ("without exact triangles", SKIP_EXACT_TRIANGLES),
+              ("without exact polygons' deposits", SKIP_EXACT_DEPOSITS),
               ("exact triangles and traversal only", SKIP_NODES | SKIP_POINT_TRIANGLES),
               ("traversal only", SKIP_NODES | SKIP_POINT_TRIANGLES | SKIP_EXACT_TRIANGLES))
 WHOLE_SOLVE = "whole solve (refit, offsets, inside)"
@@ -54,6 +55,7 @@ COLUMNS = (Column("mesh", width=20), Column("opening_eps", "eps", fmt="g"),
            Column("part", width=36, align="<"), Column("ms", fmt=".1f"),
            Column("us_per_vertex", "us/vertex", fmt=".2f"),
            Column("visits_per_receiver", "lane visits/rcv", fmt=".1f"),
+           Column("exact_per_receiver", "exact/rcv", fmt=".1f"),
            Column("packet_steps_per_receiver", "packet steps/rcv", fmt=".1f"),
            Column("visits_per_s", "lane visits/s", fmt=".3g"),
            Column("lane_occupancy", "occupancy", fmt=".3f"))
@@ -153,6 +155,7 @@ def cost_floor_study(meshes=DEFAULT_MESHES, eps_values=DEFAULT_EPS, repeats=3, o
                        "skip_mask": mask, "seconds": seconds,
                        "us_per_vertex": seconds / nv * 1e6,
                        "visits_per_receiver": float(visits.mean()), "solve_s": solve_s,
+                       "exact_per_receiver": float(stats.exact.mean()),
                        "packet_steps_per_receiver": float(stats.packet_visits.sum()) / nv,
                        "packets": int(len(stats.packet_visits)),
                        "visits_per_s": float(visits.sum()) / seconds,

@@ -81,6 +81,7 @@ def run_method(spec, mesh, vertices, faces, normals):
         visits = float(solver.last_visits.sum())
         return ao, {"build_s": t1 - t0, "solve_s": t2 - t1,
                     "visits_per_receiver": visits / max(len(vertices), 1),
+                    "exact_per_receiver": float(solver.last_exact.sum()) / max(len(vertices), 1),
                     # node and triangle visits of the last walk (Bunnell walks twice)
                     "visits_per_s": visits / max(t2 - t1, 1e-12)}
     if name == "exact-cells":

@@ -7,8 +7,8 @@ from .cells import (SPREAD_POINTS, SPREAD_REACH, _disc_cells, cell_capacity, cel
                     frame_image_axes, image_axes, open_moment, one_ring_limit, ring1_point,
                     round_axes, spread_cell, spread_layout, spread_point, spread_rings,
                     lay_point, splat_point, SPLAT_FROM, TINY_SHARE, tiny_value)
-from .layout import (ONE_PART_LAYOUT, RINGS, SECTORS, CellLayout, auto_cell_layout, auto_splat,
-                     cell_layout)
+from .layout import (ONE_PART_LAYOUT, RINGS, SECTORS, CellLayout, auto_cell_layout,
+                     auto_element_eps, auto_splat, cell_layout)
 from .polygon_cells import _MAX_SPLIT, _cone_deposit, deposit_polygon, split_scratch_size
 from .far_field import (FLAT_SHARE_SCALE, SH_CLAMPED_COSINE, SH_COEFFICIENTS,
                         add_clamped_cosine_sh, flat_share, node_projected_area,
@@ -30,7 +30,7 @@ __all__ = ["clip_triangle_to_hemisphere", "polygon_form_factor", "triangle_form_
            "deposit_direction", "deposit_disc", "deposit_disc_axes", "image_axes",
            "frame_image_axes", "round_axes", "deposit_polygon", "spread_cell", "RINGS", "SECTORS",
            "SPREAD_POINTS", "SPREAD_REACH", "TINY_SHARE", "tiny_value", "splat_point", "lay_point",
-           "SPLAT_FROM", "ONE_PART_LAYOUT", "auto_cell_layout", "auto_splat",
+           "SPLAT_FROM", "ONE_PART_LAYOUT", "auto_cell_layout", "auto_splat", "auto_element_eps",
            "sh_basis", "add_clamped_cosine_sh", "sh_projected_area", "node_projected_area",
            "flat_share", "node_term_coefficients", "projected_area_from", "SH_CLAMPED_COSINE",
            "SH_COEFFICIENTS", "FLAT_SHARE_SCALE", "one_ring_limit", "ring1_point", "INV_TWO_PI",

@@ -7,7 +7,8 @@ from .cells import cell_capacity, cell_directions
 from .polygon_cells import _cell_sample_directions, _sector_shares, polygon_pieces
 
 __all__ = ["CellLayout", "cell_layout", "RINGS", "SECTORS", "ONE_PART_LAYOUT",
-           "SEVERAL_PARTS_LAYOUT", "auto_cell_layout", "auto_splat"]
+           "SEVERAL_PARTS_LAYOUT", "auto_cell_layout", "auto_splat", "auto_element_eps",
+           "ELEMENT_FACTOR"]
 
 # the low-level kernels' default layout (the walk's, the exact method's), and
 # the solvers' for occluders of several parts (assemblies, stacked scenes)
@@ -49,6 +50,18 @@ def auto_splat(part_count):
     occluders are one part, whose finer cells alias; between separate parts
     the gaps are real."""
     return part_count == 1
+
+
+# An opened cluster's triangle goes to the point kernel where
+# d^2 >= element_eps * max(A, R^2), element_eps this factor times the nodes'
+# opening_eps
+ELEMENT_FACTOR = 1.0
+
+
+def auto_element_eps(opening_eps):
+    """The opening threshold of an opened cluster's triangles (point kernel or
+    exact) in a walk at ``opening_eps``: :data:`ELEMENT_FACTOR` times it."""
+    return float(opening_eps) * ELEMENT_FACTOR
 
 
 CellLayout = namedtuple("CellLayout", "rings sectors capacity directions smallest cell_size "

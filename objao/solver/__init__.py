@@ -13,11 +13,12 @@ the number of threads or their schedule.
 from .common import HIDDEN_RADIUS, VIS_CELLS, VIS_SUM, _hidden, bent_normals
 from .exact import exact_occlusion_sum, exact_winding_numbers
 from .segments import surface_above
-from .walk import (SKIP_DEPOSITS, SKIP_EXACT_TRIANGLES, SKIP_NODES, SKIP_POINT_TRIANGLES,
-                   WALK_PARTS, WalkStats, hierarchy_occlusion)
+from .walk import (SKIP_DEPOSITS, SKIP_EXACT_DEPOSITS, SKIP_EXACT_TRIANGLES, SKIP_NODES,
+                   SKIP_POINT_TRIANGLES, WALK_PARTS, WalkStats, hierarchy_occlusion)
 from .winding import INSIDE_RAMP, inside_factor, winding_numbers
 
 __all__ = ["exact_occlusion_sum", "exact_winding_numbers", "hierarchy_occlusion",
            "winding_numbers", "inside_factor", "INSIDE_RAMP", "bent_normals", "surface_above",
            "VIS_SUM", "VIS_CELLS", "HIDDEN_RADIUS", "WalkStats", "SKIP_NODES",
-           "SKIP_EXACT_TRIANGLES", "SKIP_POINT_TRIANGLES", "SKIP_DEPOSITS", "WALK_PARTS", "_hidden"]
+           "SKIP_EXACT_TRIANGLES", "SKIP_POINT_TRIANGLES", "SKIP_DEPOSITS", "SKIP_EXACT_DEPOSITS",
+           "WALK_PARTS", "_hidden"]

@@ -448,6 +448,15 @@ def take_polygon(ln, count, fans):
 
 
 @jit_serial
+def count_exact(ln, exact_count, triangles):
+    """Count ``triangles`` exact triangles for every lane with an exact share
+    (TRI_W above 0, FAR below 1) of the one it is at."""
+    L = LANES
+    for l in range(L):
+        exact_count[l] += triangles if (ln[TRI_W * L + l] > 0.0) & (ln[FAR * L + l] < 1.0) else 0
+
+
+@jit_serial
 def lane_block():
     """A packet's lane block, zeroed."""
     return np.zeros(LANE_ROWS * LANES)

@@ -41,10 +41,12 @@ the rigid piece each receiver rides (-1: none; empty: no pieces)."""
 
 WalkSettings = namedtuple("WalkSettings",
                           "opening_eps zone max_distance falloff_mode visibility two_sided "
-                          "cull_hidden piece_mode splat_from")
+                          "cull_hidden piece_mode splat_from element_eps")
 WalkSettings.__doc__ = """The walk's scalar settings; ``splat_from``: the plain sum
 from which a receiver's far-field deposits are splatted
-(:data:`objao.kernels.SPLAT_FROM` for a tree of one part, else inf)."""
+(:data:`objao.kernels.SPLAT_FROM` for a tree of one part, else inf);
+``element_eps``: the opening threshold of opened clusters' triangles
+(:func:`objao.kernels.auto_element_eps`)."""
 
 def tree_record(hierarchy):
     h = hierarchy

@@ -16,7 +16,9 @@ A node is used whole when ``d^2 >= opening_eps * max(A, R^2)`` (``d``: receiver
 to node centre, ``A``: area, ``R``: bounding radius), else its children are
 visited; across ``(1 +- zone)`` times the threshold the two are blended so that
 AO changes continuously as geometry moves. Bottom clusters are opened into
-their triangles, each taken by the point kernel or exactly by the same rule.
+their triangles, each taken by the point kernel or exactly by the same rule
+with its own threshold ``element_eps`` (by default half of ``opening_eps``,
+:func:`objao.kernels.auto_element_eps`).
 A polygon node (a flat convex region of the mesh, :mod:`objao.hierarchy.planar`)
 is never opened: what a lane would open it for is taken exactly, as the
 clipped polygon (its fan triangles), wherever the node is.
@@ -31,16 +33,17 @@ from ..kernels import _MAX_SPLIT, node_term_coefficients, open_moment, split_scr
 from .common import VIS_CELLS, _bent_arguments, _cells_argument, _frame, _saturated
 from .deposits import (LOG_ENTRIES, deposit_cells, deposit_exact, deposit_log, held_log,
                        log_exact, log_far, replay_exact, replay_log, take_held)
-from .lanes import (ALL_PIECES, NEAR, PIECE, TOTAL, classify, decide_node, decide_triangle,
+from .lanes import (ALL_PIECES, NEAR, PIECE, TOTAL, classify, count_exact, decide_node,
+                    decide_triangle,
                     exact_terms, far_terms, image_normal, lane_block, packet_bound, point_terms,
                     restrict_to_pieces, take_polygon)
 from .packets import LANES, morton_order, packet_starts
-from ..kernels import RINGS, SECTORS, SPLAT_FROM, auto_splat, cell_layout
+from ..kernels import RINGS, SECTORS, SPLAT_FROM, auto_element_eps, auto_splat, cell_layout
 from .records import (WalkSettings, elements_record, nodes_record, receivers_record,
                       tree_record)
 
 __all__ = ["hierarchy_occlusion", "WALK_PARTS", "SKIP_NODES", "SKIP_EXACT_TRIANGLES",
-           "SKIP_POINT_TRIANGLES", "SKIP_DEPOSITS"]
+           "SKIP_POINT_TRIANGLES", "SKIP_DEPOSITS", "SKIP_EXACT_DEPOSITS"]
 
 # parts of the walk that a cost measurement (``objao bench cost-floor``) can
 # leave out, to see what each costs. The production walk is compiled with none
@@ -49,19 +52,22 @@ SKIP_NODES = 1             # far-field node evaluations (and their deposits)
 SKIP_EXACT_TRIANGLES = 2   # exact clipped triangles near the receiver
 SKIP_POINT_TRIANGLES = 4   # triangles of opened clusters taken by the point kernel
 SKIP_DEPOSITS = 8          # far-field cell deposits (the cover then goes nowhere)
-WALK_PARTS = SKIP_NODES | SKIP_EXACT_TRIANGLES | SKIP_POINT_TRIANGLES | SKIP_DEPOSITS
+SKIP_EXACT_DEPOSITS = 16   # exact polygons' cell deposits (their form factors kept)
+WALK_PARTS = (SKIP_NODES | SKIP_EXACT_TRIANGLES | SKIP_POINT_TRIANGLES | SKIP_DEPOSITS
+              | SKIP_EXACT_DEPOSITS)
 
 def _make_walk(skip):
     """The packet walk compiled with the parts in mask ``skip`` left out."""
 
     @jit_parallel
-    def walk(tree, nodes, elems, recv, settings, cells, out, visits, packet_visits, directions,
-             bent, cells_out, boxes):
+    def walk(tree, nodes, elems, recv, settings, cells, out, visits, packet_visits, exact_visits,
+             directions, bent, cells_out, boxes):
         L = LANES
         ncells = cells.rings * cells.sectors
         rings, sectors, cell_size = cells.rings, cells.sectors, cells.cell_size
         capacity = cells.capacity
         eps, zone = settings.opening_eps, settings.zone
+        element_eps = settings.element_eps
         max_distance, falloff_mode = settings.max_distance, settings.falloff_mode
         use_cells = settings.visibility == VIS_CELLS
         two_sided, cull_hidden = settings.two_sided, settings.cull_hidden
@@ -80,6 +86,7 @@ def _make_walk(skip):
             m = recv.packets[p + 1] - first
             ln = lane_block()
             count = np.zeros(L, dtype=np.int64)
+            exact_count = np.zeros(L, dtype=np.int64)
             cov = np.zeros((L, ncells))
             # the stack holds (node, row of weights): all children of a node
             # share the row of weights it left them
@@ -145,13 +152,15 @@ def _make_walk(skip):
                     # a flat convex region: what a lane would open it for is its
                     # polygon, exactly, as the fan triangles' sum
                     take_polygon(ln, count, fans)
+                    count_exact(ln, exact_count, fans)
                     steps += fans
                     if (skip & SKIP_EXACT_TRIANGLES) != 0:
                         continue
                     w_node = nodes.weight[node]
                     for t in range(nodes.fan_start[node], nodes.fan_start[node] + fans):
                         if exact_terms(ln, nodes.fan_corners, t, w_node, two_sided,
-                                       max_distance, falloff_mode) > 0 and use_cells:
+                                       max_distance, falloff_mode) > 0 and use_cells and (
+                                skip & SKIP_EXACT_DEPOSITS) == 0:
                             if deferred:
                                 log_exact(ln, m, -1 - t, cov, elems.corners, nodes.fan_corners,
                                           exact_tri, exact_value, counts, local, poly, cells,
@@ -175,7 +184,7 @@ def _make_walk(skip):
                     steps += 1
                     a = elems.area[i]
                     t2 = elems.radius2[i]
-                    t_threshold = eps * max(a, t2)
+                    t_threshold = element_eps * max(a, t2)
                     t_lo = (1.0 - zone) * t_threshold
                     t_band = 2.0 * zone * t_threshold
                     t_kind = classify(elems.centre[i, 0], elems.centre[i, 1], elems.centre[i, 2],
@@ -185,6 +194,8 @@ def _make_walk(skip):
                         t_lo, t_band, t_kind, elems.piece[i] if use_pieces else -1, piece_mode)
                     if a <= 0.0:
                         continue
+                    if n_exact > 0:
+                        count_exact(ln, exact_count, 1)
                     tri_weight = elems.weight[i]
                     if n_point > 0 and (skip & SKIP_POINT_TRIANGLES) == 0:
                         if point_terms(ln, a, elems.normal[i, 0], elems.normal[i, 1],
@@ -201,7 +212,8 @@ def _make_walk(skip):
                                               elems.normal[i, 1], elems.normal[i, 2], 1.0)
                     if n_exact > 0 and (skip & SKIP_EXACT_TRIANGLES) == 0:
                         if exact_terms(ln, elems.corners, i, tri_weight, two_sided,
-                                       max_distance, falloff_mode) > 0 and use_cells:
+                                       max_distance, falloff_mode) > 0 and use_cells and (
+                                skip & SKIP_EXACT_DEPOSITS) == 0:
                             if deferred:
                                 log_exact(ln, m, i, cov, elems.corners, nodes.fan_corners,
                                           exact_tri, exact_value,
@@ -228,6 +240,7 @@ def _make_walk(skip):
                     # below the smallest cell's share no cell fills: the cells give the sum
                     out[r] = total
                 visits[r] = count[l]
+                exact_visits[r] = exact_count[l]
                 if use_cells and bent.shape[0] > 0:
                     bent[r, 0], bent[r, 1], bent[r, 2] = open_moment(cov, l, capacity,
                                                                      directions)
@@ -251,11 +264,14 @@ def _walk_for(skip):
 
 
 class WalkStats:
-    """What the last walk did: per-receiver visits and per-packet traversal steps."""
+    """What the last walk did: per-receiver visits and exact triangles (those
+    of opened clusters within their exact distance, and polygon nodes' fan
+    triangles), and per-packet traversal steps."""
 
-    def __init__(self, visits, packet_visits):
+    def __init__(self, visits, packet_visits, exact):
         self.visits = visits
         self.packet_visits = packet_visits
+        self.exact = exact
 
     @property
     def lane_occupancy(self):
@@ -268,7 +284,8 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
                         max_distance=0.0, falloff_mode=0, visibility=VIS_CELLS, rings=RINGS,
                         sectors=SECTORS, node_weight=None, tri_weight=None, two_sided=False,
                         tangents=None, bent=None, cells_out=None, cull_hidden=False,
-                        order=None, stats=None, pieces=None, splat=None, _skip=0):
+                        order=None, stats=None, pieces=None, splat=None, element_eps=None,
+                        _skip=0):
     """Occlusion at each receiver by a packet walk of the hierarchy.
 
     Parameters
@@ -312,6 +329,10 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
         Splat the far-field deposits of receivers whose plain sum reaches
         :data:`objao.kernels.SPLAT_FROM` (default: where the tree is of one
         part; a scene gives its own parts' rule to each pair's walk).
+    element_eps : float, optional
+        The opening threshold of an opened cluster's triangles: the point
+        kernel where ``d^2 >= element_eps * max(A, R^2)``, else exact (default
+        :func:`objao.kernels.auto_element_eps` of ``opening_eps``).
     _skip : int
         A mask of ``SKIP_*`` parts left out, for cost measurements only (the
         result is then not AO).
@@ -335,10 +356,13 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
     if splat is None:
         splat = auto_splat(hierarchy.part_count)
     splat_from = SPLAT_FROM if splat else math.inf
+    if element_eps is None:
+        element_eps = auto_element_eps(opening_eps)
     settings = WalkSettings(float(opening_eps), float(zone), float(max_distance),
                             int(falloff_mode), int(visibility), bool(two_sided), bool(cull_hidden),
-                            int(mode), float(splat_from))
+                            int(mode), float(splat_from), float(element_eps))
     packet_visits = np.zeros(len(recv.packets) - 1, dtype=np.int64)
+    exact = np.zeros(n, dtype=np.int64)
     directions, bent_arr = _bent_arguments(bent, n, visibility, rings, sectors)
     # polygon nodes are opened as any other node by a walk that takes some
     # rigid pieces only (a region may ride several) and under a distance
@@ -348,10 +372,10 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
     _walk_for(int(_skip))(tree_record(hierarchy),
                           nodes_record(data, node_weight, masks, polygons=polygons),
                           elements_record(data, tri_weight, tri_piece), recv, settings,
-                          cell_layout(rings, sectors), out, visits, packet_visits,
+                          cell_layout(rings, sectors), out, visits, packet_visits, exact,
                           directions, bent_arr,
                           _cells_argument(cells_out, n, visibility, rings, sectors),
                           data.box)
     if stats is not None:
-        stats["walk"] = WalkStats(visits, packet_visits)
+        stats["walk"] = WalkStats(visits, packet_visits, exact)
     return out, visits
