@@ -54,8 +54,15 @@ def auto_splat(part_count):
 
 # An opened cluster's triangle goes to the point kernel where
 # d^2 >= element_eps * max(A, R^2), element_eps this factor times the nodes'
-# opening_eps
-ELEMENT_FACTOR = 1.0
+# opening_eps: a flat triangle's point kernel errs less than a node's far-field
+# term at the same distance in sizes, and the exact triangles (the slivers of
+# CAD tessellations above all) are most of an assembly's walk. Against 1.0,
+# eps 8, one thread, CPU: exact triangles per receiver assembly-60 586 -> 378,
+# the gearbox 777 -> 493; time -15 / -16 % for MAE 0.00703 -> 0.00728, 0.01434
+# -> 0.01449; the bunny -8 % at the same MAE, rocker-arm -7 % (0.00244 ->
+# 0.00246), fandisk -8 % (0.00212 -> 0.00227) (README "Triangles exact
+# nearer")
+ELEMENT_FACTOR = 0.5
 
 
 def auto_element_eps(opening_eps):
