@@ -477,3 +477,30 @@ def test_walk_counts_reproduce_the_kernels_visits(name):
     # kernel or both (across the blend zone)
     assert (counts["exact_calls"] + counts["point_elements"] >= counts["elements"]
             - counts["zero_area"]).all()
+
+
+def test_thin_faced_parts_take_the_median_split():
+    """decimate="auto": a big part decimates unless most of it is slivers (a CAD
+    part's fans and strips), whose decimated clusters are as long as they."""
+    from objao.hierarchy.build import DECIMATE_MAX_THIN_AREA, THIN_FACE, _thin_area
+    smooth = trimesh.creation.icosphere(subdivisions=3)            # 1280 faces
+    # a cylinder of 400 sections: 1600 faces, strips and fans, all thin
+    thin = trimesh.creation.cylinder(radius=1.0, height=2.0, sections=400)
+    for mesh, decimates in ((smooth, True), (thin, False)):
+        v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+        h = build_hierarchy(v, f, polygons=False)
+        assert (h.decimated_levels > 0) == decimates
+        # each part's thin area against a plain loop over the faces
+        face_part, _ = mesh_parts(v, f)
+        area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]),
+                                    axis=1)
+        expected = np.zeros(face_part.max() + 1)
+        for i, (a, b, c) in enumerate(f):
+            longest = max(np.sum((v[b] - v[a]) ** 2), np.sum((v[c] - v[b]) ** 2),
+                          np.sum((v[a] - v[c]) ** 2))
+            if longest > THIN_FACE * area[i]:
+                expected[face_part[i]] += area[i]
+        got = _thin_area(v, f, area, face_part, len(expected))
+        np.testing.assert_allclose(got, expected, rtol=1e-12)
+        share = got.sum() / area.sum()
+        assert (share <= DECIMATE_MAX_THIN_AREA) == decimates

@@ -98,11 +98,21 @@ MAX_ELEMENTS_PER_FACE = 8.0
 # smaller parts is better on every assembly (box of balls 0.0118 -> 0.0114,
 # assembly-60 0.0103 -> 0.0098), for bigger ones worse, even thin-faced
 # ones (featuretype 0.0105 -> 0.0112, the gearbox 0.0183 -> 0.0188, though
-# with 40 % fewer visits there)
+# with 40 % fewer visits there); but the thin-faced ones cost less time at
+# matched MAE split (DECIMATE_MAX_THIN_AREA)
 DECIMATE_MIN_FACES = 512
 # nor when more than this share of its area is in cut faces (with aspect=):
 # pieces in decimated clusters made the gearbox's walk 2x slower
 DECIMATE_MAX_CUT_AREA = 0.1
+# nor when more than this share of its area is in thin faces (longest edge^2
+# over area above THIN_FACE): a CAD part's fans and strips. Decimated, its
+# clusters are as long as its slivers. Median split instead, eps 8, one
+# thread: the gearbox's 8 big parts (22-100 % of their area thin; the other
+# meshes' parts 0-3 %, featuretype 31 %) walk 1.77 -> 1.39 s and build 0.18
+# -> 0.03 s for MAE 0.01449 -> 0.01483; featuretype builds 0.076 -> 0.004 s
+# (its walk the same) for 0.01207 -> 0.01221
+DECIMATE_MAX_THIN_AREA = 0.15
+THIN_FACE = 20.0
 # fast-simplification's aggressiveness (its default 7; lower follows the
 # quadrics more closely). Measured, MAE at eps 8 with 7 / 5 / 3: fandisk
 # 0.00228 / 0.00214 / 0.00216, rocker-arm 0.00353 / 0.00328 / 0.00328, the
@@ -114,6 +124,18 @@ DECIMATE_MAX_CUT_AREA = 0.1
 # 0.75 s (visits 855 -> 769), rocker-arm 0.23-0.25 -> 0.25, the elephant and
 # fandisk within 2 %
 DECIMATE_AGGRESSIVENESS = 5.0
+
+
+def _thin_area(vertices, faces, face_area, face_part, n_parts):
+    """Each part's area in thin faces (longest edge squared over area above
+    :data:`THIN_FACE`; zero-area faces hold none)."""
+    corners = vertices[faces]
+    longest = np.zeros(len(faces))
+    for i in range(3):
+        edge = corners[:, (i + 1) % 3] - corners[:, i]
+        longest = np.maximum(longest, np.einsum("ij,ij->i", edge, edge))
+    thin = longest > THIN_FACE * face_area
+    return np.bincount(face_part, weights=np.where(thin, face_area, 0.0), minlength=n_parts)
 
 
 def collapse_map(vertex_count, collapses):
@@ -394,7 +416,8 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
         The cut makes at most this many elements per face on average.
     decimate : {"auto", True, False}
         Which parts are clustered by decimation: "auto" those with at least
-        ``DECIMATE_MIN_FACES`` faces; True every part with more than
+        ``DECIMATE_MIN_FACES`` faces and at most ``DECIMATE_MAX_THIN_AREA`` of
+        their area in thin faces; True every part with more than
         ``leaf_size`` faces; False none (median splits only).
     together : bool
         Decimate those parts in one call (True) or one by one.
@@ -458,6 +481,9 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
             part_area = np.bincount(face_part, weights=face_area, minlength=n_parts)
             cut_area = np.bincount(face_part, weights=face_area * cut, minlength=n_parts)
             decimated &= cut_area <= DECIMATE_MAX_CUT_AREA * part_area
+        decimated &= _thin_area(unit, faces, face_area, face_part, n_parts) <= (
+            DECIMATE_MAX_THIN_AREA * np.bincount(face_part, weights=face_area,
+                                                 minlength=n_parts))
     elif decimate is True:
         decimated = part_faces > leaf_size
     elif decimate is False:
