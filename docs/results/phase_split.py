@@ -11,14 +11,13 @@ all numba threads. References as ``objao bench`` loads them (``--cache``: the
 procedural scenes' 2048-ray references).
 """
 import argparse
-import csv
 import statistics
 import time
 
 import numpy as np
 
 import objao.hierarchical as solver_module
-from objao.bench.common import load_case
+from objao.bench.common import load_case, write_rows
 
 PHASES = ("build", "receivers", "walk", "winding", "solve")
 
@@ -71,11 +70,7 @@ def main():
         rows.append(row)
         print(f"{name:16s} MAE {row['mae']:.5f} exact/rcv {row['exact_per_receiver']:6.1f} "
               + " ".join(f"{k} {row[k + '_s']:.3f}" for k in PHASES), flush=True)
-    if args.csv:
-        with open(args.csv, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
+    write_rows(rows, args.csv)
 
 
 if __name__ == "__main__":
