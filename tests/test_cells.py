@@ -625,3 +625,63 @@ def test_a_polygon_of_tiny_form_factor_goes_into_one_cell():
             assert hit[0] // layout.sectors == layout.rings - 1
         else:
             assert len(hit) >= 3  # cut across the sectors it spans
+
+
+@pytest.mark.parametrize("layout", [(4, 12), (6, 12)])
+def test_centre_cells_are_the_cells_a_tiny_exact_deposit_goes_into(layout):
+    # the walk finds the one cell of each lane's tiny exact deposit in a loop
+    # over the lanes (solver.lanes.centre_cells); deposit_polygon, given the
+    # clipped polygon, must lay that value into that cell and nowhere else.
+    # Triangles all above, clipped to a triangle and to a quad; frames tilted
+    from objao.kernels import clip_triangle_to_hemisphere
+    from objao.kernels.cells import tiny_value
+    from objao.solver.lanes import (B_X, B_Y, B_Z, CELL, LANE_ROWS, N_X, N_Y, N_Z, P_X, P_Y, P_Z,
+                                    T_X, T_Y, T_Z, VALUE, centre_cells)
+    from objao.solver.packets import LANES
+    cells = cell_layout(*layout)
+    ncells = cells.rings * cells.sectors
+    tiny = tiny_value(cells.cell_size)
+    rng = np.random.default_rng(11)
+    L = LANES
+    grid = np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2))
+    n_split = split_scratch_size(cells.rings, cells.sectors)
+    scratch_cells = np.empty(n_split, dtype=np.int64)
+    scratch_weights = np.empty(n_split)
+    counts = {3: 0, 4: 0, "tiny": 0}
+    for trial in range(40):
+        ln = np.zeros(LANE_ROWS * L)
+        frames = []
+        for l in range(L):
+            n = rng.normal(size=3)
+            n /= np.linalg.norm(n)
+            t = np.cross(n, rng.normal(size=3))
+            t /= np.linalg.norm(t)
+            b = np.cross(n, t)
+            p = rng.normal(size=3) * 0.3
+            for rows, vec in (((P_X, P_Y, P_Z), p), ((N_X, N_Y, N_Z), n),
+                              ((T_X, T_Y, T_Z), t), ((B_X, B_Y, B_Z), b)):
+                ln[[r * L + l for r in rows]] = vec
+            # a value below tiny for even lanes, above it for odd ones
+            ln[VALUE * L + l] = tiny * (0.5 if l % 2 == 0 else 2.0)
+            frames.append((p, n, t, b))
+        corners = rng.normal(size=(1, 3, 3))
+        centre_cells(ln, corners, 0, tiny, cells.rings, cells.sectors)
+        for l in range(L):
+            p, n, t, b = frames[l]
+            poly = np.empty((4, 3))
+            count = clip_triangle_to_hemisphere(corners[0] - p, *n, poly)
+            got = int(ln[CELL * L + l])
+            if count < 3 or l % 2 == 1:
+                if l % 2 == 1:
+                    assert got == -1
+                continue
+            counts[count] += 1
+            counts["tiny"] += 1
+            cov = np.zeros((1, ncells))
+            value = ln[VALUE * L + l]
+            deposit_polygon(cov, 0, value, poly, count, *t, *b, cells, grid, scratch_cells,
+                            scratch_weights)
+            assert np.flatnonzero(cov[0]).tolist() == [got]
+            assert cov[0, got] == value
+    # both kinds of clip were met, and enough of them
+    assert counts[3] >= 20 and counts[4] >= 20

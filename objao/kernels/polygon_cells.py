@@ -150,7 +150,7 @@ def _cell_sample_directions(rings, sectors, side):
     return np.ascontiguousarray(out.T)
 
 
-@jit_serial
+@jit_serial(inline=True)
 def _cone_deposit(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout, hits):
     """Spread ``value`` over the cells in proportion to how much of each cell the
     polygon covers, found by testing 4 directions per cell against its cone.
@@ -209,7 +209,7 @@ def _cone_deposit(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout, 
     return True
 
 
-@jit_serial
+@jit_serial(inline=True)
 def _under_samples(poly, count, tx, ty, tz, bx, by, bz, floor):
     """Whether the polygon's directions all lie lower above the tangent plane
     than ``floor`` (so that :func:`_cone_deposit` would find no sample in it).
@@ -266,7 +266,7 @@ def _sector_shares(sectors):
 
 
 
-@jit_serial
+@jit_serial(inline=True)
 def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout,
                     grid, cells, weights):
     """Spread an exact polygon's form factor ``value`` over the cells its image covers.
@@ -278,9 +278,15 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
     ``weights`` are scratch arrays of :func:`split_scratch_size` entries and
     ``grid`` one of ``(_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2)``. The thresholds
     and the size of the pieces scale with the cells (see ``_WIDE_IMAGE``).
+
+    Inlined into its callers, the pieces a function of their own
+    (:func:`_deposit_pieces`): most exact deposits are tiny or within one cell
+    (70 % on the gearbox), and a call with this many array arguments cost
+    them about 50 ns against some 20 ns of work (a micro-benchmark of the
+    gearbox's deposits: 75 -> 60 ns a tiny one).
     """
     rings, sectors, cell_size = layout.rings, layout.sectors, layout.cell_size
-    one_cell, step = layout.one_cell_polygon, layout.polygon_step
+    one_cell = layout.one_cell_polygon
     if value <= tiny_value(cell_size):
         # too little to matter where it lies (kernels.cells.TINY_SHARE)
         _deposit_at_centre(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors)
@@ -303,6 +309,20 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
     if extent <= one_cell * cell_size:
         _deposit_at_centre(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors)
         return
+    _deposit_pieces(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout, grid, cells,
+                    weights, extent, x0, y0, x1, y1, x2, y2)
+
+
+@jit_serial
+def _deposit_pieces(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout, grid, cells,
+                    weights, extent, x0, y0, x1, y1, x2, y2):
+    """:func:`deposit_polygon` for an image wider than one cell (``extent`` and
+    the first three corners' images given): by the cone's samples, else cut
+    into pieces. The cone's kernels are inlined here (the call's cost again),
+    but not this into every caller of ``deposit_polygon``: that gained
+    another 3-4 % on the assemblies for 10 s more of first-call compile."""
+    rings, sectors, cell_size = layout.rings, layout.sectors, layout.cell_size
+    step = layout.polygon_step
     # a wide image that lies along the horizon below every cone sample (the
     # receiver's neighbouring triangles, nearly in its tangent plane: nine in
     # ten wide images on the bunny) would hit none of them: it is split at once

@@ -12,8 +12,8 @@ from ..kernels import (SPREAD_POINTS, SPREAD_REACH, clip_triangle_to_hemisphere,
 from ..kernels.cells import _ONE_CELL as ONE_CELL
 from ..kernels.cells import add_splat, splat_cells
 from .common import _hidden
-from .lanes import (B_X, B_Y, B_Z, D_X, D_Y, N_X, N_Y, N_Z, P_X, P_Y, P_Z, SPREAD, T_X, T_Y,
-                    T_Z, TOTAL, U_X, U_Y, U_Z, VALUE)
+from .lanes import (B_X, B_Y, B_Z, CELL, D_X, D_Y, N_X, N_Y, N_Z, P_X, P_Y, P_Z, SPREAD, T_X,
+                    T_Y, T_Z, TOTAL, U_X, U_Y, U_Z, VALUE)
 from .packets import LANES
 
 __all__ = ["deposit_exact", "deposit_cells", "LOG_ENTRIES", "deposit_log", "log_far", "held_log",
@@ -89,10 +89,10 @@ LOG_ENTRIES = 128
 def deposit_log(rows):
     """A packet's log: far-field entries ``(LANES, 11, LOG_ENTRIES)`` (rows 0-7
     the entries wider than one cell, rows 8-10 those that go into one cell:
-    x, y, value), exact entries (triangle, value) and the counts per lane (far
-    entries, exact entries, one-cell entries)."""
+    x, y, value), exact entries (triangle and its one cell or -1, value) and
+    the counts per lane (far entries, exact entries, one-cell entries)."""
     far = np.empty((LANES, 11, rows))
-    exact_tri = np.empty((LANES, rows), dtype=np.int64)
+    exact_tri = np.empty((LANES, 2, rows), dtype=np.int64)
     exact_value = np.empty((LANES, rows))
     counts = np.zeros((LANES, 3), dtype=np.int64)
     cells = np.empty(rows * SPREAD_POINTS, dtype=np.int32)
@@ -351,7 +351,8 @@ def _splat_cells_of(xs, ys, rings, sectors):
 def log_exact(ln, m, i, cov, corners, fans, exact_tri, exact_value, counts, local, poly, layout,
               grid, split_cells, split_weights):
     """Log each lane's exact VALUE of triangle ``i`` (``i < 0``: fan triangle
-    ``-1 - i`` of a polygon node)."""
+    ``-1 - i`` of a polygon node) and its row CELL (the one cell a tiny
+    deposit goes into, else -1; :func:`lanes.centre_cells`)."""
     L = LANES
     for l in range(m):
         v = ln[VALUE * L + l]
@@ -362,7 +363,8 @@ def log_exact(ln, m, i, cov, corners, fans, exact_tri, exact_value, counts, loca
             replay_exact(cov, ln, l, corners, fans, exact_tri, exact_value, n, local, poly,
                          layout, grid, split_cells, split_weights)
             n = 0
-        exact_tri[l, n] = i
+        exact_tri[l, 0, n] = i
+        exact_tri[l, 1, n] = np.int64(ln[CELL * L + l])
         exact_value[l, n] = v
         counts[l, 1] = n + 1
 
@@ -372,12 +374,17 @@ def replay_exact(cov, ln, l, corners, fans, exact_tri, exact_value, n, local, po
                  split_cells, split_weights):
     """Lay lane ``l``'s logged exact triangles (elements, or polygon nodes'
     fan triangles) into its cells by their clipped polygons' images
-    (:func:`objao.kernels.deposit_polygon`)."""
+    (:func:`objao.kernels.deposit_polygon`); a tiny one into the cell logged
+    with it, as ``deposit_polygon`` would lay it."""
     L = LANES
     px, py, pz = ln[P_X * L + l], ln[P_Y * L + l], ln[P_Z * L + l]
     nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
     for k in range(n):
-        i = exact_tri[l, k]
+        one = exact_tri[l, 1, k]
+        if one >= 0:
+            cov[l, one] += exact_value[l, k]
+            continue
+        i = exact_tri[l, 0, k]
         src = corners if i >= 0 else fans
         j = i if i >= 0 else -1 - i
         for c in range(3):

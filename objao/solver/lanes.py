@@ -19,14 +19,14 @@ import math
 import numpy as np
 
 from .._numba import jit_serial
-from ..kernels import atan2_nonnegative, falloff_weight, projected_area_from
+from ..kernels import atan2_nonnegative, disc_cell, falloff_weight, projected_area_from
 from .packets import LANES
 
 # rows of the lane block: receiver data, then the current node's or triangle's
 P_X, P_Y, P_Z, N_X, N_Y, N_Z, T_X, T_Y, T_Z, B_X, B_Y, B_Z = range(12)
 (V_X, V_Y, V_Z, D2, FAR, NEAR, VALUE, U_X, U_Y, U_Z, DIST, TOTAL, W, SPREAD, D_X, D_Y, TRI_W,
- PIECE, ABOVE) = range(12, 31)
-LANE_ROWS = 31
+ PIECE, ABOVE, CELL) = range(12, 32)
+LANE_ROWS = 32
 
 # which occluders a lane takes, by the rigid piece they ride (see pieces.py):
 # all; all but its own piece's (a frame of an animation, the own piece's term
@@ -432,6 +432,70 @@ def exact_terms(ln, corners, i, tri_weight, two_sided, max_distance, falloff_mod
         ln[TOTAL * L + l] += v
         n_exact += v > 0.0
     return n_exact
+
+
+@jit_serial
+def centre_cells(ln, corners, i, tiny, rings, sectors):
+    """Row CELL: for each lane whose exact VALUE of triangle ``i`` is at most
+    ``tiny`` (a deposit that goes whole into one cell,
+    :func:`objao.kernels.deposit_polygon`), that cell, else -1: the cell of
+    the clipped polygon's vertex sum, its corners added in the order
+    :func:`objao.kernels.clip_triangle_to_hemisphere` gives them, so that the
+    cell and the deposit are the replay's to the last bit; for every lane at
+    once instead of one by one at the replay (most of an assembly's exact
+    deposits are tiny)."""
+    L = LANES
+    ax, ay, az = corners[i, 0, 0], corners[i, 0, 1], corners[i, 0, 2]
+    bx, by, bz = corners[i, 1, 0], corners[i, 1, 1], corners[i, 1, 2]
+    qx, qy, qz = corners[i, 2, 0], corners[i, 2, 1], corners[i, 2, 2]
+    for l in range(L):
+        px, py, pz = ln[P_X * L + l], ln[P_Y * L + l], ln[P_Z * L + l]
+        nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
+        x0, y0, z0 = ax - px, ay - py, az - pz
+        x1, y1, z1 = bx - px, by - py, bz - pz
+        x2, y2, z2 = qx - px, qy - py, qz - pz
+        h0 = x0 * nx + y0 * ny + z0 * nz
+        h1 = x1 * nx + y1 * ny + z1 * nz
+        h2 = x2 * nx + y2 * ny + z2 * nz
+        a0 = h0 > 0.0
+        a1 = h1 > 0.0
+        a2 = h2 > 0.0
+        t01 = h0 / (h0 - h1)
+        t12 = h1 / (h1 - h2)
+        t20 = h2 / (h2 - h0)
+        k01 = a0 != a1
+        k12 = a1 != a2
+        k20 = a2 != a0
+        # corner 0, the crossing of edge 01, corner 1, of 12, corner 2, of 20
+        mx = 0.0
+        my = 0.0
+        mz = 0.0
+        mx += x0 if a0 else 0.0
+        my += y0 if a0 else 0.0
+        mz += z0 if a0 else 0.0
+        mx += (x0 + t01 * (x1 - x0)) if k01 else 0.0
+        my += (y0 + t01 * (y1 - y0)) if k01 else 0.0
+        mz += (z0 + t01 * (z1 - z0)) if k01 else 0.0
+        mx += x1 if a1 else 0.0
+        my += y1 if a1 else 0.0
+        mz += z1 if a1 else 0.0
+        mx += (x1 + t12 * (x2 - x1)) if k12 else 0.0
+        my += (y1 + t12 * (y2 - y1)) if k12 else 0.0
+        mz += (z1 + t12 * (z2 - z1)) if k12 else 0.0
+        mx += x2 if a2 else 0.0
+        my += y2 if a2 else 0.0
+        mz += z2 if a2 else 0.0
+        mx += (x2 + t20 * (x0 - x2)) if k20 else 0.0
+        my += (y2 + t20 * (y0 - y2)) if k20 else 0.0
+        mz += (z2 + t20 * (z0 - z2)) if k20 else 0.0
+        r2 = mx * mx + my * my + mz * mz
+        # no corner above (no value): any cell, not used
+        inv = 1.0 / math.sqrt(r2) if r2 > 0.0 else 0.0
+        dx = (mx * ln[T_X * L + l] + my * ln[T_Y * L + l] + mz * ln[T_Z * L + l]) * inv
+        dy = (mx * ln[B_X * L + l] + my * ln[B_Y * L + l] + mz * ln[B_Z * L + l]) * inv
+        v = ln[VALUE * L + l]
+        cell = disc_cell(dx, dy, rings, sectors) if (v > 0.0) & (v <= tiny) else -1
+        ln[CELL * L + l] = float(cell)
 
 
 @jit_serial

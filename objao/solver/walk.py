@@ -33,12 +33,13 @@ from ..kernels import _MAX_SPLIT, node_term_coefficients, open_moment, split_scr
 from .common import VIS_CELLS, _bent_arguments, _cells_argument, _frame, _saturated
 from .deposits import (LOG_ENTRIES, deposit_cells, deposit_exact, deposit_log, held_log,
                        log_exact, log_far, replay_exact, replay_log, take_held)
-from .lanes import (ALL_PIECES, NEAR, PIECE, TOTAL, classify, count_exact, decide_node,
-                    decide_triangle,
+from .lanes import (ALL_PIECES, NEAR, PIECE, TOTAL, centre_cells, classify, count_exact,
+                    decide_node, decide_triangle,
                     exact_terms, far_terms, image_normal, lane_block, packet_bound, point_terms,
                     restrict_to_pieces, take_polygon)
 from .packets import LANES, morton_order, packet_starts
 from ..kernels import RINGS, SECTORS, SPLAT_FROM, auto_element_eps, auto_splat, cell_layout
+from ..kernels.cells import tiny_value
 from .records import (WalkSettings, elements_record, nodes_record, receivers_record,
                       tree_record)
 
@@ -66,6 +67,7 @@ def _make_walk(skip):
         ncells = cells.rings * cells.sectors
         rings, sectors, cell_size = cells.rings, cells.sectors, cells.cell_size
         capacity = cells.capacity
+        tiny = tiny_value(cell_size)
         eps, zone = settings.opening_eps, settings.zone
         element_eps = settings.element_eps
         max_distance, falloff_mode = settings.max_distance, settings.falloff_mode
@@ -162,6 +164,7 @@ def _make_walk(skip):
                                        max_distance, falloff_mode) > 0 and use_cells and (
                                 skip & SKIP_EXACT_DEPOSITS) == 0:
                             if deferred:
+                                centre_cells(ln, nodes.fan_corners, t, tiny, rings, sectors)
                                 log_exact(ln, m, -1 - t, cov, elems.corners, nodes.fan_corners,
                                           exact_tri, exact_value, counts, local, poly, cells,
                                           grid, split_cells, split_weights)
@@ -215,6 +218,7 @@ def _make_walk(skip):
                                        max_distance, falloff_mode) > 0 and use_cells and (
                                 skip & SKIP_EXACT_DEPOSITS) == 0:
                             if deferred:
+                                centre_cells(ln, elems.corners, i, tiny, rings, sectors)
                                 log_exact(ln, m, i, cov, elems.corners, nodes.fan_corners,
                                           exact_tri, exact_value,
                                           counts, local, poly, cells, grid, split_cells,
