@@ -326,6 +326,20 @@ def _edge_term(ax, ay, az, bx, by, bz, nx, ny, nz):
     return t if cl > 0.0 else 0.0
 
 
+@jit_serial(inline=True)
+def _lane_corners(ln, l, ax, ay, az, bx, by, bz, qx, qy, qz):
+    """A triangle's corners relative to lane ``l``'s receiver, and their
+    heights above its tangent plane."""
+    L = LANES
+    px, py, pz = ln[P_X * L + l], ln[P_Y * L + l], ln[P_Z * L + l]
+    nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
+    x0, y0, z0 = ax - px, ay - py, az - pz
+    x1, y1, z1 = bx - px, by - py, bz - pz
+    x2, y2, z2 = qx - px, qy - py, qz - pz
+    return (x0, y0, z0, x1, y1, z1, x2, y2, z2, x0 * nx + y0 * ny + z0 * nz,
+            x1 * nx + y1 * ny + z1 * nz, x2 * nx + y2 * ny + z2 * nz)
+
+
 @jit_serial
 def exact_terms(ln, corners, i, tri_weight, two_sided, max_distance, falloff_mode):
     """Row VALUE: each lane's exact form factor of triangle ``i`` clipped to
@@ -347,15 +361,9 @@ def exact_terms(ln, corners, i, tri_weight, two_sided, max_distance, falloff_mod
     inv_two_pi = 0.5 / math.pi
     n_exact = 0
     for l in range(L):
-        px, py, pz = ln[P_X * L + l], ln[P_Y * L + l], ln[P_Z * L + l]
         nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
-        # corners relative to the receiver, and their heights above its plane
-        x0, y0, z0 = ax - px, ay - py, az - pz
-        x1, y1, z1 = bx - px, by - py, bz - pz
-        x2, y2, z2 = qx - px, qy - py, qz - pz
-        h0 = x0 * nx + y0 * ny + z0 * nz
-        h1 = x1 * nx + y1 * ny + z1 * nz
-        h2 = x2 * nx + y2 * ny + z2 * nz
+        x0, y0, z0, x1, y1, z1, x2, y2, z2, h0, h1, h2 = _lane_corners(
+            ln, l, ax, ay, az, bx, by, bz, qx, qy, qz)
         a0 = h0 > 0.0
         a1 = h1 > 0.0
         a2 = h2 > 0.0
@@ -434,6 +442,21 @@ def exact_terms(ln, corners, i, tri_weight, two_sided, max_distance, falloff_mod
     return n_exact
 
 
+@jit_serial(inline=True)
+def _clip_order_sum(a0, a1, a2, t01, t12, t20, c0, c1, c2):
+    """One coordinate of a triangle's clipped polygon's vertex sum, its
+    corners (``c``, above where ``a``) and edge crossings (at ``t``) added in
+    the order :func:`objao.kernels.clip_triangle_to_hemisphere` writes them."""
+    total = 0.0
+    total += c0 if a0 else 0.0
+    total += (c0 + t01 * (c1 - c0)) if a0 != a1 else 0.0
+    total += c1 if a1 else 0.0
+    total += (c1 + t12 * (c2 - c1)) if a1 != a2 else 0.0
+    total += c2 if a2 else 0.0
+    total += (c2 + t20 * (c0 - c2)) if a2 != a0 else 0.0
+    return total
+
+
 @jit_serial
 def centre_cells(ln, corners, i, tiny, rings, sectors):
     """Row CELL: for each lane whose exact VALUE of triangle ``i`` is at most
@@ -449,45 +472,17 @@ def centre_cells(ln, corners, i, tiny, rings, sectors):
     bx, by, bz = corners[i, 1, 0], corners[i, 1, 1], corners[i, 1, 2]
     qx, qy, qz = corners[i, 2, 0], corners[i, 2, 1], corners[i, 2, 2]
     for l in range(L):
-        px, py, pz = ln[P_X * L + l], ln[P_Y * L + l], ln[P_Z * L + l]
-        nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
-        x0, y0, z0 = ax - px, ay - py, az - pz
-        x1, y1, z1 = bx - px, by - py, bz - pz
-        x2, y2, z2 = qx - px, qy - py, qz - pz
-        h0 = x0 * nx + y0 * ny + z0 * nz
-        h1 = x1 * nx + y1 * ny + z1 * nz
-        h2 = x2 * nx + y2 * ny + z2 * nz
+        x0, y0, z0, x1, y1, z1, x2, y2, z2, h0, h1, h2 = _lane_corners(
+            ln, l, ax, ay, az, bx, by, bz, qx, qy, qz)
         a0 = h0 > 0.0
         a1 = h1 > 0.0
         a2 = h2 > 0.0
         t01 = h0 / (h0 - h1)
         t12 = h1 / (h1 - h2)
         t20 = h2 / (h2 - h0)
-        k01 = a0 != a1
-        k12 = a1 != a2
-        k20 = a2 != a0
-        # corner 0, the crossing of edge 01, corner 1, of 12, corner 2, of 20
-        mx = 0.0
-        my = 0.0
-        mz = 0.0
-        mx += x0 if a0 else 0.0
-        my += y0 if a0 else 0.0
-        mz += z0 if a0 else 0.0
-        mx += (x0 + t01 * (x1 - x0)) if k01 else 0.0
-        my += (y0 + t01 * (y1 - y0)) if k01 else 0.0
-        mz += (z0 + t01 * (z1 - z0)) if k01 else 0.0
-        mx += x1 if a1 else 0.0
-        my += y1 if a1 else 0.0
-        mz += z1 if a1 else 0.0
-        mx += (x1 + t12 * (x2 - x1)) if k12 else 0.0
-        my += (y1 + t12 * (y2 - y1)) if k12 else 0.0
-        mz += (z1 + t12 * (z2 - z1)) if k12 else 0.0
-        mx += x2 if a2 else 0.0
-        my += y2 if a2 else 0.0
-        mz += z2 if a2 else 0.0
-        mx += (x2 + t20 * (x0 - x2)) if k20 else 0.0
-        my += (y2 + t20 * (y0 - y2)) if k20 else 0.0
-        mz += (z2 + t20 * (z0 - z2)) if k20 else 0.0
+        mx = _clip_order_sum(a0, a1, a2, t01, t12, t20, x0, x1, x2)
+        my = _clip_order_sum(a0, a1, a2, t01, t12, t20, y0, y1, y2)
+        mz = _clip_order_sum(a0, a1, a2, t01, t12, t20, z0, z1, z2)
         r2 = mx * mx + my * my + mz * mz
         # no corner above (no value): any cell, not used
         inv = 1.0 / math.sqrt(r2) if r2 > 0.0 else 0.0
