@@ -12,9 +12,8 @@ import numba
 
 from objao.kernels import (_MAX_SPLIT, deposit_direction, falloff_weight, node_projected_area,
                            open_moment, point_form_factor)
-from objao.kernels import (SPLAT_FROM, auto_element_eps, auto_splat, cell_capacity, cell_directions, cell_layout,
-                           split_scratch_size,
-                           triangle_solid_angle)
+from objao.kernels import (SPLAT_FROM, auto_element_eps, auto_splat, cell_capacity,
+                           cell_directions, cell_layout, split_scratch_size, triangle_solid_angle)
 from objao.solver.common import _frame, _hidden, _saturated
 from objao.solver.exact import _exact_triangle
 
@@ -42,8 +41,8 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
                       sh_residual, flat_normal,
                       tri, tri_area, tri_normal, tri_centre, tri_radius2, node_weight, tri_weight,
                       points, normals, tangents, opening_eps, element_eps, zone, max_distance,
-                      falloff_mode, visibility, rings, sectors, capacity, layout, two_sided, stack_size, out, visits,
-                      directions, bent, cells_out, skip, cull_hidden, box, fan_start, fan_count,
+                      falloff_mode, visibility, rings, sectors, capacity, layout, two_sided,
+                      stack_size, out, visits, directions, bent, cells_out, skip, cull_hidden, box, fan_start, fan_count,
                       fan_corners, splat):
     ncells = rings * sectors
     n_split = split_scratch_size(rings, sectors)

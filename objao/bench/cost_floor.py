@@ -26,8 +26,8 @@ from ..hierarchy import build_hierarchy, refit
 from ..kernels import auto_cell_layout
 from ..raytrace import clamped_offsets
 from ..solver import (SKIP_DEPOSITS, SKIP_EXACT_DEPOSITS, SKIP_EXACT_TRIANGLES, SKIP_NODES,
-                      SKIP_POINT_TRIANGLES, VIS_CELLS, hierarchy_occlusion, inside_factor, surface_above,
-                      winding_numbers)
+                      SKIP_POINT_TRIANGLES, VIS_CELLS, hierarchy_occlusion, inside_factor,
+                      surface_above, winding_numbers)
 from .common import (Column, Table, add_output_arguments, load_case, positive_int, timed,
                      write_outputs, write_rows)
 

@@ -476,14 +476,13 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
     part_faces = np.bincount(face_part[~in_region], minlength=n_parts)
     if decimate == "auto":
         decimated = part_faces >= max(DECIMATE_MIN_FACES, leaf_size + 1)
+        part_area = np.bincount(face_part, weights=face_area, minlength=n_parts)
         if bary is not None:
             cut = np.bincount(element_face, minlength=n_faces) > 1
-            part_area = np.bincount(face_part, weights=face_area, minlength=n_parts)
             cut_area = np.bincount(face_part, weights=face_area * cut, minlength=n_parts)
             decimated &= cut_area <= DECIMATE_MAX_CUT_AREA * part_area
-        decimated &= _thin_area(unit, faces, face_area, face_part, n_parts) <= (
-            DECIMATE_MAX_THIN_AREA * np.bincount(face_part, weights=face_area,
-                                                 minlength=n_parts))
+        decimated &= (_thin_area(unit, faces, face_area, face_part, n_parts)
+                      <= DECIMATE_MAX_THIN_AREA * part_area)
     elif decimate is True:
         decimated = part_faces > leaf_size
     elif decimate is False:
