@@ -281,3 +281,57 @@ def test_frame_time_split_finds_every_part():
         assert row["rest_ms"] >= 0
     assert positions["skinning_ms"] == 0 and skinned["skinning_ms"] > 0
     assert positions["reuse_share"] == 0 and 0 < skinned["reuse_share"] < 1
+
+
+# a symbol as numba mangles it (objao.solver.lanes.exact_terms, from a perf
+# report), a prange body's, and two that numba did not compile
+_EXACT_TERMS = ("_ZN5objao6solver5lanes11exact_termsB4v236B54c8tJTIeFIjxB2IKSgI4CrvSCKg1MMbCQQPKkL"
+                "Tj8gMFYBFGuCQA_3dE5ArrayIdLi1E1C7mutable7alignedE5ArrayIdLi3E1C7mutable7"
+                "alignedExdbdx")
+_PARFOR = "_ZN13_3cdynamic_3e36__numba_parfor_gufunc_0x7f41221cb110B4v333B114c8tJTC_2fWQ"
+
+
+def test_profile_names_numba_symbols():
+    from objao.bench.profile import function_name
+    assert function_name(_EXACT_TERMS) == "solver.lanes.exact_terms"
+    assert function_name("_ZN7cpython5objao6solver7packets13_morton_codesB3v12B4c8tJE") == \
+        "solver.packets._morton_codes"
+    assert function_name(_PARFOR) == "parallel loop"
+    assert function_name("DOUBLE_add_X86_V3") is None
+    assert function_name("_PyEval_EvalFrameDefault") is None
+
+
+def test_perf_map_holds_the_compiled_kernels(tmp_path):
+    # the map perf reads: ascending, non-overlapping ranges of real code, and
+    # among them the kernel just run (whether compiled now or loaded from the
+    # cache)
+    import numba
+    from objao.bench.profile import function_name, write_perf_map
+    from objao.solver.packets import morton_order
+    if numba.config.DISABLE_JIT:
+        pytest.skip("nothing is compiled under NUMBA_DISABLE_JIT")
+    morton_order(np.random.default_rng(0).random((40, 3)))
+    paths, count = write_perf_map(str(tmp_path / "perf.map"))
+    lines = open(paths[0]).read().splitlines()
+    assert count == len(lines) > 0
+    starts, sizes, names = zip(*(line.split(" ", 2) for line in lines))
+    starts = [int(s, 16) for s in starts]
+    sizes = [int(s, 16) for s in sizes]
+    assert starts == sorted(starts) and all(s > 0 for s in sizes)
+    assert all(a + n <= b for a, n, b in zip(starts, sizes, starts[1:]))
+    assert "solver.packets._morton_codes" in {function_name(n) for n in names}
+
+
+@pytest.mark.slow
+def test_profile_study_samples_the_walk():
+    # needs Linux perf allowed to sample this process (skipped elsewhere); the
+    # walk is most of a solve, so its kernels hold most of the samples
+    import trimesh
+    from objao.bench.profile import perf_available, profile_solve
+    if not perf_available():
+        pytest.skip("perf is not available here")
+    rows = profile_solve(trimesh.creation.icosphere(subdivisions=4), repeats=10, out=None)
+    share = {r["function"]: r["share"] for r in rows}
+    assert 0.95 <= sum(share.values()) <= 1.05
+    walk = sum(v for k, v in share.items() if k == "parallel loop" or k.startswith("solver."))
+    assert walk > 0.3 and "solver.lanes.exact_terms" in share

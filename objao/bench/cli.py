@@ -4,13 +4,13 @@ import argparse
 import re
 
 from . import (animation, aomap, cell_model, compare, cost_floor, hbao, hierarchy_error,
-               rigid_scene, simd, study)
+               profile, rigid_scene, simd, study)
 
 __all__ = ["STUDIES", "add_arguments", "run_from_args", "main"]
 
 # each study module: COMMAND, HELP, add_arguments(parser), run(args)
-STUDIES = (compare, study, hierarchy_error, cost_floor, animation, rigid_scene, hbao, simd,
-           aomap, cell_model)
+STUDIES = (compare, study, hierarchy_error, cost_floor, profile, animation, rigid_scene, hbao,
+           simd, aomap, cell_model)
 
 
 def add_arguments(parser):

@@ -1,0 +1,215 @@
+"""``objao bench profile``: where a solve's time goes, by compiled function,
+from the CPU's own samples (Linux ``perf``).
+
+The cost floor (``objao bench cost-floor``) leaves parts of the walk out and
+times what remains; but LLVM then also drops the code whose results nobody
+reads any more (a far-field log that no replay reads loses its stores), so a
+part's "saving" can hold more than the part. Sampling the running code has no
+such bias. numba's compiled functions have no symbols ``perf`` can see, so
+this study writes a perf map (``/tmp/perf-PID.map``: the start, size and name
+of every compiled function in this process, read from numba's code
+libraries), attaches ``perf record`` to its own process once the solver is
+built and compiled, runs ``repeats`` solves, and reads the samples back by
+function. Functions that numba or LLVM inlined count in their caller: the
+walk kernel's own share holds the traversal, the far-field and point-kernel
+terms and the opening decisions that were inlined into it.
+
+Needs ``perf`` on the PATH and leave to sample this process
+(``/proc/sys/kernel/perf_event_paranoid`` at most 2).
+"""
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+from .common import Column, Table, add_output_arguments, positive_int, write_outputs
+
+__all__ = ["function_name", "compiled_functions", "write_perf_map", "perf_available",
+           "profile_solve", "add_arguments", "run"]
+
+COMMAND = "profile"
+HELP = ("where a solve's time goes, by compiled function: perf samples of repeated solves "
+        "(Linux perf)")
+
+DEFAULT_MESHES = ("elephant",)
+SAMPLE_HZ = 2999
+
+COLUMNS = (Column("mesh", width=16, align="<"), Column("function", width=40, align="<"),
+           Column("share", "share of samples", fmt=".3f"),
+           Column("ms_per_solve", "ms per solve", fmt=".2f"))
+
+# numba's mangled names: _ZN <len><name>... B<n> <hash>... E <argument types>
+_MANGLED = re.compile(r"_ZN(?:\d+cpython)?((?:\d+[A-Za-z_][A-Za-z0-9_]*?)+?)B\d")
+_PARFOR = "parfor_gufunc"
+
+
+def function_name(symbol):
+    """A short, readable name for a sampled symbol: ``module.function`` of a
+    numba function (``solver.lanes.exact_terms``), ``parallel loop`` for the
+    body of a ``prange`` (the walk's packet loop), else ``None`` (not compiled
+    by numba)."""
+    if _PARFOR in symbol:
+        return "parallel loop"
+    m = _MANGLED.match(symbol)
+    if m is None:
+        return None
+    text, parts, i = m.group(1), [], 0
+    while i < len(text):
+        digits = re.match(r"\d+", text[i:]).group(0)
+        i += len(digits)
+        parts.append(text[i:i + int(digits)])
+        i += int(digits)
+    if parts and parts[0] == "objao":
+        parts = parts[1:]
+    return ".".join(parts) if parts else None
+
+
+def compiled_functions():
+    """``{address: symbol}`` of every function numba has compiled or loaded
+    from its cache in this process (its JIT engine's defined symbols; the
+    environments, data not code, left out)."""
+    from numba.core.registry import cpu_target
+
+    engine = cpu_target.target_context.codegen()._engine
+    found = {}
+    for name in list(getattr(engine, "_defined_symbols", ())):
+        if not name.startswith("_ZN") or "NumbaEnv" in name:
+            continue
+        address = engine.get_function_address(name)
+        if address:
+            found[int(address)] = name
+    return found
+
+
+def write_perf_map(path=None):
+    """Write the perf map of this process's compiled functions (``perf``
+    reads ``/tmp/perf-PID.map``): one line per function, its start, its size
+    (up to the next function's start, at most 1 MiB) and its symbol. A perf
+    attached to a running process looks the map up by each thread's id, so
+    the same map is written for every thread alive now (the numba threads
+    too). Returns the paths written and the number of functions."""
+    found = compiled_functions()
+    starts = sorted(found)
+    lines = []
+    for k, start in enumerate(starts):
+        end = starts[k + 1] if k + 1 < len(starts) else start + 4096
+        lines.append(f"{start:x} {min(end - start, 1 << 20):x} {found[start]}\n")
+    if path is not None:
+        paths = [path]
+    else:
+        try:
+            ids = sorted({os.getpid()} | {int(t) for t in os.listdir("/proc/self/task")})
+        except OSError:
+            ids = [os.getpid()]
+        paths = [f"/tmp/perf-{i}.map" for i in ids]
+    for p in paths:
+        with open(p, "w") as fh:
+            fh.writelines(lines)
+    return paths, len(starts)
+
+
+def perf_available():
+    """Whether ``perf`` is on the PATH and may sample this user's processes."""
+    if shutil.which("perf") is None:
+        return False
+    try:
+        with open("/proc/sys/kernel/perf_event_paranoid") as fh:
+            return int(fh.read().strip()) <= 2
+    except (OSError, ValueError):
+        return False
+
+
+def _report(data_path):
+    """(symbol, share of samples) from ``perf report`` of ``data_path``."""
+    text = subprocess.run(["perf", "report", "-i", data_path, "--sort", "sym", "--stdio",
+                           "-F", "overhead,sym"], capture_output=True, text=True,
+                          check=True).stdout
+    out = []
+    for line in text.splitlines():
+        m = re.match(r"\s*([\d.]+)%\s+\[\.\]\s+(\S+)", line)
+        if m:
+            out.append((m.group(2), float(m.group(1)) / 100.0))
+    return out
+
+
+def profile_solve(mesh, eps=None, repeats=20, name=None, out=sys.stdout):
+    """Rows ``{mesh, function, share, ms_per_solve}``: the share of the CPU
+    samples of ``repeats`` solves of ``mesh`` (after one to build and compile)
+    in each compiled function, the rest (Python, numpy, the threads' waits)
+    summed in one row, and each share times the mean solve's wall time."""
+    import numpy as np
+
+    from ..hierarchical import HierarchicalAO
+
+    if not perf_available():
+        raise RuntimeError("objao bench profile needs Linux perf, allowed to sample this "
+                           "process (perf_event_paranoid <= 2)")
+    vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    solver = (HierarchicalAO(vertices, faces) if eps is None
+              else HierarchicalAO(vertices, faces, opening_eps=eps))
+    solver.solve()
+    map_paths, _ = write_perf_map()
+    with tempfile.TemporaryDirectory() as tmp:
+        data = os.path.join(tmp, "perf.data")
+        recorder = subprocess.Popen(["perf", "record", "-q", "-F", str(SAMPLE_HZ), "-p",
+                                     str(os.getpid()), "-o", data],
+                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(1.0)  # perf attaches to every thread before the first solve
+        start = time.perf_counter()
+        for _ in range(repeats):
+            solver._last = None  # else the same positions give the last result back
+            solver.solve()
+        wall = (time.perf_counter() - start) / repeats
+        recorder.send_signal(signal.SIGINT)
+        recorder.wait()
+        samples = _report(data)
+    for path in map_paths:
+        os.remove(path)
+    shares = {}
+    for symbol, share in samples:
+        fn = function_name(symbol) or "other (Python, numpy, waits)"
+        shares[fn] = shares.get(fn, 0.0) + share
+    rows = [{"mesh": name or "mesh", "function": fn, "share": share,
+             "ms_per_solve": share * wall * 1e3}
+            for fn, share in sorted(shares.items(), key=lambda kv: -kv[1])]
+    Table(COLUMNS, out).print(rows)
+    return rows
+
+
+def add_arguments(parser):
+    parser.add_argument("--mesh", nargs="+", default=list(DEFAULT_MESHES),
+                        help=f"shared mesh names, hard scenes or files (default: "
+                             f"{' '.join(DEFAULT_MESHES)})")
+    parser.add_argument("--eps", type=float, default=None,
+                        help="opening_eps (default: the solver's)")
+    parser.add_argument("--repeats", type=positive_int, default=20,
+                        help="solves sampled (default 20)")
+    add_output_arguments(parser, "profile.csv")
+
+
+def _load(name):
+    """(label, mesh) of a shared mesh, a file or a hard scene (no reference)."""
+    import trimesh
+
+    from ..io import load_mesh
+    from ..procedural import HARD_SCENES
+    from .common import resolve_mesh
+
+    if name in HARD_SCENES:
+        v, f = HARD_SCENES[name]()
+        return name, trimesh.Trimesh(v, f, process=False)
+    path, _ = resolve_mesh(name)
+    return os.path.basename(path), load_mesh(path)
+
+
+def run(args):
+    rows = []
+    for mesh_name in args.mesh:
+        name, mesh = _load(mesh_name)
+        rows += profile_solve(mesh, eps=args.eps, repeats=args.repeats, name=name)
+    write_outputs(rows, args)
+    return rows
