@@ -249,3 +249,38 @@ def test_surface_above_equals_the_per_receiver_walk():
         ref = per_receiver_surface_above(h, d, v, n, 1e-7 * diagonal, length)
         assert np.array_equal(ours, ref)  # the same tests in the same arithmetic
     assert np.isfinite(ours).sum() > 1000  # the plates see each other within 5 %
+
+
+def test_exact_terms_of_a_few_lanes_equal_all_lanes():
+    # exact_terms computes lane by lane when few lanes take the triangle
+    # exactly, else all sixteen in one loop: the same terms to the last bit,
+    # each lane's the exact form factor times its weights (triangle_form_factor)
+    from objao.kernels import triangle_form_factor
+    from objao.solver.lanes import (FAR, FEW_EXACT_LANES, N_X, P_X, TOTAL, TRI_W, VALUE,
+                                    exact_terms, lane_block)
+    rng = np.random.default_rng(11)
+    poly = np.empty((4, 3))
+    for trial in range(40):
+        corners = rng.normal(size=(1, 3, 3))
+        ln = lane_block()
+        L = LANES
+        for l in range(L):
+            n = rng.normal(size=3)
+            ln[[N_X * L + l, (N_X + 1) * L + l, (N_X + 2) * L + l]] = n / np.linalg.norm(n)
+            ln[[P_X * L + l, (P_X + 1) * L + l, (P_X + 2) * L + l]] = rng.normal(size=3) * 0.5
+        takes = rng.random(L) < (0.15 if trial % 2 else 0.8)
+        ln[TRI_W * L:TRI_W * L + L] = np.where(takes, rng.uniform(0.2, 1.0, L), 0.0)
+        ln[FAR * L:FAR * L + L] = np.where(rng.random(L) < 0.3, rng.uniform(0.0, 0.9, L), 0.0)
+        ln[TOTAL * L:TOTAL * L + L] = 0.25
+        few, every = ln.copy(), ln.copy()
+        n_few = exact_terms(few, corners, 0, 0.7, False, 0.0, 0, 1)
+        n_all = exact_terms(every, corners, 0, 0.7, False, 0.0, 0, L)
+        assert n_few == n_all
+        np.testing.assert_array_equal(few, every)
+        for l in range(L):
+            p = ln[[P_X * L + l, (P_X + 1) * L + l, (P_X + 2) * L + l]]
+            nrm = ln[[N_X * L + l, (N_X + 1) * L + l, (N_X + 2) * L + l]]
+            ff = triangle_form_factor(corners[0] - p, *nrm, poly)[0]
+            weight = ln[TRI_W * L + l] * 0.7 * (1.0 - ln[FAR * L + l])
+            assert every[VALUE * L + l] == pytest.approx(ff * weight, rel=1e-9, abs=1e-15)
+    assert FEW_EXACT_LANES < LANES

@@ -161,7 +161,7 @@ def _make_walk(skip):
                     w_node = nodes.weight[node]
                     for t in range(nodes.fan_start[node], nodes.fan_start[node] + fans):
                         if exact_terms(ln, nodes.fan_corners, t, w_node, two_sided,
-                                       max_distance, falloff_mode) > 0 and use_cells and (
+                                       max_distance, falloff_mode, n_near) > 0 and use_cells and (
                                 skip & SKIP_EXACT_DEPOSITS) == 0:
                             if deferred:
                                 centre_cells(ln, nodes.fan_corners, t, tiny, rings, sectors)
@@ -215,7 +215,7 @@ def _make_walk(skip):
                                               elems.normal[i, 1], elems.normal[i, 2], 1.0)
                     if n_exact > 0 and (skip & SKIP_EXACT_TRIANGLES) == 0:
                         if exact_terms(ln, elems.corners, i, tri_weight, two_sided,
-                                       max_distance, falloff_mode) > 0 and use_cells and (
+                                       max_distance, falloff_mode, n_exact) > 0 and use_cells and (
                                 skip & SKIP_EXACT_DEPOSITS) == 0:
                             if deferred:
                                 centre_cells(ln, elems.corners, i, tiny, rings, sectors)
