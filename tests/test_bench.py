@@ -296,6 +296,8 @@ def test_profile_names_numba_symbols():
     assert function_name(_EXACT_TERMS) == "solver.lanes.exact_terms"
     assert function_name("_ZN7cpython5objao6solver7packets13_morton_codesB3v12B4c8tJE") == \
         "solver.packets._morton_codes"
+    assert function_name("_ZN5objao8raytrace22_radical_inverse_base2B4v359B44c8tJTIeFIjxB2IKS"
+                         "gI4CrvQCk0Z4yRYcWsBAK4JIagIAEx") == "raytrace._radical_inverse_base2"
     assert function_name(_PARFOR) == "parallel loop"
     assert function_name("DOUBLE_add_X86_V3") is None
     assert function_name("_PyEval_EvalFrameDefault") is None

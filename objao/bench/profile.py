@@ -42,8 +42,8 @@ COLUMNS = (Column("mesh", width=16, align="<"), Column("function", width=40, ali
            Column("share", "share of samples", fmt=".3f"),
            Column("ms_per_solve", "ms per solve", fmt=".2f"))
 
-# numba's mangled names: _ZN <len><name>... B<n> <hash>... E <argument types>
-_MANGLED = re.compile(r"_ZN(?:\d+cpython)?((?:\d+[A-Za-z_][A-Za-z0-9_]*?)+?)B\d")
+# numba's mangled names: _ZN, then <length><name> for each part of the
+# qualified name, then B<n><hash>... and E<argument types>
 _PARFOR = "parfor_gufunc"
 
 
@@ -54,18 +54,21 @@ def function_name(symbol):
     by numba)."""
     if _PARFOR in symbol:
         return "parallel loop"
-    m = _MANGLED.match(symbol)
-    if m is None:
+    if not symbol.startswith("_ZN"):
         return None
-    text, parts, i = m.group(1), [], 0
-    while i < len(text):
-        digits = re.match(r"\d+", text[i:]).group(0)
-        i += len(digits)
-        parts.append(text[i:i + int(digits)])
-        i += int(digits)
+    parts, i = [], 3
+    while i < len(symbol) and symbol[i].isdigit():
+        k = i
+        while k < len(symbol) and symbol[k].isdigit():
+            k += 1
+        length = int(symbol[i:k])
+        parts.append(symbol[k:k + length])
+        i = k + length
+    if parts and parts[0] == "cpython":
+        parts = parts[1:]
     if parts and parts[0] == "objao":
         parts = parts[1:]
-    return ".".join(parts) if parts else None
+    return ".".join(parts) or None
 
 
 def compiled_functions():
