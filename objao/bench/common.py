@@ -10,7 +10,7 @@ import numpy as np
 
 from ..io import load_mesh
 
-__all__ = ["shared_meshes_dir", "resolve_mesh", "load_case", "error_stats", "median_time",
+__all__ = ["shared_meshes_dir", "resolve_mesh", "load_case_mesh", "load_case", "error_stats", "median_time",
            "timed", "positive_int", "count", "Column", "Table", "print_summary", "write_rows", "add_output_arguments",
            "write_outputs"]
 
@@ -48,27 +48,38 @@ def resolve_mesh(name):
     raise FileNotFoundError(f"no shared mesh called {name!r} in {folder}")
 
 
-def load_case(name, reference=None, cache="bench-cache"):
-    """(label, mesh, reference array or None) for a shared mesh, a file or a hard
-    scene of :mod:`objao.procedural` (whose reference, 2048 stratified rays, is
-    made once and kept in ``cache``)."""
+def load_case_mesh(name):
+    """(label, mesh, path of its shared reference or None) for a shared mesh, a
+    file or a hard scene of :mod:`objao.procedural`, without making a hard
+    scene's reference (:func:`load_case` does)."""
     import trimesh
 
-    from ..api import ambient_occlusion
     from ..procedural import HARD_SCENES
 
     if name in HARD_SCENES:
         v, f = HARD_SCENES[name]()
-        mesh = trimesh.Trimesh(v, f, process=False)
+        return name, trimesh.Trimesh(v, f, process=False), None
+    path, ref_path = resolve_mesh(name)
+    return os.path.basename(path), load_mesh(path), ref_path
+
+
+def load_case(name, reference=None, cache="bench-cache"):
+    """(label, mesh, reference array or None) for a shared mesh, a file or a hard
+    scene of :mod:`objao.procedural` (whose reference, 2048 stratified rays, is
+    made once and kept in ``cache``)."""
+    from ..api import ambient_occlusion
+    from ..procedural import HARD_SCENES
+
+    label, mesh, ref_path = load_case_mesh(name)
+    if name in HARD_SCENES:
         ref_path = reference or os.path.join(cache, f"{name}.ref2048.npy")
         if not os.path.exists(ref_path):
             os.makedirs(os.path.dirname(os.path.abspath(ref_path)), exist_ok=True)
             np.save(ref_path, ambient_occlusion(mesh, method="raytrace", rays=2048, seed=2048))
-        return name, mesh, np.load(ref_path)
-    path, ref_path = resolve_mesh(name)
+        return label, mesh, np.load(ref_path)
     if reference is not None:
         ref_path = reference
-    return os.path.basename(path), load_mesh(path), (np.load(ref_path) if ref_path else None)
+    return label, mesh, (np.load(ref_path) if ref_path else None)
 
 
 def error_stats(ao, reference):

@@ -7,8 +7,7 @@ reads any more (a far-field log that no replay reads loses its stores), so a
 part's "saving" can hold more than the part. Sampling the running code has no
 such bias. numba's compiled functions have no symbols ``perf`` can see, so
 this study writes a perf map (``/tmp/perf-PID.map``: the start, size and name
-of every compiled function in this process, read from numba's code
-libraries), attaches ``perf record`` to its own process once the solver is
+of every compiled function in this process, from numba's JIT engine), attaches ``perf record`` to its own process once the solver is
 built and compiled, runs ``repeats`` solves, and reads the samples back by
 function. Functions that numba or LLVM inlined count in their caller: the
 walk kernel's own share holds the traversal, the far-field and point-kernel
@@ -26,7 +25,8 @@ import sys
 import tempfile
 import time
 
-from .common import Column, Table, add_output_arguments, positive_int, write_outputs
+from .common import (Column, Table, add_output_arguments, load_case_mesh, positive_int,
+                     write_outputs)
 
 __all__ = ["function_name", "compiled_functions", "write_perf_map", "perf_available",
            "profile_solve", "add_arguments", "run"]
@@ -42,8 +42,6 @@ COLUMNS = (Column("mesh", width=16, align="<"), Column("function", width=40, ali
            Column("share", "share of samples", fmt=".3f"),
            Column("ms_per_solve", "ms per solve", fmt=".2f"))
 
-# numba's mangled names: _ZN, then <length><name> for each part of the
-# qualified name, then B<n><hash>... and E<argument types>
 _PARFOR = "parfor_gufunc"
 
 
@@ -56,6 +54,8 @@ def function_name(symbol):
         return "parallel loop"
     if not symbol.startswith("_ZN"):
         return None
+    # numba mangles a qualified name as _ZN, then <length><name> for each of
+    # its parts, then B<n><hash>... and E<argument types>
     parts, i = [], 3
     while i < len(symbol) and symbol[i].isdigit():
         k = i
@@ -194,25 +194,10 @@ def add_arguments(parser):
     add_output_arguments(parser, "profile.csv")
 
 
-def _load(name):
-    """(label, mesh) of a shared mesh, a file or a hard scene (no reference)."""
-    import trimesh
-
-    from ..io import load_mesh
-    from ..procedural import HARD_SCENES
-    from .common import resolve_mesh
-
-    if name in HARD_SCENES:
-        v, f = HARD_SCENES[name]()
-        return name, trimesh.Trimesh(v, f, process=False)
-    path, _ = resolve_mesh(name)
-    return os.path.basename(path), load_mesh(path)
-
-
 def run(args):
     rows = []
     for mesh_name in args.mesh:
-        name, mesh = _load(mesh_name)
+        name, mesh, _ = load_case_mesh(mesh_name)
         rows += profile_solve(mesh, eps=args.eps, repeats=args.repeats, name=name)
     write_outputs(rows, args)
     return rows

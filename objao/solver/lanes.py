@@ -35,11 +35,11 @@ ALL_PIECES = 0
 OTHER_PIECES = 1
 OWN_PIECE = 2
 
-# how a node or triangle stands to a whole packet, from the packet's bound
 # exact_terms computes only the lanes that take a triangle exactly when at
 # most this many do, else all sixteen in one SIMD loop
 FEW_EXACT_LANES = 4
 
+# how a node or triangle stands to a whole packet, from the packet's bound
 MIXED = 0      # lanes decide one by one
 ALL_FAR = 1    # every lane takes it whole (blend 1)
 ALL_NEAR = 2   # every lane opens it (blend 0)
