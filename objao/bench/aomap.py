@@ -29,7 +29,7 @@ from ..aomap import ADAPTIVE_TOLERANCE, assemble_map, solve_texels, solve_texels
 from ..api import ambient_occlusion_at, warm_up
 from ..texels import (corner_normals, sample_bilinear, texel_receivers, texel_stencils,
                       uv_to_pixels)
-from .common import Column, Table, add_output_arguments, load_case, write_outputs, write_rows
+from .common import Column, Table, add_output_arguments, load_case_mesh, write_outputs, write_rows
 from .study import RATIO_COLUMNS, matched_ratios
 
 __all__ = ["DEFAULT_MESHES", "DEFAULT_METHODS", "unwrapped_case", "random_surface_points",
@@ -53,7 +53,7 @@ def unwrapped_case(name, size, padding=4, cache="bench-cache"):
     ``size``, from ``cache`` when it was made before."""
     from ..uv_layout import unwrap_mesh
 
-    label, mesh, _ = load_case(name, None, cache)
+    label, mesh, _ = load_case_mesh(name)
     path = os.path.join(cache, f"{label}.xatlas{size}p{padding}.npz")
     if not os.path.exists(path):
         out = unwrap_mesh(mesh, size=size, padding=padding)

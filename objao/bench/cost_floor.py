@@ -28,7 +28,7 @@ from ..raytrace import clamped_offsets
 from ..solver import (SKIP_DEPOSITS, SKIP_EXACT_DEPOSITS, SKIP_EXACT_TRIANGLES, SKIP_NODES,
                       SKIP_POINT_TRIANGLES, VIS_CELLS, hierarchy_occlusion, inside_factor,
                       surface_above, winding_numbers)
-from .common import (Column, Table, add_output_arguments, load_case, positive_int, timed,
+from .common import (Column, Table, add_output_arguments, load_case_mesh, positive_int, timed,
                      write_outputs, write_rows)
 
 __all__ = ["COST_PARTS", "DEFAULT_MESHES", "DEFAULT_EPS", "solve_cells", "time_walk_parts",
@@ -131,7 +131,7 @@ def cost_floor_study(meshes=DEFAULT_MESHES, eps_values=DEFAULT_EPS, repeats=3, o
     rows = []
     threads = _threads()
     for name in meshes:
-        label, mesh, _ = load_case(name, None, "bench-cache")
+        label, mesh, _ = load_case_mesh(name)
         v, f = as_vertices_faces(mesh)
         n = vertex_normals(v, f)
         offset = clamped_offsets(v[f], v, n, RECEIVER_OFFSET * bounding_diagonal(v))

@@ -15,7 +15,7 @@ from ..geometry import (as_vertices_faces, bounding_diagonal, closed_triangle_ma
                         vertex_normals, vertex_tangents)
 from ..raytrace import clamped_offsets
 from ..solver import VIS_CELLS, exact_occlusion_sum, exact_winding_numbers, inside_factor
-from .common import Column, Table, add_output_arguments, load_case, timed, write_outputs
+from .common import Column, Table, add_output_arguments, load_case_mesh, timed, write_outputs
 
 __all__ = ["DEFAULT_MESHES", "exact_receivers", "exact_cells_ao", "score", "hierarchy_error_study", "add_arguments", "run"]
 
@@ -60,7 +60,7 @@ def hierarchy_error_study(meshes=DEFAULT_MESHES, receivers=12000, seed=0, out=sy
     table = Table(COLUMNS, out)
     rows = []
     for name in meshes:
-        label, mesh, _ = load_case(name, None, "bench-cache")
+        label, mesh, _ = load_case_mesh(name)
         v, f = as_vertices_faces(mesh)
         n = vertex_normals(v, f)
         hier, hier_s = timed(lambda: HierarchicalAO(v, f).solve(normals=n))
