@@ -284,3 +284,59 @@ def test_exact_terms_of_a_few_lanes_equal_all_lanes():
             weight = ln[TRI_W * L + l] * 0.7 * (1.0 - ln[FAR * L + l])
             assert every[VALUE * L + l] == pytest.approx(ff * weight, rel=1e-9, abs=1e-15)
     assert FEW_EXACT_LANES < LANES
+
+
+
+def test_a_triangle_seen_from_behind_is_left_out():
+    # decide_triangle and fan_lanes leave out a lane that sees a one-sided
+    # triangle from behind (by the definition: the receiver below the
+    # triangle's plane, beyond a cosine of 1e-6), and only those; there the
+    # exact form factor and the point kernel are 0, so nothing is lost. Two
+    # sided, every lane keeps it.
+    from objao.kernels import triangle_form_factor
+    from objao.solver.lanes import (ALL_PIECES, D2, FAR, MIXED, N_X, NEAR, P_X, TRI_W, V_X,
+                                    VALUE, decide_triangle, fan_lanes, lane_block, point_terms)
+    rng = np.random.default_rng(5)
+    poly = np.empty((4, 3))
+    L = LANES
+    rows = lambda row: slice(row * L, row * L + L)  # noqa: E731
+    left_out = 0
+    for trial in range(30):
+        corners = rng.normal(size=(1, 3, 3))
+        g = np.cross(corners[0, 1] - corners[0, 0], corners[0, 2] - corners[0, 0])
+        unit = g / np.linalg.norm(g)
+        centre = corners[0].mean(axis=0)
+        ln = lane_block()
+        points = centre + rng.normal(size=(L, 3))
+        points[0] = centre + np.cross(unit, rng.normal(size=3))  # in the plane: kept
+        normals = rng.normal(size=(L, 3))
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        for k in range(3):
+            ln[rows(P_X + k)] = points[:, k]
+            ln[rows(N_X + k)] = normals[:, k]
+        ln[rows(NEAR)] = rng.uniform(0.2, 1.0, L)
+        t2 = float(((corners[0] - centre) ** 2).sum(axis=1).max())
+        for two_sided in (False, True):
+            by_triangle, by_fan = ln.copy(), ln.copy()
+            count = np.zeros(L, dtype=np.int64)
+            n_point, n_exact = decide_triangle(by_triangle, count, *centre, t2, 4 * t2, 0.0,
+                                               MIXED, -1, ALL_PIECES, *unit, two_sided)
+            n_fan = fan_lanes(by_fan, corners, 0, two_sided)
+            v = centre - points
+            behind = (v @ unit > 1e-6 * np.linalg.norm(v, axis=1)) & (not two_sided)
+            expected = np.where(behind, 0.0, ln[rows(NEAR)])
+            np.testing.assert_array_equal(by_triangle[rows(TRI_W)], expected)
+            np.testing.assert_array_equal(by_fan[rows(TRI_W)], expected)
+            assert n_fan == (~behind).sum() and n_point + n_exact >= (~behind).sum()
+            left_out += behind.sum()
+            for l in np.flatnonzero(behind):
+                assert triangle_form_factor(corners[0] - points[l], *normals[l], poly)[0] == 0.0
+            # the point kernel gives the lanes left out nothing either
+            every = by_triangle.copy()
+            every[rows(TRI_W)] = ln[rows(NEAR)]
+            for block in (every, by_triangle):
+                block[rows(FAR)] = 1.0
+                point_terms(block, 0.3, *unit, t2, 1.0, two_sided, 0.0, 0)
+            np.testing.assert_array_equal(every[rows(VALUE)], by_triangle[rows(VALUE)])
+            assert (every[rows(V_X)] == v[:, 0]).all() and (every[rows(D2)] > 0).all()
+    assert left_out > 50

@@ -475,8 +475,11 @@ def test_walk_counts_reproduce_the_kernels_visits(name):
     assert (counts["exact_elements"] <= counts["exact_calls"]).all()
     # every element visited with an area goes to the point kernel, the exact
     # kernel or both (across the blend zone)
-    assert (counts["exact_calls"] + counts["point_elements"] >= counts["elements"]
-            - counts["zero_area"]).all()
+    assert (counts["exact_calls"] + counts["point_elements"] + counts["behind"]
+            >= counts["elements"] - counts["zero_area"]).all()
+    # closed parts around a receiver: many of their triangles face away from it
+    behind = counts["behind"] + counts["fans_behind"]
+    assert behind.sum() > 0.2 * stats["walk"].exact.sum()
 
 
 def test_thin_faced_parts_take_the_median_split():

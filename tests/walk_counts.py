@@ -4,13 +4,15 @@
 rule (horizon cull, blend zone, bottom clusters opened into their elements)
 breadth-first for all receivers at once, and counts per receiver: nodes
 visited, elements visited (the two add up to the kernel's ``visits``), far
-nodes evaluated, elements taken by the point kernel, elements handed to the
-exact kernel (``exact_calls``: inside the opening distance) and those of them
-evaluated exactly (``exact_elements``: a corner above the receiver's tangent
-plane, where the clipped form factor is computed; the others are rejected at
-once), and polygon nodes' fan triangles (``polygon_triangles``: exact, where
-the walk takes a polygon node instead of opening it). A test checks the
-visits against the kernel.
+nodes evaluated, elements seen from behind (``behind``: left out, both
+kernels give them 0; ``fans_behind`` the same of polygon nodes' fan
+triangles, visited all the same), elements taken by the point kernel,
+elements handed to the exact kernel (``exact_calls``: inside the opening
+distance) and those of them evaluated exactly (``exact_elements``: a corner
+above the receiver's tangent plane, where the clipped form factor is
+computed; the others are rejected at once), and polygon nodes' fan triangles
+(``polygon_triangles``: exact, where the walk takes a polygon node instead of
+opening it). A test checks the visits and exact triangles against the kernel.
 """
 import numpy as np
 
@@ -25,6 +27,13 @@ def _blend(d2, threshold, zone):
     return np.where(d2 <= lo, 0.0, np.minimum(w, 1.0))
 
 
+def _behind(v, unit_normal):
+    """Whether a receiver at ``-v`` from a triangle's centre sees it from
+    behind (its normal and ``v`` agree beyond a cosine of 1e-6)."""
+    facing = (v * unit_normal).sum(axis=1)
+    return facing > 1e-6 * np.linalg.norm(v, axis=1)
+
+
 def walk_counts(h, d, points, normals, opening_eps=8.0, zone=0.1, chunk=256,
                 element_eps=None):
     """Per-receiver counts of the walk (dict of (R,) int64 arrays); the
@@ -34,15 +43,16 @@ def walk_counts(h, d, points, normals, opening_eps=8.0, zone=0.1, chunk=256,
     points = np.asarray(points, dtype=np.float64)
     normals = np.asarray(normals, dtype=np.float64)
     n = len(points)
-    keys = ("nodes", "elements", "zero_area", "far_nodes", "point_elements", "exact_calls",
-            "exact_elements", "polygon_triangles")
+    keys = ("nodes", "elements", "zero_area", "behind", "far_nodes", "point_elements",
+            "exact_calls", "exact_elements", "polygon_triangles", "fans_behind")
     out = {k: np.zeros(n, dtype=np.int64) for k in keys}
     box = d.box
     for s in range(0, n, chunk):
         e = min(n, s + chunk)
         _walk_chunk(h, d, points[s:e], normals[s:e], opening_eps, element_eps, zone,
                     {k: v[s:e] for k, v in out.items()}, box)
-    out["visits"] = out["nodes"] + out["elements"] + out["polygon_triangles"]
+    out["visits"] = (out["nodes"] + out["elements"] + out["polygon_triangles"]
+                     + out["fans_behind"])
     return out
 
 
@@ -72,8 +82,17 @@ def _walk_chunk(h, d, p, nrm, eps, element_eps, zone, out, box):
         # polygon nodes: their fan triangles, exact, instead of their children
         fans = d.fan_count[node]
         polygon = fans > 0
-        out["polygon_triangles"] += np.bincount(r[polygon], weights=fans[polygon],
-                                                minlength=m).astype(np.int64)
+        if polygon.any():
+            pr = np.repeat(r[polygon], fans[polygon])
+            first = np.repeat(d.fan_start[node[polygon]]
+                              - np.concatenate([[0], np.cumsum(fans[polygon])[:-1]]),
+                              fans[polygon])
+            fan = d.fan_corners[first + np.arange(fans[polygon].sum())]
+            g = np.cross(fan[:, 1] - fan[:, 0], fan[:, 2] - fan[:, 0])
+            g /= np.linalg.norm(g, axis=1, keepdims=True)
+            front = ~_behind(fan.mean(axis=1) - p[pr], g)
+            out["fans_behind"] += np.bincount(pr[~front], minlength=m)
+            out["polygon_triangles"] += np.bincount(pr[front], minlength=m)
         r, node, near = r[~polygon], node[~polygon], near[~polygon]
         inner = h.child_count[node] > 0
         # bottom clusters: their elements
@@ -88,6 +107,10 @@ def _walk_chunk(h, d, p, nrm, eps, element_eps, zone, out, box):
         out["zero_area"] += np.bincount(er[~ok], minlength=m)
         er, ei, a = er[ok], ei[ok], a[ok]
         wv = d.tri_centre[ei] - p[er]
+        # a triangle seen from behind: neither kernel takes it
+        front = ~_behind(wv, d.tri_normal[ei])
+        out["behind"] += np.bincount(er[~front], minlength=m)
+        er, ei, a, wv = er[front], ei[front], a[front], wv[front]
         e2 = (wv * wv).sum(axis=1)
         t2 = d.tri_radius2[ei]
         tfar = np.where(e2 > t2, _blend(e2, element_eps * np.maximum(a, t2), zone), 0.0)

@@ -131,7 +131,7 @@ def _warm_lanes():
     lanes.decide_node(ln, weights, 0, count, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, lanes.MIXED, 0, 0.0,
                       np.array([0.0, 0.0, 0.0, 0.5, 0.5, 0.5]))
     lanes.decide_triangle(ln, count, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, lanes.MIXED, np.int64(-1),
-                          lanes.ALL_PIECES)
+                          lanes.ALL_PIECES, 0.0, 0.0, 1.0, False)
     coeffs = node_term_coefficients(np.zeros((1, 9)), np.zeros((1, 3)), 0)
     lanes.far_terms(ln, coeffs, 1.0, 1.0, False, 0.0, 0)
 

@@ -46,6 +46,10 @@ ALL_NEAR = 2   # every lane opens it (blend 0)
 # the packet tests are made conservative by this relative margin, so that no
 # rounding lets a lane's own test disagree with the packet's
 _MARGIN = 1e-9
+# a lane is behind a triangle where the triangle's normal and the direction
+# to its centre agree beyond this squared cosine (a cosine of 1e-6: far above
+# the rounding of the exact kernel's own front-facing test)
+_BEHIND = 1e-12
 
 
 @jit_serial
@@ -188,13 +192,20 @@ def restrict_to_pieces(ln, mask, piece_mode, rad, falloff_mode, max_distance):
 
 
 @jit_serial
-def decide_triangle(ln, count, ex, ey, ez, t2, lo, band, kind, piece, piece_mode):
+def decide_triangle(ln, count, ex, ey, ez, t2, lo, band, kind, piece, piece_mode, enx, eny, enz,
+                    two_sided):
     """One triangle of an opened bottom cluster (riding rigid piece ``piece``,
-    -1: none), every lane: its weight (TRI_W: NEAR, or 0 where the lane's
-    ``piece_mode`` leaves the triangle out), the vector to its centre (V, D2)
-    and the share taken by the point kernel (FAR; the rest is exact). Counts
-    the lane's visit. Returns the number of lanes with a point share and with
-    an exact share."""
+    -1: none; unit normal ``en``), every lane: its weight (TRI_W: NEAR, or 0
+    where the lane's ``piece_mode`` leaves the triangle out, or where a
+    one-sided triangle faces away from the lane: both kernels give it 0
+    there), the vector to its centre (V, D2) and the share taken by the point
+    kernel (FAR; the rest is exact). Counts the lane's visit. Returns the
+    number of lanes with a point share and with an exact share.
+
+    Half of the triangles that a lane would take exactly on an assembly face
+    away from it (the far sides of the closed parts near it): left out here,
+    they cost no exact or point term, and a triangle that no lane takes costs
+    nothing more."""
     L = LANES
     inv_band = 1.0 / band if band > 0.0 else 0.0
     n_point = 0
@@ -205,12 +216,16 @@ def decide_triangle(ln, count, ex, ey, ez, t2, lo, band, kind, piece, piece_mode
         own = (piece >= 0) & (ln[PIECE * L + l] == piece)
         keep = (piece_mode == ALL_PIECES) | ((piece_mode == OTHER_PIECES) & (not own)) | (
             (piece_mode == OWN_PIECE) & own)
-        near = near if keep else 0.0
-        ln[TRI_W * L + l] = near
         vx = ex - ln[P_X * L + l]
         vy = ey - ln[P_Y * L + l]
         vz = ez - ln[P_Z * L + l]
         e2 = vx * vx + vy * vy + vz * vz
+        # a one-sided triangle that the lane sees from behind: both kernels
+        # give it 0 there, so neither runs for it
+        facing = vx * enx + vy * eny + vz * enz
+        behind = (not two_sided) & (facing > 0.0) & (facing * facing > _BEHIND * e2)
+        near = near if keep & (not behind) else 0.0
+        ln[TRI_W * L + l] = near
         ln[V_X * L + l] = vx
         ln[V_Y * L + l] = vy
         ln[V_Z * L + l] = vz
@@ -527,14 +542,45 @@ def centre_cells(ln, corners, i, tiny, rings, sectors):
 @jit_serial
 def take_polygon(ln, count, fans):
     """Before a polygon node's fan triangles: each lane's share of the node
-    that it would have opened (NEAR) is taken exactly (TRI_W; FAR 0), and
-    counted as ``fans`` triangle visits."""
+    that it would have opened (NEAR) is taken exactly (FAR 0; :func:`fan_lanes`
+    sets each fan triangle's TRI_W), and counted as ``fans`` triangle visits."""
     L = LANES
     for l in range(L):
         near = ln[NEAR * L + l]
-        ln[TRI_W * L + l] = near
         ln[FAR * L + l] = 0.0
         count[l] += fans if near > 0.0 else 0
+
+
+@jit_serial
+def fan_lanes(ln, corners, i, two_sided):
+    """Before a polygon node's fan triangle ``i``: each lane that takes the
+    polygon (NEAR) takes the triangle (TRI_W), but for a lane behind it, where
+    both kernels give 0 (as :func:`decide_triangle` leaves it out). Returns
+    the lanes that take it."""
+    L = LANES
+    ax, ay, az = corners[i, 0, 0], corners[i, 0, 1], corners[i, 0, 2]
+    e1x, e1y, e1z = corners[i, 1, 0] - ax, corners[i, 1, 1] - ay, corners[i, 1, 2] - az
+    e2x, e2y, e2z = corners[i, 2, 0] - ax, corners[i, 2, 1] - ay, corners[i, 2, 2] - az
+    gx = e1y * e2z - e1z * e2y
+    gy = e1z * e2x - e1x * e2z
+    gz = e1x * e2y - e1y * e2x
+    g2 = gx * gx + gy * gy + gz * gz
+    cx = ax + (e1x + e2x) / 3.0
+    cy = ay + (e1y + e2y) / 3.0
+    cz = az + (e1z + e2z) / 3.0
+    n_take = 0
+    for l in range(L):
+        vx = cx - ln[P_X * L + l]
+        vy = cy - ln[P_Y * L + l]
+        vz = cz - ln[P_Z * L + l]
+        facing = vx * gx + vy * gy + vz * gz
+        behind = (not two_sided) & (facing > 0.0) & (
+            facing * facing > _BEHIND * (vx * vx + vy * vy + vz * vz) * g2)
+        near = ln[NEAR * L + l]
+        take = near if not behind else 0.0
+        ln[TRI_W * L + l] = take
+        n_take += take > 0.0
+    return n_take
 
 
 @jit_serial

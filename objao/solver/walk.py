@@ -34,9 +34,9 @@ from .common import VIS_CELLS, _bent_arguments, _cells_argument, _frame, _satura
 from .deposits import (LOG_ENTRIES, deposit_cells, deposit_exact, deposit_log, held_log,
                        log_exact, log_far, replay_exact, replay_log, take_held)
 from .lanes import (ALL_PIECES, NEAR, PIECE, TOTAL, centre_cells, classify, count_exact,
-                    decide_node, decide_triangle,
-                    exact_terms, far_terms, image_normal, lane_block, packet_bound, point_terms,
-                    restrict_to_pieces, take_polygon)
+                    decide_node, decide_triangle, exact_terms, fan_lanes, far_terms,
+                    image_normal, lane_block, packet_bound, point_terms, restrict_to_pieces,
+                    take_polygon)
 from .packets import LANES, morton_order, packet_starts
 from ..kernels import RINGS, SECTORS, SPLAT_FROM, auto_element_eps, auto_splat, cell_layout
 from ..kernels.cells import tiny_value
@@ -154,14 +154,17 @@ def _make_walk(skip):
                     # a flat convex region: what a lane would open it for is its
                     # polygon, exactly, as the fan triangles' sum
                     take_polygon(ln, count, fans)
-                    count_exact(ln, exact_count, fans)
                     steps += fans
-                    if (skip & SKIP_EXACT_TRIANGLES) != 0:
-                        continue
                     w_node = nodes.weight[node]
                     for t in range(nodes.fan_start[node], nodes.fan_start[node] + fans):
+                        n_fan = fan_lanes(ln, nodes.fan_corners, t, two_sided)
+                        if n_fan == 0:
+                            continue
+                        count_exact(ln, exact_count, 1)
+                        if (skip & SKIP_EXACT_TRIANGLES) != 0:
+                            continue
                         if exact_terms(ln, nodes.fan_corners, t, w_node, two_sided,
-                                       max_distance, falloff_mode, n_near) > 0 and use_cells and (
+                                       max_distance, falloff_mode, n_fan) > 0 and use_cells and (
                                 skip & SKIP_EXACT_DEPOSITS) == 0:
                             if deferred:
                                 centre_cells(ln, nodes.fan_corners, t, tiny, rings, sectors)
@@ -194,7 +197,9 @@ def _make_walk(skip):
                                       t2, t_lo, t_lo + t_band, packet)
                     n_point, n_exact = decide_triangle(
                         ln, count, elems.centre[i, 0], elems.centre[i, 1], elems.centre[i, 2], t2,
-                        t_lo, t_band, t_kind, elems.piece[i] if use_pieces else -1, piece_mode)
+                        t_lo, t_band, t_kind, elems.piece[i] if use_pieces else -1, piece_mode,
+                        elems.normal[i, 0], elems.normal[i, 1], elems.normal[i, 2],
+                        two_sided)
                     if a <= 0.0:
                         continue
                     if n_exact > 0:
