@@ -160,6 +160,37 @@ def test_bench_subcommands_and_their_defaults():
             parser.parse_args(argv)
 
 
+
+def test_interleaved_rounds_time_every_method_alike(tmp_path, capsys):
+    # --interleave: each method's first call, then rounds of one call each,
+    # the order reversed every other round; the scores are those of the plain
+    # bench (both methods are deterministic), the times measured inside the
+    # bench's wall time
+    from objao.bench.compare import round_order
+    from objao.cli import main
+    assert round_order(["a", "b", "c"], 0) == ["a", "b", "c"]
+    assert round_order(["a", "b", "c"], 1) == ["c", "b", "a"]
+    assert round_order(("a", "b"), 2) == ["a", "b"]
+    knight = os.path.join(DATA, "knight.off")
+    ref = tmp_path / "ref.npy"
+    np.save(ref, objao.ambient_occlusion(objao.load_mesh(knight), method="exact"))
+    methods = ["raytrace:16", "hierarchy:4"]
+    t0 = time.perf_counter()
+    mixed = run_benchmark([knight], methods, repeats=3, reference=str(ref), out=None,
+                          interleave=True)
+    wall = time.perf_counter() - t0
+    plain = run_benchmark([knight], methods, repeats=1, reference=str(ref), out=None)
+    assert [r["method"] for r in mixed] == methods
+    for a, b in zip(mixed, plain):
+        assert a["mae"] == b["mae"] and a["bias"] == b["bias"]
+        assert a["repeats"] == 3 and a["seconds"] > 0 and a["first_call_s"] > 0
+    # (a median of three times three may exceed their sum: each call once)
+    assert sum(r["first_call_s"] + r["seconds"] for r in mixed) <= wall
+    assert mixed[1]["visits_per_receiver"] == plain[1]["visits_per_receiver"]
+    assert main(["bench", "compare", "--mesh", knight, "--method", "exact", "--repeats", "1",
+                 "--interleave", "--reference", str(ref), "--csv", str(tmp_path / "i.csv")]) == 0
+    assert "exact" in capsys.readouterr().out
+
 def test_bench_compare_cli_writes_csv_and_json(tmp_path, capsys):
     from objao.cli import main
     knight = os.path.join(DATA, "knight.off")

@@ -15,8 +15,8 @@ from .common import (Column, Table, add_output_arguments, count, error_stats, lo
                      write_outputs)
 from .methods import run_method
 
-__all__ = ["DEFAULT_MESHES", "DEFAULT_METHODS", "COLUMNS", "time_method", "run_benchmark",
-           "add_arguments", "run"]
+__all__ = ["DEFAULT_MESHES", "DEFAULT_METHODS", "COLUMNS", "time_method", "round_order",
+           "time_interleaved", "run_benchmark", "add_arguments", "run"]
 
 COMMAND = "compare"
 HELP = "methods against each other on meshes: seconds, compile time, MAE, p95, bias"
@@ -42,18 +42,52 @@ def time_method(spec, mesh, vertices, faces, normals, repeats):
     return ao, first, times, extras or [extra]
 
 
+def round_order(methods, round_index):
+    """The methods' order in an interleaved round: as given in even rounds,
+    reversed in odd ones, so that no method always runs first or last."""
+    methods = list(methods)
+    return methods if round_index % 2 == 0 else methods[::-1]
+
+
+def time_interleaved(methods, mesh, vertices, faces, normals, repeats):
+    """:func:`time_method` for several methods at once: every method's first
+    call, then ``repeats`` rounds in which each method runs once
+    (:func:`round_order`). On a machine whose speed drifts (a shared VM) the
+    methods then share its slow and fast spells, and their ratios hold where
+    back-to-back medians do not. Returns ``{spec: (ao, first, times, extras)}``."""
+    results = {}
+    for spec in methods:
+        (ao, extra), first = timed(run_method, spec, mesh, vertices, faces, normals)
+        results[spec] = [ao, first, [], [], extra]
+    for r in range(repeats):
+        for spec in round_order(methods, r):
+            (ao, extra), seconds = timed(run_method, spec, mesh, vertices, faces, normals)
+            entry = results[spec]
+            entry[0] = ao
+            entry[2].append(seconds)
+            entry[3].append(extra)
+    return {spec: (ao, first, times, extras or [extra])
+            for spec, (ao, first, times, extras, extra) in results.items()}
+
+
 def run_benchmark(meshes=DEFAULT_MESHES, methods=DEFAULT_METHODS, repeats=3, reference=None,
-                  out=sys.stdout, cache="bench-cache"):
+                  out=sys.stdout, cache="bench-cache", interleave=False):
     """Time and score each method on each mesh; returns a list of row dicts
-    (printed as a table to ``out`` as they come, unless it is None)."""
+    (printed as a table to ``out`` as they come, unless it is None).
+    ``interleave``: each mesh's methods timed in interleaved rounds
+    (:func:`time_interleaved`) instead of one method's repeats after another's."""
     table = Table(COLUMNS, out)
     rows = []
     for mesh_name in meshes:
         label, mesh, ref = load_case(mesh_name, reference, cache)
         vertices, faces = as_vertices_faces(mesh)
         normals = vertex_normals(vertices, faces)
+        timings = (time_interleaved(methods, mesh, vertices, faces, normals, repeats)
+                   if interleave else None)
         for spec in methods:
-            ao, first, times, extras = time_method(spec, mesh, vertices, faces, normals, repeats)
+            ao, first, times, extras = (timings[spec] if interleave else
+                                        time_method(spec, mesh, vertices, faces, normals,
+                                                    repeats))
             median = statistics.median(times) if times else first
             row = {"method": spec, "mesh": label, "vertices": len(vertices),
                    "faces": len(faces), "seconds": median, "first_call_s": first,
@@ -78,6 +112,10 @@ def add_arguments(parser, meshes=DEFAULT_MESHES, methods=DEFAULT_METHODS, csv="b
                              f"embree-plain:16 (default: {' '.join(methods)})")
     parser.add_argument("--repeats", type=count, default=3,
                         help="timed repeats after the first call (default 3)")
+    parser.add_argument("--interleave", action="store_true",
+                        help="time each mesh's methods in interleaved rounds (each method once "
+                             "a round, the order reversed every other round), so that a "
+                             "machine's slow spells fall on all of them alike")
     parser.add_argument("--reference", help="reference AO .npy (default: the shared gt array)")
     parser.add_argument("--cache", default="bench-cache",
                         help="folder for the hard scenes' reference arrays (default bench-cache)")
@@ -86,6 +124,6 @@ def add_arguments(parser, meshes=DEFAULT_MESHES, methods=DEFAULT_METHODS, csv="b
 
 def run(args):
     rows = run_benchmark(args.mesh, args.method, args.repeats, args.reference, out=sys.stdout,
-                         cache=args.cache)
+                         cache=args.cache, interleave=args.interleave)
     write_outputs(rows, args)
     return rows

@@ -122,7 +122,7 @@ def add_arguments(parser):
 
 def run(args):
     rows = run_benchmark(args.mesh, args.method, args.repeats, args.reference, out=sys.stdout,
-                         cache=args.cache)
+                         cache=args.cache, interleave=args.interleave)
     write_rows(rows, args.csv, args.json)
     ratios = matched_ratios(rows)
     ratio_csv = os.path.splitext(args.csv)[0] + "_matched.csv"
