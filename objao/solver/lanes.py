@@ -191,6 +191,16 @@ def restrict_to_pieces(ln, mask, piece_mode, rad, falloff_mode, max_distance):
     return n_far, n_near
 
 
+@jit_serial(inline=True)
+def _seen_from_behind(vx, vy, vz, v2, gx, gy, gz, g2, two_sided):
+    """Whether a receiver at ``-v`` from a one-sided triangle's centre (``v2``
+    its squared length) lies behind it: the triangle's normal ``g`` (``g2`` its
+    squared length) and ``v`` agree beyond a cosine of ``sqrt(_BEHIND)``.
+    Never for a two-sided one."""
+    facing = vx * gx + vy * gy + vz * gz
+    return (not two_sided) & (facing > 0.0) & (facing * facing > _BEHIND * v2 * g2)
+
+
 @jit_serial
 def decide_triangle(ln, count, ex, ey, ez, t2, lo, band, kind, piece, piece_mode, enx, eny, enz,
                     two_sided):
@@ -222,8 +232,7 @@ def decide_triangle(ln, count, ex, ey, ez, t2, lo, band, kind, piece, piece_mode
         e2 = vx * vx + vy * vy + vz * vz
         # a one-sided triangle that the lane sees from behind: both kernels
         # give it 0 there, so neither runs for it
-        facing = vx * enx + vy * eny + vz * enz
-        behind = (not two_sided) & (facing > 0.0) & (facing * facing > _BEHIND * e2)
+        behind = _seen_from_behind(vx, vy, vz, e2, enx, eny, enz, 1.0, two_sided)
         near = near if keep & (not behind) else 0.0
         ln[TRI_W * L + l] = near
         ln[V_X * L + l] = vx
@@ -573,9 +582,8 @@ def fan_lanes(ln, corners, i, two_sided):
         vx = cx - ln[P_X * L + l]
         vy = cy - ln[P_Y * L + l]
         vz = cz - ln[P_Z * L + l]
-        facing = vx * gx + vy * gy + vz * gz
-        behind = (not two_sided) & (facing > 0.0) & (
-            facing * facing > _BEHIND * (vx * vx + vy * vy + vz * vz) * g2)
+        behind = _seen_from_behind(vx, vy, vz, vx * vx + vy * vy + vz * vz, gx, gy, gz, g2,
+                                   two_sided)
         near = ln[NEAR * L + l]
         take = near if not behind else 0.0
         ln[TRI_W * L + l] = take
