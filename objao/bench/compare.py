@@ -33,13 +33,7 @@ COLUMNS = (Column("method", width=16), Column("mesh", width=20), Column("vertice
 def time_method(spec, mesh, vertices, faces, normals, repeats):
     """AO of the last call, the first call's seconds, the repeats' seconds, and
     the extra columns of each repeat (those of the first call when none)."""
-    (ao, extra), first = timed(run_method, spec, mesh, vertices, faces, normals)
-    times, extras = [], []
-    for _ in range(repeats):
-        (ao, extra), seconds = timed(run_method, spec, mesh, vertices, faces, normals)
-        times.append(seconds)
-        extras.append(extra)
-    return ao, first, times, extras or [extra]
+    return time_interleaved([spec], mesh, vertices, faces, normals, repeats)[spec]
 
 
 def round_order(methods, round_index):
@@ -55,19 +49,26 @@ def time_interleaved(methods, mesh, vertices, faces, normals, repeats):
     (:func:`round_order`). On a machine whose speed drifts (a shared VM) the
     methods then share its slow and fast spells, and their ratios hold where
     back-to-back medians do not. Returns ``{spec: (ao, first, times, extras)}``."""
-    results = {}
+    ao, first, times, extras = {}, {}, {}, {}
     for spec in methods:
-        (ao, extra), first = timed(run_method, spec, mesh, vertices, faces, normals)
-        results[spec] = [ao, first, [], [], extra]
+        (ao[spec], extra), first[spec] = timed(run_method, spec, mesh, vertices, faces, normals)
+        times[spec], extras[spec] = [], [extra]
     for r in range(repeats):
         for spec in round_order(methods, r):
-            (ao, extra), seconds = timed(run_method, spec, mesh, vertices, faces, normals)
-            entry = results[spec]
-            entry[0] = ao
-            entry[2].append(seconds)
-            entry[3].append(extra)
-    return {spec: (ao, first, times, extras or [extra])
-            for spec, (ao, first, times, extras, extra) in results.items()}
+            (ao[spec], extra), seconds = timed(run_method, spec, mesh, vertices, faces, normals)
+            if not times[spec]:
+                extras[spec] = []  # the repeats' columns, once there are any
+            times[spec].append(seconds)
+            extras[spec].append(extra)
+    return {spec: (ao[spec], first[spec], times[spec], extras[spec]) for spec in methods}
+
+
+def _timed_methods(methods, interleave, mesh, vertices, faces, normals, repeats):
+    """``(spec, timing)`` of each method in turn: all timed in one interleaved
+    group, or each on its own (its repeats right after its first call, its row
+    ready before the next method runs)."""
+    for group in ([list(methods)] if interleave else [[spec] for spec in methods]):
+        yield from time_interleaved(group, mesh, vertices, faces, normals, repeats).items()
 
 
 def run_benchmark(meshes=DEFAULT_MESHES, methods=DEFAULT_METHODS, repeats=3, reference=None,
@@ -82,12 +83,9 @@ def run_benchmark(meshes=DEFAULT_MESHES, methods=DEFAULT_METHODS, repeats=3, ref
         label, mesh, ref = load_case(mesh_name, reference, cache)
         vertices, faces = as_vertices_faces(mesh)
         normals = vertex_normals(vertices, faces)
-        timings = (time_interleaved(methods, mesh, vertices, faces, normals, repeats)
-                   if interleave else None)
-        for spec in methods:
-            ao, first, times, extras = (timings[spec] if interleave else
-                                        time_method(spec, mesh, vertices, faces, normals,
-                                                    repeats))
+        for spec, (ao, first, times, extras) in _timed_methods(methods, interleave, mesh,
+                                                               vertices, faces, normals,
+                                                               repeats):
             median = statistics.median(times) if times else first
             row = {"method": spec, "mesh": label, "vertices": len(vertices),
                    "faces": len(faces), "seconds": median, "first_call_s": first,
