@@ -278,6 +278,34 @@ def test_animation_study_summarises_the_clip(tmp_path):
     assert row["flicker_objao"] > 0 and row["flicker_rays16-per-frame"] > row["flicker_objao"]
 
 
+def test_animation_sweep_gives_a_row_per_knob_with_the_rays_traced_once():
+    # --eps / --cells with several values: a row per setting, named by the
+    # solver's own layout; each row's MAE is its own knob's (recomputed
+    # here); the rays' flicker, traced once, is the same in every row
+    from conftest import SHARED_MESHES
+    from objao.bench.animation import animation_sweep, load_clip
+    from objao.cli import build_parser
+    if not os.path.exists(os.path.join(SHARED_MESHES, "elephant-anim.npz")):
+        pytest.skip("../shared/meshes/elephant-anim.npz is not available")
+    import io
+    rows = animation_sweep([4.0], [None, (4, 12)], first=0, count=2, out=io.StringIO())
+    assert [(r["opening_eps"], r["cells"]) for r in rows] == [(4.0, "6x12"), (4.0, "4x12")]
+    rest, faces, weights, bones, gt = load_clip()
+    solver = objao.HierarchicalAO(rest, faces, opening_eps=4, cell_layout=(4, 12))
+    maes = [np.abs(solver.solve(objao.skin(rest, weights, bones[int(k.split("_")[1])]))
+                   - gt[k]).mean() for k in gt]
+    assert rows[1]["objao_mae_mean"] == pytest.approx(np.mean(maes), abs=1e-6)
+    assert rows[0]["objao_mae_mean"] != pytest.approx(rows[1]["objao_mae_mean"], abs=1e-5)
+    for key in ("flicker_rays16-fixed", "flicker_rays64-per-frame"):
+        assert rows[0][key] == rows[1][key] > 0
+    parser = build_parser()
+    args = parser.parse_args(["bench", "animation", "--eps", "8", "4", "--cells", "4x12", "auto"])
+    assert args.eps == [8.0, 4.0] and args.cells == [(4, 12), None]
+    assert parser.parse_args(["bench", "animation"]).cells == [None]
+    with pytest.raises(SystemExit):
+        parser.parse_args(["bench", "animation", "--cells", "4by12"])
+
+
 def test_matched_ratios_read_embree_off_its_plain_ray_curve():
     from objao.bench.study import matched_ratios
 

@@ -3,9 +3,11 @@
 Per-frame time and MAE on the clip's reference frames, an Embree rebuild and
 64 rays per frame beside it, and flicker on consecutive frames: the mean
 absolute difference between a method's frame-to-frame change and a 1024-ray
-reference's. ``--split`` prints instead where a frame's time goes, part by
-part (:func:`frame_time_split`), for frames given as positions and for
-skinned frames with kept piece terms.
+reference's. ``--eps`` and ``--cells`` take several values: a row per
+setting, in one run (the rays' sequences made once), so that the knobs for
+animation compare at one state of the machine. ``--split`` prints instead
+where a frame's time goes, part by part (:func:`frame_time_split`), for
+frames given as positions and for skinned frames with kept piece terms.
 """
 import os
 import statistics
@@ -19,7 +21,8 @@ from .common import add_output_arguments, print_summary, shared_meshes_dir, time
     write_outputs
 
 __all__ = ["load_clip", "time_reference_frames", "flicker_sequences", "flicker",
-           "animation_study", "frame_time_split", "SPLIT_PARTS", "add_arguments", "run"]
+           "animation_study", "animation_sweep", "frame_time_split", "SPLIT_PARTS",
+           "cell_layout_argument", "add_arguments", "run"]
 
 # the parts of a frame that frame_time_split reports: (name, file the
 # function is defined in, function name)
@@ -69,25 +72,32 @@ def time_reference_frames(solver, rest, faces, weights, bones, frames, skinned=N
     return out
 
 
-def flicker_sequences(solver, rest, faces, weights, bones, first, count, skinned=None):
+def flicker_sequences(solver, rest, faces, weights, bones, first, count, skinned=None,
+                      rays=None):
     """AO of ``count`` consecutive frames from ``first``: objao's (and with kept
     rigid-piece terms, given ``skinned``), 16 and 64 rays with a fixed seed and
-    with a seed per frame, and a 1024-ray reference."""
-    seqs = {"objao": [], "rays16-fixed": [], "rays16-per-frame": [], "rays64-fixed": [],
-            "rays64-per-frame": [], "reference": []}
+    with a seed per frame, and a 1024-ray reference. Given ``rays``, the
+    sequences of an earlier call on the same frames, its ray sequences are
+    taken over instead of traced again."""
+    ray_keys = ("rays16-fixed", "rays16-per-frame", "rays64-fixed", "rays64-per-frame",
+                "reference")
+    seqs = {"objao": []}
     if skinned is not None:
         seqs["objao-kept"] = []
+    seqs.update({key: [] if rays is None else rays[key] for key in ray_keys})
     for k, f in enumerate(range(first, first + count)):
         v = skin(rest, weights, bones[f])
         seqs["objao"].append(solver.solve(v))
         if skinned is not None:
             seqs["objao-kept"].append(skinned.solve(bone_matrices=bones[f]))
+        if rays is not None:
+            continue
         seqs["reference"].append(ambient_occlusion(v, faces, method="raytrace", rays=1024, seed=1))
-        for rays in (16, 64):
-            seqs[f"rays{rays}-fixed"].append(ambient_occlusion(v, faces, method="raytrace",
-                                                               rays=rays, seed=7))
-            seqs[f"rays{rays}-per-frame"].append(ambient_occlusion(
-                v, faces, method="raytrace", rays=rays, seed=1000 + k))
+        for n in (16, 64):
+            seqs[f"rays{n}-fixed"].append(ambient_occlusion(v, faces, method="raytrace",
+                                                            rays=n, seed=7))
+            seqs[f"rays{n}-per-frame"].append(ambient_occlusion(
+                v, faces, method="raytrace", rays=n, seed=1000 + k))
     return seqs
 
 
@@ -98,13 +108,19 @@ def flicker(seq, ref):
     return float(np.mean(fl))
 
 
-def animation_study(first=100, count=20, repeats=1, eps=None, out=sys.stdout):
-    """The elephant clip: one summary row (times, MAE, flicker)."""
+def animation_study(first=100, count=20, repeats=1, eps=None, out=sys.stdout, cells=None,
+                    rays=None):
+    """The elephant clip: one summary row (times, MAE, flicker) for the solver
+    at ``opening_eps=eps`` and ``cell_layout=cells`` (None: its defaults).
+    ``rays``: a dict that keeps the flicker run's ray sequences, filled by the
+    first call that is given it and taken over by later ones."""
     rest, faces, weights, bones, gt = load_clip()
     eps = DEFAULT_OPENING_EPS if eps is None else eps
-    solver, build = timed(HierarchicalAO, rest, faces, opening_eps=eps)
+    knobs = {"opening_eps": eps} if cells is None else {"opening_eps": eps,
+                                                         "cell_layout": tuple(cells)}
+    solver, build = timed(HierarchicalAO, rest, faces, **knobs)
     _, first_call = timed(solver.solve, skin(rest, weights, bones[0]))
-    skinned, skinned_build = timed(HierarchicalAO, rest, faces, opening_eps=eps, weights=weights)
+    skinned, skinned_build = timed(HierarchicalAO, rest, faces, weights=weights, **knobs)
     _, kept_first = timed(skinned.solve, bone_matrices=bones[0])  # makes the kept terms
     timed_frames = time_reference_frames(solver, rest, faces, weights, bones, gt, skinned)
     # rows: key, AO, seconds, Embree's AO, its seconds, then the kept-term solve's
@@ -112,7 +128,9 @@ def animation_study(first=100, count=20, repeats=1, eps=None, out=sys.stdout):
     embree_t = [row[4] for row in timed_frames]
     maes = [float(np.abs(row[1] - gt[row[0]]).mean()) for row in timed_frames]
     maes64 = [float(np.abs(row[3] - gt[row[0]]).mean()) for row in timed_frames]
-    summary = {"frames_timed": len(objao_t), "build_s": build, "first_call_s": first_call,
+    layout = solver.cell_layout
+    summary = {"opening_eps": float(eps), "cells": f"{layout[0]}x{layout[1]}",
+               "frames_timed": len(objao_t), "build_s": build, "first_call_s": first_call,
                "objao_ms_median": 1e3 * statistics.median(objao_t),
                "embree64_ms_median": 1e3 * statistics.median(embree_t),
                "ratio": statistics.median(objao_t) / statistics.median(embree_t),
@@ -128,12 +146,46 @@ def animation_study(first=100, count=20, repeats=1, eps=None, out=sys.stdout):
         "kept_mae_mean": float(np.mean(kept_maes)), "kept_mae_max": float(np.max(kept_maes)),
         "kept_vs_full_mean": float(np.mean([np.abs(row[5] - row[1]).mean()
                                             for row in timed_frames]))})
-    seqs = flicker_sequences(solver, rest, faces, weights, bones, first, count, skinned)
+    given = rays or None
+    seqs = flicker_sequences(solver, rest, faces, weights, bones, first, count, skinned,
+                             rays=given)
+    if rays is not None and not rays:
+        rays.update({k: v for k, v in seqs.items() if not k.startswith("objao")})
     ref = seqs.pop("reference")
     for name, seq in seqs.items():
         summary[f"flicker_{name}"] = flicker(seq, ref)
     print_summary(summary, out)
     return [summary]
+
+
+def animation_sweep(eps_values, layouts=(None,), first=100, count=20, out=sys.stdout):
+    """:func:`animation_study` for every opening_eps in ``eps_values`` and
+    cell layout in ``layouts`` (None: the solver's own), in one run: a row per
+    setting, every row's Embree frames timed beside its own, the flicker
+    run's rays traced once."""
+    rays, rows = {}, []
+    for eps in eps_values:
+        for cells in layouts:
+            rows += animation_study(first=first, count=count, eps=eps, cells=cells, out=out,
+                                    rays=rays)
+            if out is not None:
+                print(file=out)
+    return rows
+
+
+def cell_layout_argument(text):
+    """``RINGSxSECTORS`` (say ``6x12``) as a (rings, sectors) pair, or
+    ``auto`` (None: the solver's own layout)."""
+    import argparse
+
+    if text == "auto":
+        return None
+    try:
+        rings, sectors = (int(part) for part in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"a cell layout is RINGSxSECTORS (say 6x12) or auto, got {text!r}") from None
+    return rings, sectors
 
 
 def frame_time_split(first=61, count=20, step=3, eps=None):
@@ -189,8 +241,13 @@ def add_arguments(parser):
                         help="first frame of the flicker run (default 100)")
     parser.add_argument("--count", type=int, default=20,
                         help="consecutive frames of the flicker run (default 20)")
-    parser.add_argument("--eps", type=float, default=DEFAULT_OPENING_EPS,
-                        help=f"opening_eps (default {DEFAULT_OPENING_EPS:g})")
+    parser.add_argument("--eps", type=float, nargs="+", default=[DEFAULT_OPENING_EPS],
+                        help=f"opening_eps, one or several (a row each; default "
+                             f"{DEFAULT_OPENING_EPS:g})")
+    parser.add_argument("--cells", type=cell_layout_argument, nargs="+", default=[None],
+                        metavar="RxS",
+                        help="cell layouts, one or several (a row each), as RINGSxSECTORS "
+                             "or auto (the solver's own; the default)")
     parser.add_argument("--split", action="store_true",
                         help="where a frame's time goes, part by part (frames --first, every "
                              "third, --count of them), as positions and skinned")
@@ -199,12 +256,15 @@ def add_arguments(parser):
 
 def run(args):
     if args.split:
-        rows = frame_time_split(first=args.first, count=args.count, eps=args.eps)
+        if len(args.eps) > 1 or args.cells != [None]:
+            raise SystemExit("objao bench animation --split takes one --eps and no --cells")
+        rows = frame_time_split(first=args.first, count=args.count, eps=args.eps[0])
         for row in rows:
             print_summary(row, sys.stdout)
             print()
         write_outputs(rows, args)
         return rows
-    rows = animation_study(first=args.first, count=args.count, eps=args.eps, out=sys.stdout)
+    rows = animation_sweep(args.eps, args.cells, first=args.first, count=args.count,
+                           out=sys.stdout)
     write_outputs(rows, args)
     return rows
