@@ -14,7 +14,7 @@ from .hierarchy import build_hierarchy, refit
 from .hole_caps import occluder_faces, occluder_vertices, solver_caps
 from .kernels import auto_cell_layout, cell_capacity, cell_directions
 from .skinning import skin, validate_bone_matrices, validate_skin_weights
-from .solver import VIS_CELLS, VIS_SUM, hierarchy_occlusion, winding_numbers
+from .solver import VIS_CELLS, VIS_SUM, hierarchy_occlusion, inside_factor, winding_numbers
 from .solver import bent_normals as solver_bent_normals  # the argument's name is taken
 from .solver.pieces import (OTHER_PIECES, OWN_PIECE, node_piece_masks, rigid_pieces,
                             triangle_pieces)
@@ -131,6 +131,32 @@ class HierarchicalAO:
         self.last_visits = visits
         self.last_exact = stats["walk"].exact
         return occ
+
+    def _open_walk(self, points, normals, tangents, data, order, winding, bent):
+        """The cells' walk of the receivers that the inside test leaves open.
+
+        A receiver inside another closed part (its inside factor 0) gets AO 0
+        whatever its cells hold, so its walk is left out and its occlusion
+        read as 0; the AO is the same to the last bit (the walk of a receiver
+        does not depend on the others in its packet). With bent normals every
+        receiver is walked: a buried receiver's bent normal comes from its
+        cells. assembly-60: 40 % of the receivers are buried, the gearbox 17 %,
+        the box of balls 14 %.
+        """
+        walked = np.flatnonzero(inside_factor(winding) > 0.0)
+        if bent is not None or len(walked) == len(points):
+            return self._walk(points, normals, tangents, VIS_CELLS, data, bent=bent,
+                              order=order)
+        occlusion = np.zeros(len(points))
+        visits = np.zeros(len(points), dtype=np.int64)
+        exact = np.zeros(len(points), dtype=np.int64)
+        if len(walked):
+            occlusion[walked] = self._walk(points[walked], normals[walked], tangents[walked],
+                                           VIS_CELLS, data)
+            visits[walked] = self.last_visits
+            exact[walked] = self.last_exact
+        self.last_visits, self.last_exact = visits, exact
+        return occlusion
 
     def _kept_terms(self):
         """The rest pose's receivers and each one's cover by its own piece."""
@@ -262,9 +288,10 @@ class HierarchicalAO:
             node_w = node_average(h, d.tri_area, tri_w)
             ao = combine_cells(walk(VIS_SUM, node_w, tri_w))
         elif self.visibility == "cells":
-            ao = combine_cells(walk(VIS_CELLS),
-                               winding_numbers(h, d, points, opening_eps=WINDING_EPS,
-                                               order=order, directions=normals))
+            winding = winding_numbers(h, d, points, opening_eps=WINDING_EPS, order=order,
+                                      directions=normals)
+            ao = combine_cells(self._open_walk(points, normals, tangents, d, order, winding, bent),
+                               winding)
         else:
             ao = combine_cells(walk(VIS_SUM))
         result = ao if not bent_normals else (

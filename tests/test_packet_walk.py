@@ -235,6 +235,27 @@ def test_winding_numbers_equal_the_per_receiver_walk():
         np.testing.assert_allclose(ours, ref, atol=ROUNDING)
 
 
+def test_buried_receivers_are_not_walked_and_the_ao_stays():
+    # HierarchicalAO leaves out the cells' walk of a receiver inside another
+    # closed part (inside factor 0: AO 0 whatever its cells hold); with bent
+    # normals it walks them all. The AO of the two is the same to the last
+    # bit, the receivers left out count no visits (and would have counted
+    # some), and the others count the visits of the full walk (a receiver
+    # does not depend on its packet)
+    v, f = assembly(parts=30, seed=1)
+    solver = objao.HierarchicalAO(v, f)
+    ao = solver.solve()
+    visits = solver.last_visits.copy()
+    ao_all, _ = solver.solve(bent_normals=True)
+    visits_all = solver.last_visits
+    assert visits.shape == visits_all.shape == (len(v),)
+    np.testing.assert_array_equal(ao, ao_all)
+    left_out = visits == 0
+    assert left_out.sum() > 100
+    assert np.all(ao[left_out] == 0) and np.all(visits_all[left_out] > 0)
+    np.testing.assert_array_equal(visits[~left_out], visits_all[~left_out])
+
+
 def test_surface_above_equals_the_per_receiver_walk():
     from objao.procedural import stacked_plates
     from objao.solver import surface_above
