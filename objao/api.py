@@ -10,7 +10,7 @@ from .hierarchy import build_hierarchy, refit
 from .kernels import auto_cell_layout
 from .raytrace import EmbreeOccluder, raytraced_accessibility, require_embree
 from .solver import (VIS_CELLS, VIS_SUM, exact_occlusion_sum, exact_winding_numbers,
-                     hierarchy_occlusion, winding_numbers)
+                     hierarchy_occlusion, inside_factor, winding_numbers)
 from .solver.packets import morton_order
 from .solver.receivers import (RECEIVER_OFFSET, WINDING_EPS, combine_cells, default_offset,
                                point_receivers, prepare_receivers, tree_hits)
@@ -88,9 +88,10 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
         Called with a count of vertices finished, as work proceeds.
     bent_normals : bool
         Also return each vertex's bent normal: the unit cosine-weighted mean
-        of the open directions (the normal itself where nothing is open).
-        From the hemisphere cells (``visibility="cells"``) or from the rays
-        that escape (``"raytrace"``); off by default, and then it costs nothing.
+        of the open directions (the normal itself where nothing is open, as
+        at a vertex inside another closed part, whose AO is 0). From the
+        hemisphere cells (``visibility="cells"``) or from the rays that escape
+        (``"raytrace"``); off by default, and then it costs nothing.
     cull_hidden : bool
         ``"hierarchy"`` with ``"cells"`` only: far-field nodes that lie behind
         an already full cell add no cover, so that their spread does not leak
@@ -196,7 +197,11 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
             ao = combine_cells(solve(VIS_SUM, first[faces].mean(axis=1)))
         elif visibility == "cells":
             closed = closed_mask()
-            ao = combine_cells(solve(VIS_CELLS), exact_winding_numbers(triangles[closed], points))
+            winding = exact_winding_numbers(triangles[closed], points)
+            ao = combine_cells(solve(VIS_CELLS), winding)
+            if bent is not None:
+                # a receiver inside a closed part has nothing open: its normal
+                bent[inside_factor(winding) == 0.0] = 0.0
         else:
             ao = combine_cells(solve(VIS_SUM))
     else:

@@ -136,25 +136,30 @@ class HierarchicalAO:
         """The cells' walk of the receivers that the inside test leaves open.
 
         A receiver inside another closed part (its inside factor 0) gets AO 0
-        whatever its cells hold, so its walk is left out and its occlusion
-        read as 0; the AO is the same to the last bit (the walk of a receiver
-        does not depend on the others in its packet). With bent normals every
-        receiver is walked: a buried receiver's bent normal comes from its
-        cells. assembly-60: 40 % of the receivers are buried, the gearbox 17 %,
-        the box of balls 14 %.
+        whatever its cells hold, and nothing open: its walk is left out, its
+        occlusion read as 0 and its open moment (``bent``) as 0, so that its
+        bent normal is its normal. The other receivers' AO and bent normals are
+        the same to the last bit (the walk of a receiver does not depend on the
+        others in its packet). Left out: assembly-60 40 % of the receivers,
+        the gearbox 17 %, the box of balls 14 %.
         """
         walked = np.flatnonzero(inside_factor(winding) > 0.0)
-        if bent is not None or len(walked) == len(points):
+        if len(walked) == len(points):
             return self._walk(points, normals, tangents, VIS_CELLS, data, bent=bent,
                               order=order)
         occlusion = np.zeros(len(points))
         visits = np.zeros(len(points), dtype=np.int64)
         exact = np.zeros(len(points), dtype=np.int64)
+        if bent is not None:
+            bent[:] = 0.0
         if len(walked):
+            open_bent = None if bent is None else np.empty((len(walked), 3))
             occlusion[walked] = self._walk(points[walked], normals[walked], tangents[walked],
-                                           VIS_CELLS, data)
+                                           VIS_CELLS, data, bent=open_bent)
             visits[walked] = self.last_visits
             exact[walked] = self.last_exact
+            if bent is not None:
+                bent[walked] = open_bent
         self.last_visits, self.last_exact = visits, exact
         return occlusion
 
@@ -220,6 +225,7 @@ class HierarchicalAO:
         if not bent_normals:
             return ao
         moments = (1.0 - saturated / capacity) @ cell_directions(*self.cell_layout)
+        moments[inside_factor(winding) == 0.0] = 0.0  # buried: nothing open, its normal
         return ao, solver_bent_normals(moments, normals, tangents).astype(np.float32)
 
     def solve(self, vertices=None, normals=None, bent_normals=False, bone_matrices=None):

@@ -49,7 +49,8 @@ from .geometry import (as_vertices_faces, bounding_diagonal, clamp_offsets, offs
 from .hierarchy import build_hierarchy, refit
 from .hole_caps import occluder_faces, occluder_vertices, solver_caps
 from .kernels import auto_cell_layout, auto_splat, cell_capacity, cell_directions
-from .solver import VIS_CELLS, hierarchy_occlusion, surface_above, winding_numbers
+from .solver import (VIS_CELLS, hierarchy_occlusion, inside_factor, surface_above,
+                     winding_numbers)
 from .solver.packets import morton_order
 from .solver.receivers import combine_cells
 from .solver import bent_normals as bent_normals_from_moments  # the option's name is taken
@@ -418,7 +419,9 @@ class Scene:
             self._hit_cache = fresh
         return out
 
-    def _pair(self, a, b, offset, memo, layout, splat):
+    def _pair_points(self, a, b, offset, memo):
+        """a's receivers (points, normals, tangents) and their packet order, in
+        the pair's frame, with b's occluder data."""
         (va, na, ta), data, _, _ = self._geometry(a, b, memo)
         # a's receivers are the same points for every occluder in the same
         # frame: made and ordered once a frame (the Morton order took a third
@@ -428,16 +431,36 @@ class Scene:
             points = va + offset[:, None] * na
             memo[at] = (points, morton_order(points))
         points, order = memo[at]
+        return points, na, ta, order, data
+
+    def _pair_winding(self, a, b, offset, memo):
+        """The winding number of b's closed parts at a's receivers."""
+        points, _, _, order, data = self._pair_points(a, b, offset, memo)
+        return winding_numbers(b.hierarchy, data, points, opening_eps=WINDING_EPS, order=order)
+
+    def _pair_cells(self, a, b, offset, memo, layout, splat, walked=None):
+        """b's unsaturated cover of a's receivers' cells; only the receivers
+        ``walked`` (indices; all if None) are walked, the others' rows are 0.
+        A receiver's walk does not depend on the others walked with it."""
+        points, na, ta, order, data = self._pair_points(a, b, offset, memo)
         limit = self.max_distance if self.max_distance is not None else 0.0
         rings, sectors = layout
-        cells = np.empty((len(points), rings * sectors), dtype=np.float32)
+        cells = np.zeros((len(points), rings * sectors), dtype=np.float32)
+        if walked is not None:
+            if len(walked) == 0:
+                return cells
+            points, na, ta = points[walked], na[walked], ta[walked]
+            order = morton_order(points)
+        out = np.empty((len(points), rings * sectors), dtype=np.float32)
         hierarchy_occlusion(b.hierarchy, data, points, na, opening_eps=self.opening_eps,
                             max_distance=limit, falloff_mode=self.falloff_mode,
-                            visibility=VIS_CELLS, tangents=ta, cells_out=cells,
+                            visibility=VIS_CELLS, tangents=ta, cells_out=out,
                             rings=rings, sectors=sectors, cull_hidden=self.cull_hidden,
                             order=order, splat=splat)
-        winding = winding_numbers(b.hierarchy, data, points, opening_eps=WINDING_EPS, order=order)
-        return cells, winding
+        if walked is None:
+            return out
+        cells[walked] = out
+        return cells
 
     def solve(self, cache=True, bent_normals=False):
         """AO of every object for the current frame.
@@ -475,9 +498,12 @@ class Scene:
         result = SceneResult()
         capacity = cell_capacity(*layout)
         for a in self.objects:
-            cover = np.zeros((len(a.vertices), len(capacity)))
-            winding = np.zeros(len(a.vertices))
             offset_key = offsets[a.index].tobytes()
+            # the pairs' winding numbers first: a receiver inside another
+            # object's closed part gets AO 0 whatever its cells hold, and
+            # nothing open (its bent normal is its normal), so no pair walks it
+            terms = []
+            winding = np.zeros(len(a.vertices))
             for b in self.objects:
                 stats["pairs"] += 1
                 if self._culled(a, b):
@@ -487,20 +513,33 @@ class Scene:
                 # object coming close enough to touch can clamp
                 key = (self._pair_key(a, b, memo), offset_key)
                 cached = self._cache.get((a.index, b.index)) if cache else None
-                if cached is not None and cached[0] == key:
-                    cells, term_winding = cached[1], cached[2]
+                if cached is None or cached[0] != key:
+                    cached = (key, None, self._pair_winding(a, b, offsets[a.index], memo), None)
+                terms.append((b, cached))
+                winding += cached[2]
+            open_ = inside_factor(winding) > 0.0
+            cover = np.zeros((len(a.vertices), len(capacity)))
+            for b, (key, cells, term_winding, walked) in terms:
+                # a pair's kept cells serve the receivers walked for it; those
+                # left out then and open now are walked and added
+                missing = open_ if walked is None else open_ & ~walked
+                if cells is not None and not missing.any():
                     stats["reused"] += 1
                     if a is b:
                         stats["self_reused"] += 1
                 else:
-                    cells, term_winding = self._pair(a, b, offsets[a.index], memo, layout,
-                                                     splat)
+                    part = self._pair_cells(a, b, offsets[a.index], memo, layout, splat,
+                                            None if missing.all() else np.flatnonzero(missing))
+                    if cells is None:
+                        cells, walked = part, missing
+                    else:
+                        cells = np.where(missing[:, None], part, cells)
+                        walked = walked | missing
                     stats["computed"] += 1
                     if a is b:
                         stats["self_computed"] += 1
-                fresh[(a.index, b.index)] = (key, cells, term_winding)
+                fresh[(a.index, b.index)] = (key, cells, term_winding, walked)
                 cover += cells
-                winding += term_winding
             # every object's cover in a cell counts once, up to the cell's share
             saturated = np.minimum(cover, capacity)
             out = combine_cells(saturated.sum(axis=1), winding)
@@ -509,6 +548,7 @@ class Scene:
             if bent_normals:
                 open_fraction = 1.0 - saturated / capacity
                 moment = open_fraction @ cell_directions(*layout)
+                moment[~open_] = 0.0  # buried: nothing open, its normal
                 bent = bent_normals_from_moments(moment, a.normals, a.tangents)
                 result.bent_normals[a] = result.bent_normals[a.name] = bent.astype(np.float32)
         if cache:

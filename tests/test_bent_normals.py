@@ -152,3 +152,20 @@ def test_not_asking_costs_nothing_and_bad_requests_fail():
     with pytest.raises(ValueError, match="VIS_CELLS"):
         exact_occlusion_sum(v[f], v[:2], np.tile([0, 0, 1.0], (2, 1)), visibility=VIS_SUM,
                             bent=np.empty((2, 3)))
+
+
+def test_a_vertex_inside_another_part_has_its_normal_as_bent_normal():
+    # a vertex inside another closed part has AO 0 and nothing open: every
+    # cell-based method gives its normal as its bent normal (the cells alone,
+    # which see only front faces, would point it into the part around it),
+    # and the vertices outside keep their cells' bent normals
+    from objao.procedural import assembly
+    v, f = assembly(parts=12, seed=3)
+    normals = objao.vertex_normals(v, f)
+    for method in ("exact", "hierarchy"):
+        ao, bent = objao.ambient_occlusion(v, f, method=method, bent_normals=True)
+        buried = ao == 0
+        assert buried.sum() > 20, method
+        np.testing.assert_allclose(bent[buried], normals[buried], atol=1e-6)
+        lean = (bent[~buried] * normals[~buried]).sum(axis=1)
+        assert np.mean(lean < 0.999) > 0.2, method  # the open ones do lean

@@ -235,25 +235,36 @@ def test_winding_numbers_equal_the_per_receiver_walk():
         np.testing.assert_allclose(ours, ref, atol=ROUNDING)
 
 
-def test_buried_receivers_are_not_walked_and_the_ao_stays():
+def test_buried_receivers_are_not_walked_and_the_ao_stays(monkeypatch):
     # HierarchicalAO leaves out the cells' walk of a receiver inside another
-    # closed part (inside factor 0: AO 0 whatever its cells hold); with bent
-    # normals it walks them all. The AO of the two is the same to the last
-    # bit, the receivers left out count no visits (and would have counted
-    # some), and the others count the visits of the full walk (a receiver
-    # does not depend on its packet)
+    # closed part (inside factor 0: AO 0 whatever its cells hold, nothing
+    # open). Against the walk of every receiver (the skip turned off): the AO
+    # the same to the last bit, the receivers left out counting no visits
+    # (and they would have counted some), the others the same visits and
+    # bent normals (a receiver does not depend on its packet), and a left-out
+    # receiver's bent normal its normal
+    import objao.hierarchical as hierarchical
     v, f = assembly(parts=30, seed=1)
     solver = objao.HierarchicalAO(v, f)
-    ao = solver.solve()
+    ao, bent = solver.solve(bent_normals=True)
     visits = solver.last_visits.copy()
-    ao_all, _ = solver.solve(bent_normals=True)
-    visits_all = solver.last_visits
+    assert np.array_equal(solver.solve(), ao)
+    monkeypatch.setattr(hierarchical, "inside_factor", lambda w: np.ones(len(w)))
+    walked_all = objao.HierarchicalAO(v, f)
+    ao_all, bent_all = walked_all.solve(bent_normals=True)
+    visits_all = walked_all.last_visits
     assert visits.shape == visits_all.shape == (len(v),)
     np.testing.assert_array_equal(ao, ao_all)
     left_out = visits == 0
     assert left_out.sum() > 100
     assert np.all(ao[left_out] == 0) and np.all(visits_all[left_out] > 0)
     np.testing.assert_array_equal(visits[~left_out], visits_all[~left_out])
+    np.testing.assert_array_equal(bent[~left_out], bent_all[~left_out])
+    normals = objao.vertex_normals(v, f)
+    np.testing.assert_allclose(bent[left_out], normals[left_out], atol=1e-6)
+    # most left-out receivers' cells held some open direction
+    lean = (bent_all[left_out] * normals[left_out]).sum(axis=1)
+    assert np.mean(lean < 0.999) > 0.5
 
 
 def test_surface_above_equals_the_per_receiver_walk():

@@ -472,3 +472,45 @@ def test_terms_kept_before_an_object_came_follow_the_new_rules():
     cached, fresh = solved(True), solved(False)
     assert (fresh < 0.5).sum() > 100  # receivers past SPLAT_FROM, where splats matter
     np.testing.assert_array_equal(cached, fresh)
+
+
+def _overlapping_balls(gap):
+    scene = objao.Scene()
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=0.3)
+    a = scene.add(ball, motion="rigid", transform=translation(0.0), name="a")
+    b = scene.add(ball, motion="rigid", transform=translation(gap), name="b")
+    return scene, a, b
+
+
+def test_buried_receivers_are_not_walked_and_kept_terms_fill_in_when_they_come_out(
+        monkeypatch):
+    # two balls pushed into each other: the receivers inside the other ball
+    # get AO 0 whatever their cells hold (and their normal as bent normal), so
+    # no pair walks them; the AO equals that of walking every receiver (the
+    # skip turned off) bit for bit. When the balls part, a kept self term
+    # lacks the cells of the receivers left out before: they are walked then,
+    # and the frame equals a full recompute
+    import objao.scene as scene_module
+    scene, a, b = _overlapping_balls(0.4)
+    skipped = scene.solve(bent_normals=True)
+    for o in (a, b):
+        buried = skipped[o] == 0
+        assert buried.sum() > 50  # inside the other ball
+        np.testing.assert_allclose(skipped.bent_normals[o][buried], o.normals[buried],
+                                   atol=1e-6)
+    with monkeypatch.context() as m:
+        m.setattr(scene_module, "inside_factor", lambda w: np.ones(len(w)))
+        everyone, ea, eb = _overlapping_balls(0.4)
+        walked_all = everyone.solve(cache=False)
+    for o, e in ((a, ea), (b, eb)):
+        np.testing.assert_array_equal(skipped[o], walked_all[e])
+    scene.update(b, transform=translation(0.7))  # apart: nothing buried
+    cached = scene.solve()
+    stats = dict(scene.stats)
+    fresh, fa, fb = _overlapping_balls(0.7)
+    full = fresh.solve(cache=False)
+    for o, f in ((a, fa), (b, fb)):
+        assert (cached[o] == 0).sum() == 0
+        np.testing.assert_array_equal(cached[o], full[f])
+    # the self terms were kept (rigid motion) but filled in, so computed again
+    assert stats["self_reused"] == 0 and stats["self_computed"] == 2
