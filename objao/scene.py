@@ -421,7 +421,8 @@ class Scene:
 
     def _pair_points(self, a, b, offset, memo):
         """a's receivers (points, normals, tangents) and their packet order, in
-        the pair's frame, with b's occluder data."""
+        the pair's frame, with b's occluder data and the memo's key of those
+        receivers."""
         (va, na, ta), data, _, _ = self._geometry(a, b, memo)
         # a's receivers are the same points for every occluder in the same
         # frame: made and ordered once a frame (the Morton order took a third
@@ -431,26 +432,31 @@ class Scene:
             points = va + offset[:, None] * na
             memo[at] = (points, morton_order(points))
         points, order = memo[at]
-        return points, na, ta, order, data
+        return points, na, ta, order, data, at
 
     def _pair_winding(self, a, b, offset, memo):
         """The winding number of b's closed parts at a's receivers."""
-        points, _, _, order, data = self._pair_points(a, b, offset, memo)
+        points, _, _, order, data, _ = self._pair_points(a, b, offset, memo)
         return winding_numbers(b.hierarchy, data, points, opening_eps=WINDING_EPS, order=order)
 
     def _pair_cells(self, a, b, offset, memo, layout, splat, walked=None):
         """b's unsaturated cover of a's receivers' cells; only the receivers
         ``walked`` (indices; all if None) are walked, the others' rows are 0.
         A receiver's walk does not depend on the others walked with it."""
-        points, na, ta, order, data = self._pair_points(a, b, offset, memo)
+        points, na, ta, order, data, receivers_key = self._pair_points(a, b, offset, memo)
         limit = self.max_distance if self.max_distance is not None else 0.0
         rings, sectors = layout
         cells = np.zeros((len(points), rings * sectors), dtype=np.float32)
         if walked is not None:
             if len(walked) == 0:
                 return cells
-            points, na, ta = points[walked], na[walked], ta[walked]
-            order = morton_order(points)
+            # the same open receivers for every occluder of a in a frame:
+            # gathered and ordered once
+            at = ("open", receivers_key, walked.tobytes())
+            if at not in memo:
+                picked = points[walked]
+                memo[at] = (picked, na[walked], ta[walked], morton_order(picked))
+            points, na, ta, order = memo[at]
         out = np.empty((len(points), rings * sectors), dtype=np.float32)
         hierarchy_occlusion(b.hierarchy, data, points, na, opening_eps=self.opening_eps,
                             max_distance=limit, falloff_mode=self.falloff_mode,
