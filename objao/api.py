@@ -10,7 +10,7 @@ from .hierarchy import build_hierarchy, refit
 from .kernels import auto_cell_layout
 from .raytrace import EmbreeOccluder, raytraced_accessibility, require_embree
 from .solver import (VIS_CELLS, VIS_SUM, exact_occlusion_sum, exact_winding_numbers,
-                     hierarchy_occlusion, inside_factor, winding_numbers)
+                     buried, hierarchy_occlusion, winding_numbers)
 from .solver.packets import morton_order
 from .solver.receivers import (RECEIVER_OFFSET, WINDING_EPS, combine_cells, default_offset,
                                point_receivers, prepare_receivers, tree_hits)
@@ -201,7 +201,7 @@ def ambient_occlusion(mesh, faces=None, *, method=DEFAULT_METHOD, normals=None, 
             ao = combine_cells(solve(VIS_CELLS), winding)
             if bent is not None:
                 # a receiver inside a closed part has nothing open: its normal
-                bent[inside_factor(winding) == 0.0] = 0.0
+                bent[buried(winding)] = 0.0
         else:
             ao = combine_cells(solve(VIS_SUM))
     else:

@@ -14,7 +14,7 @@ from .hierarchy import build_hierarchy, refit
 from .hole_caps import occluder_faces, occluder_vertices, solver_caps
 from .kernels import auto_cell_layout, cell_capacity, cell_directions
 from .skinning import skin, validate_bone_matrices, validate_skin_weights
-from .solver import VIS_CELLS, VIS_SUM, hierarchy_occlusion, inside_factor, winding_numbers
+from .solver import VIS_CELLS, VIS_SUM, buried, hierarchy_occlusion, winding_numbers
 from .solver import bent_normals as solver_bent_normals  # the argument's name is taken
 from .solver.pieces import (OTHER_PIECES, OWN_PIECE, node_piece_masks, rigid_pieces,
                             triangle_pieces)
@@ -143,7 +143,7 @@ class HierarchicalAO:
         others in its packet). Left out: assembly-60 40 % of the receivers,
         the gearbox 17 %, the box of balls 14 %.
         """
-        walked = np.flatnonzero(inside_factor(winding) > 0.0)
+        walked = np.flatnonzero(~buried(winding))
         if len(walked) == len(points):
             return self._walk(points, normals, tangents, VIS_CELLS, data, bent=bent,
                               order=order)
@@ -225,7 +225,7 @@ class HierarchicalAO:
         if not bent_normals:
             return ao
         moments = (1.0 - saturated / capacity) @ cell_directions(*self.cell_layout)
-        moments[inside_factor(winding) == 0.0] = 0.0  # buried: nothing open, its normal
+        moments[buried(winding)] = 0.0  # nothing open: its normal
         return ao, solver_bent_normals(moments, normals, tangents).astype(np.float32)
 
     def solve(self, vertices=None, normals=None, bent_normals=False, bone_matrices=None):

@@ -49,8 +49,7 @@ from .geometry import (as_vertices_faces, bounding_diagonal, clamp_offsets, offs
 from .hierarchy import build_hierarchy, refit
 from .hole_caps import occluder_faces, occluder_vertices, solver_caps
 from .kernels import auto_cell_layout, auto_splat, cell_capacity, cell_directions
-from .solver import (VIS_CELLS, hierarchy_occlusion, inside_factor, surface_above,
-                     winding_numbers)
+from .solver import VIS_CELLS, buried, hierarchy_occlusion, surface_above, winding_numbers
 from .solver.packets import morton_order
 from .solver.receivers import combine_cells
 from .solver import bent_normals as bent_normals_from_moments  # the option's name is taken
@@ -523,7 +522,7 @@ class Scene:
                     cached = (key, None, self._pair_winding(a, b, offsets[a.index], memo), None)
                 terms.append((b, cached))
                 winding += cached[2]
-            open_ = inside_factor(winding) > 0.0
+            open_ = ~buried(winding)
             cover = np.zeros((len(a.vertices), len(capacity)))
             for b, (key, cells, term_winding, walked) in terms:
                 # a pair's kept cells serve the receivers walked for it; those

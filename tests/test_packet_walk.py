@@ -249,7 +249,7 @@ def test_buried_receivers_are_not_walked_and_the_ao_stays(monkeypatch):
     ao, bent = solver.solve(bent_normals=True)
     visits = solver.last_visits.copy()
     assert np.array_equal(solver.solve(), ao)
-    monkeypatch.setattr(hierarchical, "inside_factor", lambda w: np.ones(len(w)))
+    monkeypatch.setattr(hierarchical, "buried", lambda w: np.zeros(len(w), dtype=bool))
     walked_all = objao.HierarchicalAO(v, f)
     ao_all, bent_all = walked_all.solve(bent_normals=True)
     visits_all = walked_all.last_visits

@@ -499,7 +499,7 @@ def test_buried_receivers_are_not_walked_and_kept_terms_fill_in_when_they_come_o
         np.testing.assert_allclose(skipped.bent_normals[o][buried], o.normals[buried],
                                    atol=1e-6)
     with monkeypatch.context() as m:
-        m.setattr(scene_module, "inside_factor", lambda w: np.ones(len(w)))
+        m.setattr(scene_module, "buried", lambda w: np.zeros(len(w), dtype=bool))
         everyone, ea, eb = _overlapping_balls(0.4)
         walked_all = everyone.solve(cache=False)
     for o, e in ((a, ea), (b, eb)):

@@ -15,10 +15,10 @@ from .exact import exact_occlusion_sum, exact_winding_numbers
 from .segments import surface_above
 from .walk import (SKIP_DEPOSITS, SKIP_EXACT_DEPOSITS, SKIP_EXACT_TRIANGLES, SKIP_NODES,
                    SKIP_POINT_TRIANGLES, WALK_PARTS, WalkStats, hierarchy_occlusion)
-from .winding import INSIDE_RAMP, inside_factor, winding_numbers
+from .winding import INSIDE_RAMP, buried, inside_factor, winding_numbers
 
 __all__ = ["exact_occlusion_sum", "exact_winding_numbers", "hierarchy_occlusion",
-           "winding_numbers", "inside_factor", "INSIDE_RAMP", "bent_normals", "surface_above",
+           "winding_numbers", "inside_factor", "buried", "INSIDE_RAMP", "bent_normals", "surface_above",
            "VIS_SUM", "VIS_CELLS", "HIDDEN_RADIUS", "WalkStats", "SKIP_NODES",
            "SKIP_EXACT_TRIANGLES", "SKIP_POINT_TRIANGLES", "SKIP_DEPOSITS", "SKIP_EXACT_DEPOSITS",
            "WALK_PARTS", "_hidden"]

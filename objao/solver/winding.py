@@ -19,7 +19,7 @@ from .packets import LANES, morton_order, packet_starts
 from .records import tree_record
 from .segments import rays_escape
 
-__all__ = ["winding_numbers", "inside_factor", "INSIDE_RAMP"]
+__all__ = ["winding_numbers", "inside_factor", "buried", "INSIDE_RAMP"]
 
 
 @jit_serial
@@ -189,3 +189,10 @@ def inside_factor(winding):
     """1 outside every closed part, 0 inside one, linear across ``INSIDE_RAMP``."""
     lo, hi = INSIDE_RAMP
     return np.clip((hi - np.asarray(winding)) / (hi - lo), 0.0, 1.0)
+
+
+def buried(winding):
+    """Where a receiver lies inside a closed part (its inside factor 0): its AO
+    is 0 whatever its cells hold and nothing is open there (its bent normal is
+    its normal), so the solvers leave its walk out."""
+    return inside_factor(winding) == 0.0
