@@ -146,9 +146,9 @@ def animation_study(first=100, count=20, repeats=1, eps=None, out=sys.stdout, ce
         "kept_mae_mean": float(np.mean(kept_maes)), "kept_mae_max": float(np.max(kept_maes)),
         "kept_vs_full_mean": float(np.mean([np.abs(row[5] - row[1]).mean()
                                             for row in timed_frames]))})
-    given = rays or None
+    # an empty dict is filled with this run's ray sequences, a full one lends them
     seqs = flicker_sequences(solver, rest, faces, weights, bones, first, count, skinned,
-                             rays=given)
+                             rays=rays or None)
     if rays is not None and not rays:
         rays.update({k: v for k, v in seqs.items() if not k.startswith("objao")})
     ref = seqs.pop("reference")
