@@ -490,7 +490,7 @@ def test_buried_receivers_are_not_walked_and_kept_terms_fill_in_when_they_come_o
     # skip turned off) bit for bit. When the balls part, a kept self term
     # lacks the cells of the receivers left out before: they are walked then,
     # and the frame equals a full recompute
-    import objao.scene as scene_module
+    import objao.scene.pairs as scene_module
     scene, a, b = _overlapping_balls(0.4)
     skipped = scene.solve(bent_normals=True)
     for o in (a, b):

@@ -1,0 +1,290 @@
+"""A scene's pair terms: what one object does to another's receivers, kept between frames.
+
+A pair term of receiving object a and occluding object b holds b's
+unsaturated cover of a's hemisphere cells and b's winding number at a's
+receivers. It is kept under the key of what it depends on (:meth:`PairTerms.key`)
+and reused while the key stays. :class:`PairTerms` also keeps, under the same
+keys, the distances to the surfaces just above a's vertices that clamp its
+receiver offsets, and the rounded relative poses of rigid pairs.
+"""
+
+import math
+from collections import namedtuple
+
+import numpy as np
+
+from ..api import RECEIVER_OFFSET, WINDING_EPS
+from ..geometry import clamp_offsets, offset_search_start
+from ..hierarchy import refit
+from ..hole_caps import occluder_vertices
+from ..solver import VIS_CELLS, buried, hierarchy_occlusion, surface_above, winding_numbers
+from ..solver.packets import morton_order
+from .objects import pose_bytes, rounded_pose
+
+__all__ = ["PairTerms", "PairSettings", "ObjectCover"]
+
+#: What every pair term of a frame is computed with (from the scene's options).
+PairSettings = namedtuple("PairSettings", "opening_eps max_distance falloff_mode cull_factor "
+                                          "offset cull_hidden layout splat")
+
+#: One receiving object's frame: the summed unsaturated covers of all its pairs,
+#: the summed winding numbers, and which receivers are open (not buried).
+ObjectCover = namedtuple("ObjectCover", "cover winding open")
+
+
+class PairTerms:
+    """The kept pair terms, hit distances and relative poses of a scene's objects.
+
+    A frame goes :meth:`offsets` first (every object's clamped receiver
+    offsets), then :meth:`cover` for each receiving object, then
+    :meth:`finish` (the terms made or used this frame replace the kept ones,
+    or are dropped).
+    ``memo`` is a dict made per frame: geometry shared within it.
+    """
+
+    def __init__(self):
+        self.terms = {}       # (a, b) -> (key, cells, winding, walked receivers)
+        self._fresh = {}
+        self._hits = {}       # (a, b) -> (key, distances to the surface above a's vertices)
+        self._relative = {}   # (a, b) -> (a.moves, b.moves, b's rounded pose in a's frame)
+
+    def forget(self):
+        """Drop the kept terms (the cells or the splat rule changed)."""
+        self.terms = {}
+
+    def finish(self, keep):
+        """The terms of the frame just solved become the kept ones (``keep``),
+        or are dropped."""
+        if keep:
+            self.terms = self._fresh
+        self._fresh = {}
+
+    # -- what a term depends on ------------------------------------------------
+
+    def key(self, a, b, memo):
+        """What the term of (a, b) depends on, made once per pair and frame: it
+        is reused while this stays the same."""
+        k = ("key", a.index, b.index)
+        if k not in memo:
+            memo[k] = self._key(a, b)
+        return memo[k]
+
+    def _key(self, a, b):
+        if a is b:
+            # self-occlusion: invariant under the object's own rigid motion
+            return ("self", a.version)
+        if a.motion != "deforming" and b.motion != "deforming":
+            return ("pose", self.relative_pose(a, b).tobytes())
+        # a deforming object lives in world space: its shape version and the
+        # other's world pose (or version) matter
+        def state(o):
+            if o.motion == "deforming":
+                return ("v", o.version)
+            t = np.eye(4) if o.transform is None else o.transform
+            return ("t", pose_bytes(t))
+        return ("world", state(a), state(b))
+
+    def relative_pose(self, a, b):
+        """b's pose in a's frame, rounded so that poses equal up to float noise
+        are equal (the key), and the geometry is made from the rounded pose.
+        Kept until either object is placed again."""
+        kept = self._relative.get((a.index, b.index))
+        if kept is not None and kept[0] == a.moves and kept[1] == b.moves:
+            return kept[2]
+        if a.transform is None:
+            rel = np.eye(4) if b.transform is None else b.transform
+        else:
+            # a rigid transform's inverse is its transpose and a turned shift
+            r, t = a.transform[:3, :3], a.transform[:3, 3]
+            inv = np.eye(4)
+            inv[:3, :3] = r.T
+            inv[:3, 3] = -(r.T @ t)
+            rel = inv if b.transform is None else inv @ b.transform
+        rel = rounded_pose(rel)
+        self._relative[a.index, b.index] = (a.moves, b.moves, rel)
+        return rel
+
+    # -- the geometry a term is made from ----------------------------------------
+
+    def geometry(self, a, b, memo):
+        """Receivers (vertices, normals, tangents), occluder data and the
+        occluder's bounding sphere, in the frame where the pair is computed:
+        a's own for two static or rigid objects, else the world."""
+        if (a.index, b.index) in memo:
+            return memo[a.index, b.index]
+        if a.motion != "deforming" and b.motion != "deforming":
+            receivers = (a.rest, a.rest_normals, a.rest_tangents)
+            if a is b or (a.transform is None and b.transform is None):
+                # the same frame already: b's own fixed geometry serves
+                vb, data = b.rest, b.rest_data
+            else:
+                rel = self.relative_pose(a, b)
+                vb = b.rest @ rel[:3, :3].T + rel[:3, 3]
+                data = refit(b.hierarchy, occluder_vertices(b.caps, vb))
+        else:
+            receivers = (a.vertices, a.normals, a.tangents)
+            vb, data = b.vertices, b.data
+        lo, hi = vb.min(axis=0), vb.max(axis=0)
+        centre = 0.5 * (lo + hi)
+        radius = float(np.linalg.norm(vb - centre, axis=1).max())
+        memo[a.index, b.index] = out = (receivers, data, centre, radius)
+        return out
+
+    @staticmethod
+    def gap(a, b):
+        """Distance between the objects' bounding spheres (negative: they overlap)."""
+        (ax, ay, az), (bx, by, bz) = a._centre, b._centre
+        return math.sqrt((ax - bx) ** 2 + (ay - by) ** 2 + (az - bz) ** 2) - a.radius - b.radius
+
+    def culled(self, a, b, settings):
+        """Whether b is too far from a to matter: beyond ``max_distance``, or
+        its bounding sphere's largest form factor below ``cull_factor``."""
+        if a is b:
+            return False
+        gap = self.gap(a, b)
+        if settings.max_distance is not None and gap >= settings.max_distance:
+            return True
+        if gap <= 0:
+            return False
+        # the largest form factor a sphere of radius R can have at distance d
+        return (b.radius / (gap + b.radius)) ** 2 < settings.cull_factor
+
+    @staticmethod
+    def receiver_offset(a, settings):
+        return settings.offset if settings.offset is not None else RECEIVER_OFFSET * a.diagonal
+
+    def offsets(self, objects, settings, cache, stats, memo):
+        """Each object's receiver offsets, clamped to half the distance to any
+        surface just above a vertex (its own or another object's), as
+        :func:`objao.ambient_occlusion` does within one mesh. The distances per
+        pair of objects are kept under the same keys as the pair terms."""
+        fresh = {}
+        out = {}
+        for a in objects:
+            offset = self.receiver_offset(a, settings)
+            reach = 2.0 * offset
+            start = offset_search_start(offset, a.floor)
+            hit = np.full(len(a.vertices), np.inf)
+            for b in objects:
+                if a is not b and self.gap(a, b) > reach:
+                    continue
+                key = self.key(a, b, memo)
+                kept = self._hits.get((a.index, b.index)) if cache else None
+                if kept is not None and kept[0] == key:
+                    h = kept[1]
+                else:
+                    (va, na, _), data, centre, radius = self.geometry(a, b, memo)
+                    # only receivers within reach of b's bounding sphere can meet it
+                    h = np.full(len(va), np.inf)
+                    near = np.flatnonzero(((va - centre) ** 2).sum(axis=1)
+                                          <= (radius + reach) ** 2)
+                    if len(near):
+                        h[near] = surface_above(b.hierarchy, data, va[near], na[near], start,
+                                                reach)
+                    stats["hits_computed"] += 1
+                fresh[(a.index, b.index)] = (key, h)
+                np.minimum(hit, h, out=hit)
+            out[a.index] = clamp_offsets(np.full(len(a.vertices), offset), hit, a.floor)
+        if cache:
+            self._hits = fresh
+        return out
+
+    def _points(self, a, b, offset, memo):
+        """a's receivers (points, normals, tangents) and their packet order, in
+        the pair's frame, with b's occluder data and the memo's key of those
+        receivers."""
+        (va, na, ta), data, _, _ = self.geometry(a, b, memo)
+        # a's receivers are the same points for every occluder in the same
+        # frame: made and ordered once a frame (the Morton order took a third
+        # of a cached frame when it was made per pair)
+        at = ("receivers", a.index, va is a.rest)
+        if at not in memo:
+            points = va + offset[:, None] * na
+            memo[at] = (points, morton_order(points))
+        points, order = memo[at]
+        return points, na, ta, order, data, at
+
+    def _winding(self, a, b, offset, memo):
+        """The winding number of b's closed parts at a's receivers."""
+        points, _, _, order, data, _ = self._points(a, b, offset, memo)
+        return winding_numbers(b.hierarchy, data, points, opening_eps=WINDING_EPS, order=order)
+
+    def _cells(self, a, b, offset, memo, settings, walked=None):
+        """b's unsaturated cover of a's receivers' cells; only the receivers
+        ``walked`` (indices; all if None) are walked, the others' rows are 0.
+        A receiver's walk does not depend on the others walked with it."""
+        points, na, ta, order, data, receivers_key = self._points(a, b, offset, memo)
+        limit = settings.max_distance if settings.max_distance is not None else 0.0
+        rings, sectors = settings.layout
+        cells = np.zeros((len(points), rings * sectors), dtype=np.float32)
+        if walked is not None:
+            if len(walked) == 0:
+                return cells
+            # the same open receivers for every occluder of a in a frame:
+            # gathered and ordered once
+            at = ("open", receivers_key, walked.tobytes())
+            if at not in memo:
+                picked = points[walked]
+                memo[at] = (picked, na[walked], ta[walked], morton_order(picked))
+            points, na, ta, order = memo[at]
+        out = np.empty((len(points), rings * sectors), dtype=np.float32)
+        hierarchy_occlusion(b.hierarchy, data, points, na, opening_eps=settings.opening_eps,
+                            max_distance=limit, falloff_mode=settings.falloff_mode,
+                            visibility=VIS_CELLS, tangents=ta, cells_out=out,
+                            rings=rings, sectors=sectors, cull_hidden=settings.cull_hidden,
+                            order=order, splat=settings.splat)
+        if walked is None:
+            return out
+        cells[walked] = out
+        return cells
+
+    # -- a receiving object's frame ------------------------------------------------
+
+    def cover(self, a, objects, offset, settings, cache, stats, memo):
+        """The pairs' summed covers and winding numbers at a's receivers
+        (offsets ``offset``), each pair's term kept or made anew.
+
+        The windings come first: a receiver inside another object's closed part
+        gets AO 0 whatever its cells hold, and nothing open (its bent normal is
+        its normal), so no pair walks it.
+        """
+        offset_key = offset.tobytes()
+        terms = []
+        winding = np.zeros(len(a.vertices))
+        for b in objects:
+            stats["pairs"] += 1
+            if self.culled(a, b, settings):
+                stats["culled"] += 1
+                continue
+            # a term also depends on the receivers' offsets, which another
+            # object coming close enough to touch can clamp
+            key = (self.key(a, b, memo), offset_key)
+            kept = self.terms.get((a.index, b.index)) if cache else None
+            if kept is None or kept[0] != key:
+                kept = (key, None, self._winding(a, b, offset, memo), None)
+            terms.append((b, kept))
+            winding += kept[2]
+        open_ = ~buried(winding)
+        cover = np.zeros((len(a.vertices), settings.layout[0] * settings.layout[1]))
+        for b, (key, cells, term_winding, walked) in terms:
+            # a pair's kept cells serve the receivers walked for it; those
+            # left out then and open now are walked and added
+            missing = open_ if walked is None else open_ & ~walked
+            if cells is not None and not missing.any():
+                stats["reused"] += 1
+                if a is b:
+                    stats["self_reused"] += 1
+            else:
+                part = self._cells(a, b, offset, memo, settings,
+                                   None if missing.all() else np.flatnonzero(missing))
+                if cells is None:
+                    cells, walked = part, missing
+                else:
+                    cells = np.where(missing[:, None], part, cells)
+                    walked = walked | missing
+                stats["computed"] += 1
+                if a is b:
+                    stats["self_computed"] += 1
+            self._fresh[(a.index, b.index)] = (key, cells, term_winding, walked)
+            cover += cells
+        return ObjectCover(cover, winding, open_)
