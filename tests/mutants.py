@@ -129,8 +129,10 @@ MUTANTS = {
     "back-faces-counted": [
         (_FORM_FACTORS, "    if two_sided:\n        height = abs(height)\n",
          "    height = abs(height)\n"),
-        (_LANES, "        height = abs(height) if two_sided else height\n",
-         "        height = abs(height)\n")],
+        (_LANES, "    height = abs(height) if two_sided else height\n",
+         "    height = abs(height)\n"),
+        (_LANES, "    return (not two_sided) & (facing > 0.0)",
+         "    return False & (facing > 0.0)")],
     # receivers pushed through a surface just above them (hierarchy): no
     # surface search, so the offset is never clamped
     "offset-clamp-dropped": [
