@@ -514,3 +514,60 @@ def test_buried_receivers_are_not_walked_and_kept_terms_fill_in_when_they_come_o
         np.testing.assert_array_equal(cached[o], full[f])
     # the self terms were kept (rigid motion) but filled in, so computed again
     assert stats["self_reused"] == 0 and stats["self_computed"] == 2
+
+
+def _assembly_scene(parts=8):
+    from objao.bench.rigid_scene import split_parts
+    from objao.procedural import assembly
+    v, f = assembly(parts=parts, seed=3)
+    scene = objao.Scene()
+    for pv, pf, _ in split_parts(v, f):
+        scene.add(pv, pf, motion="rigid", transform=np.eye(4))
+    return scene
+
+
+def test_pair_windings_outside_the_occluder_box_are_not_walked(monkeypatch):
+    # interpenetrating parts as objects: a pair none of whose receivers lies
+    # in the occluder's box has winding number exactly 0 there (the walk adds
+    # nothing outside a part's box), so its walk is left out. With the test
+    # turned off every pair is walked; AO, bent normals and the buried count
+    # are the same bit for bit, and some pairs were in fact left out
+    import objao.scene.pairs as pairs_module
+    calls = {"walked": 0}
+    walk = pairs_module.winding_numbers
+
+    def counted(*args, **kwargs):
+        calls["walked"] += 1
+        return walk(*args, **kwargs)
+
+    monkeypatch.setattr(pairs_module, "winding_numbers", counted)
+    scene = _assembly_scene()
+    skipped = scene.solve(bent_normals=True)
+    skipped_stats, skipped_calls = dict(scene.stats), calls["walked"]
+    with monkeypatch.context() as m:
+        m.setattr(pairs_module, "outside_box", lambda points, data: False)
+        calls["walked"] = 0
+        everyone = _assembly_scene()
+        walked = everyone.solve(bent_normals=True)
+        walked_calls = calls["walked"]
+    assert walked_calls == skipped_stats["pairs"] - skipped_stats["culled"]
+    assert 0 < skipped_calls < walked_calls
+    assert skipped_stats["buried"] > 20  # the parts interpenetrate: the windings matter
+    assert skipped_stats["buried"] == everyone.stats["buried"]
+    for o, e in zip(scene.objects, everyone.objects):
+        np.testing.assert_array_equal(skipped[o], walked[e])
+        np.testing.assert_array_equal(skipped.bent_normals[o], walked.bent_normals[e])
+
+
+def test_outside_box_is_the_occluder_box():
+    # a point just inside a face of the box is in it, one just beyond is not
+    from objao.hierarchy import build_hierarchy, refit
+    from objao.scene.pairs import outside_box
+    ball = trimesh.creation.icosphere(subdivisions=2, radius=0.5)
+    v, f = np.asarray(ball.vertices), np.asarray(ball.faces)
+    data = refit(build_hierarchy(v, f), v)
+    centre, half = data.box[0, :3], data.box[0, 3:]
+    np.testing.assert_allclose(half, 0.5, rtol=0, atol=1e-12)  # icosphere's poles on the axes
+    far = centre + [0.0, 0.0, 3.0]
+    assert outside_box(np.array([far, centre + [half[0] * 1.001, 0, 0]]), data)
+    assert not outside_box(np.array([far, centre + [half[0] * 0.999, 0, 0]]), data)

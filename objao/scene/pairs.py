@@ -21,7 +21,7 @@ from ..solver import VIS_CELLS, buried, hierarchy_occlusion, surface_above, wind
 from ..solver.packets import morton_order
 from .objects import pose_bytes, rounded_pose
 
-__all__ = ["PairTerms", "PairSettings", "ObjectCover"]
+__all__ = ["PairTerms", "PairSettings", "ObjectCover", "outside_box"]
 
 #: What every pair term of a frame is computed with (from the scene's options).
 PairSettings = namedtuple("PairSettings", "opening_eps max_distance falloff_mode cull_factor "
@@ -30,6 +30,17 @@ PairSettings = namedtuple("PairSettings", "opening_eps max_distance falloff_mode
 #: One receiving object's frame: the summed unsaturated covers of all its pairs,
 #: the summed winding numbers, and which receivers are open (not buried).
 ObjectCover = namedtuple("ObjectCover", "cover winding open")
+
+
+def outside_box(points, data):
+    """Whether every point lies outside the occluder's box (its root's, ``data.box[0]``).
+
+    There every closed part of the occluder has winding number exactly 0: the
+    winding walk adds nothing at points outside the box of a part, or of a
+    node above parts, and the root's box holds them all.
+    """
+    centre, half = data.box[0, :3], data.box[0, 3:]
+    return not (np.abs(points - centre) <= half).all(axis=1).any()
 
 
 class PairTerms:
@@ -207,6 +218,11 @@ class PairTerms:
     def _winding(self, a, b, offset, memo):
         """The winding number of b's closed parts at a's receivers."""
         points, _, _, order, data, _ = self._points(a, b, offset, memo)
+        # a pair with none of a's receivers in b's box needs no walk (the box
+        # of balls as 35 objects: 1033 of its 1225 pairs, each a call of
+        # 0.07-0.5 ms)
+        if outside_box(points, data):
+            return np.zeros(len(points))
         return winding_numbers(b.hierarchy, data, points, opening_eps=WINDING_EPS, order=order)
 
     def _cells(self, a, b, offset, memo, settings, walked=None):
@@ -265,6 +281,7 @@ class PairTerms:
             terms.append((b, kept))
             winding += kept[2]
         open_ = ~buried(winding)
+        stats["buried"] += len(open_) - int(open_.sum())
         cover = np.zeros((len(a.vertices), settings.layout[0] * settings.layout[1]))
         for b, (key, cells, term_winding, walked) in terms:
             # a pair's kept cells serve the receivers walked for it; those

@@ -27,8 +27,11 @@ inputs changed:
 The cost of keeping covers is memory: a float32 per cell, vertex and kept pair
 term (a 1000-vertex object near 30 others, 4 x 12 cells: 5.8 MB).
 
-:attr:`Scene.stats` counts what the last :meth:`Scene.solve` computed, reused
-and culled. A cached frame equals a full recompute (``solve(cache=False)``)
+:attr:`Scene.stats` counts what the last :meth:`Scene.solve` did: pair terms
+computed, reused and culled (``pairs``, ``computed``, ``reused``, ``culled``,
+and of them the self terms, ``self_computed``, ``self_reused``), receiver
+offsets searched per pair (``hits_computed``), and receivers inside another
+object's closed part, which no pair walks (``buried``). A cached frame equals a full recompute (``solve(cache=False)``)
 bit for bit: terms of static and rigid pairs are computed in the receiving
 object's own frame, from the rounded relative pose that is also their key, so
 a reused term is made from the same numbers as a recomputed one.
@@ -223,7 +226,7 @@ class Scene:
         if not self.objects:
             return {}
         stats = {"pairs": 0, "computed": 0, "reused": 0, "culled": 0, "self_computed": 0,
-                 "self_reused": 0, "hits_computed": 0}
+                 "self_reused": 0, "hits_computed": 0, "buried": 0}
         layout = self.cell_layout
         # splats as one mesh joining the objects would (kernels.cells.SPLAT_FROM)
         splat = auto_splat(self._parts())
