@@ -222,6 +222,45 @@ def test_bench_scene_cli(tmp_path, capsys):
     assert int(row["objects"]) == 4 and float(row["max_abs_difference"]) == 0.0
 
 
+def test_split_parts_gives_the_mesh_back():
+    from objao.bench.rigid_scene import split_parts
+    from objao.procedural import assembly
+    v, f = assembly(parts=6, seed=3)
+    parts = split_parts(v, f)
+    assert len(parts) == 6
+    # every vertex in exactly one part, in order; each part's faces are the
+    # mesh's faces of it, in order
+    used = np.concatenate([idx for _, _, idx in parts])
+    np.testing.assert_array_equal(np.sort(used), np.arange(len(v)))
+    for pv, pf, idx in parts:
+        np.testing.assert_array_equal(pv, v[idx])
+        assert (np.diff(idx) > 0).all()
+    np.testing.assert_array_equal(
+        np.sort(np.concatenate([idx[pf] for _, pf, idx in parts]), axis=0),
+        np.sort(f, axis=0))
+
+
+def test_bench_scene_of_an_assembly_cli(tmp_path, capsys):
+    from objao.cli import main
+    from objao.procedural import assembly
+    v, f = assembly(parts=6, seed=3)
+    path = tmp_path / "parts.ply"
+    import trimesh
+    trimesh.Trimesh(v, f, process=False).export(str(path))
+    assert main(["bench", "scene", "--assembly", str(path), "--moving", "2", "--frames", "2",
+                 "--csv", str(tmp_path / "s.csv")]) == 0
+    out = capsys.readouterr().out
+    assert "joined_ms_median" in out and "buried_share" in out
+    with open(tmp_path / "s.csv") as fh:
+        row, = csv.DictReader(fh)
+    assert int(row["objects"]) == 6 and int(row["vertices"]) == len(v)
+    assert int(row["pairs"]) == 36
+    # a cached frame is the full recompute's, bit for bit; the parts interpenetrate
+    assert float(row["max_abs_difference"]) == 0.0
+    assert 0.0 < float(row["buried_share"]) < 0.5
+    assert 0 < float(row["pairs_computed_median"]) < 36
+
+
 def test_instruction_counts_of_assembly():
     from objao.bench.simd import instruction_counts
     asm = """

@@ -3,16 +3,26 @@
 A cached frame of :class:`objao.Scene` (only the pair terms that changed
 recomputed) against a full recompute of the same frame: time, pair terms
 computed, and the largest difference between the two (0 expected).
+
+With ``--assembly NAME`` the scene is instead a multi-part mesh (a hard scene
+of :mod:`objao.procedural` or a file) split into one rigid object per part,
+parts that touch and interpenetrate: some of each part's receivers lie inside
+another, and no pair walks them. Beside the cached frame and the full
+recompute, one walk of the joined mesh (:class:`objao.HierarchicalAO`).
 """
 import statistics
 import sys
 
 import numpy as np
 
+from ..geometry import mesh_parts
+from ..hierarchical import HierarchicalAO
 from ..scene import Scene
-from .common import add_output_arguments, positive_int, print_summary, timed, write_outputs
+from .common import (add_output_arguments, load_case_mesh, positive_int, print_summary, timed,
+                     write_outputs)
 
-__all__ = ["make_scene", "rigid_scene_study", "add_arguments", "run"]
+__all__ = ["make_scene", "rigid_scene_study", "split_parts", "assembly_scene",
+           "assembly_scene_study", "add_arguments", "run"]
 
 COMMAND = "scene"
 HELP = "30 rigid objects, 3 moving per frame: a cached frame against a full recompute"
@@ -68,6 +78,82 @@ def rigid_scene_study(objects=30, moving=3, frames=8, out=sys.stdout):
     return [row]
 
 
+def split_parts(vertices, faces):
+    """A mesh's parts (:func:`objao.geometry.mesh_parts`) as ``(vertices, faces,
+    indices)`` each, ``indices`` its vertices' places in the mesh, in order."""
+    face_part, _ = mesh_parts(vertices, faces)
+    out = []
+    for p in range(int(face_part.max()) + 1 if len(face_part) else 0):
+        f = faces[face_part == p]
+        used = np.unique(f)
+        local = np.full(len(vertices), -1, dtype=np.int64)
+        local[used] = np.arange(len(used))
+        out.append((vertices[used], local[f], used))
+    return out
+
+
+def assembly_scene(name):
+    """A :class:`Scene` of one rigid object per part of mesh ``name``, in place
+    (identity poses); with the parts' vertex indices in the joined mesh and
+    the joined mesh itself."""
+    _, mesh, _ = load_case_mesh(name)
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    scene = Scene()
+    parts = split_parts(v, f)
+    objs = [scene.add(pv, pf, motion="rigid", transform=np.eye(4), name=f"part{k}")
+            for k, (pv, pf, _) in enumerate(parts)]
+    return scene, objs, [idx for _, _, idx in parts], (v, f)
+
+
+def assembly_scene_study(name="assembly-60", moving=3, frames=6, out=sys.stdout):
+    """A multi-part mesh as a scene of one rigid object per part, ``moving``
+    parts shifted per frame (back and forth, 1 % of the mesh's diagonal, so that
+    touching parts move into and out of each other): a cached frame, a full
+    recompute of it, and one walk of the joined mesh at the same pose."""
+    scene, objs, indices, (v, f) = assembly_scene(name)
+    step = 0.01 * float(np.linalg.norm(np.ptp(v, axis=0)))
+    _, first = timed(scene.solve)
+    joined = HierarchicalAO(v, f)
+    _, joined_first = timed(joined.solve)
+    rng = np.random.default_rng(0)
+    cached_t, full_t, joined_t, computed, buried = [], [], [], [], []
+    worst = 0.0
+    posed = v.copy()
+    for frame in range(frames):
+        sign = 1.0 if frame % 2 == 0 else -1.0
+        for k in range(moving):
+            o = objs[(frame // 2 * moving + k) % len(objs)]
+            t = o.transform.copy()
+            t[:3, 3] += sign * step * rng.normal(size=3)
+            scene.update(o, transform=t)
+            posed[indices[o.index]] = o.rest + t[:3, 3]
+        cached, seconds = timed(scene.solve)
+        cached_t.append(seconds)
+        computed.append(scene.stats["computed"])
+        buried.append(scene.stats["buried"])
+        pairs = scene.stats["pairs"]
+        full, seconds = timed(scene.solve, cache=False)
+        full_t.append(seconds)
+        worst = max(worst, max(float(np.abs(cached[o] - full[o]).max()) for o in scene.objects))
+        _, seconds = timed(joined.solve, posed)
+        joined_t.append(seconds)
+        scene.solve()  # the cache again holds this frame
+    receivers = sum(len(o.rest) for o in objs)
+    row = {"mesh": name, "objects": len(objs), "vertices": receivers, "moving": moving,
+           "first_solve_s": first, "joined_first_solve_s": joined_first,
+           "cached_ms_median": 1e3 * statistics.median(cached_t),
+           "full_ms_median": 1e3 * statistics.median(full_t),
+           "joined_ms_median": 1e3 * statistics.median(joined_t),
+           "ratio": statistics.median(cached_t) / statistics.median(full_t),
+           "pairs": pairs, "pairs_culled": scene.stats["culled"],
+           "pairs_computed_median": statistics.median(computed),
+           "buried_share": statistics.median(buried) / receivers,
+           "max_abs_difference": worst}
+    print_summary(row, out, width=24)
+    return [row]
+
+
 def add_arguments(parser):
     parser.add_argument("--objects", type=positive_int, default=30,
                         help="rigid objects on the slab (default 30)")
@@ -75,11 +161,19 @@ def add_arguments(parser):
                         help="objects moved per frame (default 3)")
     parser.add_argument("--frames", type=positive_int, default=8,
                         help="frames timed (default 8)")
+    parser.add_argument("--assembly", metavar="MESH", default=None,
+                        help="instead, a multi-part mesh (a hard scene such as assembly-60, "
+                             "box-of-balls or gearbox, or a file) as one rigid object per "
+                             "part; --objects is then not used")
     add_output_arguments(parser, "scene.csv")
 
 
 def run(args):
-    rows = rigid_scene_study(objects=args.objects, moving=args.moving, frames=args.frames,
-                             out=sys.stdout)
+    if args.assembly is not None:
+        rows = assembly_scene_study(args.assembly, moving=args.moving, frames=args.frames,
+                                    out=sys.stdout)
+    else:
+        rows = rigid_scene_study(objects=args.objects, moving=args.moving, frames=args.frames,
+                                 out=sys.stdout)
     write_outputs(rows, args)
     return rows
