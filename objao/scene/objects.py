@@ -6,7 +6,7 @@ from ..geometry import bounding_diagonal, offset_floor, vertex_normals, vertex_t
 from ..hierarchy import build_hierarchy, refit
 from ..hole_caps import occluder_faces, occluder_vertices
 
-__all__ = ["SceneObject", "MOTIONS", "rounded_pose", "pose_bytes"]
+__all__ = ["SceneObject", "MOTIONS", "rounded_pose", "pose_bytes", "bounding_sphere"]
 
 MOTIONS = ("static", "rigid", "deforming")
 
@@ -19,6 +19,13 @@ def rounded_pose(t):
 
 def pose_bytes(t):
     return rounded_pose(t).tobytes()
+
+
+def bounding_sphere(v):
+    """Centre of the points' box and the radius about it that holds them all."""
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    return centre, float(np.linalg.norm(v - centre, axis=1).max())
 
 
 class SceneObject:
@@ -37,18 +44,21 @@ class SceneObject:
         self.hierarchy = build_hierarchy(occluder_vertices(caps, vertices),
                                          occluder_faces(caps, faces), closing_faces=len(faces))
         self.data = None              # refit node data, world space
-        # static and rigid objects' terms are computed in their own frame, from
-        # geometry fixed once, so that a term reused after a rigid motion is
-        # bit for bit the term computed again
+        # a static or rigid object occludes in its own frame, from geometry
+        # fixed once (the receivers are moved there), so that a term reused
+        # after a rigid motion is bit for bit the term computed again, and no
+        # pair refits it
         self.rest_data = self.rest_normals = self.rest_tangents = None
+        self.rest_centre = self.rest_radius = None
         if motion != "deforming":
             self.rest_data = refit(self.hierarchy, occluder_vertices(self.caps, vertices))
             self.rest_normals = vertex_normals(vertices, faces)
             self.rest_tangents = vertex_tangents(vertices, faces, self.rest_normals)
+            self.rest_centre, self.rest_radius = bounding_sphere(vertices)
         self.version = 0              # bumped when the shape changes (deforming)
         # the default receiver offset's scale and its float32 floor, from the
-        # object's own shape: the rest shape of a static or rigid object (its
-        # terms are computed in its own frame), the current one of a deforming
+        # object's own shape: the rest shape of a static or rigid object (it
+        # moves rigidly, and the offset with it), the current one of a deforming
         # object; never from where the objects are, nor from an earlier frame
         self._corner_vertices = np.unique(faces)
         self.diagonal = self.floor = None
@@ -75,9 +85,7 @@ class SceneObject:
         self.data = refit(self.hierarchy, occluder_vertices(self.caps, v), self.data)
         self.normals = vertex_normals(v, self.faces)
         self.tangents = vertex_tangents(v, self.faces, self.normals)
-        lo, hi = v.min(axis=0), v.max(axis=0)
-        self.centre = 0.5 * (lo + hi)
-        self.radius = float(np.linalg.norm(v - self.centre, axis=1).max())
+        self.centre, self.radius = bounding_sphere(v)
         self._centre = tuple(float(c) for c in self.centre)
         self.moves = getattr(self, "moves", -1) + 1  # bumped by every placement
 

@@ -15,8 +15,6 @@ import numpy as np
 
 from ..api import RECEIVER_OFFSET, WINDING_EPS
 from ..geometry import clamp_offsets, offset_search_start
-from ..hierarchy import refit
-from ..hole_caps import occluder_vertices
 from ..solver import VIS_CELLS, buried, hierarchy_occlusion, surface_above, winding_numbers
 from ..solver.packets import morton_order
 from .objects import pose_bytes, rounded_pose
@@ -27,7 +25,7 @@ __all__ = ["PairTerms", "PairSettings", "ObjectCover", "outside_box"]
 PairSettings = namedtuple("PairSettings", "opening_eps max_distance falloff_mode cull_factor "
                                           "offset cull_hidden layout splat")
 
-#: One receiving object's frame: the summed unsaturated covers of all its pairs,
+#: One receiving object in a frame: the summed unsaturated covers of all its pairs,
 #: the summed winding numbers, and which receivers are open (not buried).
 ObjectCover = namedtuple("ObjectCover", "cover winding open")
 
@@ -120,25 +118,23 @@ class PairTerms:
     def geometry(self, a, b, memo):
         """Receivers (vertices, normals, tangents), occluder data and the
         occluder's bounding sphere, in the frame where the pair is computed:
-        a's own for two static or rigid objects, else the world."""
+        b's own for two static or rigid objects (a's receivers are moved
+        there, b's fixed geometry serves: no refit per pair), else the world."""
         if (a.index, b.index) in memo:
             return memo[a.index, b.index]
         if a.motion != "deforming" and b.motion != "deforming":
             receivers = (a.rest, a.rest_normals, a.rest_tangents)
-            if a is b or (a.transform is None and b.transform is None):
-                # the same frame already: b's own fixed geometry serves
-                vb, data = b.rest, b.rest_data
-            else:
+            if not (a is b or (a.transform is None and b.transform is None)):
+                # a's pose in b's frame, made from the rounded relative pose (the
+                # key), so that a term computed again is made from the same numbers
                 rel = self.relative_pose(a, b)
-                vb = b.rest @ rel[:3, :3].T + rel[:3, 3]
-                data = refit(b.hierarchy, occluder_vertices(b.caps, vb))
+                r = rel[:3, :3].T
+                shift = -(r @ rel[:3, 3])
+                receivers = (a.rest @ r.T + shift, a.rest_normals @ r.T, a.rest_tangents @ r.T)
+            out = (receivers, b.rest_data, b.rest_centre, b.rest_radius)
         else:
-            receivers = (a.vertices, a.normals, a.tangents)
-            vb, data = b.vertices, b.data
-        lo, hi = vb.min(axis=0), vb.max(axis=0)
-        centre = 0.5 * (lo + hi)
-        radius = float(np.linalg.norm(vb - centre, axis=1).max())
-        memo[a.index, b.index] = out = (receivers, data, centre, radius)
+            out = ((a.vertices, a.normals, a.tangents), b.data, b.centre, b.radius)
+        memo[a.index, b.index] = out
         return out
 
     @staticmethod
@@ -201,19 +197,19 @@ class PairTerms:
         return out
 
     def _points(self, a, b, offset, memo):
-        """a's receivers (points, normals, tangents) and their packet order, in
-        the pair's frame, with b's occluder data and the memo's key of those
-        receivers."""
+        """a's receivers (points, normals, tangents) in the pair's frame, their
+        packet order, b's occluder data and the memo's key of a's receivers."""
         (va, na, ta), data, _, _ = self.geometry(a, b, memo)
-        # a's receivers are the same points for every occluder in the same
-        # frame: made and ordered once a frame (the Morton order took a third
-        # of a cached frame when it was made per pair)
-        at = ("receivers", a.index, va is a.rest)
+        at = ("receivers", a.index, a.motion != "deforming" and b.motion != "deforming")
         if at not in memo:
-            points = va + offset[:, None] * na
-            memo[at] = (points, morton_order(points))
-        points, order = memo[at]
-        return points, na, ta, order, data, at
+            # one packet order for a's receivers in every pair of a frame, made
+            # in a's own frame (the Morton order took a third of a cached frame
+            # when it was made per pair); a rigid motion keeps the packets close
+            own = (a.rest, a.rest_normals) if at[2] else (a.vertices, a.normals)
+            memo[at] = morton_order(own[0] + offset[:, None] * own[1])
+        if (at, b.index) not in memo:
+            memo[at, b.index] = va + offset[:, None] * na
+        return memo[at, b.index], na, ta, memo[at], data, at
 
     def _winding(self, a, b, offset, memo):
         """The winding number of b's closed parts at a's receivers."""
@@ -237,12 +233,12 @@ class PairTerms:
             if len(walked) == 0:
                 return cells
             # the same open receivers for every occluder of a in a frame:
-            # gathered and ordered once
+            # ordered once
             at = ("open", receivers_key, walked.tobytes())
             if at not in memo:
-                picked = points[walked]
-                memo[at] = (picked, na[walked], ta[walked], morton_order(picked))
-            points, na, ta, order = memo[at]
+                memo[at] = np.argsort(np.argsort(order)[walked], kind="stable")
+            order = memo[at]
+            points, na, ta = points[walked], na[walked], ta[walked]
         out = np.empty((len(points), rings * sectors), dtype=np.float32)
         hierarchy_occlusion(b.hierarchy, data, points, na, opening_eps=settings.opening_eps,
                             max_distance=limit, falloff_mode=settings.falloff_mode,

@@ -31,10 +31,12 @@ term (a 1000-vertex object near 30 others, 4 x 12 cells: 5.8 MB).
 computed, reused and culled (``pairs``, ``computed``, ``reused``, ``culled``,
 and of them the self terms, ``self_computed``, ``self_reused``), receiver
 offsets searched per pair (``hits_computed``), and receivers inside another
-object's closed part, which no pair walks (``buried``). A cached frame equals a full recompute (``solve(cache=False)``)
-bit for bit: terms of static and rigid pairs are computed in the receiving
-object's own frame, from the rounded relative pose that is also their key, so
-a reused term is made from the same numbers as a recomputed one.
+object's closed part, which no pair walks (``buried``). A cached frame equals
+a full recompute (``solve(cache=False)``) bit for bit: terms of static and
+rigid pairs are computed in the occluding object's own frame (its geometry
+fixed once, the receivers moved there by the rounded relative pose that is
+also their key), so a reused term is made from the same numbers as a
+recomputed one.
 
 Bent normals are opt-in (``solve(bent_normals=True)``): the open moment of
 the summed, saturated cells, turned into world space. The pair terms are the
