@@ -278,7 +278,11 @@ class PairTerms:
             winding += kept[2]
         open_ = ~buried(winding)
         stats["buried"] += len(open_) - int(open_.sum())
-        cover = np.zeros((len(a.vertices), settings.layout[0] * settings.layout[1]))
+        # summed in float32, as the terms are kept: a float32 term added to a
+        # float64 sum costs 5x as much (27 against 6 us for 600 x 48 cells),
+        # and was a quarter of a cached frame of the 31-object bench
+        cover = np.zeros((len(a.vertices), settings.layout[0] * settings.layout[1]),
+                         dtype=np.float32)
         for b, (key, cells, term_winding, walked) in terms:
             # a pair's kept cells serve the receivers walked for it; those
             # left out then and open now are walked and added
