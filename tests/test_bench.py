@@ -369,9 +369,9 @@ def test_frame_time_split_finds_every_part():
     from objao.bench.animation import SPLIT_PARTS, frame_time_split
     if not os.path.exists(os.path.join(SHARED_MESHES, "elephant-anim.npz")):
         pytest.skip("../shared/meshes/elephant-anim.npz is not available")
-    positions, skinned = frame_time_split(first=10, count=2)
+    positions, skinned = frame_time_split(first=10, count=2, eps=4, cells=(4, 12))
     for row in (positions, skinned):
-        assert row["frames"] == 2
+        assert row["frames"] == 2 and row["opening_eps"] == 4 and row["cells"] == "4x12"
         for name, _, _ in SPLIT_PARTS:
             if name != "skinning":
                 assert row[f"{name}_ms"] > 0, name

@@ -188,13 +188,14 @@ def cell_layout_argument(text):
     return rings, sectors
 
 
-def frame_time_split(first=61, count=20, step=3, eps=None):
+def frame_time_split(first=61, count=20, step=3, eps=None, cells=None):
     """Where a frame's time goes: the clip's frames ``first, first + step,
     ...`` solved as positions (``solve(vertices)``, as from a point cache) and
     as poses of the skinned solver (kept piece terms), under cProfile; per
     path a row of the mean milliseconds per frame of each part
     (``SPLIT_PARTS``: the cumulative time of its function), the rest, the
-    whole frame, and the share of receivers reusing kept terms."""
+    whole frame, and the share of receivers reusing kept terms. ``cells``: a
+    ``(rings, sectors)`` layout (default: the solver's own)."""
     import cProfile
     import pstats
     import time
@@ -202,8 +203,9 @@ def frame_time_split(first=61, count=20, step=3, eps=None):
     rest, faces, weights, bones, _ = load_clip()
     eps = DEFAULT_OPENING_EPS if eps is None else eps
     frames = list(range(first, min(first + count * step, len(bones)), step))
-    plain = HierarchicalAO(rest, faces, opening_eps=eps)
-    skinned = HierarchicalAO(rest, faces, opening_eps=eps, weights=weights)
+    layout = {} if cells is None else {"cell_layout": cells}
+    plain = HierarchicalAO(rest, faces, opening_eps=eps, **layout)
+    skinned = HierarchicalAO(rest, faces, opening_eps=eps, weights=weights, **layout)
     plain.solve(skin(rest, weights, bones[0]))        # compiled, built, kept terms made
     skinned.solve(bone_matrices=bones[0])
     positions = {f: skin(rest, weights, bones[f]) for f in frames}
@@ -224,7 +226,8 @@ def frame_time_split(first=61, count=20, step=3, eps=None):
         profile.disable()
         whole = (time.perf_counter() - t0) / len(frames)
         stats = pstats.Stats(profile).stats
-        row = {"path": path, "frames": len(frames)}
+        row = {"path": path, "frames": len(frames), "opening_eps": eps,
+               "cells": "x".join(str(c) for c in plain.cell_layout)}
         for name, file, func in SPLIT_PARTS:
             row[f"{name}_ms"] = 1e3 * sum(
                 v[3] for (path_, _, fn), v in stats.items()
@@ -250,15 +253,17 @@ def add_arguments(parser):
                              "or auto (the solver's own; the default)")
     parser.add_argument("--split", action="store_true",
                         help="where a frame's time goes, part by part (frames --first, every "
-                             "third, --count of them), as positions and skinned")
+                             "third, --count of them), as positions and skinned, at one --eps "
+                             "and one --cells")
     add_output_arguments(parser, "animation.csv")
 
 
 def run(args):
     if args.split:
-        if len(args.eps) > 1 or args.cells != [None]:
-            raise SystemExit("objao bench animation --split takes one --eps and no --cells")
-        rows = frame_time_split(first=args.first, count=args.count, eps=args.eps[0])
+        if len(args.eps) > 1 or len(args.cells) > 1:
+            raise SystemExit("objao bench animation --split takes one --eps and one --cells")
+        rows = frame_time_split(first=args.first, count=args.count, eps=args.eps[0],
+                                cells=args.cells[0])
         for row in rows:
             print_summary(row, sys.stdout)
             print()
