@@ -571,3 +571,37 @@ def test_outside_box_is_the_occluder_box():
     far = centre + [0.0, 0.0, 3.0]
     assert outside_box(np.array([far, centre + [half[0] * 1.001, 0, 0]]), data)
     assert not outside_box(np.array([far, centre + [half[0] * 0.999, 0, 0]]), data)
+
+
+def test_an_object_s_new_terms_walked_together_equal_a_walk_per_pair(monkeypatch):
+    # the new terms of an object's static and rigid occluders go in one walk
+    # of their forest (objao.solver.forest); with that turned off each pair is
+    # a walk of its own, and AO and bent normals are the same to the last bit,
+    # in a first frame and in a cached one after two parts moved
+    from objao.scene.pairs import PairTerms
+    calls = {"together": 0}
+    together = PairTerms._cells_together
+
+    def counted(self, *args, **kwargs):
+        calls["together"] += 1
+        return together(self, *args, **kwargs)
+
+    def frames(scene):
+        out = [scene.solve(bent_normals=True)]
+        for o in scene.objects[2:4]:
+            scene.update(o, transform=translation(0.05, -0.03, 0.02))
+        out.append(scene.solve(bent_normals=True))
+        return out, dict(scene.stats)
+
+    monkeypatch.setattr(PairTerms, "_cells_together", counted)
+    forest, forest_stats = frames(_assembly_scene())
+    assert calls["together"] >= 8
+    monkeypatch.setattr(PairTerms, "_cells_together", lambda self, *args, **kwargs: {})
+    alone, alone_stats = frames(_assembly_scene())
+    assert forest_stats == alone_stats
+    for f, s in zip(forest, alone):
+        for fo, so in zip(f, s):
+            if isinstance(fo, str):
+                continue
+            np.testing.assert_array_equal(f[fo], s[so])
+            np.testing.assert_array_equal(f.bent_normals[fo], s.bent_normals[so])

@@ -16,10 +16,11 @@ import numpy as np
 from ..api import RECEIVER_OFFSET, WINDING_EPS
 from ..geometry import clamp_offsets, offset_search_start
 from ..solver import VIS_CELLS, buried, hierarchy_occlusion, surface_above, winding_numbers
+from ..solver.forest import Forest, forest_cells
 from ..solver.packets import morton_order
 from .objects import pose_bytes, rounded_pose
 
-__all__ = ["PairTerms", "PairSettings", "ObjectCover", "outside_box"]
+__all__ = ["PairTerms", "PairSettings", "ObjectCover", "outside_box", "gap", "culled"]
 
 #: What every pair term of a frame is computed with (from the scene's options).
 PairSettings = namedtuple("PairSettings", "opening_eps max_distance falloff_mode cull_factor "
@@ -41,6 +42,30 @@ def outside_box(points, data):
     return not (np.abs(points - centre) <= half).all(axis=1).any()
 
 
+def gap(a, b):
+    """Distance between the objects' bounding spheres (negative: they overlap)."""
+    (ax, ay, az), (bx, by, bz) = a._centre, b._centre
+    return math.sqrt((ax - bx) ** 2 + (ay - by) ** 2 + (az - bz) ** 2) - a.radius - b.radius
+
+
+def culled(a, b, settings):
+    """Whether b is too far from a to matter: beyond ``max_distance``, or
+    its bounding sphere's largest form factor below ``cull_factor``."""
+    if a is b:
+        return False
+    distance = gap(a, b)
+    if settings.max_distance is not None and distance >= settings.max_distance:
+        return True
+    if distance <= 0:
+        return False
+    # the largest form factor a sphere of radius R can have at distance d
+    return (b.radius / (distance + b.radius)) ** 2 < settings.cull_factor
+
+
+def _limit(settings):
+    return settings.max_distance if settings.max_distance is not None else 0.0
+
+
 class PairTerms:
     """The kept pair terms, hit distances and relative poses of a scene's objects.
 
@@ -56,6 +81,7 @@ class PairTerms:
         self._fresh = {}
         self._hits = {}       # (a, b) -> (key, distances to the surface above a's vertices)
         self._relative = {}   # (a, b) -> (a.moves, b.moves, b's rounded pose in a's frame)
+        self._forest_of = None  # (members, Forest, object index -> tree)
 
     def forget(self):
         """Drop the kept terms (the cells or the splat rule changed)."""
@@ -138,25 +164,6 @@ class PairTerms:
         return out
 
     @staticmethod
-    def gap(a, b):
-        """Distance between the objects' bounding spheres (negative: they overlap)."""
-        (ax, ay, az), (bx, by, bz) = a._centre, b._centre
-        return math.sqrt((ax - bx) ** 2 + (ay - by) ** 2 + (az - bz) ** 2) - a.radius - b.radius
-
-    def culled(self, a, b, settings):
-        """Whether b is too far from a to matter: beyond ``max_distance``, or
-        its bounding sphere's largest form factor below ``cull_factor``."""
-        if a is b:
-            return False
-        gap = self.gap(a, b)
-        if settings.max_distance is not None and gap >= settings.max_distance:
-            return True
-        if gap <= 0:
-            return False
-        # the largest form factor a sphere of radius R can have at distance d
-        return (b.radius / (gap + b.radius)) ** 2 < settings.cull_factor
-
-    @staticmethod
     def receiver_offset(a, settings):
         return settings.offset if settings.offset is not None else RECEIVER_OFFSET * a.diagonal
 
@@ -173,7 +180,7 @@ class PairTerms:
             start = offset_search_start(offset, a.floor)
             hit = np.full(len(a.vertices), np.inf)
             for b in objects:
-                if a is not b and self.gap(a, b) > reach:
+                if a is not b and gap(a, b) > reach:
                     continue
                 key = self.key(a, b, memo)
                 kept = self._hits.get((a.index, b.index)) if cache else None
@@ -221,34 +228,71 @@ class PairTerms:
             return np.zeros(len(points))
         return winding_numbers(b.hierarchy, data, points, opening_eps=WINDING_EPS, order=order)
 
+    def _walked(self, a, b, offset, memo, walked):
+        """a's receivers ``walked`` (indices; all if None) in the pair's frame:
+        points, normals, tangents, their packet order, and b's occluder data."""
+        points, na, ta, order, data, receivers_key = self._points(a, b, offset, memo)
+        if walked is None:
+            return points, na, ta, order, data
+        # the same open receivers for every occluder of a in a frame: ordered once
+        at = ("open", receivers_key, walked.tobytes())
+        if at not in memo:
+            memo[at] = np.argsort(np.argsort(order)[walked], kind="stable")
+        return points[walked], na[walked], ta[walked], memo[at], data
+
     def _cells(self, a, b, offset, memo, settings, walked=None):
         """b's unsaturated cover of a's receivers' cells; only the receivers
         ``walked`` (indices; all if None) are walked, the others' rows are 0.
         A receiver's walk does not depend on the others walked with it."""
-        points, na, ta, order, data, receivers_key = self._points(a, b, offset, memo)
-        limit = settings.max_distance if settings.max_distance is not None else 0.0
         rings, sectors = settings.layout
-        cells = np.zeros((len(points), rings * sectors), dtype=np.float32)
-        if walked is not None:
-            if len(walked) == 0:
-                return cells
-            # the same open receivers for every occluder of a in a frame:
-            # ordered once
-            at = ("open", receivers_key, walked.tobytes())
-            if at not in memo:
-                memo[at] = np.argsort(np.argsort(order)[walked], kind="stable")
-            order = memo[at]
-            points, na, ta = points[walked], na[walked], ta[walked]
-        out = np.empty((len(points), rings * sectors), dtype=np.float32)
+        cells = np.zeros((len(a.vertices), rings * sectors), dtype=np.float32)
+        if walked is not None and len(walked) == 0:
+            return cells
+        points, na, ta, order, data = self._walked(a, b, offset, memo, walked)
+        out = cells if walked is None else np.empty((len(points), rings * sectors),
+                                                     dtype=np.float32)
         hierarchy_occlusion(b.hierarchy, data, points, na, opening_eps=settings.opening_eps,
-                            max_distance=limit, falloff_mode=settings.falloff_mode,
+                            max_distance=_limit(settings), falloff_mode=settings.falloff_mode,
                             visibility=VIS_CELLS, tangents=ta, cells_out=out,
                             rings=rings, sectors=sectors, cull_hidden=settings.cull_hidden,
                             order=order, splat=settings.splat)
-        if walked is None:
-            return out
-        cells[walked] = out
+        if walked is not None:
+            cells[walked] = out
         return cells
+
+    def _forest(self, objects):
+        """The static and rigid objects' fixed trees as one forest, and each
+        one's tree in it; made again when objects are added."""
+        members = tuple(o.index for o in objects if o.motion != "deforming")
+        if self._forest_of is None or self._forest_of[0] != members:
+            forest = Forest([(objects[i].hierarchy, objects[i].rest_data) for i in members])
+            self._forest_of = (members, forest, {i: k for k, i in enumerate(members)})
+        return self._forest_of[1], self._forest_of[2]
+
+    def _cells_together(self, a, occluders, objects, offset, memo, settings, walked=None):
+        """:meth:`_cells` of several static or rigid occluders of a (a static or
+        rigid object too) in one walk of their forest: the same, bit for bit,
+        without a call per pair (about 40 us each)."""
+        rings, sectors = settings.layout
+        out = {b.index: np.zeros((len(a.vertices), rings * sectors), dtype=np.float32)
+               for b in occluders}
+        if walked is not None and len(walked) == 0:
+            return out
+        forest, tree_of = self._forest(objects)
+        seen = [self._walked(a, b, offset, memo, walked) for b in occluders]
+        covers = forest_cells(forest, [tree_of[b.index] for b in occluders],
+                              np.stack([v[0] for v in seen]), np.stack([v[1] for v in seen]),
+                              np.stack([v[2] for v in seen]), seen[0][3],
+                              opening_eps=settings.opening_eps, rings=rings, sectors=sectors,
+                              splat=settings.splat, max_distance=_limit(settings),
+                              falloff_mode=settings.falloff_mode,
+                              cull_hidden=settings.cull_hidden)
+        for b, cover in zip(occluders, covers):
+            if walked is None:
+                out[b.index] = cover
+            else:
+                out[b.index][walked] = cover
+        return out
 
     # -- a receiving object's frame ------------------------------------------------
 
@@ -265,7 +309,7 @@ class PairTerms:
         winding = np.zeros(len(a.vertices))
         for b in objects:
             stats["pairs"] += 1
-            if self.culled(a, b, settings):
+            if culled(a, b, settings):
                 stats["culled"] += 1
                 continue
             # a term also depends on the receivers' offsets, which another
@@ -283,6 +327,15 @@ class PairTerms:
         # and was a quarter of a cached frame of the 31-object bench
         cover = np.zeros((len(a.vertices), settings.layout[0] * settings.layout[1]),
                          dtype=np.float32)
+        walked_open = None if open_.all() else np.flatnonzero(open_)
+        # the new terms of static and rigid occluders (the pair computed in the
+        # occluder's fixed frame), all of a's open receivers each: one walk
+        together = {}
+        if a.motion != "deforming":
+            fresh = [b for b, kept in terms if kept[1] is None and b.motion != "deforming"]
+            if len(fresh) > 1:
+                together = self._cells_together(a, fresh, objects, offset, memo, settings,
+                                                walked_open)
         for b, (key, cells, term_winding, walked) in terms:
             # a pair's kept cells serve the receivers walked for it; those
             # left out then and open now are walked and added
@@ -292,8 +345,10 @@ class PairTerms:
                 if a is b:
                     stats["self_reused"] += 1
             else:
-                part = self._cells(a, b, offset, memo, settings,
-                                   None if missing.all() else np.flatnonzero(missing))
+                part = together.get(b.index) if cells is None else None
+                if part is None:
+                    part = self._cells(a, b, offset, memo, settings,
+                                       None if missing.all() else np.flatnonzero(missing))
                 if cells is None:
                     cells, walked = part, missing
                 else:

@@ -8,6 +8,7 @@ the number of threads or their schedule.
 * :mod:`.exact`: every triangle exactly, the reference and the exact method.
 * :mod:`.winding`: the inside test (generalised winding numbers).
 * :mod:`.segments`: the nearest surface above each receiver (offset clamp).
+* :mod:`.forest`: several trees walked in one call (a scene's pair terms).
 * :mod:`.records`, :mod:`.common`: what the kernels share.
 """
 from .common import HIDDEN_RADIUS, VIS_CELLS, VIS_SUM, _hidden, bent_normals

@@ -34,10 +34,12 @@ Elements.__doc__ = """The occluder triangles in tree order: corners ``(F, 3, 3)`
 area, unit normal, centre, squared bound around the centre, a factor, and the
 rigid piece each rides (-1: none; empty when the walk takes every occluder alike)."""
 
-Receivers = namedtuple("Receivers", "points normals tangents order packets piece")
+Receivers = namedtuple("Receivers", "points normals tangents order packets piece root")
 Receivers.__doc__ = """Receiver points, unit normals and tangents (``(0, 3)``: a
-frame from the normal alone), the Morton order and packet offsets into it, and
-the rigid piece each receiver rides (-1: none; empty: no pieces)."""
+frame from the normal alone), the Morton order and packet offsets into it, the
+rigid piece each receiver rides (-1: none; empty: no pieces), and the node each
+packet's walk starts from (0, the root, but in a forest of several trees,
+:mod:`objao.solver.forest`)."""
 
 WalkSettings = namedtuple("WalkSettings",
                           "opening_eps zone max_distance falloff_mode visibility two_sided "
@@ -84,10 +86,12 @@ def elements_record(data, tri_weight=None, tri_piece=None):
                     _weights(tri_weight, len(d.tri_area)), _pieces(tri_piece))
 
 
-def receivers_record(points, normals, tangents, order, packets, piece=None):
+def receivers_record(points, normals, tangents, order, packets, piece=None, root=None):
     tangents = (np.zeros((0, 3)) if tangents is None
                 else np.ascontiguousarray(tangents, dtype=np.float64))
+    packets = np.ascontiguousarray(packets, dtype=np.int64)
+    root = (np.zeros(len(packets) - 1, dtype=np.int64) if root is None
+            else np.ascontiguousarray(root, dtype=np.int64))
     return Receivers(np.ascontiguousarray(points, dtype=np.float64),
                      np.ascontiguousarray(normals, dtype=np.float64), tangents,
-                     np.ascontiguousarray(order, dtype=np.int64),
-                     np.ascontiguousarray(packets, dtype=np.int64), _pieces(piece))
+                     np.ascontiguousarray(order, dtype=np.int64), packets, _pieces(piece), root)

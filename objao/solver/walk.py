@@ -114,7 +114,7 @@ def _make_walk(skip):
                 stack_w[l] = 1.0
                 ln[PIECE * L + l] = float(recv.piece[r]) if use_pieces else -1.0
             packet_bound(ln, m, packet)
-            stack[0] = 0
+            stack[0] = recv.root[p]
             stack_row[0] = 0
             sp = 1
             steps = 0
@@ -289,6 +289,17 @@ class WalkStats:
         return float(self.visits.sum()) / slots if slots else 0.0
 
 
+def walk_settings(opening_eps, zone, max_distance, falloff_mode, visibility, two_sided,
+                  cull_hidden, piece_mode, splat, element_eps=None):
+    """The walk's scalar settings (:class:`WalkSettings`); ``element_eps`` None:
+    :func:`objao.kernels.auto_element_eps` of ``opening_eps``."""
+    if element_eps is None:
+        element_eps = auto_element_eps(opening_eps)
+    return WalkSettings(float(opening_eps), float(zone), float(max_distance), int(falloff_mode),
+                        int(visibility), bool(two_sided), bool(cull_hidden), int(piece_mode),
+                        float(SPLAT_FROM if splat else math.inf), float(element_eps))
+
+
 def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zone=0.1,
                         max_distance=0.0, falloff_mode=0, visibility=VIS_CELLS, rings=RINGS,
                         sectors=SECTORS, node_weight=None, tri_weight=None, two_sided=False,
@@ -364,12 +375,8 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
     recv = receivers_record(points, normals, tangents, order, packet_starts(n), receiver_piece)
     if splat is None:
         splat = auto_splat(hierarchy.part_count)
-    splat_from = SPLAT_FROM if splat else math.inf
-    if element_eps is None:
-        element_eps = auto_element_eps(opening_eps)
-    settings = WalkSettings(float(opening_eps), float(zone), float(max_distance),
-                            int(falloff_mode), int(visibility), bool(two_sided), bool(cull_hidden),
-                            int(mode), float(splat_from), float(element_eps))
+    settings = walk_settings(opening_eps, zone, max_distance, falloff_mode, visibility,
+                             two_sided, cull_hidden, mode, splat, element_eps)
     packet_visits = np.zeros(len(recv.packets) - 1, dtype=np.int64)
     exact = np.zeros(n, dtype=np.int64)
     directions, bent_arr = _bent_arguments(bent, n, visibility, rings, sectors)
