@@ -108,7 +108,7 @@ class Scene:
     -----
     Every pair of objects near enough to matter is a term of its own, walked
     and kept apart. Parts that move together belong in one object: a scene of
-    many touching parts, one object each, costs 3.4-4.5x one walk of the same
+    many touching parts, one object each, costs 2.7-3.6x one walk of the same
     parts joined into one mesh on a full recompute (assembly-60, the box of
     balls, the gearbox; ``objao bench scene --assembly``), where the joined
     mesh's tree takes a group of far parts as one node.
