@@ -596,10 +596,16 @@ def test_an_object_s_new_terms_walked_together_equal_a_walk_per_pair(monkeypatch
     monkeypatch.setattr(PairTerms, "_cells_together", counted)
     forest, forest_stats = frames(_assembly_scene())
     assert calls["together"] >= 8
+    # in calls of at most two trees (a receiving object's trees split up)
+    import objao.scene.pairs as pairs_module
+    with monkeypatch.context() as m:
+        m.setattr(pairs_module, "FOREST_RECEIVERS", 2 * 60)
+        split, split_stats = frames(_assembly_scene())
+    assert split_stats == forest_stats
     monkeypatch.setattr(PairTerms, "_cells_together", lambda self, *args, **kwargs: {})
     alone, alone_stats = frames(_assembly_scene())
     assert forest_stats == alone_stats
-    for f, s in zip(forest, alone):
+    for f, s in list(zip(forest, alone)) + list(zip(forest, split)):
         for fo, so in zip(f, s):
             if isinstance(fo, str):
                 continue

@@ -62,6 +62,10 @@ def culled(a, b, settings):
     return (b.radius / (distance + b.radius)) ** 2 < settings.cull_factor
 
 
+#: The most receivers (summed over its trees) one forest walk of a scene takes.
+FOREST_RECEIVERS = 1 << 20
+
+
 def _limit(settings):
     return settings.max_distance if settings.max_distance is not None else 0.0
 
@@ -279,19 +283,26 @@ class PairTerms:
         if walked is not None and len(walked) == 0:
             return out
         forest, tree_of = self._forest(objects)
-        seen = [self._walked(a, b, offset, memo, walked) for b in occluders]
-        covers = forest_cells(forest, [tree_of[b.index] for b in occluders],
-                              np.stack([v[0] for v in seen]), np.stack([v[1] for v in seen]),
-                              np.stack([v[2] for v in seen]), seen[0][3],
-                              opening_eps=settings.opening_eps, rings=rings, sectors=sectors,
-                              splat=settings.splat, max_distance=_limit(settings),
-                              falloff_mode=settings.falloff_mode,
-                              cull_hidden=settings.cull_hidden)
-        for b, cover in zip(occluders, covers):
-            if walked is None:
-                out[b.index] = cover
-            else:
-                out[b.index][walked] = cover
+        receivers = len(a.vertices) if walked is None else len(walked)
+        # at most FOREST_RECEIVERS receivers a call, all trees together: the
+        # receivers are copied once per tree into the call
+        step = max(1, FOREST_RECEIVERS // receivers)
+        for first in range(0, len(occluders), step):
+            chunk = occluders[first:first + step]
+            seen = [self._walked(a, b, offset, memo, walked) for b in chunk]
+            covers = forest_cells(forest, [tree_of[b.index] for b in chunk],
+                                  np.stack([v[0] for v in seen]), np.stack([v[1] for v in seen]),
+                                  np.stack([v[2] for v in seen]), seen[0][3],
+                                  opening_eps=settings.opening_eps, rings=rings,
+                                  sectors=sectors, splat=settings.splat,
+                                  max_distance=_limit(settings),
+                                  falloff_mode=settings.falloff_mode,
+                                  cull_hidden=settings.cull_hidden)
+            for b, cover in zip(chunk, covers):
+                if walked is None:
+                    out[b.index] = cover
+                else:
+                    out[b.index][walked] = cover
         return out
 
     # -- a receiving object's frame ------------------------------------------------
