@@ -93,13 +93,6 @@ def _hidden(cov, row, capacity, dx, dy, dz, spread, tx, ty, tz, bx, by, bz, ring
     return cov[row, c] >= capacity[c]
 
 
-def _stack_size(hierarchy):
-    """The stack every walk of this tree allocates per receiver: a depth-first
-    walk holds at most one node's children per level below the root."""
-    h = hierarchy
-    return int((h.level.max() + 2) * (h.child_count.max() + 1) + 1)
-
-
 def _cells_argument(cells_out, n, visibility, rings, sectors):
     if cells_out is None:
         return np.zeros((0, rings * sectors), dtype=np.float32)
@@ -110,5 +103,3 @@ def _cells_argument(cells_out, n, visibility, rings, sectors):
         raise ValueError(f"cells_out must be a C-contiguous ({n}, {rings * sectors}) float32 "
                          "array")
     return cells_out
-
-

@@ -12,12 +12,14 @@ occluder's frame, and starts it at that tree's root. A packet's cover depends
 on its receivers and its root alone, so a pair's term is the same, bit for
 bit, as a walk of that tree alone.
 """
+from types import SimpleNamespace
+
 import numpy as np
 
-from .common import VIS_CELLS, _bent_arguments, _stack_size
+from .common import VIS_CELLS, _bent_arguments
 from .lanes import ALL_PIECES
 from .packets import packet_starts
-from .records import Elements, Nodes, Tree, receivers_record
+from .records import Tree, elements_record, nodes_record, receivers_record, stack_size
 from .walk import _walk_for, walk_settings
 from ..kernels import cell_layout
 
@@ -50,29 +52,23 @@ class Forest:
                          joined(lambda h, d: h.child_count, dtype=np.int64),
                          joined(lambda h, d: h.tri_start, elements, np.int64),
                          joined(lambda h, d: h.tri_count, dtype=np.int64),
-                         max(_stack_size(h) for h, _ in members))
-        count = int(nodes[-1])
-        no_pieces = np.zeros(0, dtype=np.int64)
-        area = joined(lambda h, d: d.area)
-        centre = joined(lambda h, d: d.centre)
-        radius = joined(lambda h, d: d.radius)
-        flat_normal = joined(lambda h, d: d.flat_normal)
-        sh_residual = joined(lambda h, d: d.sh_residual)
-        self.nodes = Nodes(area, centre, radius, flat_normal, sh_residual, np.ones(count),
-                           no_pieces, joined(lambda h, d: d.fan_start, fans, np.int64),
-                           joined(lambda h, d: d.fan_count, dtype=np.int64),
-                           joined(lambda h, d: d.fan_corners))
+                         max(stack_size(h) for h, _ in members))
+        # the members' node data joined, each index into the elements and fans
+        # shifted past the members before it, as one tree's data would read
+        data = SimpleNamespace(**{name: joined(lambda h, d, name=name: getattr(d, name))
+                                  for name in _JOINED})
+        data.fan_start = joined(lambda h, d: d.fan_start, fans, np.int64)
+        data.fan_count = joined(lambda h, d: d.fan_count, dtype=np.int64)
+        self.nodes = nodes_record(data)
         # polygon nodes opened as any other (a walk under a distance falloff)
-        self.nodes_without_polygons = Nodes(area, centre, radius, flat_normal, sh_residual,
-                                            self.nodes.weight, no_pieces,
-                                            np.zeros(count, dtype=np.int64),
-                                            np.zeros(count, dtype=np.int64), np.zeros((0, 3, 3)))
-        self.elements = Elements(joined(lambda h, d: d.tri), joined(lambda h, d: d.tri_area),
-                                 joined(lambda h, d: d.tri_normal),
-                                 joined(lambda h, d: d.tri_centre),
-                                 joined(lambda h, d: d.tri_radius2),
-                                 np.ones(int(elements[-1])), no_pieces)
-        self.box = joined(lambda h, d: d.box)
+        self.nodes_without_polygons = nodes_record(data, polygons=False)
+        self.elements = elements_record(data)
+        self.box = data.box
+
+
+# the node data read by the walk's records, joined member after member as they are
+_JOINED = ("area", "centre", "radius", "flat_normal", "sh_residual", "fan_corners", "tri",
+           "tri_area", "tri_normal", "tri_centre", "tri_radius2", "box")
 
 
 def forest_cells(forest, trees, points, normals, tangents, order, *, opening_eps, rings,

@@ -50,10 +50,16 @@ from which a receiver's far-field deposits are splatted
 ``element_eps``: the opening threshold of opened clusters' triangles
 (:func:`objao.kernels.auto_element_eps`)."""
 
+def stack_size(hierarchy):
+    """The stack every walk of this tree allocates per packet: a depth-first
+    walk holds at most one node's children per level below the root."""
+    h = hierarchy
+    return int((h.level.max() + 2) * (h.child_count.max() + 1) + 1)
+
+
 def tree_record(hierarchy):
     h = hierarchy
-    stack = int((h.level.max() + 2) * (h.child_count.max() + 1) + 1)
-    return Tree(h.child_start, h.child_count, h.tri_start, h.tri_count, stack)
+    return Tree(h.child_start, h.child_count, h.tri_start, h.tri_count, stack_size(h))
 
 
 def _weights(values, count):
