@@ -48,32 +48,50 @@ def make_scene(objects=30, seed=0):
     return scene, objs
 
 
+def _cached_against_full(scene, frames, move, beside=None):
+    """Per frame: ``move(frame)``, then a cached frame and a full recompute of
+    it, timed, and ``beside()`` timed after them if given. Returns the cached
+    and full seconds, each cached frame's ``stats``, the seconds of
+    ``beside`` and the largest difference between cached and full AO."""
+    cached_t, full_t, stats, beside_t, worst = [], [], [], [], 0.0
+    for frame in range(frames):
+        move(frame)
+        cached, seconds = timed(scene.solve)
+        cached_t.append(seconds)
+        stats.append(dict(scene.stats))
+        full, seconds = timed(scene.solve, cache=False)
+        full_t.append(seconds)
+        worst = max(worst, max(float(np.abs(cached[o] - full[o]).max()) for o in scene.objects))
+        if beside is not None:
+            beside_t.append(timed(beside)[1])
+        scene.solve()  # the cache again holds this frame
+    return cached_t, full_t, stats, beside_t, worst
+
+
+def _timing_columns(cached_t, full_t, stats):
+    return {"cached_ms_median": 1e3 * statistics.median(cached_t),
+            "full_ms_median": 1e3 * statistics.median(full_t),
+            "ratio": statistics.median(cached_t) / statistics.median(full_t),
+            "pairs": stats[-1]["pairs"],
+            "pairs_computed_median": statistics.median(s["computed"] for s in stats)}
+
+
 def rigid_scene_study(objects=30, moving=3, frames=8, out=sys.stdout):
     """``objects`` rigid objects on a ground slab, ``moving`` of them moving per
     frame: a cached frame against a full recompute of the same frame."""
     scene, objs = make_scene(objects)
     _, first = timed(scene.solve)
-    cached_t, full_t, worst, computed = [], [], 0.0, []
-    for f in range(frames):
+
+    def move(frame):
         for k in range(moving):
-            o = objs[(f * moving + k) % objects]
+            o = objs[(frame * moving + k) % objects]
             t = o.transform.copy()
             t[:3, 3] += [0.1, 0.05, 0.0]
             scene.update(o, transform=t)
-        cached, seconds = timed(scene.solve)
-        cached_t.append(seconds)
-        computed.append(scene.stats["computed"])
-        pairs = scene.stats["pairs"]
-        full, seconds = timed(scene.solve, cache=False)
-        full_t.append(seconds)
-        worst = max(worst, max(float(np.abs(cached[o] - full[o]).max()) for o in scene.objects))
-        scene.solve()  # the cache again holds this frame
+
+    cached_t, full_t, stats, _, worst = _cached_against_full(scene, frames, move)
     row = {"objects": objects + 1, "moving": moving, "first_solve_s": first,
-           "cached_ms_median": 1e3 * statistics.median(cached_t),
-           "full_ms_median": 1e3 * statistics.median(full_t),
-           "ratio": statistics.median(cached_t) / statistics.median(full_t),
-           "pairs": pairs, "pairs_computed_median": statistics.median(computed),
-           "max_abs_difference": worst}
+           **_timing_columns(cached_t, full_t, stats), "max_abs_difference": worst}
     print_summary(row, out, width=24)
     return [row]
 
@@ -117,10 +135,9 @@ def assembly_scene_study(name="assembly-60", moving=3, frames=6, out=sys.stdout)
     joined = HierarchicalAO(v, f)
     _, joined_first = timed(joined.solve)
     rng = np.random.default_rng(0)
-    cached_t, full_t, joined_t, computed, buried = [], [], [], [], []
-    worst = 0.0
     posed = v.copy()
-    for frame in range(frames):
+
+    def move(frame):
         sign = 1.0 if frame % 2 == 0 else -1.0
         for k in range(moving):
             o = objs[(frame // 2 * moving + k) % len(objs)]
@@ -128,27 +145,16 @@ def assembly_scene_study(name="assembly-60", moving=3, frames=6, out=sys.stdout)
             t[:3, 3] += sign * step * rng.normal(size=3)
             scene.update(o, transform=t)
             posed[indices[o.index]] = o.rest + t[:3, 3]
-        cached, seconds = timed(scene.solve)
-        cached_t.append(seconds)
-        computed.append(scene.stats["computed"])
-        buried.append(scene.stats["buried"])
-        pairs = scene.stats["pairs"]
-        full, seconds = timed(scene.solve, cache=False)
-        full_t.append(seconds)
-        worst = max(worst, max(float(np.abs(cached[o] - full[o]).max()) for o in scene.objects))
-        _, seconds = timed(joined.solve, posed)
-        joined_t.append(seconds)
-        scene.solve()  # the cache again holds this frame
+
+    cached_t, full_t, stats, joined_t, worst = _cached_against_full(
+        scene, frames, move, beside=lambda: joined.solve(posed))
     receivers = sum(len(o.rest) for o in objs)
     row = {"mesh": name, "objects": len(objs), "vertices": receivers, "moving": moving,
            "first_solve_s": first, "joined_first_solve_s": joined_first,
-           "cached_ms_median": 1e3 * statistics.median(cached_t),
-           "full_ms_median": 1e3 * statistics.median(full_t),
+           **_timing_columns(cached_t, full_t, stats),
            "joined_ms_median": 1e3 * statistics.median(joined_t),
-           "ratio": statistics.median(cached_t) / statistics.median(full_t),
-           "pairs": pairs, "pairs_culled": scene.stats["culled"],
-           "pairs_computed_median": statistics.median(computed),
-           "buried_share": statistics.median(buried) / receivers,
+           "pairs_culled": stats[-1]["culled"],
+           "buried_share": statistics.median(s["buried"] for s in stats) / receivers,
            "max_abs_difference": worst}
     print_summary(row, out, width=24)
     return [row]
