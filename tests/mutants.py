@@ -45,7 +45,8 @@ _EXACT_FINAL = ("            ao = combine_cells(solve(VIS_SUM))\n"          # ap
                 "    else:\n"
                 "        solver = HierarchicalAO(")
 _RAYS_FINAL = "        out[i] = 1.0 - occluded / rays\n"
-_SCENE_FINAL = "            out = combine_cells(saturated.sum(axis=1), winding)\n"
+_SCENE_FINAL = ("                self.ao = combine_cells(saturated.sum(axis=1), "
+                "dequantized(self.winding))\n")                  # scene/receiving.py
 _HBAO_FINAL = "            ao = 1.0 - occlusion / directions\n"
 
 
@@ -62,9 +63,9 @@ def _scaled(s):
             "solve(VIS_SUM))\n", f"solve(VIS_SUM))\n            ao = 1.0 - {s} * (1.0 - ao)\n"))],
         f"raytrace-x{s}": [("raytrace.py", _RAYS_FINAL,
                             f"        out[i] = 1.0 - {s} * occluded / rays\n")],
-        f"scene-x{s}": [("scene.py", _SCENE_FINAL, _SCENE_FINAL +
-                         f"            out = np.clip(1.0 - {s} * (1.0 - out), 0.0, 1.0)"
-                         f".astype(np.float32)\n")],
+        f"scene-x{s}": [("scene/receiving.py", _SCENE_FINAL, _SCENE_FINAL +
+                         f"                self.ao = np.clip(1.0 - {s} * (1.0 - self.ao), 0.0, "
+                         f"1.0).astype(np.float32)\n")],
         f"hbao-x{s}": [("screenspace.py", _HBAO_FINAL,
                         f"            ao = 1.0 - {s} * occlusion / directions\n")],
     }
@@ -110,8 +111,9 @@ MUTANTS = {
         ("solver/common.py",
          "        total += cov[row, c] if cov[row, c] < capacity[c] else capacity[c]\n",
          "        total += cov[row, c]\n"),
-        ("scene.py", "            saturated = np.minimum(cover, capacity)\n",
-         "            saturated = cover\n"),
+        ("scene/receiving.py",
+         "            saturated = np.minimum(dequantized(self.cover), capacity)\n",
+         "            saturated = dequantized(self.cover)\n"),
         ("hierarchical.py", "        saturated = np.minimum(cover, capacity)\n",
          "        saturated = cover\n")],
     # buried receivers left open

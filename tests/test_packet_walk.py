@@ -372,3 +372,27 @@ def test_a_triangle_seen_from_behind_is_left_out():
             np.testing.assert_array_equal(every[rows(VALUE)], by_triangle[rows(VALUE)])
             assert (every[rows(V_X)] == v[:, 0]).all() and (every[rows(D2)] > 0).all()
     assert left_out > 50
+
+
+def test_winding_numbers_and_surface_above_do_not_depend_on_the_other_points():
+    # a scene walks the inside test and the offset search only at the
+    # receivers that can meet the occluder, and must get their numbers as if
+    # every receiver had been walked: a point's result, bit for bit, is the
+    # same alone, among a shuffled subset, and among all
+    from objao.solver import surface_above, winding_numbers
+    v, f = assembly(parts=30, seed=1)
+    n = objao.vertex_normals(v, f)
+    diagonal = np.linalg.norm(np.ptp(v, axis=0))
+    p = v + 1e-4 * diagonal * n
+    h = build_hierarchy(v, f)
+    d = refit(h, v)
+    some = np.random.default_rng(3).permutation(len(p))[: len(p) // 5]
+    every = winding_numbers(h, d, p, opening_eps=4.0)
+    assert (every[some] > 0.5).sum() > 10 and (every[some] < 0.5).sum() > 10
+    np.testing.assert_array_equal(winding_numbers(h, d, p[some], opening_eps=4.0,
+                                                  order=np.arange(len(some))), every[some])
+    assert winding_numbers(h, d, p[some[:1]], opening_eps=4.0)[0] == every[some[0]]
+    every = surface_above(h, d, v, n, 1e-7 * diagonal, 0.05 * diagonal)
+    assert np.isfinite(every[some]).sum() > 10
+    np.testing.assert_array_equal(surface_above(h, d, v[some], n[some], 1e-7 * diagonal,
+                                                0.05 * diagonal), every[some])

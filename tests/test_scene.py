@@ -490,7 +490,7 @@ def test_buried_receivers_are_not_walked_and_kept_terms_fill_in_when_they_come_o
     # skip turned off) bit for bit. When the balls part, a kept self term
     # lacks the cells of the receivers left out before: they are walked then,
     # and the frame equals a full recompute
-    import objao.scene.pairs as scene_module
+    import objao.scene.receiving as scene_module
     scene, a, b = _overlapping_balls(0.4)
     skipped = scene.solve(bent_normals=True)
     for o in (a, b):
@@ -532,7 +532,7 @@ def test_pair_windings_outside_the_occluder_box_are_not_walked(monkeypatch):
     # nothing outside a part's box), so its walk is left out. With the test
     # turned off every pair is walked; AO, bent normals and the buried count
     # are the same bit for bit, and some pairs were in fact left out
-    import objao.scene.pairs as pairs_module
+    import objao.scene.terms as pairs_module
     calls = {"walked": 0}
     walk = pairs_module.winding_numbers
 
@@ -546,6 +546,9 @@ def test_pair_windings_outside_the_occluder_box_are_not_walked(monkeypatch):
     skipped_stats, skipped_calls = dict(scene.stats), calls["walked"]
     with monkeypatch.context() as m:
         m.setattr(pairs_module, "outside_box", lambda points, data: False)
+        m.setattr(pairs_module, "far_from_box", lambda a, b, offset: False)
+        m.setattr(pairs_module, "near_sphere",
+                  lambda points, centre, radius: np.ones(len(points), dtype=bool))
         calls["walked"] = 0
         everyone = _assembly_scene()
         walked = everyone.solve(bent_normals=True)
@@ -573,18 +576,19 @@ def test_outside_box_is_the_occluder_box():
     assert not outside_box(np.array([far, centre + [half[0] * 0.999, 0, 0]]), data)
 
 
-def test_an_object_s_new_terms_walked_together_equal_a_walk_per_pair(monkeypatch):
-    # the new terms of an object's static and rigid occluders go in one walk
-    # of their forest (objao.solver.forest); with that turned off each pair is
-    # a walk of its own, and AO and bent normals are the same to the last bit,
-    # in a first frame and in a cached one after two parts moved
-    from objao.scene.pairs import PairTerms
-    calls = {"together": 0}
-    together = PairTerms._cells_together
+def test_a_frame_s_new_terms_walked_together_equal_a_walk_per_pair(monkeypatch):
+    # the new terms of static and rigid pairs, of every receiving object, go
+    # in one walk of their forest (objao.solver.forest); walked one pair at a
+    # time instead (each tree alone), or in calls of at most 120 receivers,
+    # AO and bent normals are the same to the last bit, in a first frame and
+    # in a cached one after two parts moved
+    import objao.scene.terms as terms_module
+    calls = []
+    together = terms_module.forest_pair_cells
 
-    def counted(self, *args, **kwargs):
-        calls["together"] += 1
-        return together(self, *args, **kwargs)
+    def counted(forest, trees, *args, **kwargs):
+        calls.append(len(trees))
+        return together(forest, trees, *args, **kwargs)
 
     def frames(scene):
         out = [scene.solve(bent_normals=True)]
@@ -593,21 +597,95 @@ def test_an_object_s_new_terms_walked_together_equal_a_walk_per_pair(monkeypatch
         out.append(scene.solve(bent_normals=True))
         return out, dict(scene.stats)
 
-    monkeypatch.setattr(PairTerms, "_cells_together", counted)
+    monkeypatch.setattr(terms_module, "forest_pair_cells", counted)
     forest, forest_stats = frames(_assembly_scene())
-    assert calls["together"] >= 8
-    # in calls of at most two trees (a receiving object's trees split up)
-    import objao.scene.pairs as pairs_module
+    # one call a frame, holding every pair computed
+    assert calls == [forest_stats["pairs"] - forest_stats["culled"], forest_stats["computed"]]
     with monkeypatch.context() as m:
-        m.setattr(pairs_module, "FOREST_RECEIVERS", 2 * 60)
+        m.setattr(terms_module, "FOREST_RECEIVERS", 2 * 60)
+        calls.clear()
         split, split_stats = frames(_assembly_scene())
+        assert len(calls) > 10
     assert split_stats == forest_stats
-    monkeypatch.setattr(PairTerms, "_cells_together", lambda self, *args, **kwargs: {})
+
+    def one_by_one(frame, walks):
+        return [frame.cells_alone(a, rec, b, rows) for a, rec, b, _, rows in walks]
+
+    monkeypatch.setattr(terms_module._Frame, "terms_walked_together", one_by_one)
+    calls.clear()
     alone, alone_stats = frames(_assembly_scene())
-    assert forest_stats == alone_stats
+    assert calls == [] and forest_stats == alone_stats
     for f, s in list(zip(forest, alone)) + list(zip(forest, split)):
         for fo, so in zip(f, s):
             if isinstance(fo, str):
                 continue
             np.testing.assert_array_equal(f[fo], s[so])
             np.testing.assert_array_equal(f.bent_normals[fo], s.bent_normals[so])
+
+
+def test_long_random_history_of_cached_frames_equals_full_recomputes():
+    # frames that change a few terms of each sum take the old ones out and put
+    # the new ones in (fixed point, objao.solver.sums): over a long history of
+    # random moves (parts pushed into each other and out, one sent beyond the
+    # cull distance and back, a deforming object, an object added half way,
+    # bent normals asked for now and then) every cached frame equals a full
+    # recompute bit for bit; one rigid part moving alone computes only its own
+    # pairs with the others
+    rng = np.random.default_rng(11)
+    scene = _assembly_scene(parts=6)
+    tube = trimesh.creation.cylinder(radius=0.1, height=0.6, sections=12)
+    rest = np.asarray(tube.vertices) + [0.2, 0.1, 0.3]
+    deforming = scene.add(rest, tube.faces, motion="deforming", name="tube")
+    rigid = [o for o in scene.objects if o.motion == "rigid"]
+    poses = {o.index: np.eye(4) for o in rigid}
+    scene.solve()
+    buried_frames = culled_frames = 0
+    buried = []
+
+    def buries(k):   # receivers come out when rigid part k is sent away
+        alone = _assembly_scene(parts=6)
+        before = alone.solve(cache=False) and alone.stats["buried"]
+        alone.update(alone.objects[rigid[k].index], transform=translation(40.0))
+        return alone.solve(cache=False) and alone.stats["buried"] < before
+
+    sent = next(k for k in range(len(rigid)) if buries(k))
+    for frame in range(14):
+        # frame 5: a part sent beyond the cull distance, alone (the receivers
+        # it buried come out; no pair of theirs has a new term), frame 9 back
+        movers = [sent] if frame in (5, 9) else rng.choice(len(rigid), size=rng.integers(1, 3),
+                                                        replace=False)
+        for k in movers:
+            o = rigid[k]
+            step = translation(*rng.normal(scale=0.05, size=3))
+            poses[o.index] = (translation(40.0) @ poses[o.index] if frame == 5 else
+                              translation(-40.0) @ poses[o.index] if frame == 9 else
+                              step @ poses[o.index])
+            scene.update(o, transform=poses[o.index])
+        if frame % 3 == 0:
+            bend = rest.copy()
+            bend[:, 0] += 0.05 * np.sin(frame) * (bend[:, 2] - 0.3)
+            scene.update(deforming, vertices=bend)
+        if frame == 7:
+            scene.add(trimesh.creation.icosphere(radius=0.15), motion="rigid",
+                      transform=translation(0.1, 0.0, 0.2))
+        bent = frame % 2 == 0
+        cached = scene.solve(bent_normals=bent)
+        stats = dict(scene.stats)
+        full = scene.solve(cache=False, bent_normals=bent)
+        assert stats == scene.stats or stats["computed"] < scene.stats["computed"]
+        buried_frames += stats["buried"] > 0
+        culled_frames += stats["culled"] > 0
+        buried.append(stats["buried"])
+        for o in scene.objects:
+            np.testing.assert_array_equal(cached[o], full[o])
+            if bent:
+                np.testing.assert_array_equal(cached.bent_normals[o], full.bent_normals[o])
+    assert buried_frames >= 10 and culled_frames >= 1
+    assert buried[5] < buried[4] and buried[9] > buried[8]
+    # one rigid part moved alone: its pairs both ways, nothing else
+    n = len(scene.objects)
+    mover = rigid[1]
+    scene.update(mover, transform=translation(0.01) @ poses[mover.index])
+    scene.solve()
+    assert scene.stats["computed"] <= 2 * (n - 1)
+    assert scene.stats["computed"] + scene.stats["reused"] + scene.stats["culled"] == n * n

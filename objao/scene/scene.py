@@ -49,13 +49,12 @@ from ..api import DEFAULT_OPENING_EPS
 from ..errors import InvalidMeshError, InvalidOptionError
 from ..geometry import as_vertices_faces, validate_vertices
 from ..hole_caps import solver_caps
-from ..kernels import auto_cell_layout, auto_splat, cell_capacity, cell_directions
-from ..solver import bent_normals as bent_normals_from_moments  # the option's name is taken
-from ..solver.receivers import combine_cells
+from ..kernels import auto_cell_layout, auto_splat
 from ..validation import (DEFAULT_CELL_LAYOUT, check_cell_layout, check_cull, check_distance,
                           check_falloff, check_flag, check_transform)
 from .objects import MOTIONS, SceneObject
-from .pairs import PairSettings, PairTerms
+from .pairs import PairSettings
+from .terms import PairTerms
 
 __all__ = ["Scene", "SceneResult"]
 
@@ -249,24 +248,11 @@ class Scene:
             self._solved_rule = rule
         settings = PairSettings(self.opening_eps, self.max_distance, self.falloff_mode,
                                 self.cull_factor, self.offset, self.cull_hidden, layout, splat)
-        memo = {}  # pair geometry made this frame, shared by offsets and terms
-        offsets = self._pairs.offsets(self.objects, settings, cache, stats, memo)
         result = SceneResult()
-        capacity = cell_capacity(*layout)
-        for a in self.objects:
-            cover, winding, open_ = self._pairs.cover(a, self.objects, offsets[a.index],
-                                                      settings, cache, stats, memo)
-            # every object's cover in a cell counts once, up to the cell's share
-            saturated = np.minimum(cover, capacity)
-            out = combine_cells(saturated.sum(axis=1), winding)
-            result[a] = out
-            result[a.name] = out
+        solved = self._pairs.solve(self.objects, settings, cache, stats, bent_normals)
+        for a, (ao, bent) in zip(self.objects, solved):
+            result[a] = result[a.name] = ao
             if bent_normals:
-                open_fraction = 1.0 - saturated / capacity
-                moment = open_fraction @ cell_directions(*layout)
-                moment[~open_] = 0.0  # buried: nothing open, its normal
-                bent = bent_normals_from_moments(moment, a.normals, a.tangents)
-                result.bent_normals[a] = result.bent_normals[a.name] = bent.astype(np.float32)
-        self._pairs.finish(keep=cache)
+                result.bent_normals[a] = result.bent_normals[a.name] = bent
         self.stats = stats
         return result

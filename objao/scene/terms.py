@@ -1,0 +1,390 @@
+"""A scene's frame: the pair terms it changed, made, and the sums they go into.
+
+:class:`PairTerms` keeps a :class:`~.receiving.ReceivingObject` per object
+(its terms and their sums) from the last cached frame. A frame visits only
+the pairs that can have changed: every pair of an object that moved (or is
+new, or whose receiver offsets changed), and for every other object the pairs
+with an occluder that moved. The others keep their terms without a look,
+and an object none of whose terms changed keeps its AO. Their new terms of
+static and rigid occluders, of every receiving object, are walked in one
+call of the forest of those objects' trees.
+"""
+
+import numpy as np
+
+from ..api import RECEIVER_OFFSET, WINDING_EPS
+from ..geometry import clamp_offsets, offset_search_start
+from ..kernels import cell_capacity
+from ..solver import VIS_CELLS, hierarchy_occlusion, surface_above, winding_numbers
+from ..solver.forest import Forest, forest_pair_cells, placed_receivers
+from ..solver.packets import morton_order
+from .pairs import IDENTITY_POSE, PairKeys, culled, gaps, outside_box
+from .receiving import ReceivingObject, Term
+
+__all__ = ["PairTerms", "FOREST_RECEIVERS"]
+
+#: The most receivers one forest walk of a frame takes (summed over its pairs).
+FOREST_RECEIVERS = 1 << 20
+
+
+def _limit(settings):
+    return settings.max_distance if settings.max_distance is not None else 0.0
+
+
+def _fixed(o):
+    """Whether the object's terms are computed in its own frame (static, rigid)."""
+    return o.motion != "deforming"
+
+
+def _in_pair_frame(a, b):
+    return _fixed(a) and _fixed(b)
+
+
+def _world(b, local, pair_frame):
+    """A point of b's frame in the world (``local`` is already there unless
+    the pair is computed in b's frame)."""
+    if pair_frame and b.transform is not None:
+        return b.transform[:3, :3] @ local + b.transform[:3, 3]
+    return np.asarray(local, dtype=np.float64)
+
+
+def near_sphere(points, centre, radius):
+    """Which world points may lie within ``radius`` of ``centre`` once placed
+    in the pair's frame: a test in the world, with a margin for the rounding
+    between the world and the pair's frame (the pose is rounded to 1e-10)."""
+    margin = 1e-6 * (radius + float(np.abs(centre).max()) + float(np.abs(points).max(initial=0.0)))
+    d = points - centre
+    return (d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2) <= (radius + margin + 1e-12) ** 2
+
+
+def far_from_box(a, b, offset):
+    """Whether a's receivers (its vertices pushed off by at most ``offset``)
+    all lie beyond the sphere round b's box, so outside the box (a test in
+    world space, before a's receivers are placed in b's frame)."""
+    pair_frame = _in_pair_frame(a, b)
+    box = (b.rest_data if pair_frame else b.data).box[0]
+    centre = _world(b, box[:3], pair_frame)
+    # the margin covers the rounding between the world and the pair's frame
+    reach = a.radius + offset + float(np.linalg.norm(box[3:]))
+    return float(np.linalg.norm(np.asarray(a._centre) - centre)) > reach * (1.0 + 1e-6) + 1e-12
+
+
+class PairTerms:
+    """The kept terms of a scene's objects, and the frames that update them.
+
+    ``solve`` gives every object's AO (and bent normals) for the current
+    frame; with ``cache`` it starts from, and updates, the terms of the last
+    cached frame, else it makes every term afresh and keeps nothing. Both give
+    the same numbers, bit for bit.
+    """
+
+    def __init__(self):
+        self.receiving = {}          # object index -> ReceivingObject (last cached frame)
+        self.keys = PairKeys()
+        self._forest_of = None       # (members, Forest, object index -> tree)
+        self._rest_of = None         # (members, the members' rest receivers joined, first rows)
+
+    def forget(self):
+        """Drop the kept terms (the cells or the splat rule changed)."""
+        self.receiving = {}
+
+    def solve(self, objects, settings, cache, stats, bent_normals):
+        """Each object's (AO, bent normals or None) for the frame, in order."""
+        state = self.receiving if cache else {}
+        try:
+            return _Frame(self, objects, settings, state, stats).solve(bent_normals)
+        except BaseException:
+            # a frame cut short leaves sums half updated: start afresh next time
+            if cache:
+                self.receiving = {}
+            raise
+
+    # -- fixed geometry, shared by every frame -------------------------------------
+
+    def forest(self, objects):
+        """The static and rigid objects' fixed trees as one forest, and each
+        one's tree in it; made again when objects are added."""
+        members = tuple(o.index for o in objects if _fixed(o))
+        if self._forest_of is None or self._forest_of[0] != members:
+            forest = Forest([(objects[i].hierarchy, objects[i].rest_data) for i in members])
+            self._forest_of = (members, forest, {i: k for k, i in enumerate(members)})
+        return self._forest_of[1], self._forest_of[2]
+
+    def rest_receivers(self, objects):
+        """The static and rigid objects' rest vertices, normals and tangents
+        joined, and where each one's rows start."""
+        members = tuple(o.index for o in objects if _fixed(o))
+        if self._rest_of is None or self._rest_of[0] != members:
+            parts = [objects[i] for i in members]
+            first = np.cumsum([0] + [len(o.rest) for o in parts])
+            joined = tuple(np.ascontiguousarray(np.concatenate([getattr(o, name) for o in parts]),
+                                                dtype=np.float64)
+                           for name in ("rest", "rest_normals", "rest_tangents"))
+            self._rest_of = (members, joined, dict(zip(members, first[:-1].tolist())))
+        return self._rest_of[1], self._rest_of[2]
+
+
+class _Frame:
+    """One frame of :meth:`PairTerms.solve`."""
+
+    def __init__(self, terms, objects, settings, state, stats):
+        self.terms, self.keys, self.objects = terms, terms.keys, objects
+        self.settings, self.state, self.stats = settings, state, stats
+        self.centres = np.array([o._centre for o in objects], dtype=np.float64)
+        self.radii = np.array([o.radius for o in objects], dtype=np.float64)
+        ncells = settings.layout[0] * settings.layout[1]
+        self.recs = [state.get(o.index) or state.setdefault(o.index, ReceivingObject(o, ncells))
+                     for o in objects]
+        # an object placed since the last frame (or new to it): every pair
+        # with it may have changed; no other pair can have
+        self.moved = [o for o, r in zip(objects, self.recs) if r.moves != o.moves]
+        self.moved_index = np.array([o.index for o in self.moved], dtype=np.int64)
+
+    def candidates(self, whole):
+        """The occluders whose pair with an object may have changed: all of
+        them (``whole``: it moved, or its offsets changed), else those moved."""
+        return np.arange(len(self.objects)) if whole else self.moved_index
+
+    def solve(self, bent_normals):
+        objects, recs, stats = self.objects, self.recs, self.stats
+        whole = [r.moves != a.moves for a, r in zip(objects, recs)]
+        for a, rec, w in zip(objects, recs, whole):
+            if self.offsets(a, rec, w):
+                whole[a.index] = True
+        walks = []
+        for a, rec, w in zip(objects, recs, whole):
+            walks += self.pairs(a, rec, self.candidates(w))
+        self.walk(walks)
+        capacity = cell_capacity(*self.settings.layout)
+        out = []
+        n = len(objects)
+        for a, rec in zip(objects, recs):
+            stats["pairs"] += n
+            stats["culled"] += n - len(rec.terms)
+            stats["reused"] += len(rec.terms)
+            stats["self_reused"] += a.index in rec.terms
+            stats["buried"] += len(rec.open) - int(rec.open.sum())
+            out.append(rec.results(a, capacity, self.settings.layout, bent_normals,
+                                   rec.moves != a.moves))
+            rec.moves = a.moves
+        stats["computed"] = len(walks)
+        stats["reused"] -= len(walks)
+        stats["self_computed"] = sum(a is b for a, _, b, _, _ in walks)
+        stats["self_reused"] -= stats["self_computed"]
+        return out
+
+    # -- receiver offsets ------------------------------------------------------------
+
+    def offsets(self, a, rec, whole):
+        """a's receiver offsets, clamped to half the distance to any surface
+        just above a vertex (its own or another object's), as
+        :func:`objao.ambient_occlusion` does within one mesh; the distances per
+        pair are kept under the pair's key. Returns whether they changed (every
+        term of a depends on them)."""
+        s = self.settings
+        offset = s.offset if s.offset is not None else RECEIVER_OFFSET * a.diagonal
+        reach = 2.0 * offset
+        cand = self.candidates(whole)
+        hits = {} if whole else dict(rec.hits)
+        changed = whole or rec.offset is None
+        near = gaps(a, self.centres[cand], self.radii[cand]) <= reach
+        for b_index, is_near in zip(cand.tolist(), near.tolist()):
+            b = self.objects[b_index]
+            if not (is_near or a is b):
+                changed |= hits.pop(b_index, None) is not None
+                continue
+            key = self.keys.key(a, b)
+            kept = rec.hits.get(b_index)
+            if kept is not None and kept[0] == key:
+                hits[b_index] = kept
+                continue
+            hits[b_index] = (key, self.surface_above(a, b, offset, reach))
+            changed = True
+            self.stats["hits_computed"] += 1
+        rec.hits = hits
+        if not changed:
+            return False
+        hit = np.full(len(a.vertices), np.inf)
+        for _, h in hits.values():
+            np.minimum(hit, h, out=hit)
+        new = clamp_offsets(np.full(len(a.vertices), offset), hit, a.floor)
+        moved_shape = not _fixed(a) and rec.moves != a.moves
+        if rec.offset is not None and np.array_equal(new, rec.offset) and not moved_shape:
+            return False
+        rec.offset = new
+        rec.offset_version += 1
+        # one packet order for a's receivers in every pair, made in a's own
+        # frame (a rigid motion keeps the packets close)
+        own = (a.rest, a.rest_normals) if _fixed(a) else (a.vertices, a.normals)
+        rec.order = morton_order(own[0] + new[:, None] * own[1])
+        return True
+
+    def surface_above(self, a, b, offset, reach):
+        """Distances from a's vertices to b's surface just above them (inf where none)."""
+        start = offset_search_start(offset, a.floor)
+        pair_frame = _in_pair_frame(a, b)
+        data, centre, radius = ((b.rest_data, b.rest_centre, b.rest_radius) if pair_frame
+                                else (b.data, b.centre, b.radius))
+        h = np.full(len(a.vertices), np.inf)
+        # only receivers within reach of b's bounding sphere can meet it: found
+        # in the world first, so that only those are placed in b's frame
+        rows = np.flatnonzero(near_sphere(a.vertices, _world(b, centre, pair_frame),
+                                          radius + reach))
+        if len(rows) == 0:
+            return h
+        if pair_frame:
+            va, na, _ = placed_receivers(a.rest, a.rest_normals, a.rest_tangents,
+                                         np.zeros(len(a.rest)), rows,
+                                         np.zeros(len(rows), dtype=np.int64),
+                                         self.keys.receiver_pose(a, b)[None])
+        else:
+            va, na = a.vertices[rows], a.normals[rows]
+        near = ((va - centre) ** 2).sum(axis=1) <= (radius + reach) ** 2
+        if near.any():
+            h[rows[near]] = surface_above(b.hierarchy, data, va[near], na[near], start, reach)
+        return h
+
+    # -- which terms change --------------------------------------------------------------
+
+    def pairs(self, a, rec, cand):
+        """Visit a's pairs with the occluders ``cand``: a culled pair's term
+        leaves the sums, a pair whose key changed gets a new term (its winding
+        now), and the walks that a's new terms and open receivers call for
+        (``(a, rec, b, term, rows)``, rows in packet order)."""
+        new, dropped = [], False
+        if len(cand):
+            cull = culled(gaps(a, self.centres[cand], self.radii[cand]), self.radii[cand],
+                          self.settings)
+            cull[cand == a.index] = False
+            for b_index, c in zip(cand.tolist(), cull.tolist()):
+                if c:
+                    dropped |= rec.drop(b_index)
+                    continue
+                b = self.objects[b_index]
+                key = (self.keys.key(a, b), rec.offset_version)
+                kept = rec.terms.get(b_index)
+                if kept is not None and kept.key == key:
+                    continue
+                term = Term(key, self.winding(a, rec, b))
+                rec.set_winding(b_index, term)
+                new.append((b, term))
+        open_ = rec.open_receivers() if (new or dropped or rec.open is None) else rec.open
+        walks = []
+        if rec.open is not None and (open_ & ~rec.open).any():
+            # receivers left out before (inside another object) and open now:
+            # each kept term is walked there and added
+            fresh = {id(t) for _, t in new}
+            for b_index, term in rec.terms.items():
+                missing = (open_ & ~term.walked(len(open_))) if id(term) not in fresh else None
+                if missing is not None and missing.any():
+                    walks.append((a, rec, self.objects[b_index], term,
+                                  rec.order[missing[rec.order]]))
+        rec.open = open_
+        rows = rec.order if open_.all() else rec.order[open_[rec.order]]
+        walks += [(a, rec, b, term, rows) for b, term in new]
+        return walks
+
+    def winding(self, a, rec, b):
+        """The winding number of b's closed parts at a's receivers in b's box
+        ``(rows, values)``, or None where there are none: elsewhere it is 0
+        (the walk adds nothing outside a part's box, or a node's above parts,
+        and the root's box holds them all)."""
+        offset = float(rec.offset.max(initial=0.0))
+        if far_from_box(a, b, offset):
+            return None
+        pair_frame = _in_pair_frame(a, b)
+        data = b.rest_data if pair_frame else b.data
+        box = data.box[0]
+        # the receivers that can lie in b's box, found in the world and then
+        # placed in b's frame; a receiver's winding number does not depend on
+        # the others walked with it
+        near = near_sphere(a.vertices, _world(b, box[:3], pair_frame),
+                           float(np.linalg.norm(box[3:])) + offset)
+        if not near.any():
+            return None
+        rows = rec.order[near[rec.order]]
+        points = self.receivers(a, rec, b, rows)[0]
+        # a pair with none of a's receivers in b's box needs no walk (the box
+        # of balls as 35 objects: 1033 of its 1225 pairs, each a call of
+        # 0.07-0.5 ms)
+        if outside_box(points, data):
+            return None
+        return rows, winding_numbers(b.hierarchy, data, points, opening_eps=WINDING_EPS,
+                                     order=np.arange(len(rows)))
+
+    def receivers(self, a, rec, b, rows=None):
+        """a's receivers ``rows`` (all if None) as the pair is computed:
+        points, normals, tangents in b's frame for a static or rigid pair, else
+        in the world."""
+        rows = np.arange(len(a.vertices)) if rows is None else rows
+        if _in_pair_frame(a, b):
+            return placed_receivers(a.rest, a.rest_normals, a.rest_tangents, rec.offset, rows,
+                                    np.zeros(len(rows), dtype=np.int64),
+                                    self.keys.receiver_pose(a, b)[None])
+        points = a.vertices + rec.offset[:, None] * a.normals
+        return points[rows], a.normals[rows], a.tangents[rows]
+
+    # -- the walks ------------------------------------------------------------------------
+
+    def walk(self, walks):
+        """Walk every pair's receivers and put the cells into the sums."""
+        together = [w for w in walks if _fixed(w[0]) and _fixed(w[2]) and len(w[4])]
+        picked = {id(w) for w in together}
+        for w, cells in zip(together, self.terms_walked_together(together)):
+            w[1].set_cells(w[3], w[4], cells)
+        for w in walks:
+            if id(w) not in picked:
+                a, rec, b, term, rows = w
+                w[1].set_cells(term, rows, self.cells_alone(a, rec, b, rows))
+
+    def cells_alone(self, a, rec, b, rows):
+        """b's unsaturated cover of a's receivers ``rows``, a walk of b's tree alone."""
+        s = self.settings
+        rings, sectors = s.layout
+        out = np.zeros((len(rows), rings * sectors), dtype=np.float32)
+        if len(rows) == 0:
+            return out
+        points, normals, tangents = self.receivers(a, rec, b, rows)
+        data = b.rest_data if _in_pair_frame(a, b) else b.data
+        hierarchy_occlusion(b.hierarchy, data, points, normals, opening_eps=s.opening_eps,
+                            max_distance=_limit(s), falloff_mode=s.falloff_mode,
+                            visibility=VIS_CELLS, tangents=tangents, cells_out=out,
+                            rings=rings, sectors=sectors, cull_hidden=s.cull_hidden,
+                            order=np.arange(len(rows)), splat=s.splat)
+        return out
+
+    def terms_walked_together(self, walks):
+        """:meth:`cells_alone` of every static or rigid pair in ``walks``, in as
+        few walks of their forest as :data:`FOREST_RECEIVERS` allows: the same,
+        bit for bit, without a call per pair (about 40 us each)."""
+        if not walks:
+            return []
+        s = self.settings
+        forest, tree_of = self.terms.forest(self.objects)
+        (rest, normals, tangents), first = self.terms.rest_receivers(self.objects)
+        offsets = np.concatenate([self.recs[i].offset for i in first])
+        rows = [first[a.index] + r for a, _, _, _, r in walks]
+        poses = np.stack([self.keys.receiver_pose(a, b) for a, _, b, _, _ in walks])
+        counts = np.array([len(r) for r in rows], dtype=np.int64)
+        ends = np.cumsum(counts)
+        out = []
+        begin = 0
+        while begin < len(walks):
+            # at least one pair a call, then as many as fit
+            taken = ends[begin] - counts[begin]
+            end = max(begin + 1, int(np.searchsorted(ends, taken + FOREST_RECEIVERS, "right")))
+            points = placed_receivers(rest, normals, tangents, offsets,
+                                      np.concatenate(rows[begin:end]),
+                                      np.repeat(np.arange(end - begin), counts[begin:end]),
+                                      poses[begin:end])
+            cells = forest_pair_cells(forest, [tree_of[w[2].index] for w in walks[begin:end]],
+                                      *points, counts[begin:end],
+                                      opening_eps=s.opening_eps, rings=s.layout[0],
+                                      sectors=s.layout[1], splat=s.splat,
+                                      max_distance=_limit(s), falloff_mode=s.falloff_mode,
+                                      cull_hidden=s.cull_hidden)
+            # each term owns its cells (a view would keep the whole call's alive)
+            out += [c.copy() for c in np.split(cells, np.cumsum(counts[begin:end])[:-1])]
+            begin = end
+        return out
+

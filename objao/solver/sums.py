@@ -1,0 +1,74 @@
+"""Sums kept in fixed point, so that a term can be taken out of them again exactly.
+
+A :class:`objao.Scene` adds many pair terms per receiver and keeps the sum
+between frames. A frame in which three of thirty objects moved changes a few
+terms of each sum; in floating point, taking the old term out and putting the
+new one in would leave the sum off by rounding from one added afresh, which
+would differ with the order of the frames, and a cached frame would no longer
+equal a full recompute bit for bit. Each term is rounded to a multiple of
+:data:`QUANTUM` (2^-32, far below what a float32 term resolves near 1) and
+summed as int64, where addition is exact and does not depend on order.
+"""
+import numpy as np
+
+from .._numba import jit_parallel, jit_serial, prange
+
+__all__ = ["QUANTUM", "LIMIT", "add_quantized", "dequantized"]
+
+#: The step of a kept sum: terms are rounded to multiples of it.
+QUANTUM = 2.0 ** -32
+#: A term's magnitude is clamped here before rounding; a cell's capacity is
+#: at most 1, so a cell with any term this large is full either way, and
+#: 2^31 such terms still fit in an int64.
+LIMIT = 2.0 ** 20
+
+
+@jit_serial(inline=True)
+def _add_row(total, values, rows, sign, i):
+    r = rows[i]
+    for c in range(values.shape[1]):
+        v = min(max(np.float64(values[i, c]), -LIMIT), LIMIT)
+        total[r, c] += sign * np.int64(np.floor(v / QUANTUM + 0.5))
+
+
+@jit_serial
+def _add_serial(total, values, rows, sign):
+    for i in range(values.shape[0]):
+        _add_row(total, values, rows, sign, i)
+
+
+@jit_parallel
+def _add_parallel(total, values, rows, sign):
+    for i in prange(values.shape[0]):
+        _add_row(total, values, rows, sign, i)
+
+
+# a parallel loop costs about 10 us to start, more than a small object's sum
+#: Values from which a sum is added in parallel.
+PARALLEL_FROM = 1 << 16
+
+
+def add_quantized(total, values, rows=None, sign=1):
+    """``total[rows[i]] += sign * round(values[i] / QUANTUM)`` (int64, in place).
+
+    Parameters
+    ----------
+    total : (N, C) int64
+    values : (K, C) float
+    rows : (K,) int, optional
+        Distinct rows of ``total`` (default: all of them, ``K == N``).
+    sign : {1, -1}
+    """
+    values = np.asarray(values)
+    if values.ndim == 1:
+        total, values = total.reshape(-1, 1), values.reshape(-1, 1)
+    rows = (np.arange(len(values), dtype=np.int64) if rows is None
+            else np.ascontiguousarray(rows, dtype=np.int64))
+    if len(rows):
+        add = _add_parallel if values.size >= PARALLEL_FROM else _add_serial
+        add(total, np.ascontiguousarray(values), rows, np.int64(sign))
+
+
+def dequantized(total):
+    """A kept sum as float64."""
+    return total * QUANTUM
