@@ -55,6 +55,23 @@ def culled(distance, radii, settings):
     return out
 
 
+def _relative(ta, tb):
+    """b's pose in a's frame from their world poses (None: the identity)."""
+    if ta is None:
+        return np.eye(4) if tb is None else tb
+    # a rigid transform's inverse is its transpose and a turned shift
+    rt = ta[:3, :3].T
+    rel = np.zeros((4, 4))
+    rel[3, 3] = 1.0
+    if tb is None:
+        rel[:3, :3] = rt
+        rel[:3, 3] = -(rt @ ta[:3, 3])
+    else:
+        rel[:3, :3] = rt @ tb[:3, :3]
+        rel[:3, 3] = rt @ (tb[:3, 3] - ta[:3, 3])
+    return rel
+
+
 class PairKeys:
     """What the term of (a, b) depends on, and b's rounded pose in a's frame."""
 
@@ -84,16 +101,7 @@ class PairKeys:
         kept = self._relative.get((a.index, b.index))
         if kept is not None and kept[0] == a.moves and kept[1] == b.moves:
             return kept[2]
-        if a.transform is None:
-            rel = np.eye(4) if b.transform is None else b.transform
-        else:
-            # a rigid transform's inverse is its transpose and a turned shift
-            r, t = a.transform[:3, :3], a.transform[:3, 3]
-            inv = np.eye(4)
-            inv[:3, :3] = r.T
-            inv[:3, 3] = -(r.T @ t)
-            rel = inv if b.transform is None else inv @ b.transform
-        rel = rounded_pose(rel)
+        rel = rounded_pose(_relative(a.transform, b.transform))
         self._relative[a.index, b.index] = (a.moves, b.moves, rel)
         return rel
 

@@ -10,6 +10,8 @@ static and rigid occluders, of every receiving object, are walked in one
 call of the forest of those objects' trees.
 """
 
+import math
+
 import numpy as np
 
 from ..api import RECEIVER_OFFSET, WINDING_EPS
@@ -65,8 +67,10 @@ def far_from_box(a, b, offset):
     box = (b.rest_data if pair_frame else b.data).box[0]
     centre = _world(b, box[:3], pair_frame)
     # the margin covers the rounding between the world and the pair's frame
-    reach = a.radius + offset + float(np.linalg.norm(box[3:]))
-    return float(np.linalg.norm(np.asarray(a._centre) - centre)) > reach * (1.0 + 1e-6) + 1e-12
+    hx, hy, hz = box[3:].tolist()
+    reach = a.radius + offset + math.sqrt(hx * hx + hy * hy + hz * hz)
+    (x, y, z), (cx, cy, cz) = a._centre, centre.tolist()
+    return math.sqrt((x - cx) ** 2 + (y - cy) ** 2 + (z - cz) ** 2) > reach * (1.0 + 1e-6) + 1e-12
 
 
 class PairTerms:
