@@ -546,7 +546,8 @@ def test_pair_windings_outside_the_occluder_box_are_not_walked(monkeypatch):
     skipped_stats, skipped_calls = dict(scene.stats), calls["walked"]
     with monkeypatch.context() as m:
         m.setattr(pairs_module, "outside_box", lambda points, data: False)
-        m.setattr(pairs_module, "far_from_box", lambda a, b, offset: False)
+        m.setattr(pairs_module, "far_from_boxes",
+                  lambda a, offset, centres, radii: np.zeros(len(centres), dtype=bool))
         m.setattr(pairs_module, "near_sphere",
                   lambda points, centre, radius: np.ones(len(points), dtype=bool))
         calls["walked"] = 0

@@ -2,8 +2,10 @@
 
 :class:`Scene` (:mod:`.scene`) holds the objects and solves a frame;
 :class:`SceneObject` (:mod:`.objects`) is one object, its hierarchy and its
-placement; :class:`~.pairs.PairTerms` (:mod:`.pairs`) makes and keeps what one
-object does to another's receivers.
+placement; :mod:`.pairs` decides which pairs of objects matter and what a
+pair's term depends on; :class:`~.receiving.ReceivingObject` (:mod:`.receiving`)
+keeps one object's terms and their sums; :class:`~.terms.PairTerms`
+(:mod:`.terms`) runs a frame: the terms it changed, made, and put into the sums.
 """
 
 from .objects import MOTIONS, SceneObject

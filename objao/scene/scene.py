@@ -24,8 +24,18 @@ inputs changed:
   of i's vertices is below ``cull_factor`` are skipped whole, and so is
   everything beyond ``max_distance``.
 
-The cost of keeping covers is memory: a float32 per cell, vertex and kept pair
-term (a 1000-vertex object near 30 others, 4 x 12 cells: 5.8 MB).
+A frame looks only at the pairs that can have changed: every pair of an
+object placed since the last frame, and every other object's pairs with those
+(``objao.scene.terms``). Each object keeps the sums of its terms' covers and
+winding numbers in fixed point (``objao.solver.sums``: multiples of 2^-32 in
+int64), so that a frame takes a changed term out of the sums and puts the new
+one in exactly, in any order; an object none of whose terms changed keeps its
+AO. The new terms of static and rigid pairs, of every receiving object, are
+walked in one call (``objao.solver.forest``).
+
+The cost of keeping covers is memory: a float32 per cell, vertex walked and
+kept pair term (a 1000-vertex object near 30 others, 4 x 12 cells: 5.8 MB),
+and an int64 per cell and vertex for each object's sum.
 
 :attr:`Scene.stats` counts what the last :meth:`Scene.solve` did: pair terms
 computed, reused and culled (``pairs``, ``computed``, ``reused``, ``culled``,

@@ -59,18 +59,14 @@ def near_sphere(points, centre, radius):
     return (d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2) <= (radius + margin + 1e-12) ** 2
 
 
-def far_from_box(a, b, offset):
-    """Whether a's receivers (its vertices pushed off by at most ``offset``)
-    all lie beyond the sphere round b's box, so outside the box (a test in
-    world space, before a's receivers are placed in b's frame)."""
-    pair_frame = _in_pair_frame(a, b)
-    box = (b.rest_data if pair_frame else b.data).box[0]
-    centre = _world(b, box[:3], pair_frame)
-    # the margin covers the rounding between the world and the pair's frame
-    hx, hy, hz = box[3:].tolist()
-    reach = a.radius + offset + math.sqrt(hx * hx + hy * hy + hz * hz)
-    (x, y, z), (cx, cy, cz) = a._centre, centre.tolist()
-    return math.sqrt((x - cx) ** 2 + (y - cy) ** 2 + (z - cz) ** 2) > reach * (1.0 + 1e-6) + 1e-12
+def far_from_boxes(a, offset, centres, radii):
+    """Which boxes (the world centres and radii of their spheres) a's receivers
+    (its vertices pushed off by at most ``offset``) all lie beyond, so outside
+    them: a test in the world, before a's receivers are placed in a pair's
+    frame, with a margin for the rounding between the two."""
+    (x, y, z), c = a._centre, centres
+    distance = np.sqrt((c[:, 0] - x) ** 2 + (c[:, 1] - y) ** 2 + (c[:, 2] - z) ** 2)
+    return distance > (a.radius + offset + radii) * (1.0 + 1e-6) + 1e-12
 
 
 class PairTerms:
@@ -96,7 +92,7 @@ class PairTerms:
         """Each object's (AO, bent normals or None) for the frame, in order."""
         state = self.receiving if cache else {}
         try:
-            return _Frame(self, objects, settings, state, stats).solve(bent_normals)
+            return _Frame(self, objects, settings, state, stats, cache).solve(bent_normals)
         except BaseException:
             # a frame cut short leaves sums half updated: start afresh next time
             if cache:
@@ -131,11 +127,21 @@ class PairTerms:
 class _Frame:
     """One frame of :meth:`PairTerms.solve`."""
 
-    def __init__(self, terms, objects, settings, state, stats):
-        self.terms, self.keys, self.objects = terms, terms.keys, objects
+    def __init__(self, terms, objects, settings, state, stats, keep):
+        self.terms, self.keys, self.objects, self.keep = terms, terms.keys, objects, keep
         self.settings, self.state, self.stats = settings, state, stats
         self.centres = np.array([o._centre for o in objects], dtype=np.float64)
         self.radii = np.array([o.radius for o in objects], dtype=np.float64)
+        # each occluder's root box, as the spheres round it in the world: as
+        # a static or rigid receiver's pairs see it (its own frame's box,
+        # placed), and as a deforming one's do (the world box)
+        world = np.array([o.data.box[0] for o in objects], dtype=np.float64).reshape(-1, 6)
+        self.box_world = (world[:, :3], np.linalg.norm(world[:, 3:], axis=1))
+        own = np.array([_world(o, o.rest_data.box[0, :3], True) if _fixed(o) else world[k, :3]
+                        for k, o in enumerate(objects)]).reshape(-1, 3)
+        half = np.array([o.rest_data.box[0, 3:] if _fixed(o) else world[k, 3:]
+                         for k, o in enumerate(objects)]).reshape(-1, 3)
+        self.box_fixed = (own, np.linalg.norm(half, axis=1))
         ncells = settings.layout[0] * settings.layout[1]
         self.recs = [state.get(o.index) or state.setdefault(o.index, ReceivingObject(o, ncells))
                      for o in objects]
@@ -260,7 +266,10 @@ class _Frame:
             cull = culled(gaps(a, self.centres[cand], self.radii[cand]), self.radii[cand],
                           self.settings)
             cull[cand == a.index] = False
-            for b_index, c in zip(cand.tolist(), cull.tolist()):
+            centres, radii = self.box_fixed if _fixed(a) else self.box_world
+            outside = far_from_boxes(a, float(rec.offset.max(initial=0.0)), centres[cand],
+                                     radii[cand])
+            for b_index, c, out in zip(cand.tolist(), cull.tolist(), outside.tolist()):
                 if c:
                     dropped |= rec.drop(b_index)
                     continue
@@ -269,7 +278,7 @@ class _Frame:
                 kept = rec.terms.get(b_index)
                 if kept is not None and kept.key == key:
                     continue
-                term = Term(key, self.winding(a, rec, b))
+                term = Term(key, None if out else self.winding(a, rec, b))
                 rec.set_winding(b_index, term)
                 new.append((b, term))
         open_ = rec.open_receivers() if (new or dropped or rec.open is None) else rec.open
@@ -292,10 +301,9 @@ class _Frame:
         """The winding number of b's closed parts at a's receivers in b's box
         ``(rows, values)``, or None where there are none: elsewhere it is 0
         (the walk adds nothing outside a part's box, or a node's above parts,
-        and the root's box holds them all)."""
+        and the root's box holds them all). ``pairs`` has already left out the
+        occluders whose box a's bounding sphere does not reach."""
         offset = float(rec.offset.max(initial=0.0))
-        if far_from_box(a, b, offset):
-            return None
         pair_frame = _in_pair_frame(a, b)
         data = b.rest_data if pair_frame else b.data
         box = data.box[0]
@@ -307,14 +315,17 @@ class _Frame:
         if not near.any():
             return None
         rows = rec.order[near[rec.order]]
-        points = self.receivers(a, rec, b, rows)[0]
+        points, normals, _ = self.receivers(a, rec, b, rows)
         # a pair with none of a's receivers in b's box needs no walk (the box
         # of balls as 35 objects: 1033 of its 1225 pairs, each a call of
         # 0.07-0.5 ms)
         if outside_box(points, data):
             return None
+        # an object's own closed part: a receiver whose ray along its normal
+        # escapes lies outside it, unwalked, as objao.ambient_occlusion does
         return rows, winding_numbers(b.hierarchy, data, points, opening_eps=WINDING_EPS,
-                                     order=np.arange(len(rows)))
+                                     order=np.arange(len(rows)),
+                                     directions=normals if a is b else None)
 
     def receivers(self, a, rec, b, rows=None):
         """a's receivers ``rows`` (all if None) as the pair is computed:
@@ -387,8 +398,10 @@ class _Frame:
                                       sectors=s.layout[1], splat=s.splat,
                                       max_distance=_limit(s), falloff_mode=s.falloff_mode,
                                       cull_hidden=s.cull_hidden)
-            # each term owns its cells (a view would keep the whole call's alive)
-            out += [c.copy() for c in np.split(cells, np.cumsum(counts[begin:end])[:-1])]
+            split = np.split(cells, np.cumsum(counts[begin:end])[:-1])
+            # a kept term owns its cells: a view would keep the whole call's
+            # alive while any term of it lives (a frame not kept drops them all)
+            out += [c.copy() for c in split] if self.keep else split
             begin = end
         return out
 

@@ -144,7 +144,8 @@ def forest_pair_cells(forest, trees, points, normals, tangents, counts, *, openi
     counts = np.asarray(counts, dtype=np.int64)
     total = int(counts.sum())
     ncells = rings * sectors
-    cells = np.zeros((total, ncells), dtype=np.float32)
+    # every row is a lane of one packet, and the walk writes all its cells
+    cells = np.empty((total, ncells), dtype=np.float32)
     if total == 0:
         return cells
     first_row = np.concatenate([[0], np.cumsum(counts)[:-1]])
