@@ -55,28 +55,34 @@ def culled(distance, radii, settings):
     return out
 
 
-def _relative(ta, tb):
-    """b's pose in a's frame from their world poses (None: the identity)."""
+def _relative(ta, tbs):
+    """Each b's pose in a's frame from their world poses ``tbs`` (K, 4, 4)
+    (``ta`` None: the identity)."""
     if ta is None:
-        return np.eye(4) if tb is None else tb
-    # a rigid transform's inverse is its transpose and a turned shift
+        return tbs.copy()
+    # a rigid transform's inverse is its transpose and a turned shift; the
+    # sums written out, so that a pose's numbers do not depend on the others
+    # made with it (as a matrix product's blocking might)
     rt = ta[:3, :3].T
-    rel = np.zeros((4, 4))
-    rel[3, 3] = 1.0
-    if tb is None:
-        rel[:3, :3] = rt
-        rel[:3, 3] = -(rt @ ta[:3, 3])
-    else:
-        rel[:3, :3] = rt @ tb[:3, :3]
-        rel[:3, 3] = rt @ (tb[:3, 3] - ta[:3, 3])
+    rel = np.zeros(tbs.shape)
+    rel[:, 3, 3] = 1.0
+    rel[:, :3, :3] = _turned(rt, tbs[:, :3, :3])
+    rel[:, :3, 3] = _turned(rt, (tbs[:, :3, 3] - ta[:3, 3])[:, :, None])[:, :, 0]
     return rel
+
+
+def _turned(r, m):
+    """``r @ m[k]`` for each k: r (3, 3), m (K, 3, J)."""
+    return (r[None, :, 0, None] * m[:, None, 0, :] + r[None, :, 1, None] * m[:, None, 1, :]
+            + r[None, :, 2, None] * m[:, None, 2, :])
 
 
 class PairKeys:
     """What the term of (a, b) depends on, and b's rounded pose in a's frame."""
 
     def __init__(self):
-        self._relative = {}   # (a, b) -> (a.moves, b.moves, b's rounded pose in a's frame)
+        # (a, b) -> (a.moves, b.moves, b's rounded pose in a's frame, a's in b's)
+        self._relative = {}
 
     def key(self, a, b):
         """The term of (a, b) is reused while this stays the same."""
@@ -94,23 +100,47 @@ class PairKeys:
             return ("t", pose_bytes(np.eye(4) if o.transform is None else o.transform))
         return ("world", state(a), state(b))
 
-    def relative_pose(self, a, b):
-        """b's pose in a's frame, rounded so that poses equal up to float noise
-        are equal (the key), and the geometry is made from the rounded pose.
+    def prepare(self, a, occluders):
+        """Make b's rounded pose in a's frame, and a's in b's, for every static
+        or rigid b of ``occluders`` whose kept one is out of date, together.
         Kept until either object is placed again."""
+        if a.motion == "deforming":
+            return
+        todo = []
+        for b in occluders:
+            kept = self._relative.get((a.index, b.index))
+            if b is not a and b.motion != "deforming" and (
+                    kept is None or kept[0] != a.moves or kept[1] != b.moves):
+                todo.append(b)
+        if not todo:
+            return
+        world = np.stack([np.eye(4) if b.transform is None else b.transform for b in todo])
+        # rounded so that poses equal up to float noise are equal (the key),
+        # and the geometry is made from the rounded pose
+        rel = rounded_pose(_relative(a.transform, world))
+        # a's pose in b's frame (3 x 4), where the pair is computed
+        r = np.transpose(rel[:, :3, :3], (0, 2, 1))
+        shift = -(r[:, :, 0] * rel[:, None, 0, 3] + r[:, :, 1] * rel[:, None, 1, 3]
+                  + r[:, :, 2] * rel[:, None, 2, 3])
+        placed = np.concatenate([r, shift[:, :, None]], axis=2)
+        identity = a.transform is None
+        for b, m, p in zip(todo, rel, placed):
+            pose = IDENTITY_POSE if identity and b.transform is None else p
+            self._relative[a.index, b.index] = (a.moves, b.moves, m, pose)
+
+    def _kept(self, a, b):
         kept = self._relative.get((a.index, b.index))
-        if kept is not None and kept[0] == a.moves and kept[1] == b.moves:
-            return kept[2]
-        rel = rounded_pose(_relative(a.transform, b.transform))
-        self._relative[a.index, b.index] = (a.moves, b.moves, rel)
-        return rel
+        if kept is None or kept[0] != a.moves or kept[1] != b.moves:
+            self.prepare(a, (b,))
+            kept = self._relative[a.index, b.index]
+        return kept
+
+    def relative_pose(self, a, b):
+        """b's pose in a's frame, rounded (see :meth:`prepare`)."""
+        return np.eye(4) if a is b else self._kept(a, b)[2]
 
     def receiver_pose(self, a, b):
         """a's pose in b's frame (3 x 4), where a static or rigid pair is
         computed: made from the rounded relative pose (the key), so that a term
         computed again is made from the same numbers."""
-        if a is b or (a.transform is None and b.transform is None):
-            return IDENTITY_POSE
-        rel = self.relative_pose(a, b)
-        r = rel[:3, :3].T
-        return np.concatenate([r, -(r @ rel[:3, 3])[:, None]], axis=1)
+        return IDENTITY_POSE if a is b else self._kept(a, b)[3]

@@ -198,6 +198,7 @@ class _Frame:
         hits = {} if whole else dict(rec.hits)
         changed = whole or rec.offset is None
         near = gaps(a, self.centres[cand], self.radii[cand]) <= reach
+        self.keys.prepare(a, [self.objects[i] for i in cand[near].tolist()])
         for b_index, is_near in zip(cand.tolist(), near.tolist()):
             b = self.objects[b_index]
             if not (is_near or a is b):
@@ -269,6 +270,7 @@ class _Frame:
             centres, radii = self.box_fixed if _fixed(a) else self.box_world
             outside = far_from_boxes(a, float(rec.offset.max(initial=0.0)), centres[cand],
                                      radii[cand])
+            self.keys.prepare(a, [self.objects[i] for i in cand[~cull].tolist()])
             for b_index, c, out in zip(cand.tolist(), cull.tolist(), outside.tolist()):
                 if c:
                     dropped |= rec.drop(b_index)
