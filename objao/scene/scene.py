@@ -117,10 +117,11 @@ class Scene:
     -----
     Every pair of objects near enough to matter is a term of its own, walked
     and kept apart. Parts that move together belong in one object: a scene of
-    many touching parts, one object each, costs 2.7-3.6x one walk of the same
+    many touching parts, one object each, costs 2.1-2.5x one walk of the same
     parts joined into one mesh on a full recompute (assembly-60, the box of
     balls, the gearbox; ``objao bench scene --assembly``), where the joined
-    mesh's tree takes a group of far parts as one node.
+    mesh's tree takes a group of far parts as one node. A frame in which 3 of
+    those parts moved costs 0.34-0.87x that walk.
 
     Examples
     --------
