@@ -43,7 +43,7 @@ class SceneObject:
         self.caps = caps
         self.hierarchy = build_hierarchy(occluder_vertices(caps, vertices),
                                          occluder_faces(caps, faces), closing_faces=len(faces))
-        self.data = None              # refit node data, world space
+        self._data = None             # refit node data, world space (see data)
         # a static or rigid object occludes in its own frame, from geometry
         # fixed once (the receivers are moved there), so that a term reused
         # after a rigid motion is bit for bit the term computed again, and no
@@ -64,8 +64,8 @@ class SceneObject:
         self.diagonal = self.floor = None
         if motion != "deforming":
             self._measure(vertices)
-        self.normals = None
-        self.tangents = None
+        self._normals = self._tangents = None
+        self._world_stale = True
         self.points = None
         self.centre = None
         self.radius = None
@@ -80,14 +80,43 @@ class SceneObject:
             t = self.transform
             self.vertices = self.rest @ t[:3, :3].T + t[:3, 3]
         v = self.vertices
+        self._world_stale = True
         if self.motion == "deforming":
             self._measure(v)
-        self.data = refit(self.hierarchy, occluder_vertices(self.caps, v), self.data)
-        self.normals = vertex_normals(v, self.faces)
-        self.tangents = vertex_tangents(v, self.faces, self.normals)
+            self._world()
         self.centre, self.radius = bounding_sphere(v)
         self._centre = tuple(float(c) for c in self.centre)
         self.moves = getattr(self, "moves", -1) + 1  # bumped by every placement
+
+    def _world(self):
+        # a static or rigid object's pairs are computed in its own frame: its
+        # world node data, normals and tangents serve only pairs with a
+        # deforming object and bent normals, and are made when first asked for
+        # after a placement (0.3-0.4 ms an update of a 162-vertex ball)
+        if self._world_stale:
+            v = self.vertices
+            self._data = refit(self.hierarchy, occluder_vertices(self.caps, v), self._data)
+            self._normals = vertex_normals(v, self.faces)
+            self._tangents = vertex_tangents(v, self.faces, self._normals)
+            self._world_stale = False
+
+    @property
+    def data(self):
+        """The node data refitted to the current world positions."""
+        self._world()
+        return self._data
+
+    @property
+    def normals(self):
+        """(V, 3) unit vertex normals at the current world positions."""
+        self._world()
+        return self._normals
+
+    @property
+    def tangents(self):
+        """(V, 3) unit vertex tangents at the current world positions."""
+        self._world()
+        return self._tangents
 
     def _measure(self, v):
         self.diagonal = bounding_diagonal(v)

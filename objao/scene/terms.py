@@ -135,12 +135,11 @@ class _Frame:
         # each occluder's root box, as the spheres round it in the world: as
         # a static or rigid receiver's pairs see it (its own frame's box,
         # placed), and as a deforming one's do (the world box)
-        world = np.array([o.data.box[0] for o in objects], dtype=np.float64).reshape(-1, 6)
-        self.box_world = (world[:, :3], np.linalg.norm(world[:, 3:], axis=1))
-        own = np.array([_world(o, o.rest_data.box[0, :3], True) if _fixed(o) else world[k, :3]
-                        for k, o in enumerate(objects)]).reshape(-1, 3)
-        half = np.array([o.rest_data.box[0, 3:] if _fixed(o) else world[k, 3:]
-                         for k, o in enumerate(objects)]).reshape(-1, 3)
+        self._box_world = None
+        own = np.array([_world(o, o.rest_data.box[0, :3], True) if _fixed(o) else
+                        o.data.box[0, :3] for o in objects]).reshape(-1, 3)
+        half = np.array([(o.rest_data if _fixed(o) else o.data).box[0, 3:]
+                         for o in objects]).reshape(-1, 3)
         self.box_fixed = (own, np.linalg.norm(half, axis=1))
         ncells = settings.layout[0] * settings.layout[1]
         self.recs = [state.get(o.index) or state.setdefault(o.index, ReceivingObject(o, ncells))
@@ -149,6 +148,15 @@ class _Frame:
         # with it may have changed; no other pair can have
         self.moved = [o for o, r in zip(objects, self.recs) if r.moves != o.moves]
         self.moved_index = np.array([o.index for o in self.moved], dtype=np.int64)
+
+    @property
+    def box_world(self):
+        """The world boxes, for a deforming receiver's pairs (made when one asks)."""
+        if self._box_world is None:
+            world = np.array([o.data.box[0] for o in self.objects],
+                             dtype=np.float64).reshape(-1, 6)
+            self._box_world = (world[:, :3], np.linalg.norm(world[:, 3:], axis=1))
+        return self._box_world
 
     def candidates(self, whole):
         """The occluders whose pair with an object may have changed: all of
