@@ -66,7 +66,10 @@ def far_from_boxes(a, offset, centres, radii):
     frame, with a margin for the rounding between the two."""
     (x, y, z), c = a._centre, centres
     distance = np.sqrt((c[:, 0] - x) ** 2 + (c[:, 1] - y) ** 2 + (c[:, 2] - z) ** 2)
-    return distance > (a.radius + offset + radii) * (1.0 + 1e-6) + 1e-12
+    reach = a.radius + offset + radii
+    # the rounding of a pose grows with the coordinates, not with the objects
+    scale = np.abs(c).max(axis=1, initial=0.0) + max(abs(x), abs(y), abs(z))
+    return distance > reach + 1e-6 * (reach + scale) + 1e-12
 
 
 class PairTerms:
