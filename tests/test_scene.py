@@ -690,3 +690,34 @@ def test_long_random_history_of_cached_frames_equals_full_recomputes():
     scene.solve()
     assert scene.stats["computed"] <= 2 * (n - 1)
     assert scene.stats["computed"] + scene.stats["reused"] + scene.stats["culled"] == n * n
+
+
+def test_a_scene_moved_whole_far_from_the_origin_keeps_its_ao():
+    # every object under the same rigid motion, 3e4 from the origin: each
+    # pair is computed in its occluder's frame from the rounded relative pose,
+    # which the common motion leaves the same, and the world-space tests
+    # (cull, the boxes' reach, the offsets' reach) only skip work with a
+    # margin that grows with the coordinates, so AO and bent normals come out
+    # bit for bit, and a cached frame there equals a full recompute
+    from objao.bench.rigid_scene import split_parts
+    from objao.procedural import assembly
+    v, f = assembly(parts=8, seed=3)
+    far = rotation_z(0.7, 1e4, -3e4, 2e4) @ trimesh.transformations.rotation_matrix(
+        0.4, [1.0, 0.0, 0.0])
+
+    def scene_at(pose):
+        scene = objao.Scene()
+        for pv, pf, _ in split_parts(v, f):
+            scene.add(pv, pf, motion="rigid", transform=pose)
+        return scene
+
+    here, there = scene_at(np.eye(4)), scene_at(far)
+    a, b = here.solve(bent_normals=True), there.solve(bent_normals=True)
+    assert here.stats["buried"] > 20
+    full = there.solve(cache=False)
+    for o, p in zip(here.objects, there.objects):
+        np.testing.assert_array_equal(a[o], b[p])
+        np.testing.assert_array_equal(b[p], full[p])
+        # bent normals turn with the objects
+        np.testing.assert_allclose(a.bent_normals[o] @ far[:3, :3].T, b.bent_normals[p],
+                                   atol=1e-5)
