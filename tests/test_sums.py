@@ -51,3 +51,25 @@ def test_terms_taken_out_in_any_order_leave_the_sum_of_the_others_exactly():
     one = np.zeros(3, dtype=np.int64)   # a vector (winding numbers) is a column
     add_quantized(one, np.array([0.5, -0.25, 1.0]), np.array([2, 0, 1]))
     np.testing.assert_array_equal(dequantized(one), [-0.25, 1.0, 0.5])
+
+
+def test_a_term_added_by_its_nonzero_entries_is_the_term_added_whole():
+    # a pair term is kept as its nonzero covers (objao.solver.sums.nonzero_cells):
+    # put in and taken out by them, the sum is bit for bit that of the dense term
+    from objao.solver.sums import add_quantized_at, nonzero_cells
+    rng = np.random.default_rng(2)
+    cells = rng.uniform(0, 0.1, size=(40, 12)).astype(np.float32)
+    cells[rng.uniform(size=cells.shape) < 0.9] = 0.0   # mostly zeros, as pair terms are
+    cells[5] = 0.0                                       # a receiver facing away
+    rows = rng.permutation(60)[:40]
+    index, values = nonzero_cells(cells, rows)
+    assert len(values) == np.count_nonzero(cells) and values.dtype == np.float32
+    dense = np.zeros(60 * 12, dtype=np.float32)
+    dense[index] = values
+    np.testing.assert_array_equal(dense.reshape(60, 12)[rows], cells)
+    whole, sparse = np.zeros((60, 12), dtype=np.int64), np.zeros((60, 12), dtype=np.int64)
+    add_quantized(whole, cells, rows)
+    add_quantized_at(sparse, values, index)
+    np.testing.assert_array_equal(sparse, whole)
+    add_quantized_at(sparse, values, index, sign=-1)
+    assert not sparse.any()

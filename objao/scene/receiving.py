@@ -14,30 +14,34 @@ from ..kernels import cell_directions
 from ..solver import bent_normals as bent_normals_from_moments  # the option's name is taken
 from ..solver import buried
 from ..solver.receivers import combine_cells
-from ..solver.sums import add_quantized, dequantized
+from ..solver.sums import add_quantized, add_quantized_at, dequantized, nonzero_cells
 
 __all__ = ["Term", "ReceivingObject"]
 
 
 class Term:
-    """One pair's term at the receiving object's receivers, held at the rows
-    where it can be nonzero.
+    """One pair's term at the receiving object's receivers, held as its
+    nonzero covers.
 
-    ``key``: what it depends on; ``rows``, ``cells``: the receivers walked
-    for it and their unsaturated covers, (K,) and (K, C) float32 (every other
-    row is 0); ``winding``: ``(rows, values)`` of the receivers in the
-    occluder's box, or None where the winding number is 0 at all of them.
+    ``key``: what it depends on; ``rows``: the receivers walked for it (None:
+    all of them, most terms, whose rows would cost more than their covers);
+    ``index``, ``values``: the flat indices (receiver * cells + cell) and the
+    float32 values of its nonzero unsaturated covers, every other entry 0;
+    ``winding``: ``(rows, values)`` of the receivers in the occluder's box,
+    or None where the winding number is 0 at all of them.
     """
 
-    __slots__ = ("key", "rows", "cells", "winding", "replaced")
+    __slots__ = ("key", "rows", "index", "values", "winding", "replaced")
 
     def __init__(self, key, winding):
         self.key, self.winding = key, winding
-        self.rows = self.cells = None
+        self.rows = self.index = self.values = None
         self.replaced = None   # the term this one replaces, until its cells come
 
     def walked(self, count):
         """(count,) bool: the receivers walked for it."""
+        if self.rows is None:
+            return np.ones(count, dtype=bool)
         out = np.zeros(count, dtype=bool)
         out[self.rows] = True
         return out
@@ -68,8 +72,8 @@ class ReceivingObject:
     # -- the sums ----------------------------------------------------------------
 
     def _add(self, term, sign, cells=True, winding=True):
-        if cells and term.cells is not None:
-            add_quantized(self.cover, term.cells, term.rows, sign)
+        if cells and term.values is not None:
+            add_quantized_at(self.cover, term.values, term.index, sign)
         if winding and term.winding is not None:
             add_quantized(self.winding, term.winding[1], term.winding[0], sign)
 
@@ -89,16 +93,18 @@ class ReceivingObject:
         """A walk's cells for ``term`` at receivers ``rows``: the whole term if
         it is new this frame, else the rows its earlier walks left out."""
         rows = np.asarray(rows, dtype=np.int64)
-        cells = np.ascontiguousarray(cells, dtype=np.float32)
-        add_quantized(self.cover, cells, rows)
-        if term.cells is None:
+        index, values = nonzero_cells(np.asarray(cells, dtype=np.float32), rows)
+        add_quantized_at(self.cover, values, index)
+        if term.values is None:
             if term.replaced is not None:
                 self._add(term.replaced, -1, winding=False)
                 term.replaced = None
-            term.rows, term.cells = rows, cells
+            term.rows = None if len(rows) == len(self.cover) else rows
+            term.index, term.values = index, values
         else:
             term.rows = np.concatenate([term.rows, rows])
-            term.cells = np.concatenate([term.cells, cells])
+            term.index = np.concatenate([term.index, index])
+            term.values = np.concatenate([term.values, values])
         self.changed = True
 
     def drop(self, b):

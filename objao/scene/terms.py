@@ -95,7 +95,7 @@ class PairTerms:
         """Each object's (AO, bent normals or None) for the frame, in order."""
         state = self.receiving if cache else {}
         try:
-            return _Frame(self, objects, settings, state, stats, cache).solve(bent_normals)
+            return _Frame(self, objects, settings, state, stats).solve(bent_normals)
         except BaseException:
             # a frame cut short leaves sums half updated: start afresh next time
             if cache:
@@ -130,8 +130,8 @@ class PairTerms:
 class _Frame:
     """One frame of :meth:`PairTerms.solve`."""
 
-    def __init__(self, terms, objects, settings, state, stats, keep):
-        self.terms, self.keys, self.objects, self.keep = terms, terms.keys, objects, keep
+    def __init__(self, terms, objects, settings, state, stats):
+        self.terms, self.keys, self.objects = terms, terms.keys, objects
         self.settings, self.state, self.stats = settings, state, stats
         self.centres = np.array([o._centre for o in objects], dtype=np.float64)
         self.radii = np.array([o.radius for o in objects], dtype=np.float64)
@@ -411,10 +411,8 @@ class _Frame:
                                       sectors=s.layout[1], splat=s.splat,
                                       max_distance=_limit(s), falloff_mode=s.falloff_mode,
                                       cull_hidden=s.cull_hidden)
-            split = np.split(cells, np.cumsum(counts[begin:end])[:-1])
-            # a kept term owns its cells: a view would keep the whole call's
-            # alive while any term of it lives (a frame not kept drops them all)
-            out += [c.copy() for c in split] if self.keep else split
+            # views: a term keeps copies of its nonzero entries only
+            out += np.split(cells, np.cumsum(counts[begin:end])[:-1])
             begin = end
         return out
 

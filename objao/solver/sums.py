@@ -13,7 +13,8 @@ import numpy as np
 
 from .._numba import jit_parallel, jit_serial, prange
 
-__all__ = ["QUANTUM", "LIMIT", "add_quantized", "dequantized"]
+__all__ = ["QUANTUM", "LIMIT", "add_quantized", "add_quantized_at", "nonzero_cells",
+           "dequantized"]
 
 #: The step of a kept sum: terms are rounded to multiples of it.
 QUANTUM = 2.0 ** -32
@@ -67,6 +68,58 @@ def add_quantized(total, values, rows=None, sign=1):
     if len(rows):
         add = _add_parallel if values.size >= PARALLEL_FROM else _add_serial
         add(total, np.ascontiguousarray(values), rows, np.int64(sign))
+
+
+@jit_serial
+def _add_at(total, values, index, sign):
+    for i in range(values.shape[0]):
+        v = min(max(np.float64(values[i]), -LIMIT), LIMIT)
+        total[index[i]] += sign * np.int64(np.floor(v / QUANTUM + 0.5))
+
+
+def add_quantized_at(total, values, index, sign=1):
+    """``total.flat[index[i]] += sign * round(values[i] / QUANTUM)``: a term
+    kept as its nonzero entries (:func:`nonzero_cells`), the same sum as
+    :func:`add_quantized` of it whole (its zeros add nothing).
+
+    Parameters
+    ----------
+    total : int64 array, C-contiguous
+    values : (K,) float
+    index : (K,) int, distinct flat indices into ``total``
+    sign : {1, -1}
+    """
+    if len(index):
+        _add_at(total.reshape(-1), np.ascontiguousarray(values),
+                np.ascontiguousarray(index, dtype=np.int64), np.int64(sign))
+
+
+@jit_serial
+def _nonzero(cells, rows, index, values):
+    k = 0
+    ncells = cells.shape[1]
+    for i in range(cells.shape[0]):
+        base = rows[i] * ncells
+        for c in range(ncells):
+            v = cells[i, c]
+            if v != 0.0:
+                index[k] = base + c
+                values[k] = v
+                k += 1
+    return k
+
+
+def nonzero_cells(cells, rows):
+    """The nonzero entries of ``cells`` (K, C), the rows ``rows`` of an
+    (N, C) array: their flat indices in it and their values. A pair term is
+    mostly zeros (a far object fills a few of a receiver's cells, and none of a
+    receiver facing away): 1.8-4.2 % of the entries of the 31-object bench's
+    and the scenes of parts' pair terms are not."""
+    cells = np.ascontiguousarray(cells)
+    index = np.empty(cells.size, dtype=np.int64)
+    values = np.empty(cells.size, dtype=cells.dtype)
+    k = _nonzero(cells, np.ascontiguousarray(rows, dtype=np.int64), index, values)
+    return index[:k].copy(), values[:k].copy()
 
 
 def dequantized(total):
