@@ -33,9 +33,10 @@ one in exactly, in any order; an object none of whose terms changed keeps its
 AO. The new terms of static and rigid pairs, of every receiving object, are
 walked in one call (``objao.solver.forest``).
 
-The cost of keeping covers is memory: a float32 per cell, vertex walked and
-kept pair term (a 1000-vertex object near 30 others, 4 x 12 cells: 5.8 MB),
-and an int64 per cell and vertex for each object's sum.
+The cost of keeping covers is memory: a kept pair term holds its nonzero
+covers (a float32 and an int64 index each: a far object fills a few of a
+receiver's cells; 1.8-4.2 % of the entries on the benches), and each object
+an int64 sum per cell and vertex.
 
 :attr:`Scene.stats` counts what the last :meth:`Scene.solve` did: pair terms
 computed, reused and culled (``pairs``, ``computed``, ``reused``, ``culled``,
