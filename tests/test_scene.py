@@ -721,3 +721,19 @@ def test_a_scene_moved_whole_far_from_the_origin_keeps_its_ao():
         # bent normals turn with the objects
         np.testing.assert_allclose(a.bent_normals[o] @ far[:3, :3].T, b.bent_normals[p],
                                    atol=1e-5)
+
+
+def test_kept_bytes_counts_the_sums_and_the_sparse_terms(mixed_scene):
+    # a scene keeps each object's int64 sums (a cell and a winding number per
+    # vertex) and its pair terms' nonzero covers: more than the sums alone,
+    # less than the terms held whole would take (48 float32 per vertex and
+    # pair); a frame not kept keeps nothing
+    scene, s, r, d, rest = mixed_scene
+    assert scene.kept_bytes == 0
+    scene.solve(cache=False)
+    assert scene.kept_bytes == 0
+    scene.solve()
+    ncells = scene.cell_layout[0] * scene.cell_layout[1]
+    sums = sum(len(o.rest) * (ncells + 1) * 8 for o in scene.objects)
+    dense = sum(len(a.rest) * ncells * 4 * len(scene.objects) for a in scene.objects)
+    assert sums < scene.kept_bytes < sums + dense

@@ -76,6 +76,10 @@ def _timing_columns(cached_t, full_t, stats):
             "pairs_computed_median": statistics.median(s["computed"] for s in stats)}
 
 
+def _memory_column(scene):
+    return {"kept_mb": scene.kept_bytes / 1e6}
+
+
 def rigid_scene_study(objects=30, moving=3, frames=8, out=sys.stdout):
     """``objects`` rigid objects on a ground slab, ``moving`` of them moving per
     frame: a cached frame against a full recompute of the same frame."""
@@ -91,7 +95,8 @@ def rigid_scene_study(objects=30, moving=3, frames=8, out=sys.stdout):
 
     cached_t, full_t, stats, _, worst = _cached_against_full(scene, frames, move)
     row = {"objects": objects + 1, "moving": moving, "first_solve_s": first,
-           **_timing_columns(cached_t, full_t, stats), "max_abs_difference": worst}
+           **_timing_columns(cached_t, full_t, stats), **_memory_column(scene),
+           "max_abs_difference": worst}
     print_summary(row, out, width=24)
     return [row]
 
@@ -155,7 +160,7 @@ def assembly_scene_study(name="assembly-60", moving=3, frames=6, out=sys.stdout)
            "joined_ms_median": 1e3 * statistics.median(joined_t),
            "pairs_culled": stats[-1]["culled"],
            "buried_share": statistics.median(s["buried"] for s in stats) / receivers,
-           "max_abs_difference": worst}
+           **_memory_column(scene), "max_abs_difference": worst}
     print_summary(row, out, width=24)
     return [row]
 

@@ -117,6 +117,21 @@ class ReceivingObject:
         self.changed = True
         return True
 
+    def kept_bytes(self, seen):
+        """Bytes this object keeps: its sums and its terms' arrays (those in
+        ``seen``, ids of arrays already counted, once: terms made in one frame
+        share their walked rows)."""
+        total = self.cover.nbytes + self.winding.nbytes
+        for term in self.terms.values():
+            arrays = (term.index, term.values, term.rows) + (term.winding or ())
+            for arr in arrays:
+                if arr is not None:
+                    owner = arr if arr.base is None else arr.base
+                    if id(owner) not in seen:
+                        seen.add(id(owner))
+                        total += owner.nbytes
+        return total
+
     def open_receivers(self):
         """The receivers not inside another object's closed part, from the sums."""
         return ~buried(dequantized(self.winding))

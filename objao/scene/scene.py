@@ -160,6 +160,12 @@ class Scene:
         several parts)."""
         return auto_cell_layout(self._cell_layout, self._parts())
 
+    @property
+    def kept_bytes(self):
+        """Memory the kept pair terms and their sums hold, in bytes (0 before a
+        cached :meth:`solve`; a ``solve(cache=False)`` keeps nothing)."""
+        return self._pairs.kept_bytes()
+
     def _parts(self):
         # the scene's parts, as one mesh joining its objects would have them
         return sum(o.hierarchy.part_count for o in self.objects)

@@ -91,6 +91,11 @@ class PairTerms:
         """Drop the kept terms (the cells or the splat rule changed)."""
         self.receiving = {}
 
+    def kept_bytes(self):
+        """Bytes held by the kept terms and sums."""
+        seen = set()
+        return sum(rec.kept_bytes(seen) for rec in self.receiving.values())
+
     def solve(self, objects, settings, cache, stats, bent_normals):
         """Each object's (AO, bent normals or None) for the frame, in order."""
         state = self.receiving if cache else {}
