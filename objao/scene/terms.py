@@ -166,6 +166,34 @@ class _Frame:
             self._box_world = (world[:, :3], np.linalg.norm(world[:, 3:], axis=1))
         return self._box_world
 
+    def touched(self, whole):
+        """Which objects a frame must visit: those it looks at whole, and those
+        with a moved occluder that matters to them now (not culled, or within
+        reach of their offset search) or did last frame (a kept term or
+        distance to take out). Each test is the one :meth:`pairs` and
+        :meth:`offsets` make, for all objects at once: an object left out would
+        have had nothing to do (300 rigid objects, 3 moving: most of them)."""
+        visit = np.array(whole, dtype=bool)
+        moved = self.moved_index
+        rest = np.flatnonzero(~visit)
+        if len(moved) == 0 or len(rest) == 0:
+            return visit
+        s = self.settings
+        c, r = self.centres[moved], self.radii[moved]
+        x, y, z = (self.centres[rest, k][:, None] for k in range(3))
+        distance = (np.sqrt((c[None, :, 0] - x) ** 2 + (c[None, :, 1] - y) ** 2
+                            + (c[None, :, 2] - z) ** 2) - r[None, :]
+                    - self.radii[rest][:, None])
+        matters = ~culled(distance.ravel(), np.tile(r, len(rest)), s).reshape(distance.shape)
+        offset = np.array([s.offset if s.offset is not None else
+                           RECEIVER_OFFSET * self.objects[i].diagonal for i in rest.tolist()])
+        matters |= distance <= 2.0 * offset[:, None]
+        visit[rest] = matters.any(axis=1)
+        for k in np.flatnonzero(~visit[rest]).tolist():
+            rec = self.recs[rest[k]]
+            visit[rest[k]] = any(b in rec.terms or b in rec.hits for b in moved.tolist())
+        return visit
+
     def candidates(self, whole):
         """The occluders whose pair with an object may have changed: all of
         them (``whole``: it moved, or its offsets changed), else those moved."""
@@ -174,12 +202,14 @@ class _Frame:
     def solve(self, bent_normals):
         objects, recs, stats = self.objects, self.recs, self.stats
         whole = [r.moves != a.moves for a, r in zip(objects, recs)]
+        visit = self.touched(whole)
         for a, rec, w in zip(objects, recs, whole):
-            if self.offsets(a, rec, w):
+            if visit[a.index] and self.offsets(a, rec, w):
                 whole[a.index] = True
         walks = []
         for a, rec, w in zip(objects, recs, whole):
-            walks += self.pairs(a, rec, self.candidates(w))
+            if visit[a.index] or w:
+                walks += self.pairs(a, rec, self.candidates(w))
         self.walk(walks)
         capacity = cell_capacity(*self.settings.layout)
         out = []
