@@ -737,3 +737,40 @@ def test_kept_bytes_counts_the_sums_and_the_sparse_terms(mixed_scene):
     sums = sum(len(o.rest) * (ncells + 1) * 8 for o in scene.objects)
     dense = sum(len(a.rest) * ncells * 4 * len(scene.objects) for a in scene.objects)
     assert sums < scene.kept_bytes < sums + dense
+
+
+def test_objects_far_from_every_moved_one_are_left_out_and_still_right(monkeypatch):
+    # two clusters 60 apart, beyond each other's cull distance: moving a ball
+    # within one cluster leaves the other's objects unvisited (their AO as it
+    # was); carried over to the other cluster, it matters to objects there
+    # that had no term of it, and carried back, to those that now hold one:
+    # every frame equals a full recompute
+    import objao.scene.terms as terms_module
+    visited = []
+    pairs = terms_module._Frame.pairs
+
+    def counted(frame, a, rec, cand):
+        visited.append(a.index)
+        return pairs(frame, a, rec, cand)
+
+    monkeypatch.setattr(terms_module._Frame, "pairs", counted)
+    scene = objao.Scene()
+    ball = trimesh.creation.icosphere(subdivisions=2, radius=0.3)
+    for cx in (0.0, 60.0):
+        floor = trimesh.creation.box(extents=[3, 3, 0.1])
+        scene.add(floor.vertices + [cx, 0, -0.05], floor.faces)
+        for k in range(3):
+            scene.add(ball, motion="rigid", transform=translation(cx + 0.8 * k - 0.8, 0.0, 0.32))
+    mover = scene.objects[1]
+    far_cluster = {4, 5, 6, 7}   # the second floor and its balls
+    scene.solve()
+    for target, far_visited in ((translation(-0.6, 0.4, 0.32), False),   # within the first
+                                (translation(59.5, 0.5, 0.32), True),    # over to the second
+                                (translation(-0.8, -0.5, 0.32), True)):  # back: terms to drop
+        visited.clear()
+        scene.update(mover, transform=target)
+        cached = scene.solve()
+        assert bool(set(visited) & far_cluster) == far_visited
+        full = scene.solve(cache=False)
+        for o in scene.objects:
+            np.testing.assert_array_equal(cached[o], full[o])
