@@ -220,6 +220,20 @@ def test_bench_scene_cli(tmp_path, capsys):
         row, = csv.DictReader(fh)
     # a cached frame is the full recompute's, bit for bit
     assert int(row["objects"]) == 4 and float(row["max_abs_difference"]) == 0.0
+    assert float(row["kept_mb"]) > 0
+
+
+def test_bench_scene_wide_slab_grows_with_the_objects():
+    from objao.bench.rigid_scene import make_scene
+    narrow, _ = make_scene(300)
+    wide, objs = make_scene(300, wide=True)
+    span = np.ptp(np.array([o.centre for o in objs]), axis=0)
+    # 1.2 sqrt(300) = 20.8 on a side, the objects within 1 of its edges
+    assert 17.0 < span[0] < 18.8 and 17.0 < span[1] < 18.8
+    assert np.ptp(wide.objects[0].vertices, axis=0)[0] == pytest.approx(1.2 * np.sqrt(300))
+    assert np.ptp(narrow.objects[0].vertices, axis=0)[0] == pytest.approx(12.0)
+    # the slab keeps its vertex count, 24 edges a side
+    assert len(wide.objects[0].rest) == len(narrow.objects[0].rest)
 
 
 def test_split_parts_gives_the_mesh_back():

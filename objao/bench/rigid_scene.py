@@ -28,22 +28,27 @@ COMMAND = "scene"
 HELP = "30 rigid objects, 3 moving per frame: a cached frame against a full recompute"
 
 
-def make_scene(objects=30, seed=0):
-    """A ground slab and ``objects`` boxes and spheres on it (rigid), placed at random."""
+def make_scene(objects=30, seed=0, wide=False):
+    """A ground slab and ``objects`` boxes and spheres on it (rigid), placed at
+    random: on a 12 x 12 slab, or (``wide``) on one that grows with their
+    number, 1.2 sqrt(objects) on a side, so that each object has about the
+    same room and most are far from any one."""
     import trimesh
     from trimesh.remesh import subdivide_to_size
 
     rng = np.random.default_rng(seed)
     scene = Scene()
-    slab = trimesh.creation.box(extents=[12, 12, 0.1])
-    gv, gf = subdivide_to_size(slab.vertices, slab.faces, max_edge=0.5)
+    side = max(12.0, 1.2 * np.sqrt(objects)) if wide else 12.0
+    slab = trimesh.creation.box(extents=[side, side, 0.1])
+    gv, gf = subdivide_to_size(slab.vertices, slab.faces, max_edge=side / 24.0)
     scene.add(gv - [0, 0, 0.05], gf, name="ground")
     objs = []
+    reach = side / 2.0 - 1.0
     for k in range(objects):
         m = trimesh.creation.icosphere(subdivisions=2, radius=0.3) if k % 2 else \
             trimesh.creation.box(extents=[0.5, 0.5, 0.5])
         t = np.eye(4)
-        t[:3, 3] = [rng.uniform(-5, 5), rng.uniform(-5, 5), 0.35]
+        t[:3, 3] = [rng.uniform(-reach, reach), rng.uniform(-reach, reach), 0.35]
         objs.append(scene.add(m, motion="rigid", transform=t))
     return scene, objs
 
@@ -80,10 +85,11 @@ def _memory_column(scene):
     return {"kept_mb": scene.kept_bytes / 1e6}
 
 
-def rigid_scene_study(objects=30, moving=3, frames=8, out=sys.stdout):
-    """``objects`` rigid objects on a ground slab, ``moving`` of them moving per
-    frame: a cached frame against a full recompute of the same frame."""
-    scene, objs = make_scene(objects)
+def rigid_scene_study(objects=30, moving=3, frames=8, out=sys.stdout, wide=False):
+    """``objects`` rigid objects on a ground slab (``wide``: see :func:`make_scene`),
+    ``moving`` of them moving per frame: a cached frame against a full
+    recompute of the same frame."""
+    scene, objs = make_scene(objects, wide=wide)
     _, first = timed(scene.solve)
 
     def move(frame):
@@ -94,7 +100,7 @@ def rigid_scene_study(objects=30, moving=3, frames=8, out=sys.stdout):
             scene.update(o, transform=t)
 
     cached_t, full_t, stats, _, worst = _cached_against_full(scene, frames, move)
-    row = {"objects": objects + 1, "moving": moving, "first_solve_s": first,
+    row = {"objects": objects + 1, "moving": moving, "wide": wide, "first_solve_s": first,
            **_timing_columns(cached_t, full_t, stats), **_memory_column(scene),
            "max_abs_difference": worst}
     print_summary(row, out, width=24)
@@ -172,6 +178,9 @@ def add_arguments(parser):
                         help="objects moved per frame (default 3)")
     parser.add_argument("--frames", type=positive_int, default=8,
                         help="frames timed (default 8)")
+    parser.add_argument("--wide", action="store_true",
+                        help="the slab grows with the objects (1.2 sqrt(N) on a side) instead "
+                             "of 12 x 12: most objects far from any one, as in a large scene")
     parser.add_argument("--assembly", metavar="MESH", default=None,
                         help="instead, a multi-part mesh (a hard scene such as assembly-60, "
                              "box-of-balls or gearbox, or a file) as one rigid object per "
@@ -185,6 +194,6 @@ def run(args):
                                     out=sys.stdout)
     else:
         rows = rigid_scene_study(objects=args.objects, moving=args.moving, frames=args.frames,
-                                 out=sys.stdout)
+                                 out=sys.stdout, wide=args.wide)
     write_outputs(rows, args)
     return rows
