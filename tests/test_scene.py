@@ -532,7 +532,8 @@ def test_pair_windings_outside_the_occluder_box_are_not_walked(monkeypatch):
     # nothing outside a part's box), so its walk is left out. With the test
     # turned off every pair is walked; AO, bent normals and the buried count
     # are the same bit for bit, and some pairs were in fact left out
-    import objao.scene.terms as pairs_module
+    import objao.scene.placement as pairs_module
+    import objao.scene.terms as terms_module
     calls = {"walked": 0}
     walk = pairs_module.winding_numbers
 
@@ -546,7 +547,7 @@ def test_pair_windings_outside_the_occluder_box_are_not_walked(monkeypatch):
     skipped_stats, skipped_calls = dict(scene.stats), calls["walked"]
     with monkeypatch.context() as m:
         m.setattr(pairs_module, "outside_box", lambda points, data: False)
-        m.setattr(pairs_module, "far_from_boxes",
+        m.setattr(terms_module, "far_from_boxes",
                   lambda a, offset, centres, radii: np.zeros(len(centres), dtype=bool))
         m.setattr(pairs_module, "near_sphere",
                   lambda points, centre, radius: np.ones(len(points), dtype=bool))

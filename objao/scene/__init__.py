@@ -5,7 +5,9 @@
 placement; :mod:`.pairs` decides which pairs of objects matter and what a
 pair's term depends on; :class:`~.receiving.ReceivingObject` (:mod:`.receiving`)
 keeps one object's terms and their sums; :class:`~.terms.PairTerms`
-(:mod:`.terms`) runs a frame: the terms it changed, made, and put into the sums.
+(:mod:`.terms`) runs a frame: the terms it changed, made, and put into the sums;
+:mod:`.placement` places a pair's receivers and finds those that can meet
+its occluder.
 """
 
 from .objects import MOTIONS, SceneObject

@@ -10,17 +10,17 @@ static and rigid occluders, of every receiving object, are walked in one
 call of the forest of those objects' trees.
 """
 
-import math
-
 import numpy as np
 
-from ..api import RECEIVER_OFFSET, WINDING_EPS
-from ..geometry import clamp_offsets, offset_search_start
+from ..api import RECEIVER_OFFSET
+from ..geometry import clamp_offsets
 from ..kernels import cell_capacity
-from ..solver import VIS_CELLS, hierarchy_occlusion, surface_above, winding_numbers
+from ..solver import VIS_CELLS, hierarchy_occlusion
 from ..solver.forest import Forest, forest_pair_cells, placed_receivers
 from ..solver.packets import morton_order
-from .pairs import IDENTITY_POSE, PairKeys, culled, gaps, outside_box
+from .pairs import PairKeys, culled, gaps
+from .placement import (fixed, far_from_boxes, pair_receivers, pair_winding, surface_distances,
+                        world_point)
 from .receiving import ReceivingObject, Term
 
 __all__ = ["PairTerms", "FOREST_RECEIVERS"]
@@ -31,45 +31,6 @@ FOREST_RECEIVERS = 1 << 20
 
 def _limit(settings):
     return settings.max_distance if settings.max_distance is not None else 0.0
-
-
-def _fixed(o):
-    """Whether the object's terms are computed in its own frame (static, rigid)."""
-    return o.motion != "deforming"
-
-
-def _in_pair_frame(a, b):
-    return _fixed(a) and _fixed(b)
-
-
-def _world(b, local, pair_frame):
-    """A point of b's frame in the world (``local`` is already there unless
-    the pair is computed in b's frame)."""
-    if pair_frame and b.transform is not None:
-        return b.transform[:3, :3] @ local + b.transform[:3, 3]
-    return np.asarray(local, dtype=np.float64)
-
-
-def near_sphere(points, centre, radius):
-    """Which world points may lie within ``radius`` of ``centre`` once placed
-    in the pair's frame: a test in the world, with a margin for the rounding
-    between the world and the pair's frame (the pose is rounded to 1e-10)."""
-    margin = 1e-6 * (radius + float(np.abs(centre).max()) + float(np.abs(points).max(initial=0.0)))
-    d = points - centre
-    return (d[:, 0] ** 2 + d[:, 1] ** 2 + d[:, 2] ** 2) <= (radius + margin + 1e-12) ** 2
-
-
-def far_from_boxes(a, offset, centres, radii):
-    """Which boxes (the world centres and radii of their spheres) a's receivers
-    (its vertices pushed off by at most ``offset``) all lie beyond, so outside
-    them: a test in the world, before a's receivers are placed in a pair's
-    frame, with a margin for the rounding between the two."""
-    (x, y, z), c = a._centre, centres
-    distance = np.sqrt((c[:, 0] - x) ** 2 + (c[:, 1] - y) ** 2 + (c[:, 2] - z) ** 2)
-    reach = a.radius + offset + radii
-    # the rounding of a pose grows with the coordinates, not with the objects
-    scale = np.abs(c).max(axis=1, initial=0.0) + max(abs(x), abs(y), abs(z))
-    return distance > reach + 1e-6 * (reach + scale) + 1e-12
 
 
 class PairTerms:
@@ -112,7 +73,7 @@ class PairTerms:
     def forest(self, objects):
         """The static and rigid objects' fixed trees as one forest, and each
         one's tree in it; made again when objects are added."""
-        members = tuple(o.index for o in objects if _fixed(o))
+        members = tuple(o.index for o in objects if fixed(o))
         if self._forest_of is None or self._forest_of[0] != members:
             forest = Forest([(objects[i].hierarchy, objects[i].rest_data) for i in members])
             self._forest_of = (members, forest, {i: k for k, i in enumerate(members)})
@@ -121,7 +82,7 @@ class PairTerms:
     def rest_receivers(self, objects):
         """The static and rigid objects' rest vertices, normals and tangents
         joined, and where each one's rows start."""
-        members = tuple(o.index for o in objects if _fixed(o))
+        members = tuple(o.index for o in objects if fixed(o))
         if self._rest_of is None or self._rest_of[0] != members:
             parts = [objects[i] for i in members]
             first = np.cumsum([0] + [len(o.rest) for o in parts])
@@ -144,9 +105,9 @@ class _Frame:
         # a static or rigid receiver's pairs see it (its own frame's box,
         # placed), and as a deforming one's do (the world box)
         self._box_world = None
-        own = np.array([_world(o, o.rest_data.box[0, :3], True) if _fixed(o) else
+        own = np.array([world_point(o, o.rest_data.box[0, :3], True) if fixed(o) else
                         o.data.box[0, :3] for o in objects]).reshape(-1, 3)
-        half = np.array([(o.rest_data if _fixed(o) else o.data).box[0, 3:]
+        half = np.array([(o.rest_data if fixed(o) else o.data).box[0, 3:]
                          for o in objects]).reshape(-1, 3)
         self.box_fixed = (own, np.linalg.norm(half, axis=1))
         ncells = settings.layout[0] * settings.layout[1]
@@ -255,7 +216,7 @@ class _Frame:
             if kept is not None and kept[0] == key:
                 hits[b_index] = kept
                 continue
-            hits[b_index] = (key, self.surface_above(a, b, offset, reach))
+            hits[b_index] = (key, surface_distances(self.keys, a, b, offset, reach))
             changed = True
             self.stats["hits_computed"] += 1
         rec.hits = hits
@@ -265,41 +226,16 @@ class _Frame:
         for _, h in hits.values():
             np.minimum(hit, h, out=hit)
         new = clamp_offsets(np.full(len(a.vertices), offset), hit, a.floor)
-        moved_shape = not _fixed(a) and rec.moves != a.moves
+        moved_shape = not fixed(a) and rec.moves != a.moves
         if rec.offset is not None and np.array_equal(new, rec.offset) and not moved_shape:
             return False
         rec.offset = new
         rec.offset_version += 1
         # one packet order for a's receivers in every pair, made in a's own
         # frame (a rigid motion keeps the packets close)
-        own = (a.rest, a.rest_normals) if _fixed(a) else (a.vertices, a.normals)
+        own = (a.rest, a.rest_normals) if fixed(a) else (a.vertices, a.normals)
         rec.order = morton_order(own[0] + new[:, None] * own[1])
         return True
-
-    def surface_above(self, a, b, offset, reach):
-        """Distances from a's vertices to b's surface just above them (inf where none)."""
-        start = offset_search_start(offset, a.floor)
-        pair_frame = _in_pair_frame(a, b)
-        data, centre, radius = ((b.rest_data, b.rest_centre, b.rest_radius) if pair_frame
-                                else (b.data, b.centre, b.radius))
-        h = np.full(len(a.vertices), np.inf)
-        # only receivers within reach of b's bounding sphere can meet it: found
-        # in the world first, so that only those are placed in b's frame
-        rows = np.flatnonzero(near_sphere(a.vertices, _world(b, centre, pair_frame),
-                                          radius + reach))
-        if len(rows) == 0:
-            return h
-        if pair_frame:
-            va, na, _ = placed_receivers(a.rest, a.rest_normals, a.rest_tangents,
-                                         np.zeros(len(a.rest)), rows,
-                                         np.zeros(len(rows), dtype=np.int64),
-                                         self.keys.receiver_pose(a, b)[None])
-        else:
-            va, na = a.vertices[rows], a.normals[rows]
-        near = ((va - centre) ** 2).sum(axis=1) <= (radius + reach) ** 2
-        if near.any():
-            h[rows[near]] = surface_above(b.hierarchy, data, va[near], na[near], start, reach)
-        return h
 
     # -- which terms change --------------------------------------------------------------
 
@@ -313,7 +249,7 @@ class _Frame:
             cull = culled(gaps(a, self.centres[cand], self.radii[cand]), self.radii[cand],
                           self.settings)
             cull[cand == a.index] = False
-            centres, radii = self.box_fixed if _fixed(a) else self.box_world
+            centres, radii = self.box_fixed if fixed(a) else self.box_world
             outside = far_from_boxes(a, float(rec.offset.max(initial=0.0)), centres[cand],
                                      radii[cand])
             self.keys.prepare(a, [self.objects[i] for i in cand[~cull].tolist()])
@@ -326,7 +262,7 @@ class _Frame:
                 kept = rec.terms.get(b_index)
                 if kept is not None and kept.key == key:
                     continue
-                term = Term(key, None if out else self.winding(a, rec, b))
+                term = Term(key, None if out else pair_winding(self.keys, a, rec, b))
                 rec.set_winding(b_index, term)
                 new.append((b, term))
         open_ = rec.open_receivers() if (new or dropped or rec.open is None) else rec.open
@@ -345,53 +281,11 @@ class _Frame:
         walks += [(a, rec, b, term, rows) for b, term in new]
         return walks
 
-    def winding(self, a, rec, b):
-        """The winding number of b's closed parts at a's receivers in b's box
-        ``(rows, values)``, or None where there are none: elsewhere it is 0
-        (the walk adds nothing outside a part's box, or a node's above parts,
-        and the root's box holds them all). ``pairs`` has already left out the
-        occluders whose box a's bounding sphere does not reach."""
-        offset = float(rec.offset.max(initial=0.0))
-        pair_frame = _in_pair_frame(a, b)
-        data = b.rest_data if pair_frame else b.data
-        box = data.box[0]
-        # the receivers that can lie in b's box, found in the world and then
-        # placed in b's frame; a receiver's winding number does not depend on
-        # the others walked with it
-        near = near_sphere(a.vertices, _world(b, box[:3], pair_frame),
-                           float(np.linalg.norm(box[3:])) + offset)
-        if not near.any():
-            return None
-        rows = rec.order[near[rec.order]]
-        points, normals, _ = self.receivers(a, rec, b, rows)
-        # a pair with none of a's receivers in b's box needs no walk (the box
-        # of balls as 35 objects: 1033 of its 1225 pairs, each a call of
-        # 0.07-0.5 ms)
-        if outside_box(points, data):
-            return None
-        # an object's own closed part: a receiver whose ray along its normal
-        # escapes lies outside it, unwalked, as objao.ambient_occlusion does
-        return rows, winding_numbers(b.hierarchy, data, points, opening_eps=WINDING_EPS,
-                                     order=np.arange(len(rows)),
-                                     directions=normals if a is b else None)
-
-    def receivers(self, a, rec, b, rows=None):
-        """a's receivers ``rows`` (all if None) as the pair is computed:
-        points, normals, tangents in b's frame for a static or rigid pair, else
-        in the world."""
-        rows = np.arange(len(a.vertices)) if rows is None else rows
-        if _in_pair_frame(a, b):
-            return placed_receivers(a.rest, a.rest_normals, a.rest_tangents, rec.offset, rows,
-                                    np.zeros(len(rows), dtype=np.int64),
-                                    self.keys.receiver_pose(a, b)[None])
-        points = a.vertices + rec.offset[:, None] * a.normals
-        return points[rows], a.normals[rows], a.tangents[rows]
-
     # -- the walks ------------------------------------------------------------------------
 
     def walk(self, walks):
         """Walk every pair's receivers and put the cells into the sums."""
-        together = [w for w in walks if _fixed(w[0]) and _fixed(w[2]) and len(w[4])]
+        together = [w for w in walks if fixed(w[0]) and fixed(w[2]) and len(w[4])]
         picked = {id(w) for w in together}
         for w, cells in zip(together, self.terms_walked_together(together)):
             w[1].set_cells(w[3], w[4], cells)
@@ -407,8 +301,8 @@ class _Frame:
         out = np.zeros((len(rows), rings * sectors), dtype=np.float32)
         if len(rows) == 0:
             return out
-        points, normals, tangents = self.receivers(a, rec, b, rows)
-        data = b.rest_data if _in_pair_frame(a, b) else b.data
+        points, normals, tangents = pair_receivers(self.keys, a, rec, b, rows)
+        data = b.rest_data if fixed(a) and fixed(b) else b.data
         hierarchy_occlusion(b.hierarchy, data, points, normals, opening_eps=s.opening_eps,
                             max_distance=_limit(s), falloff_mode=s.falloff_mode,
                             visibility=VIS_CELLS, tangents=tangents, cells_out=out,

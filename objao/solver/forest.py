@@ -85,7 +85,8 @@ def _place(points, normals, tangents, offsets, rows, pose_of_row, poses, out_p, 
         for k in range(3):
             out_p[i, k] = (m[k, 0] * points[r, 0] + m[k, 1] * points[r, 1]
                            + m[k, 2] * points[r, 2] + m[k, 3])
-            out_n[i, k] = m[k, 0] * normals[r, 0] + m[k, 1] * normals[r, 1] + m[k, 2] * normals[r, 2]
+            out_n[i, k] = (m[k, 0] * normals[r, 0] + m[k, 1] * normals[r, 1]
+                           + m[k, 2] * normals[r, 2])
             out_t[i, k] = (m[k, 0] * tangents[r, 0] + m[k, 1] * tangents[r, 1]
                            + m[k, 2] * tangents[r, 2])
         for k in range(3):
