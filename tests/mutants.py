@@ -45,8 +45,9 @@ _EXACT_FINAL = ("            ao = combine_cells(solve(VIS_SUM))\n"          # ap
                 "    else:\n"
                 "        solver = HierarchicalAO(")
 _RAYS_FINAL = "        out[i] = 1.0 - occluded / rays\n"
-_SCENE_FINAL = ("                self.ao = combine_cells(saturated.sum(axis=1), "
-                "dequantized(self.winding))\n")                  # scene/receiving.py
+# scene/receiving.py
+_SCENE_FINAL = ("            self.ao = combine_cells(saturated_occlusion(self.cover, capacity),\n"
+                "                                    dequantized(self.winding))\n")
 _HBAO_FINAL = "            ao = 1.0 - occlusion / directions\n"
 
 
@@ -64,7 +65,7 @@ def _scaled(s):
         f"raytrace-x{s}": [("raytrace.py", _RAYS_FINAL,
                             f"        out[i] = 1.0 - {s} * occluded / rays\n")],
         f"scene-x{s}": [("scene/receiving.py", _SCENE_FINAL, _SCENE_FINAL +
-                         f"                self.ao = np.clip(1.0 - {s} * (1.0 - self.ao), 0.0, "
+                         f"            self.ao = np.clip(1.0 - {s} * (1.0 - self.ao), 0.0, "
                          f"1.0).astype(np.float32)\n")],
         f"hbao-x{s}": [("screenspace.py", _HBAO_FINAL,
                         f"            ao = 1.0 - {s} * occlusion / directions\n")],
@@ -111,6 +112,9 @@ MUTANTS = {
         ("solver/common.py",
          "        total += cov[row, c] if cov[row, c] < capacity[c] else capacity[c]\n",
          "        total += cov[row, c]\n"),
+        ("solver/sums.py",
+         "            occlusion += min(total[v, c] * QUANTUM, capacity[c])\n",
+         "            occlusion += total[v, c] * QUANTUM\n"),
         ("scene/receiving.py",
          "            saturated = np.minimum(dequantized(self.cover), capacity)\n",
          "            saturated = dequantized(self.cover)\n"),

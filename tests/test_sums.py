@@ -73,3 +73,16 @@ def test_a_term_added_by_its_nonzero_entries_is_the_term_added_whole():
     np.testing.assert_array_equal(sparse, whole)
     add_quantized_at(sparse, values, index, sign=-1)
     assert not sparse.any()
+
+
+def test_saturated_occlusion_is_the_capped_cells_summed():
+    from objao.solver.sums import saturated_occlusion
+    rng = np.random.default_rng(3)
+    capacity = rng.uniform(0.01, 0.05, size=12)
+    total = np.zeros((30, 12), dtype=np.int64)
+    add_quantized(total, rng.uniform(0, 0.08, size=(30, 12)))
+    expected = np.minimum(dequantized(total), capacity).sum(axis=1)
+    assert (dequantized(total) > capacity).mean() > 0.2   # some cells full, some not
+    np.testing.assert_allclose(saturated_occlusion(total, capacity), expected, rtol=0,
+                               atol=1e-15)
+    assert saturated_occlusion(np.zeros((0, 12), dtype=np.int64), capacity).shape == (0,)

@@ -14,7 +14,8 @@ from ..kernels import cell_directions
 from ..solver import bent_normals as bent_normals_from_moments  # the option's name is taken
 from ..solver import buried
 from ..solver.receivers import combine_cells
-from ..solver.sums import add_quantized, add_quantized_at, dequantized, nonzero_cells
+from ..solver.sums import (add_quantized, add_quantized_at, dequantized, nonzero_cells,
+                           saturated_occlusion)
 
 __all__ = ["Term", "ReceivingObject"]
 
@@ -143,17 +144,17 @@ class ReceivingObject:
         where the sums changed (bent normals also where the object moved, as
         they turn with it)."""
         remake_bent = bent_normals and (self.changed or moved or self.bent is None)
-        if self.changed or self.ao is None or remake_bent:
+        if self.changed or self.ao is None:
             # every object's cover in a cell counts once, up to the cell's share
-            saturated = np.minimum(dequantized(self.cover), capacity)
-            if self.changed or self.ao is None:
-                self.ao = combine_cells(saturated.sum(axis=1), dequantized(self.winding))
-                self.bent = None
-            if remake_bent:
-                moment = (1.0 - saturated / capacity) @ cell_directions(*layout)
-                moment[~self.open] = 0.0  # buried: nothing open, its normal
-                self.bent = bent_normals_from_moments(moment, obj.normals,
-                                                      obj.tangents).astype(np.float32)
+            self.ao = combine_cells(saturated_occlusion(self.cover, capacity),
+                                    dequantized(self.winding))
+            self.bent = None
             self.changed = False
+        if remake_bent:
+            saturated = np.minimum(dequantized(self.cover), capacity)
+            moment = (1.0 - saturated / capacity) @ cell_directions(*layout)
+            moment[~self.open] = 0.0  # buried: nothing open, its normal
+            self.bent = bent_normals_from_moments(moment, obj.normals,
+                                                  obj.tangents).astype(np.float32)
         # copies: the kept ones serve the next frame
         return self.ao.copy(), (self.bent.copy() if bent_normals else None)

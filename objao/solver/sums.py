@@ -14,7 +14,7 @@ import numpy as np
 from .._numba import jit_parallel, jit_serial, prange
 
 __all__ = ["QUANTUM", "LIMIT", "add_quantized", "add_quantized_at", "nonzero_cells",
-           "dequantized"]
+           "dequantized", "saturated_occlusion"]
 
 #: The step of a kept sum: terms are rounded to multiples of it.
 QUANTUM = 2.0 ** -32
@@ -125,3 +125,23 @@ def nonzero_cells(cells, rows):
 def dequantized(total):
     """A kept sum as float64."""
     return total * QUANTUM
+
+
+@jit_serial
+def _saturated(total, capacity, out):
+    for v in range(total.shape[0]):
+        occlusion = 0.0
+        for c in range(total.shape[1]):
+            occlusion += min(total[v, c] * QUANTUM, capacity[c])
+        out[v] = occlusion
+
+
+def saturated_occlusion(total, capacity):
+    """Each receiver's occlusion from a kept sum of cell covers: every cell's
+    cover counts up to its capacity, ``sum_c min(cover_c, capacity_c)``, in
+    one pass (the same as the numpy expression to rounding, without its two
+    (V, C) float64 temporaries, which were most of a small object's AO)."""
+    out = np.empty(len(total))
+    if len(total):
+        _saturated(total, np.ascontiguousarray(capacity, dtype=np.float64), out)
+    return out
