@@ -25,11 +25,17 @@ LIMIT = 2.0 ** 20
 
 
 @jit_serial(inline=True)
+def _quanta(value):
+    """``value`` clamped to +-LIMIT and rounded to a whole number of quanta."""
+    v = min(max(np.float64(value), -LIMIT), LIMIT)
+    return np.int64(np.floor(v / QUANTUM + 0.5))
+
+
+@jit_serial(inline=True)
 def _add_row(total, values, rows, sign, i):
     r = rows[i]
     for c in range(values.shape[1]):
-        v = min(max(np.float64(values[i, c]), -LIMIT), LIMIT)
-        total[r, c] += sign * np.int64(np.floor(v / QUANTUM + 0.5))
+        total[r, c] += sign * _quanta(values[i, c])
 
 
 @jit_serial
@@ -73,8 +79,7 @@ def add_quantized(total, values, rows=None, sign=1):
 @jit_serial
 def _add_at(total, values, index, sign):
     for i in range(values.shape[0]):
-        v = min(max(np.float64(values[i]), -LIMIT), LIMIT)
-        total[index[i]] += sign * np.int64(np.floor(v / QUANTUM + 0.5))
+        total[index[i]] += sign * _quanta(values[i])
 
 
 def add_quantized_at(total, values, index, sign=1):
