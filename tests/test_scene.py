@@ -750,9 +750,9 @@ def test_objects_far_from_every_moved_one_are_left_out_and_still_right(monkeypat
     visited = []
     pairs = terms_module._Frame.pairs
 
-    def counted(frame, a, rec, cand):
+    def counted(frame, a, rec, whole):
         visited.append(a.index)
-        return pairs(frame, a, rec, cand)
+        return pairs(frame, a, rec, whole)
 
     monkeypatch.setattr(terms_module._Frame, "pairs", counted)
     scene = objao.Scene()

@@ -34,11 +34,15 @@ def outside_box(points, data):
     return not (np.abs(points - centre) <= half).all(axis=1).any()
 
 
-def gaps(a, centres, radii):
-    """Distances between a's bounding sphere and those given (negative: they overlap)."""
-    (x, y, z), d = a._centre, centres
-    return (np.sqrt((d[:, 0] - x) ** 2 + (d[:, 1] - y) ** 2 + (d[:, 2] - z) ** 2)
-            - radii - a.radius)
+def gaps(centres, radii, others, other_radii):
+    """Distances between bounding spheres (``centres`` (K, 3), ``radii`` (K,))
+    and others ((M, 3), (M,)), (K, M), negative where they overlap. One
+    expression for one pair or many, element by element, so that a frame's
+    test of all objects at once decides as each object's own test does."""
+    x, y, z = (centres[:, k, None] for k in range(3))
+    return (np.sqrt((others[None, :, 0] - x) ** 2 + (others[None, :, 1] - y) ** 2
+                    + (others[None, :, 2] - z) ** 2)
+            - other_radii[None, :] - radii[:, None])
 
 
 def culled(distance, radii, settings):

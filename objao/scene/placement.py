@@ -62,17 +62,16 @@ def far_from_boxes(a, offset, centres, radii):
     return distance > reach + 1e-6 * (reach + scale) + 1e-12
 
 
-def pair_receivers(keys, a, rec, b, rows=None):
-    """a's receivers ``rows`` (all if None) as the pair is computed:
-    points, normals, tangents in b's frame for a static or rigid pair, else
-    in the world."""
-    rows = np.arange(len(a.vertices)) if rows is None else rows
+def pair_receivers(keys, a, b, offset, rows):
+    """a's receivers ``rows``, pushed off along their normals by ``offset``
+    (one per vertex of a), as the pair is computed: points, normals, tangents
+    in b's frame for a static or rigid pair, else in the world."""
     if in_pair_frame(a, b):
-        return placed_receivers(a.rest, a.rest_normals, a.rest_tangents, rec.offset, rows,
+        return placed_receivers(a.rest, a.rest_normals, a.rest_tangents, offset, rows,
                                 np.zeros(len(rows), dtype=np.int64),
                                 keys.receiver_pose(a, b)[None])
-    points = a.vertices + rec.offset[:, None] * a.normals
-    return points[rows], a.normals[rows], a.tangents[rows]
+    return (a.vertices[rows] + offset[rows, None] * a.normals[rows], a.normals[rows],
+            a.tangents[rows])
 
 
 def surface_distances(keys, a, b, offset, reach):
@@ -88,13 +87,7 @@ def surface_distances(keys, a, b, offset, reach):
                                       radius + reach))
     if len(rows) == 0:
         return h
-    if pair_frame:
-        va, na, _ = placed_receivers(a.rest, a.rest_normals, a.rest_tangents,
-                                     np.zeros(len(a.rest)), rows,
-                                     np.zeros(len(rows), dtype=np.int64),
-                                     keys.receiver_pose(a, b)[None])
-    else:
-        va, na = a.vertices[rows], a.normals[rows]
+    va, na, _ = pair_receivers(keys, a, b, np.zeros(len(a.vertices)), rows)
     near = ((va - centre) ** 2).sum(axis=1) <= (radius + reach) ** 2
     if near.any():
         h[rows[near]] = surface_above(b.hierarchy, data, va[near], na[near], start, reach)
@@ -119,7 +112,7 @@ def pair_winding(keys, a, rec, b):
     if not near.any():
         return None
     rows = rec.order[near[rec.order]]
-    points, normals, _ = pair_receivers(keys, a, rec, b, rows)
+    points, normals, _ = pair_receivers(keys, a, b, rec.offset, rows)
     # a pair with none of a's receivers in b's box needs no walk (the box
     # of balls as 35 objects: 1033 of its 1225 pairs, each a call of
     # 0.07-0.5 ms)

@@ -19,8 +19,8 @@ from ..solver import VIS_CELLS, hierarchy_occlusion
 from ..solver.forest import Forest, forest_pair_cells, placed_receivers
 from ..solver.packets import morton_order
 from .pairs import PairKeys, culled, gaps
-from .placement import (fixed, far_from_boxes, pair_receivers, pair_winding, surface_distances,
-                        world_point)
+from .placement import (far_from_boxes, fixed, in_pair_frame, pair_receivers, pair_winding,
+                        surface_distances, world_point)
 from .receiving import ReceivingObject, Term
 
 __all__ = ["PairTerms", "FOREST_RECEIVERS"]
@@ -98,7 +98,7 @@ class _Frame:
 
     def __init__(self, terms, objects, settings, state, stats):
         self.terms, self.keys, self.objects = terms, terms.keys, objects
-        self.settings, self.state, self.stats = settings, state, stats
+        self.settings, self.stats = settings, stats
         self.centres = np.array([o._centre for o in objects], dtype=np.float64)
         self.radii = np.array([o.radius for o in objects], dtype=np.float64)
         # each occluder's root box, as the spheres round it in the world: as
@@ -115,8 +115,9 @@ class _Frame:
                      for o in objects]
         # an object placed since the last frame (or new to it): every pair
         # with it may have changed; no other pair can have
-        self.moved = [o for o, r in zip(objects, self.recs) if r.moves != o.moves]
-        self.moved_index = np.array([o.index for o in self.moved], dtype=np.int64)
+        self.moved_index = np.array([o.index for o, r in zip(objects, self.recs)
+                                     if r.moves != o.moves], dtype=np.int64)
+        self._gaps = {}
 
     @property
     def box_world(self):
@@ -140,20 +141,31 @@ class _Frame:
         if len(moved) == 0 or len(rest) == 0:
             return visit
         s = self.settings
-        c, r = self.centres[moved], self.radii[moved]
-        x, y, z = (self.centres[rest, k][:, None] for k in range(3))
-        distance = (np.sqrt((c[None, :, 0] - x) ** 2 + (c[None, :, 1] - y) ** 2
-                            + (c[None, :, 2] - z) ** 2) - r[None, :]
-                    - self.radii[rest][:, None])
+        r = self.radii[moved]
+        distance = gaps(self.centres[rest], self.radii[rest], self.centres[moved], r)
         matters = ~culled(distance.ravel(), np.tile(r, len(rest)), s).reshape(distance.shape)
-        offset = np.array([s.offset if s.offset is not None else
-                           RECEIVER_OFFSET * self.objects[i].diagonal for i in rest.tolist()])
+        offset = np.array([self.offset(self.objects[i]) for i in rest.tolist()])
         matters |= distance <= 2.0 * offset[:, None]
         visit[rest] = matters.any(axis=1)
         for k in np.flatnonzero(~visit[rest]).tolist():
             rec = self.recs[rest[k]]
             visit[rest[k]] = any(b in rec.terms or b in rec.hits for b in moved.tolist())
         return visit
+
+    def offset(self, a):
+        """a's receiver offset before any clamp: the scene's, else 1e-4 of a's diagonal."""
+        s = self.settings
+        return s.offset if s.offset is not None else RECEIVER_OFFSET * a.diagonal
+
+    def gaps(self, a, cand, whole):
+        """:func:`gaps` of a and the occluders ``cand`` (``candidates(whole)``),
+        made once a frame for the offsets and the pairs both."""
+        key = (a.index, whole)
+        if key not in self._gaps:
+            k = [a.index]
+            self._gaps[key] = gaps(self.centres[k], self.radii[k], self.centres[cand],
+                                   self.radii[cand])[0]
+        return self._gaps[key]
 
     def candidates(self, whole):
         """The occluders whose pair with an object may have changed: all of
@@ -170,7 +182,7 @@ class _Frame:
         walks = []
         for a, rec, w in zip(objects, recs, whole):
             if visit[a.index] or w:
-                walks += self.pairs(a, rec, self.candidates(w))
+                walks += self.pairs(a, rec, w)
         self.walk(walks)
         capacity = cell_capacity(*self.settings.layout)
         out = []
@@ -198,13 +210,12 @@ class _Frame:
         :func:`objao.ambient_occlusion` does within one mesh; the distances per
         pair are kept under the pair's key. Returns whether they changed (every
         term of a depends on them)."""
-        s = self.settings
-        offset = s.offset if s.offset is not None else RECEIVER_OFFSET * a.diagonal
+        offset = self.offset(a)
         reach = 2.0 * offset
         cand = self.candidates(whole)
         hits = {} if whole else dict(rec.hits)
         changed = whole or rec.offset is None
-        near = gaps(a, self.centres[cand], self.radii[cand]) <= reach
+        near = self.gaps(a, cand, whole) <= reach
         self.keys.prepare(a, [self.objects[i] for i in cand[near].tolist()])
         for b_index, is_near in zip(cand.tolist(), near.tolist()):
             b = self.objects[b_index]
@@ -239,15 +250,15 @@ class _Frame:
 
     # -- which terms change --------------------------------------------------------------
 
-    def pairs(self, a, rec, cand):
-        """Visit a's pairs with the occluders ``cand``: a culled pair's term
+    def pairs(self, a, rec, whole):
+        """Visit a's pairs with the occluders ``candidates(whole)``: a culled pair's term
         leaves the sums, a pair whose key changed gets a new term (its winding
         now), and the walks that a's new terms and open receivers call for
         (``(a, rec, b, term, rows)``, rows in packet order)."""
         new, dropped = [], False
+        cand = self.candidates(whole)
         if len(cand):
-            cull = culled(gaps(a, self.centres[cand], self.radii[cand]), self.radii[cand],
-                          self.settings)
+            cull = culled(self.gaps(a, cand, whole), self.radii[cand], self.settings)
             cull[cand == a.index] = False
             centres, radii = self.box_fixed if fixed(a) else self.box_world
             outside = far_from_boxes(a, float(rec.offset.max(initial=0.0)), centres[cand],
@@ -285,7 +296,7 @@ class _Frame:
 
     def walk(self, walks):
         """Walk every pair's receivers and put the cells into the sums."""
-        together = [w for w in walks if fixed(w[0]) and fixed(w[2]) and len(w[4])]
+        together = [w for w in walks if in_pair_frame(w[0], w[2]) and len(w[4])]
         picked = {id(w) for w in together}
         for w, cells in zip(together, self.terms_walked_together(together)):
             w[1].set_cells(w[3], w[4], cells)
@@ -301,8 +312,8 @@ class _Frame:
         out = np.zeros((len(rows), rings * sectors), dtype=np.float32)
         if len(rows) == 0:
             return out
-        points, normals, tangents = pair_receivers(self.keys, a, rec, b, rows)
-        data = b.rest_data if fixed(a) and fixed(b) else b.data
+        points, normals, tangents = pair_receivers(self.keys, a, b, rec.offset, rows)
+        data = b.rest_data if in_pair_frame(a, b) else b.data
         hierarchy_occlusion(b.hierarchy, data, points, normals, opening_eps=s.opening_eps,
                             max_distance=_limit(s), falloff_mode=s.falloff_mode,
                             visibility=VIS_CELLS, tangents=tangents, cells_out=out,
