@@ -110,12 +110,8 @@ class PairKeys:
         Kept until either object is placed again."""
         if a.motion == "deforming":
             return
-        todo = []
-        for b in occluders:
-            kept = self._relative.get((a.index, b.index))
-            if b is not a and b.motion != "deforming" and (
-                    kept is None or kept[0] != a.moves or kept[1] != b.moves):
-                todo.append(b)
+        todo = [b for b in occluders
+                if b is not a and b.motion != "deforming" and self._current(a, b) is None]
         if not todo:
             return
         world = np.stack([np.eye(4) if b.transform is None else b.transform for b in todo])
@@ -132,9 +128,14 @@ class PairKeys:
             pose = IDENTITY_POSE if identity and b.transform is None else p
             self._relative[a.index, b.index] = (a.moves, b.moves, m, pose)
 
-    def _kept(self, a, b):
+    def _current(self, a, b):
+        """The kept poses of (a, b) while neither has moved since, else None."""
         kept = self._relative.get((a.index, b.index))
-        if kept is None or kept[0] != a.moves or kept[1] != b.moves:
+        return kept if kept is not None and kept[0] == a.moves and kept[1] == b.moves else None
+
+    def _kept(self, a, b):
+        kept = self._current(a, b)
+        if kept is None:
             self.prepare(a, (b,))
             kept = self._relative[a.index, b.index]
         return kept
