@@ -154,9 +154,10 @@ def test_tree_promises_on_every_mesh(name):
 @pytest.mark.parametrize("kw", [dict(decimate=True), dict(decimate=False),
                                 dict(together=False), dict(leaf_size=16, cluster_size=16),
                                 dict(aspect=4.0), dict(aspect=2.0, min_piece=0.25,
-                                                       split_edge=2.0)],
+                                                       split_edge=2.0),
+                                dict(decimate=True, decimator="fast-simplification")],
                          ids=["decimate-all", "no-decimation", "one-by-one", "16", "cut",
-                              "cut-fine"])
+                              "cut-fine", "fast-simplification"])
 @pytest.mark.parametrize("name", ["assembly-60", "gearbox", "fan-disc", "decimated-knight.off"])
 def test_tree_promises_under_every_setting(name, kw):
     v, f = _load(name)

@@ -1,7 +1,7 @@
 """The occluder tree's topology, built once per mesh topology.
 
-Build (:func:`build_hierarchy`: numpy, a numba median split, and
-fast-simplification; no Python loop over nodes):
+Build (:func:`build_hierarchy`: numpy, a numba median split and numba
+decimation; no Python loop over nodes):
 
 * **Parts.** The mesh's parts (connected components after welding coincident
   vertices, :func:`objao.geometry.mesh_parts`) each get a subtree of their
@@ -10,13 +10,13 @@ fast-simplification; no Python loop over nodes):
   and can be culled or skipped whole (the winding-number walk skips a closed
   part at any receiver outside its bound).
 * **Decimation inside big parts.** Parts of at least ``DECIMATE_MIN_FACES``
-  faces are clustered by quadric decimation with fast-simplification:
-  decimated to about a quarter of their triangles, the collapse history
-  (``return_collapses=True``) maps every fine vertex to the vertex it was
-  collapsed into; the fine vertices that share a survivor form one cluster,
-  and each triangle joins the cluster of its first corner. Decimating the
+  faces are clustered by quadric edge collapses
+  (:mod:`objao.hierarchy.decimation`: rounds of greedy matching by default,
+  or fast-simplification's collapse history): about a quarter of the
+  vertices remain, the fine vertices merged into one form a cluster, and
+  each triangle joins the cluster of its first corner. Decimating the
   decimated mesh again gives the next level, each cluster's parent being the
-  cluster its survivor collapses into. Edge collapses merge only neighbouring
+  cluster it is merged into. Edge collapses merge only neighbouring
   vertices along the surface, so clusters are compact surface patches that
   follow the shape (a spatial split cuts across thin walls and mixes the two
   sides of a plate into one node).
@@ -56,18 +56,13 @@ fast-simplification; no Python loop over nodes):
   node are contiguous) and elements are permuted so that each bottom
   cluster's elements are contiguous too.
 
-The fine-to-coarse vertex map is resolved from the collapse pairs directly
-(``fast_simplification.replay_simplification`` returns the same map but
-renumbers and deletes points one by one in Python, which costs seconds on the
-134k-vertex case; a test checks that the two agree). fast-simplification's
-C++ core keeps global state: the build calls it from one thread only.
-
 The per-frame geometry of the nodes is :mod:`objao.hierarchy.refit`'s.
 """
 import numpy as np
 
 from .._numba import jit_serial
 from ..geometry import mesh_parts, parts_closed
+from .decimation import collapse_map, decimation_levels, dense_labels
 from .elements import element_centres, occluder_elements, vertex_spacing
 from .planar import MAX_CORNERS, planar_regions, polygon_fans
 from .split import split_groups
@@ -113,17 +108,6 @@ DECIMATE_MAX_CUT_AREA = 0.1
 # (its walk the same) for 0.01207 -> 0.01221
 DECIMATE_MAX_THIN_AREA = 0.15
 THIN_FACE = 20.0
-# fast-simplification's aggressiveness (its default 7; lower follows the
-# quadrics more closely). Measured, MAE at eps 8 with 7 / 5 / 3: fandisk
-# 0.00228 / 0.00214 / 0.00216, rocker-arm 0.00353 / 0.00328 / 0.00328, the
-# elephant 0.00386 / 0.00370 / 0.00381, the bunny 0.00384 / 0.00378 /
-# 0.00377, nested shells 0.0105 / 0.0103 / 0.0104, igea 0.0020 all,
-# featuretype 0.00912 / 0.00916 with 7 / 5, the knight 0.00652 / 0.00654; the
-# assemblies' parts take median splits (the gearbox 0.01431 / 0.01434). The
-# build's time the same; the walk's, one thread: the bunny 0.78-0.84 -> 0.71-
-# 0.75 s (visits 855 -> 769), rocker-arm 0.23-0.25 -> 0.25, the elephant and
-# fandisk within 2 %
-DECIMATE_AGGRESSIVENESS = 5.0
 
 
 def _thin_area(vertices, faces, face_area, face_part, n_parts):
@@ -136,23 +120,6 @@ def _thin_area(vertices, faces, face_area, face_part, n_parts):
         longest = np.maximum(longest, np.einsum("ij,ij->i", edge, edge))
     thin = longest > THIN_FACE * face_area
     return np.bincount(face_part, weights=np.where(thin, face_area, 0.0), minlength=n_parts)
-
-
-def collapse_map(vertex_count, collapses):
-    """Survivor of every vertex after a sequence of edge collapses.
-
-    ``collapses[i] = (keep, removed)``; chains (a vertex collapsed into one
-    that is later collapsed itself) are followed to the end.
-    """
-    parent = np.arange(vertex_count, dtype=np.int64)
-    if len(collapses):
-        c = np.asarray(collapses, dtype=np.int64)
-        parent[c[:, 1]] = c[:, 0]
-    while True:
-        nxt = parent[parent]
-        if np.array_equal(nxt, parent):
-            return parent
-        parent = nxt
 
 
 class Hierarchy:
@@ -267,42 +234,6 @@ class Hierarchy:
                 f"{self.decimated_levels} decimated levels, depth {int(self.level.max()) + 1})")
 
 
-def _decimation_levels(vertices, faces, reduction, top_nodes):
-    """Cluster labels per level from repeated decimation.
-
-    ``labels[0][t]`` is triangle t's level-1 cluster and ``labels[k][j]`` the
-    level-(k+1) cluster of level-k cluster j. Each node has a head vertex in
-    the current coarse mesh; a node's parent is the cluster its head vertex
-    collapses into at the next decimation.
-    """
-    import fast_simplification  # its C++ core keeps global state: call from one thread
-
-    points = np.ascontiguousarray(vertices, dtype=np.float64)
-    tris = np.ascontiguousarray(faces, dtype=np.int64)
-    head = tris[:, 0].copy()  # triangles join the cluster of their first corner
-    node_count = len(faces)
-    labels = []
-    while node_count > top_nodes and len(tris) >= 8:
-        _, _, collapses = fast_simplification.simplify(
-            points, tris, target_reduction=reduction, agg=DECIMATE_AGGRESSIVENESS,
-            return_collapses=True)
-        survivor = collapse_map(len(points), collapses)
-        # np.unique by marks: the values are indices, so no sort is needed
-        keep, dense = _dense(survivor, len(points))
-        used, compact = _dense(dense[head], len(keep))
-        if len(used) * 1.5 > node_count:
-            break  # decimation stalled (many small parts): the spatial split takes over
-        labels.append(compact.astype(np.int64))
-        coarse = dense[tris]
-        ok = ((coarse[:, 0] != coarse[:, 1]) & (coarse[:, 1] != coarse[:, 2])
-              & (coarse[:, 0] != coarse[:, 2]))
-        points = np.ascontiguousarray(points[keep])
-        tris = np.ascontiguousarray(coarse[ok])
-        head = used  # node j of the new level is headed by coarse vertex used[j]
-        node_count = len(used)
-    return labels
-
-
 @jit_serial
 def _face_geometry(vertices, faces, vector_area, area, centre):
     """Per face, in one pass: vector area, area, centroid."""
@@ -331,14 +262,6 @@ def _split_key(centre):
     the unit frame's rounding (1e-10 at an offset of 1e6) would break them at
     random and give another tree."""
     return np.round(centre, 6)
-
-
-def _dense(values, bound):
-    """``np.unique(values, return_inverse=True)`` for integers in [0, bound)."""
-    mark = np.zeros(bound, dtype=bool)
-    mark[values] = True
-    rank = np.cumsum(mark) - 1
-    return np.flatnonzero(mark), rank[values]
 
 
 def _elements(unit, faces, face_area, aspect, min_piece, split_edge, max_per_face):
@@ -389,7 +312,8 @@ def _breadth_first(parent, root):
 def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=LEAF_SIZE,
                     aspect=ASPECT, min_piece=MIN_PIECE, split_edge=SPLIT_EDGE,
                     max_per_face=MAX_ELEMENTS_PER_FACE, decimate="auto", together=True,
-                    cluster_size=CLUSTER_SIZE, polygons=True, closing_faces=None):
+                    cluster_size=CLUSTER_SIZE, polygons=True, closing_faces=None,
+                    decimator="matching"):
     """Build the occluder tree of a mesh (once per topology).
 
     Parameters
@@ -424,6 +348,9 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
     polygons : bool
         Give each flat convex region of many faces a subtree whose root is a
         polygon node (:mod:`objao.hierarchy.planar`).
+    decimator : {"matching", "fast-simplification"}
+        How the decimated parts are clustered level by level
+        (:mod:`objao.hierarchy.decimation`).
     closing_faces : int, optional
         Only the first ``closing_faces`` faces decide which parts are closed
         (default: all). The caps over a mesh's holes (:mod:`objao.hole_caps`)
@@ -505,8 +432,9 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
         members = [by_part[bounds[p]:bounds[p + 1]] for p in np.flatnonzero(decimated)]
     n_groups = 0
     for fu in members:
-        used, local = _dense(faces[fu].ravel(), len(unit))
-        labels = _decimation_levels(unit[used], local.reshape(-1, 3), reduction, top_nodes)
+        used, local = dense_labels(faces[fu].ravel(), len(unit))
+        labels = decimation_levels(unit[used], local.reshape(-1, 3), reduction, top_nodes,
+                                   decimator)
         if not labels:
             decimated[face_part[fu]] = False
             continue
@@ -572,7 +500,7 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
         if (up < 0).all():
             break
         el_top = np.where(up >= 0, up, el_top)
-    tops, top_index = _dense(el_top, m2)
+    tops, top_index = dense_labels(el_top, m2)
     count = np.bincount(top_index, minlength=len(tops))
     top_centre = np.column_stack([np.bincount(top_index, weights=el_centre[:, k],
                                               minlength=len(tops)) for k in range(3)])
