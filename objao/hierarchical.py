@@ -89,7 +89,9 @@ class HierarchicalAO:
         self.hierarchy = build_hierarchy(occluder_vertices(self.caps, self.vertices),
                                          self._occluder_faces, closing_faces=len(self.faces))
         self.cell_layout = auto_cell_layout(self.cell_layout, self.hierarchy.part_count)
-        self._corner_vertices = np.unique(self.faces)
+        used = np.zeros(len(self.vertices), dtype=bool)
+        used[self.faces.ravel()] = True   # np.unique's result without its sort
+        self._corner_vertices = np.flatnonzero(used)
         self._data = None
         self.last_visits = None
         self.last_exact = None

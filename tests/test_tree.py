@@ -486,7 +486,8 @@ def test_walk_counts_reproduce_the_kernels_visits(name):
 def test_thin_faced_parts_take_the_median_split():
     """decimate="auto": a big part decimates unless most of it is slivers (a CAD
     part's fans and strips), whose decimated clusters are as long as they."""
-    from objao.hierarchy.build import DECIMATE_MAX_THIN_AREA, THIN_FACE, _thin_area
+    from objao.hierarchy.build import (DECIMATE_MAX_THIN_AREA, THIN_FACE, _face_geometry,
+                                       _thin_area)
     smooth = trimesh.creation.icosphere(subdivisions=3)            # 1280 faces
     # a cylinder of 400 sections: 1600 faces, strips and fans, all thin
     thin = trimesh.creation.cylinder(radius=1.0, height=2.0, sections=400)
@@ -499,12 +500,17 @@ def test_thin_faced_parts_take_the_median_split():
         area = 0.5 * np.linalg.norm(np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]]),
                                     axis=1)
         expected = np.zeros(face_part.max() + 1)
+        plain_longest = np.zeros(len(f))
         for i, (a, b, c) in enumerate(f):
-            longest = max(np.sum((v[b] - v[a]) ** 2), np.sum((v[c] - v[b]) ** 2),
-                          np.sum((v[a] - v[c]) ** 2))
-            if longest > THIN_FACE * area[i]:
+            plain_longest[i] = max(np.sum((v[b] - v[a]) ** 2), np.sum((v[c] - v[b]) ** 2),
+                                   np.sum((v[a] - v[c]) ** 2))
+            if plain_longest[i] > THIN_FACE * area[i]:
                 expected[face_part[i]] += area[i]
-        got = _thin_area(v, f, area, face_part, len(expected))
+        n = len(f)
+        longest = np.empty(n)
+        _face_geometry(v, f, np.empty((n, 3)), np.empty(n), np.empty((n, 3)), longest)
+        np.testing.assert_allclose(longest, plain_longest, rtol=1e-12)
+        got = _thin_area(longest, area, face_part, len(expected))
         np.testing.assert_allclose(got, expected, rtol=1e-12)
         share = got.sum() / area.sum()
         assert (share <= DECIMATE_MAX_THIN_AREA) == decimates

@@ -110,14 +110,9 @@ DECIMATE_MAX_THIN_AREA = 0.15
 THIN_FACE = 20.0
 
 
-def _thin_area(vertices, faces, face_area, face_part, n_parts):
-    """Each part's area in thin faces (longest edge squared over area above
-    :data:`THIN_FACE`; zero-area faces hold none)."""
-    corners = vertices[faces]
-    longest = np.zeros(len(faces))
-    for i in range(3):
-        edge = corners[:, (i + 1) % 3] - corners[:, i]
-        longest = np.maximum(longest, np.einsum("ij,ij->i", edge, edge))
+def _thin_area(longest, face_area, face_part, n_parts):
+    """Each part's area in thin faces (longest edge squared, ``longest``, over
+    area above :data:`THIN_FACE`; zero-area faces hold none)."""
     thin = longest > THIN_FACE * face_area
     return np.bincount(face_part, weights=np.where(thin, face_area, 0.0), minlength=n_parts)
 
@@ -235,8 +230,8 @@ class Hierarchy:
 
 
 @jit_serial
-def _face_geometry(vertices, faces, vector_area, area, centre):
-    """Per face, in one pass: vector area, area, centroid."""
+def _face_geometry(vertices, faces, vector_area, area, centre, longest):
+    """Per face, in one pass: vector area, area, centroid, longest edge squared."""
     for i in range(faces.shape[0]):
         a, b, c = faces[i, 0], faces[i, 1], faces[i, 2]
         ex = vertices[b, 0] - vertices[a, 0]
@@ -254,6 +249,11 @@ def _face_geometry(vertices, faces, vector_area, area, centre):
         area[i] = np.sqrt(vx * vx + vy * vy + vz * vz)
         for k in range(3):
             centre[i, k] = (vertices[a, k] + vertices[b, k] + vertices[c, k]) / 3.0
+        gx = vertices[c, 0] - vertices[b, 0]
+        gy = vertices[c, 1] - vertices[b, 1]
+        gz = vertices[c, 2] - vertices[b, 2]
+        longest[i] = max(ex * ex + ey * ey + ez * ez, fx * fx + fy * fy + fz * fz,
+                         gx * gx + gy * gy + gz * gz)
 
 
 def _split_key(centre):
@@ -374,7 +374,8 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
     vector_area = np.empty((n_faces, 3))
     face_area = np.empty(n_faces)
     face_centre = np.empty((n_faces, 3))
-    _face_geometry(unit, faces, vector_area, face_area, face_centre)
+    longest_edge = np.empty(n_faces)
+    _face_geometry(unit, faces, vector_area, face_area, face_centre, longest_edge)
     face_part, part_closed = mesh_parts(vertices, faces, face_vector_area=vector_area)
     n_parts = len(part_closed)
     if closing_faces is not None and closing_faces < n_faces:
@@ -408,7 +409,7 @@ def build_hierarchy(vertices, faces, *, reduction=0.75, top_nodes=16, leaf_size=
             cut = np.bincount(element_face, minlength=n_faces) > 1
             cut_area = np.bincount(face_part, weights=face_area * cut, minlength=n_parts)
             decimated &= cut_area <= DECIMATE_MAX_CUT_AREA * part_area
-        decimated &= (_thin_area(unit, faces, face_area, face_part, n_parts)
+        decimated &= (_thin_area(longest_edge, face_area, face_part, n_parts)
                       <= DECIMATE_MAX_THIN_AREA * part_area)
     elif decimate is True:
         decimated = part_faces > leaf_size
