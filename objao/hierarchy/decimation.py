@@ -8,18 +8,22 @@ Two decimators, both quadric edge collapses along the surface:
   of merging them (the sum of their area-weighted plane quadrics at the
   merged cluster's centre) plus a small length term, and merges pairs of
   clusters whose edge is the cheapest for both (a locally dominant matching:
-  the same pairs that a greedy pass over the sorted edges would take), pass
-  after pass, until the level holds ``1 - reduction`` of the vertices. A
+  the pairs that a greedy pass over the sorted edges takes), pass after pass,
+  until the level holds ``1 - reduction`` of the vertices; where the passes
+  stall, each free cluster in turn takes its cheapest free neighbour. A
   merged cluster carries its quadric and area-weighted centre to the next
   round and level, as an edge collapse carries its quadric. Every cluster of
   a level is then at most ``2**rounds`` vertices (4 to 8 in practice),
   compact, and does not cross a crease that a merge elsewhere could avoid.
   Measured against fast-simplification's collapse history (2026-12-24,
-  eps 8, `objao bench` meshes): the build 0.60-0.85x of the time (its
-  serial collapse queue was 45-65 % of the build: fandisk 6 of 12 ms, the
-  bunny 81 of 127 ms), lane visits per receiver 0.75-0.90x (igea 1046 -> 781,
-  the bunny 800 -> 691, fandisk 402 -> 341), MAE within 1e-4 on the single
-  meshes and 0.0103 -> 0.0107 on the nested shells.
+  eps 8, paired in one process; README "The tree's levels by quadric
+  matching"): the build 0.46-0.69x of the time (its serial collapse queue
+  was 45-65 % of the build: fandisk 6 of 12-17 ms, the bunny 81 of 127-157
+  ms), lane visits per receiver 0.75-0.90x (igea 1046 -> 781, the bunny 800
+  -> 688, fandisk 402 -> 338), the whole call 0.77-0.90x; MAE fandisk
+  0.00227 -> 0.00198, rocker-arm 0.00246 -> 0.00236, the bunny 0.00317 ->
+  0.00320, the elephant 0.00341 -> 0.00346, the nested shells 0.0103 ->
+  0.0106.
 * ``"fast-simplification"``: fast-simplification's decimation to ``1 -
   reduction`` of the triangles, its collapse history (``return_collapses``)
   mapping every vertex to the one it was collapsed into
