@@ -169,7 +169,9 @@ def surface_above(hierarchy, data, points, normals, start, length):
     if n == 0:
         return out
     points = np.ascontiguousarray(points, dtype=np.float64)
-    length = np.ascontiguousarray(np.broadcast_to(np.asarray(length, dtype=np.float64), (n,)))
+    # always a writable copy: a read-only view (broadcast_to of an array already
+    # (n,)) would make numba compile the kernel a second time for it
+    length = np.array(np.broadcast_to(np.asarray(length, dtype=np.float64), (n,)))
     _segments_kernel(tree_record(h), d.centre, d.radius, d.box, d.tri, points,
                      np.ascontiguousarray(normals, dtype=np.float64), float(start), length,
                      morton_order(points), packet_starts(n), True, 0.0, out)
