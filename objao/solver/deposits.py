@@ -122,11 +122,15 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny,
         if v <= 0.0:
             continue
         spread = ln[SPREAD * L + l]
-        if spread <= single or v <= tiny:
+        # a computed flag, not a constant: numba compiles a callee once per
+        # constant argument value (Literal[bool]), and this chain of calls
+        # made the walk's first compile 20-30 s longer
+        one_cell = spread <= single or v <= tiny
+        if one_cell:
             n = counts[l, 2]
             if n == LOG_ENTRIES:
                 _flush(cov, held, ln, l, far, n, cells, rings, sectors, cell_size, splat_from,
-                       True)
+                       one_cell)
                 n = 0
             far[l, 8, n] = ln[D_X * L + l]
             far[l, 9, n] = ln[D_Y * L + l]
@@ -135,7 +139,8 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny,
             continue
         n = counts[l, 0]
         if n == LOG_ENTRIES:
-            _flush(cov, held, ln, l, far, n, cells, rings, sectors, cell_size, splat_from, False)
+            _flush(cov, held, ln, l, far, n, cells, rings, sectors, cell_size, splat_from,
+                   one_cell)
             n = 0
         far[l, 0, n] = ln[D_X * L + l]
         far[l, 1, n] = ln[D_Y * L + l]
@@ -154,13 +159,14 @@ def _flush(cov, held, ln, l, far, n, cells, rings, sectors, cell_size, splat_fro
     the wider ones') in at once, as :func:`log_far` says: into ``cov`` as
     points where no lane splats, splatted where the lane's sum has reached
     ``splat_from``, else into ``held`` both ways."""
-    if held.shape[0] == 0:
-        _replay_entries(cov, ln, l, far, n, cells, rings, sectors, cell_size, False, single)
-    elif ln[TOTAL * LANES + l] >= splat_from:
-        _replay_entries(cov, ln, l, far, n, cells, rings, sectors, cell_size, True, single)
+    # the flags computed, not constants (see log_far): one compiled callee
+    splat = held.shape[0] > 0 and ln[TOTAL * LANES + l] >= splat_from
+    if held.shape[0] == 0 or splat:
+        _replay_entries(cov, ln, l, far, n, cells, rings, sectors, cell_size, splat, single)
     else:
-        _replay_entries(held[0], ln, l, far, n, cells, rings, sectors, cell_size, False, single)
-        _replay_entries(held[1], ln, l, far, n, cells, rings, sectors, cell_size, True, single)
+        _replay_entries(held[0], ln, l, far, n, cells, rings, sectors, cell_size, splat, single)
+        _replay_entries(held[1], ln, l, far, n, cells, rings, sectors, cell_size, not splat,
+                        single)
 
 
 @jit_serial
