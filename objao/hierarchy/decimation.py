@@ -161,8 +161,8 @@ def _counting_order(key, count, n, order):
 @jit_serial
 def _unique_edges(eu, ew, count, n):
     """The first ``count`` edges ``(eu[e] < ew[e])`` in lexicographic order,
-    each once, in place; returns how many. Two counting sorts (linear: a sort
-    of the pairs' keys cost as much as the matching)."""
+    each once, in place; returns how many. Two counting sorts (linear in the
+    edges)."""
     order = np.arange(count)
     order = _counting_order(ew, count, n, order)
     order = _counting_order(eu, count, n, order)
