@@ -2,8 +2,8 @@
 import numpy as np
 
 from .errors import InvalidOptionError
-from .geometry import (as_vertices_faces, closed_triangle_mask, mesh_parts, validate_normals,
-                       validate_vertices, vertex_normals)
+from .geometry import (as_vertices_faces, closed_triangle_mask, mesh_parts, used_vertices,
+                       validate_normals, validate_vertices, vertex_normals)
 from .hierarchical import HierarchicalAO
 from .hole_caps import solver_caps
 from .hierarchy import build_hierarchy, refit
@@ -274,7 +274,7 @@ def ambient_occlusion_at(mesh, points, normals, faces=None, *, method=DEFAULT_ME
     if workers is not None:
         workers = check_positive_int("workers", workers)
     limit = max_distance if max_distance is not None else 0.0
-    corners = vertices[np.unique(faces)]
+    corners = vertices[used_vertices(faces, len(vertices))]
     occ_vertices, occ_faces, closed_mask = _occluder_mesh(
         vertices, faces, hole_caps and method != "raytrace", max_distance, visibility)
     if method == "hierarchy":

@@ -18,6 +18,7 @@ __all__ = [
     "validate_faces",
     "validate_normals",
     "face_normals_areas",
+    "used_vertices",
     "vertex_normals",
     "bounding_diagonal",
     "vertex_tangents",
@@ -137,6 +138,15 @@ def validate_normals(normals, vertex_count):
         raise InvalidMeshError(
             f"normals has zero-length vectors (first at vertex {int(np.argmax(length <= 1e-30))})")
     return n / length[:, None]
+
+
+def used_vertices(faces, vertex_count):
+    """The vertices that the faces use, sorted (``np.unique(faces)`` by a mark
+    per vertex: the values are indices below ``vertex_count``, so no sort is
+    needed)."""
+    used = np.zeros(vertex_count, dtype=bool)
+    used[np.asarray(faces).ravel()] = True
+    return np.flatnonzero(used)
 
 
 def face_normals_areas(vertices, faces):

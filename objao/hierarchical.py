@@ -8,8 +8,8 @@ per frame.
 import numpy as np
 
 from .errors import InvalidMeshError, InvalidOptionError
-from .geometry import (as_vertices_faces, validate_normals, validate_vertices, vertex_normals,
-                       vertex_tangents)
+from .geometry import (as_vertices_faces, used_vertices, validate_normals, validate_vertices,
+                       vertex_normals, vertex_tangents)
 from .hierarchy import build_hierarchy, refit
 from .hole_caps import occluder_faces, occluder_vertices, solver_caps
 from .kernels import auto_cell_layout, cell_capacity, cell_directions
@@ -89,9 +89,7 @@ class HierarchicalAO:
         self.hierarchy = build_hierarchy(occluder_vertices(self.caps, self.vertices),
                                          self._occluder_faces, closing_faces=len(self.faces))
         self.cell_layout = auto_cell_layout(self.cell_layout, self.hierarchy.part_count)
-        used = np.zeros(len(self.vertices), dtype=bool)
-        used[self.faces.ravel()] = True   # np.unique's result without its sort
-        self._corner_vertices = np.flatnonzero(used)
+        self._corner_vertices = used_vertices(self.faces, len(self.vertices))
         self._data = None
         self.last_visits = None
         self.last_exact = None

@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from ..geometry import bounding_diagonal, offset_floor, vertex_normals, vertex_tangents
+from ..geometry import (bounding_diagonal, offset_floor, used_vertices, vertex_normals,
+                        vertex_tangents)
 from ..hierarchy import build_hierarchy, refit
 from ..hole_caps import occluder_faces, occluder_vertices
 
@@ -60,7 +61,7 @@ class SceneObject:
         # object's own shape: the rest shape of a static or rigid object (it
         # moves rigidly, and the offset with it), the current one of a deforming
         # object; never from where the objects are, nor from an earlier frame
-        self._corner_vertices = np.unique(faces)
+        self._corner_vertices = used_vertices(faces, len(vertices))
         self.diagonal = self.floor = None
         if motion != "deforming":
             self._measure(vertices)

@@ -14,7 +14,7 @@ from collections import namedtuple
 import numpy as np
 
 from ..geometry import (bounding_diagonal, clamp_offsets, offset_floor, offset_search_start,
-                        vertex_tangents)
+                        used_vertices, vertex_tangents)
 from .segments import surface_above
 from .winding import inside_factor
 
@@ -75,7 +75,7 @@ def prepare_receivers(vertices, faces, normals, offset, hits, corners=None):
     ReceiverGeometry
     """
     if corners is None:
-        corners = vertices[np.unique(faces)]
+        corners = vertices[used_vertices(faces, len(vertices))]
     return point_receivers(vertices, normals, offset, hits, corners,
                            vertex_tangents(vertices, faces, normals))
 
