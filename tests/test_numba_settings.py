@@ -1,0 +1,102 @@
+"""objao._numba: the inliner's shared copies change how long numba compiles,
+never what it compiles."""
+import json
+import os
+import subprocess
+import sys
+
+import numba
+import numpy as np
+import pytest
+
+from objao import _numba
+from objao.kernels import atan2_nonnegative
+
+# one lane block and triangle, made the same way in each child process
+_CHILD = r"""
+import json, sys
+import numpy as np
+from objao import _numba
+from objao.solver import lanes
+rng = np.random.default_rng(7)
+ln = lanes.lane_block()
+L = lanes.LANES
+ln[:] = rng.normal(size=ln.shape)
+for row in (lanes.N_X, lanes.N_Y, lanes.N_Z):
+    ln[row * L:(row + 1) * L] = rng.normal(size=L)
+n = np.sqrt(sum(ln[r * L:(r + 1) * L] ** 2 for r in (lanes.N_X, lanes.N_Y, lanes.N_Z)))
+for r in (lanes.N_X, lanes.N_Y, lanes.N_Z):
+    ln[r * L:(r + 1) * L] /= n
+ln[lanes.TRI_W * L:(lanes.TRI_W + 1) * L] = rng.uniform(0.1, 1.0, L)
+ln[lanes.FAR * L:(lanes.FAR + 1) * L] = rng.uniform(0.0, 0.9, L)
+ln[lanes.TOTAL * L:(lanes.TOTAL + 1) * L] = 0.0
+corners = rng.normal(size=(1, 3, 3)) * 2.0
+few = ln.copy()
+lanes.exact_terms(ln, corners, 0, 1.0, False, 0.0, 0, lanes.LANES)
+lanes.exact_terms(few, corners, 0, 1.0, False, 0.0, 0, 2)
+print(json.dumps({"shared": _numba.share_inline_copies(),
+                  "all": ln.tobytes().hex(), "few": few.tobytes().hex()}))
+"""
+
+
+def _compiled_in_child(tmp_path, shared):
+    """exact_terms (the lane kernel with the deepest inlining: its lanes'
+    term, four edge terms, an arctangent each) compiled from an empty cache
+    in a process of its own, with or without the shared copies."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / ("shared" if shared else "plain")))
+    env[_numba.SHARED_COPIES_VARIABLE] = "1" if shared else "0"
+    env.pop("NUMBA_DISABLE_JIT", None)
+    out = subprocess.run([sys.executable, "-c", _CHILD], env=env, capture_output=True,
+                         text=True, check=True, timeout=600)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.skipif(os.environ.get("NUMBA_DISABLE_JIT") == "1", reason="compiles kernels")
+def test_shared_copies_compile_the_same_kernel(tmp_path):
+    shared = _compiled_in_child(tmp_path, True)
+    plain = _compiled_in_child(tmp_path, False)
+    assert shared["shared"] and not plain["shared"]
+    # every lane's term and running total to the last bit, down both paths
+    # (all sixteen lanes in the SIMD loop; lane by lane for few lanes)
+    assert shared["all"] == plain["all"]
+    assert shared["few"] == plain["few"]
+    values = np.frombuffer(bytes.fromhex(shared["all"]), dtype=np.float64)
+    assert np.isfinite(values).all()
+
+
+def test_shared_copies_in_place_where_numba_is_laid_out_for_them():
+    from numba.core import inline_closurecall as inliner
+    if os.environ.get(_numba.SHARED_COPIES_VARIABLE) == "0":
+        pytest.skip("turned off in this environment")
+    expected = hasattr(inliner.InlineWorker, "inline_ir")
+    assert _numba.share_inline_copies() is expected
+    if expected:
+        assert getattr(inliner.InlineWorker.inline_ir, "_objao_shared_copies", False)
+        # a second call installs nothing twice
+        wrapped = inliner.InlineWorker.inline_ir
+        assert _numba.share_inline_copies()
+        assert inliner.InlineWorker.inline_ir is wrapped
+
+
+def _square(x):
+    return x * x
+
+
+_square_inlined = numba.njit(inline="always")(_square)
+
+
+@numba.njit
+def _outside_objao(y, x):
+    # another module's inlined function beside objao's, in one caller
+    return _square_inlined(atan2_nonnegative(y, x))
+
+
+def test_other_modules_inline_as_before():
+    """A caller outside objao inlining its own function and an objao one:
+    numba's own copies for the first, the shared ones for the second, and
+    both give the plain-Python value."""
+    ys = np.array([0.0, 0.5, 1.0, 3.0, 1e-9])
+    xs = np.array([1.0, -0.5, 0.0, 2.0, -1.0])
+    for y, x in zip(ys, xs):
+        assert _outside_objao(y, x) == pytest.approx(np.arctan2(y, x) ** 2, rel=1e-12,
+                                                     abs=1e-15)
