@@ -57,8 +57,21 @@ SKIP_EXACT_DEPOSITS = 16   # exact polygons' cell deposits (their form factors k
 WALK_PARTS = (SKIP_NODES | SKIP_EXACT_TRIANGLES | SKIP_POINT_TRIANGLES | SKIP_DEPOSITS
               | SKIP_EXACT_DEPOSITS)
 
-def _make_walk(skip):
-    """The packet walk compiled with the parts in mask ``skip`` left out."""
+def _make_walk(skip, culled=False):
+    """The packet walk compiled with the parts in mask ``skip`` left out;
+    ``culled``: the walk of ``cull_hidden`` (deposits into the cells at once,
+    each tested against the cells so far), else the deferred log's.
+
+    Which deposits a walk makes is fixed when it is compiled, not read from
+    its settings, so that numba leaves the other kind out of the kernel: the
+    default walk does not compile the culled deposits (``deposit_cells``,
+    ``deposit_exact`` and the polygon deposit they inline), nor the culled
+    walk the log."""
+    # deposits wait in a log and go into the cells only where they can fill
+    # one; a culled deposit depends on the cells at its time, so culling
+    # deposits at once
+    deferred = not culled
+    cull_hidden = culled
 
     @jit_parallel
     def walk(tree, nodes, elems, recv, settings, cells, out, visits, packet_visits, exact_visits,
@@ -72,12 +85,8 @@ def _make_walk(skip):
         element_eps = settings.element_eps
         max_distance, falloff_mode = settings.max_distance, settings.falloff_mode
         use_cells = settings.visibility == VIS_CELLS
-        two_sided, cull_hidden = settings.two_sided, settings.cull_hidden
+        two_sided = settings.two_sided
         splat_from = settings.splat_from
-        # deposits wait in a log and go into the cells only where they can fill
-        # one; a culled deposit depends on the cells at its time, so culling
-        # deposits at once
-        deferred = not cull_hidden
         piece_mode = settings.piece_mode
         use_pieces = piece_mode != ALL_PIECES
         keep_cells = bent.shape[0] > 0 or cells_out.shape[0] > 0
@@ -260,16 +269,18 @@ def _make_walk(skip):
     return walk
 
 
-_walk_kernel = {0: _make_walk(0)}
+_walk_kernel = {(0, False): _make_walk(0)}
 
 
-def _walk_for(skip):
-    """The compiled walk that leaves out the parts in ``skip`` (made on first use)."""
-    if skip not in _walk_kernel:
+def _walk_for(skip, culled=False):
+    """The compiled walk that leaves out the parts in ``skip``, culled
+    (``cull_hidden``) or not (made on first use)."""
+    key = (int(skip), bool(culled))
+    if key not in _walk_kernel:
         if skip & ~WALK_PARTS:
             raise ValueError(f"unknown parts in skip mask {skip}")
-        _walk_kernel[skip] = _make_walk(skip)
-    return _walk_kernel[skip]
+        _walk_kernel[key] = _make_walk(*key)
+    return _walk_kernel[key]
 
 
 class WalkStats:
@@ -385,7 +396,7 @@ def hierarchy_occlusion(hierarchy, data, points, normals, *, opening_eps=4.0, zo
     # falloff (the exact kernel weighs a clipped triangle by the mean distance
     # of its corners, meant for small triangles, not a whole face)
     polygons = pieces is None and int(falloff_mode) == 0
-    _walk_for(int(_skip))(tree_record(hierarchy),
+    _walk_for(int(_skip), settings.cull_hidden)(tree_record(hierarchy),
                           nodes_record(data, node_weight, masks, polygons=polygons),
                           elements_record(data, tri_weight, tri_piece), recv, settings,
                           cell_layout(rings, sectors), out, visits, packet_visits, exact,
