@@ -303,7 +303,9 @@ def matching_clusters(points, tris, quadrics, target, length_weight):
             if m >= 0 and m < rep[v]:
                 rep[v] = m
         # the edges between clusters of the merged level (those inside one go)
-        kept = 0
+        # an int64, not the constant 0: numba compiles a callee given a
+        # counter that starts at a literal once for that literal too
+        kept = np.int64(0)
         for e in range(ne):
             u, w = eu[e], ew[e]
             if mate[u] >= 0 and mate[u] < u:

@@ -251,7 +251,9 @@ def _under_samples(poly, count, tx, ty, tz, bx, by, bz, floor):
     return top < floor * (1.0 - 1e-6)
 
 
-@jit_serial
+# inlined: called with the constant corners 0-3, numba compiled a call once per
+# constant (Literal[int]) and once for a variable index
+@jit_serial(inline=True)
 def _frame_point(poly, i, tx, ty, tz, bx, by, bz, nx, ny, nz):
     return (poly[i, 0] * tx + poly[i, 1] * ty + poly[i, 2] * tz,
             poly[i, 0] * bx + poly[i, 1] * by + poly[i, 2] * bz,

@@ -235,7 +235,10 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size, splat):
     bx, by, bz = ln[B_X * L + l], ln[B_Y * L + l], ln[B_Z * L + l]
     h = cell_size
     one_ring = one_ring_limit(h)
-    points = np.empty(2 * SPREAD_POINTS * n)
+    # the points' x and y in two arrays: interleaved in one, the splat's
+    # strided views of it made numba compile _splat_cells_of a second time
+    points_x = np.empty(SPREAD_POINTS * n)
+    points_y = np.empty(SPREAD_POINTS * n)
     for k in range(n):
         x = far[l, 0, k]
         y = far[l, 1, k]
@@ -245,17 +248,19 @@ def replay_far(cov, ln, l, far, n, cells, rings, sectors, cell_size, splat):
                                               by, bz)
         for j in range(SPREAD_POINTS):
             px, py = ring1_point(x, y, step, j, a1x, a1y, a2x, a2y)
-            points[2 * (7 * k + j)] = px
-            points[2 * (7 * k + j) + 1] = py
+            points_x[7 * k + j] = px
+            points_y[7 * k + j] = py
     # the points' cells in a loop of their own: in the loop above, with the
     # axes' arithmetic, LLVM left it scalar (objao bench simd: 0 packed
     # instructions against 172); a splat finds its own cells
     if not splat:
         for q in range(SPREAD_POINTS * n):
-            cells[q] = disc_cell(points[2 * q], points[2 * q + 1], rings, sectors)
+            cells[q] = disc_cell(points_x[q], points_y[q], rings, sectors)
     else:
-        cells4, fractions = _splat_cells_of(points[0::2], points[1::2], rings, sectors)
-    wide = 0
+        cells4, fractions = _splat_cells_of(points_x, points_y, rings, sectors)
+    # an int64, not the constant 0: numba compiled _replay_wide once for the
+    # literal 0 (Literal[int]) and once more for an integer
+    wide = np.int64(0)
     # each of the pattern's points adds into a row of its own, so that the
     # seven additions of an entry whose points share a cell do not wait on
     # one another; the rows are summed at the end
