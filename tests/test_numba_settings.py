@@ -34,27 +34,46 @@ corners = rng.normal(size=(1, 3, 3)) * 2.0
 few = ln.copy()
 lanes.exact_terms(ln, corners, 0, 1.0, False, 0.0, 0, lanes.LANES)
 lanes.exact_terms(few, corners, 0, 1.0, False, 0.0, 0, 2)
-print(json.dumps({"shared": _numba.share_inline_copies(),
+twice = {}
+if sys.argv[1:] == ["call"]:
+    # a default call (two closed parts, one inside the other: the inside test
+    # runs too), then every objao kernel compiled for more than one signature
+    import numba, trimesh, objao
+    outer = trimesh.creation.icosphere(subdivisions=2)
+    inner = trimesh.creation.box(extents=(0.5, 0.5, 0.5))
+    objao.ambient_occlusion(trimesh.util.concatenate([outer, inner]))
+    for name, module in list(sys.modules.items()):
+        if name.startswith("objao"):
+            for key, obj in vars(module).items():
+                if isinstance(obj, numba.core.registry.CPUDispatcher) and len(obj.signatures) > 1:
+                    twice[name + "." + key] = [str(sig) for sig in obj.signatures]
+print(json.dumps({"shared": _numba.share_inline_copies(), "twice": twice,
                   "all": ln.tobytes().hex(), "few": few.tobytes().hex()}))
 """
 
 
-def _compiled_in_child(tmp_path, shared):
+def _compiled_in_child(tmp_path, shared, call=False):
     """exact_terms (the lane kernel with the deepest inlining: its lanes'
     term, four edge terms, an arctangent each) compiled from an empty cache
-    in a process of its own, with or without the shared copies."""
+    in a process of its own, with or without the shared copies; with
+    ``call``, then a default ``ambient_occlusion`` call."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / ("shared" if shared else "plain")))
     env[_numba.SHARED_COPIES_VARIABLE] = "1" if shared else "0"
     env.pop("NUMBA_DISABLE_JIT", None)
-    out = subprocess.run([sys.executable, "-c", _CHILD], env=env, capture_output=True,
-                         text=True, check=True, timeout=600)
+    out = subprocess.run([sys.executable, "-c", _CHILD] + (["call"] if call else []), env=env,
+                         capture_output=True, text=True, check=True, timeout=900)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 @pytest.mark.skipif(os.environ.get("NUMBA_DISABLE_JIT") == "1", reason="compiles kernels")
 def test_shared_copies_compile_the_same_kernel(tmp_path):
-    shared = _compiled_in_child(tmp_path, True)
+    """Also: a new user's first call compiles each kernel once. A constant
+    argument (``Literal[int]``, ``Literal[bool]``) or a strided view where
+    other calls pass arrays makes numba compile a callee again, seconds each
+    time (the first call with an empty cache is about 70 s on 2 cores)."""
+    shared = _compiled_in_child(tmp_path, True, call=True)
     plain = _compiled_in_child(tmp_path, False)
+    assert shared["twice"] == {}
     assert shared["shared"] and not plain["shared"]
     # every lane's term and running total to the last bit, down both paths
     # (all sixteen lanes in the SIMD loop; lane by lane for few lanes)

@@ -128,8 +128,10 @@ def split_groups(centre, groups, leaf_size, *, join=False):
     node_group = np.empty(2 * n + 1, dtype=np.int64)
     item_parent = np.full(n, -1, dtype=np.int64)
     group_root = np.full(n_groups, -1, dtype=np.int64)
-    limit = np.ascontiguousarray(np.broadcast_to(np.maximum(np.asarray(leaf_size), 1),
-                                                 (n_groups,)), dtype=np.int64)
+    # a copy always: for one group ascontiguousarray kept broadcast_to's
+    # read-only view, and numba compiled the kernel again for that type
+    limit = np.array(np.broadcast_to(np.maximum(np.asarray(leaf_size), 1), (n_groups,)),
+                     dtype=np.int64)
     made = _split_kernel(np.ascontiguousarray(centre, dtype=np.float64), order, start, count,
                          limit, bool(join), node_parent, node_group, item_parent, group_root)
     return node_parent[:made], node_group[:made], item_parent, group_root
