@@ -22,8 +22,6 @@ rng = np.random.default_rng(7)
 ln = lanes.lane_block()
 L = lanes.LANES
 ln[:] = rng.normal(size=ln.shape)
-for row in (lanes.N_X, lanes.N_Y, lanes.N_Z):
-    ln[row * L:(row + 1) * L] = rng.normal(size=L)
 n = np.sqrt(sum(ln[r * L:(r + 1) * L] ** 2 for r in (lanes.N_X, lanes.N_Y, lanes.N_Z)))
 for r in (lanes.N_X, lanes.N_Y, lanes.N_Z):
     ln[r * L:(r + 1) * L] /= n
@@ -70,7 +68,7 @@ def test_shared_copies_compile_the_same_kernel(tmp_path):
     """Also: a new user's first call compiles each kernel once. A constant
     argument (``Literal[int]``, ``Literal[bool]``) or a strided view where
     other calls pass arrays makes numba compile a callee again, seconds each
-    time (the first call with an empty cache is about 70 s on 2 cores)."""
+    time (the first call with an empty cache is about 60-70 s on 2 cores)."""
     shared = _compiled_in_child(tmp_path, True, call=True)
     plain = _compiled_in_child(tmp_path, False)
     assert shared["twice"] == {}

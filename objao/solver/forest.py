@@ -169,8 +169,9 @@ def forest_pair_cells(forest, trees, points, normals, tangents, counts, *, openi
                              cull_hidden, ALL_PIECES, splat, element_eps)
     directions, bent = _bent_arguments(None, total, VIS_CELLS, rings, sectors)
     nodes = forest.nodes if int(falloff_mode) == 0 else forest.nodes_without_polygons
-    _walk_for(0, settings.cull_hidden)(forest.tree, nodes, forest.elements, recv, settings, cell_layout(rings, sectors),
-                 np.zeros(total), np.zeros(total, dtype=np.int64),
-                 np.zeros(len(packets) - 1, dtype=np.int64), np.zeros(total, dtype=np.int64),
-                 directions, bent, cells, forest.box)
+    walk = _walk_for(0, settings.cull_hidden)
+    walk(forest.tree, nodes, forest.elements, recv, settings, cell_layout(rings, sectors),
+         np.zeros(total), np.zeros(total, dtype=np.int64),
+         np.zeros(len(packets) - 1, dtype=np.int64), np.zeros(total, dtype=np.int64),
+         directions, bent, cells, forest.box)
     return cells

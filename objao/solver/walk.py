@@ -71,7 +71,6 @@ def _make_walk(skip, culled=False):
     # one; a culled deposit depends on the cells at its time, so culling
     # deposits at once
     deferred = not culled
-    cull_hidden = culled
 
     @jit_parallel
     def walk(tree, nodes, elems, recv, settings, cells, out, visits, packet_visits, exact_visits,
@@ -155,7 +154,7 @@ def _make_walk(skip, culled=False):
                             log_far(ln, m, cov, far_log, counts, log_cells, rings, sectors,
                                     cell_size, fx, fy, fz, flat, held, splat_from)
                         else:
-                            deposit_cells(cov, ln, m, cells, cull_hidden, fx, fy, fz, flat)
+                            deposit_cells(cov, ln, m, cells, culled, fx, fy, fz, flat)
                 if n_near == 0:
                     continue
                 fans = nodes.fan_count[node]
@@ -225,7 +224,7 @@ def _make_walk(skip, culled=False):
                                         cell_size, elems.normal[i, 0], elems.normal[i, 1],
                                         elems.normal[i, 2], 1.0, held, splat_from)
                             else:
-                                deposit_cells(cov, ln, m, cells, cull_hidden, elems.normal[i, 0],
+                                deposit_cells(cov, ln, m, cells, culled, elems.normal[i, 0],
                                               elems.normal[i, 1], elems.normal[i, 2], 1.0)
                     if n_exact > 0 and (skip & SKIP_EXACT_TRIANGLES) == 0:
                         if exact_terms(ln, elems.corners, i, tri_weight, two_sided,
