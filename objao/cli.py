@@ -53,12 +53,31 @@ def _positive_int(text):
     return v
 
 
+def _cell_layout(text):
+    """``--cells``: RINGSxSECTORS or auto, as an argparse type."""
+    from .errors import InvalidOptionError
+    from .validation import parse_cell_layout
+
+    try:
+        return parse_cell_layout(text)
+    except InvalidOptionError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def _add_cells_option(p):
+    p.add_argument("--cells", type=_cell_layout, default=None, metavar="RINGSxSECTORS",
+                   help="hierarchy: the hemisphere cells of each vertex, say 4x12 (default "
+                        "auto: 6x12 for one part, 4x12 for several; fewer is faster, "
+                        "README \"Which to pick\")")
+
+
 def _add_ao_options(p, file_normals=False):
     p.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD,
                    help=f"how AO is computed (default {DEFAULT_METHOD})")
     p.add_argument("--eps", type=float, default=DEFAULT_OPENING_EPS,
                    help=f"hierarchy accuracy knob opening_eps (default {DEFAULT_OPENING_EPS:g}; "
                         "larger is more accurate and slower)")
+    _add_cells_option(p)
     p.add_argument("--visibility", choices=VISIBILITY, default=None,
                    help="how occluders combine: cells (default for hierarchy), sum (default "
                         "for exact), bunnell")
@@ -106,7 +125,8 @@ def _colors(args):
 def _ao_options(args):
     return dict(method=args.method, rays=args.rays, seed=args.seed,
                 max_distance=args.max_distance, falloff=args.falloff, opening_eps=args.eps,
-                visibility=args.visibility, hole_caps=not args.no_hole_caps)
+                visibility=args.visibility, hole_caps=not args.no_hole_caps,
+                cell_layout=args.cells)
 
 
 def _warm_up(args):
@@ -135,7 +155,8 @@ def _compute(mesh, args, progress, bent_normals=False):
                                max_distance=args.max_distance, falloff=args.falloff,
                                opening_eps=args.eps, visibility=args.visibility,
                                normals=vertex_normals(v, f, args.normals), progress=update,
-                               bent_normals=bent_normals, hole_caps=not args.no_hole_caps)
+                               bent_normals=bent_normals, hole_caps=not args.no_hole_caps,
+                               cell_layout=args.cells)
     finally:
         if bar is not None:
             bar.close()
@@ -352,10 +373,12 @@ def _cmd_animate(args):
             if skinning is not None:
                 # skinning data: the rigid pieces keep their own terms between frames
                 rest, weights, bone_frames = skinning
-                solver = HierarchicalAO(rest, mesh.faces, opening_eps=args.eps, weights=weights)
+                solver = HierarchicalAO(rest, mesh.faces, opening_eps=args.eps, weights=weights,
+                                        cell_layout=args.cells)
                 frames = zip(frames, bone_frames)
             else:
-                solver = HierarchicalAO(mesh.vertices, mesh.faces, opening_eps=args.eps)
+                solver = HierarchicalAO(mesh.vertices, mesh.faces, opening_eps=args.eps,
+                                        cell_layout=args.cells)
                 frames = ((frame, None) for frame in frames)
             build = time.perf_counter() - t0
             out, times, positions, bent = [], [], [], []
@@ -442,7 +465,7 @@ def _animate_on_cluster(mesh, frames, args, update):
     with _cluster(args) as (client, threads):
         result = solve_frames(mesh.vertices, mesh.faces, arr, client=client,
                               bent_normals=args.bent_normals, threads_per_task=threads,
-                              progress=update, opening_eps=args.eps)
+                              progress=update, opening_eps=args.eps, cell_layout=args.cells)
     secs = result.frame_seconds
     rest = secs[~result.first_frames]
     times = (secs[result.first_frames], rest if len(rest) else secs)
@@ -556,6 +579,7 @@ def build_parser():
                          help="frames per second written to USD (default 24)")
     animate.add_argument("--eps", type=float, default=DEFAULT_OPENING_EPS,
                          help="hierarchy accuracy knob opening_eps")
+    _add_cells_option(animate)
     animate.add_argument("--every", type=int, default=1, help="take every N-th frame")
     animate.add_argument("--limit", type=int, default=None, help="at most this many frames")
     _add_cluster_options(animate, "solve the frames in chunks")

@@ -150,6 +150,21 @@ def check_cell_layout(cell_layout):
     return rings, sectors
 
 
+def parse_cell_layout(text):
+    """A cell layout written ``RINGSxSECTORS`` (say ``4x12``), checked as
+    :func:`check_cell_layout` checks it, or ``auto``: None, the layout the
+    occluders' parts choose."""
+    text = str(text).strip().lower()
+    if text == "auto":
+        return None
+    try:
+        rings, sectors = (int(part) for part in text.split("x"))
+    except ValueError:
+        raise InvalidOptionError(
+            f"a cell layout is RINGSxSECTORS (say 4x12) or auto, got {text!r}") from None
+    return check_cell_layout((rings, sectors))
+
+
 def checked_solver_settings(*, opening_eps=DEFAULT_OPENING_EPS, visibility="cells",
                             max_distance=None, falloff="step", offset=None, cull_hidden=False,
                             cell_layout=DEFAULT_CELL_LAYOUT):

@@ -91,3 +91,35 @@ def test_bake_keeps_a_gltf_asset(tmp_path, capsys):
     assert "a new mesh: positions, faces and AO; write .glb or .gltf to keep the asset" in said
     header = (tmp_path / "n.ply").read_bytes().split(b"end_header")[0]
     assert b"red" not in header and b"property float ao" in header
+
+
+def test_cells_option_reaches_the_solver(tmp_path):
+    """``--cells`` is the API's ``cell_layout``: bake and animate give what the
+    solver gives with it, and not what the default layout gives (the knight is
+    one part: 6 x 12 by default)."""
+    mesh = objao.load_mesh(KNIGHT)
+    out = tmp_path / "k.npy"
+    assert main(["bake", KNIGHT, "-o", str(out), "--cells", "4x12", "-q"]) == 0
+    coarse = objao.ambient_occlusion(mesh, cell_layout=(4, 12))
+    np.testing.assert_array_equal(objao.read_ao(out), coarse)
+    assert not np.array_equal(coarse, objao.ambient_occlusion(mesh))
+
+    v = np.asarray(mesh.vertices)
+    frames = np.stack([v + [0.02 * k, 0, 0] for k in range(2)])
+    frames[1, :, 1] *= 1.1  # a deforming frame
+    objao.write_mdd(tmp_path / "k.mdd", frames)
+    assert main(["animate", KNIGHT, str(tmp_path / "k.mdd"), "-o", str(tmp_path / "a.npz"),
+                 "--cells", "4x12", "-q"]) == 0
+    solver = objao.HierarchicalAO(v, mesh.faces, cell_layout=(4, 12))
+    ao = np.load(tmp_path / "a.npz")["ao"]
+    for k in range(2):
+        # the frames went through MDD's float32
+        np.testing.assert_allclose(ao[k], solver.solve(frames[k].astype(np.float32)), atol=1e-6)
+
+
+@pytest.mark.parametrize("value", ["3x3", "4by12", "0x12"])
+def test_cells_option_rejects_a_bad_layout(value, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["bake", KNIGHT, "-o", "x.ply", "--cells", value])
+    assert info.value.code == 2
+    assert "cell" in capsys.readouterr().err
