@@ -42,7 +42,7 @@ BATCH_FORMATS = BAKE_FORMATS + ("same",)
 _ERRORS = ("raise", "collect")
 
 _SOLVER_OPTIONS = ("opening_eps", "visibility", "max_distance", "falloff", "offset",
-                   "cull_hidden", "hole_caps")
+                   "cull_hidden", "cell_layout", "hole_caps")
 
 
 class FramesResult:
@@ -238,7 +238,8 @@ def solve_frames(vertices, faces, frames, *, client=None, chunk_frames=None, ben
         Called with a number of frames as each task ends.
     **options
         ``opening_eps``, ``visibility``, ``max_distance``, ``falloff``,
-        ``offset`` and ``cull_hidden``, as for :class:`objao.HierarchicalAO`.
+        ``offset``, ``cull_hidden`` and ``cell_layout``, as for
+        :class:`objao.HierarchicalAO`.
 
     Returns
     -------

@@ -186,6 +186,18 @@ def test_animate_and_batch_cli_on_local_workers(tmp_path, capsys, clip):
               "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"])
 
 
+def test_solve_frames_takes_the_cell_layout(clip):
+    """``cell_layout`` reaches each task's solver (the command line's --cells)."""
+    v, f, frames = clip
+    result = solve_frames(v, f, frames[:2], cell_layout=(4, 12))
+    solver = objao.HierarchicalAO(v, f, cell_layout=(4, 12))
+    for k in range(2):
+        np.testing.assert_array_equal(result.ao[k], solver.solve(frames[k]))
+    assert not np.array_equal(result.ao[1], objao.HierarchicalAO(v, f).solve(frames[1]))
+    with pytest.raises(InvalidOptionError, match="cell_layout"):
+        solve_frames(v, f, frames[:1], cell_layout=(2, 2))
+
+
 def test_a_tasks_thread_limit_is_given_back(clip):
     import numba
 
