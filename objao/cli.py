@@ -19,6 +19,7 @@ from .assets import FAMILIES
 from .bake import BAKE_FORMATS, _bake
 from .io import bundled_file, load_mesh, save_ao
 from .io.formats import animation_format, animation_formats, ao_format, keeping_formats, one_of
+from .validation import cell_layout_argument
 
 __all__ = ["main"]
 
@@ -53,19 +54,8 @@ def _positive_int(text):
     return v
 
 
-def _cell_layout(text):
-    """``--cells``: RINGSxSECTORS or auto, as an argparse type."""
-    from .errors import InvalidOptionError
-    from .validation import parse_cell_layout
-
-    try:
-        return parse_cell_layout(text)
-    except InvalidOptionError as error:
-        raise argparse.ArgumentTypeError(str(error)) from None
-
-
 def _add_cells_option(p):
-    p.add_argument("--cells", type=_cell_layout, default=None, metavar="RINGSxSECTORS",
+    p.add_argument("--cells", type=cell_layout_argument, default=None, metavar="RINGSxSECTORS",
                    help="hierarchy: the hemisphere cells of each vertex, say 4x12 (default "
                         "auto: 6x12 for one part, 4x12 for several; fewer is faster, "
                         "README \"Which to pick\")")

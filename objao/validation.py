@@ -165,6 +165,17 @@ def parse_cell_layout(text):
     return check_cell_layout((rings, sectors))
 
 
+def cell_layout_argument(text):
+    """:func:`parse_cell_layout` as an argparse type (the command line's and the
+    benches' ``--cells``)."""
+    import argparse
+
+    try:
+        return parse_cell_layout(text)
+    except InvalidOptionError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
 def checked_solver_settings(*, opening_eps=DEFAULT_OPENING_EPS, visibility="cells",
                             max_distance=None, falloff="step", offset=None, cull_hidden=False,
                             cell_layout=DEFAULT_CELL_LAYOUT):

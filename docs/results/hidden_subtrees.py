@@ -24,14 +24,13 @@ Usage (from the repository root; ``../shared`` beside it for the shared meshes):
     python docs/results/hidden_subtrees.py --samples 60 nested-shells gearbox elephant
 """
 import argparse
-import csv
 import math
 import sys
 
 import numpy as np
 
 import objao.hierarchical as hierarchical
-from objao.bench.common import load_case_mesh
+from objao.bench.common import load_case_mesh, write_rows
 from objao.kernels import cell_capacity
 from objao.kernels.cells import disc_cell
 
@@ -211,11 +210,7 @@ def main(argv=None):
         rows.append(row)
         print(f"{name:16s} {row['cells_full_at_end']:10.3f} {row['visits_per_receiver']:7d} "
               f"{row['bound']:6.3f} {row['stack']:6.3f} {row['nearest']:7.3f}", flush=True)
-    if args.csv:
-        with open(args.csv, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
+    write_rows(rows, csv_path=args.csv)
 
 
 if __name__ == "__main__":

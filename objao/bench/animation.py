@@ -16,9 +16,8 @@ import sys
 import numpy as np
 
 from ..api import DEFAULT_OPENING_EPS, HierarchicalAO, ambient_occlusion
-from ..errors import InvalidOptionError
 from ..skinning import skin
-from ..validation import parse_cell_layout
+from ..validation import cell_layout_argument
 from .common import add_output_arguments, print_summary, shared_meshes_dir, timed, \
     write_outputs
 
@@ -173,17 +172,6 @@ def animation_sweep(eps_values, layouts=(None,), first=100, count=20, out=sys.st
             if out is not None:
                 print(file=out)
     return rows
-
-
-def cell_layout_argument(text):
-    """``RINGSxSECTORS`` (say ``6x12``) as a (rings, sectors) pair, or
-    ``auto`` (None: the solver's own layout); an argparse type."""
-    import argparse
-
-    try:
-        return parse_cell_layout(text)
-    except InvalidOptionError as error:
-        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def frame_time_split(first=61, count=20, step=3, eps=None, cells=None):
