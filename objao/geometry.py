@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from ._numba import jit_serial
+from ._numba import jit_parallel, jit_serial, prange
 from .errors import InvalidMeshError
 
 __all__ = [
@@ -166,11 +166,20 @@ def face_normals_areas(vertices, faces):
     return normals, 0.5 * double_area
 
 
-@jit_serial
 def _angle_weighted_sum(vertices, faces, out):
     """Add each face's unit normal times its corner angle to its three vertices
-    (faces in order, corners in order); degenerate faces add nothing."""
-    for f in range(faces.shape[0]):
+    (faces in order, corners in order); degenerate faces add nothing. The
+    corners' terms are made in parallel (three arctangents a face: most of
+    the time), then added in that order on one thread, so that the sums do
+    not depend on the threads."""
+    terms = np.empty((len(faces), 3, 3))
+    _corner_terms(vertices, faces, terms)
+    _add_corner_terms(faces, terms, out)
+
+
+@jit_parallel
+def _corner_terms(vertices, faces, terms):
+    for f in prange(faces.shape[0]):
         i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
         ax, ay, az = vertices[i0, 0], vertices[i0, 1], vertices[i0, 2]
         ux, uy, uz = vertices[i1, 0] - ax, vertices[i1, 1] - ay, vertices[i1, 2] - az
@@ -178,6 +187,8 @@ def _angle_weighted_sum(vertices, faces, out):
         cx, cy, cz = uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
         double_area = math.sqrt(cx * cx + cy * cy + cz * cz)
         if double_area <= 0.0:
+            for k in range(3):
+                terms[f, k, 0] = terms[f, k, 1] = terms[f, k, 2] = math.nan
             continue
         nx, ny, nz = cx / double_area, cy / double_area, cz / double_area
         for k in range(3):
@@ -192,9 +203,21 @@ def _angle_weighted_sum(vertices, faces, out):
             # atan2 of |u x w| and u.w is accurate for needle triangles, unlike arccos
             angle = math.atan2(math.sqrt(sx * sx + sy * sy + sz * sz),
                                px * qx + py * qy + pz * qz)
-            out[p, 0] += nx * angle
-            out[p, 1] += ny * angle
-            out[p, 2] += nz * angle
+            terms[f, k, 0] = nx * angle
+            terms[f, k, 1] = ny * angle
+            terms[f, k, 2] = nz * angle
+
+
+@jit_serial
+def _add_corner_terms(faces, terms, out):
+    for f in range(faces.shape[0]):
+        if math.isnan(terms[f, 0, 0]):
+            continue  # degenerate: adds nothing
+        for k in range(3):
+            p = faces[f, k]
+            out[p, 0] += terms[f, k, 0]
+            out[p, 1] += terms[f, k, 1]
+            out[p, 2] += terms[f, k, 2]
 
 
 def vertex_normals(vertices, faces, weighting="angle"):
@@ -231,25 +254,87 @@ def vertex_normals(vertices, faces, weighting="angle"):
             summed[:, axis] = np.bincount(idx, weights=contrib[:, axis], minlength=len(vertices))
     else:
         raise InvalidMeshError(f"unknown normal weighting {weighting!r}: use 'angle' or 'area'")
-    length = np.linalg.norm(summed, axis=1)
+    length = _row_lengths(summed)
     weak = length <= 1e-12 * max(1.0, float(length.max(initial=0.0)))
     if weak.any() and weighting == "angle":
         fallback = vertex_normals(vertices, faces, weighting="area")
         summed[weak] = fallback[weak]
         length[weak] = 1.0
-    summed[length <= 0] = (0.0, 0.0, 1.0)
-    length[length <= 0] = 1.0
-    out = summed / length[:, None]
-    still_bad = ~np.isfinite(out).all(axis=1) | (np.abs(np.linalg.norm(out, axis=1) - 1) > 1e-6)
-    out[still_bad] = (0.0, 0.0, 1.0)
+    out = np.empty_like(summed)
+    _unit_rows(summed, length, out)
     return out
+
+
+@jit_serial
+def _row_lengths(rows):
+    """``np.linalg.norm(rows, axis=1)`` of (N, 3) rows, in its order of additions."""
+    out = np.empty(rows.shape[0])
+    for i in range(rows.shape[0]):
+        out[i] = math.sqrt((rows[i, 0] * rows[i, 0] + rows[i, 1] * rows[i, 1])
+                           + rows[i, 2] * rows[i, 2])
+    return out
+
+
+@jit_serial
+def _unit_rows(summed, length, out):
+    """Each row over its length; +z where the length is 0 or the quotient is
+    not a finite unit vector (to 1e-6)."""
+    for i in range(summed.shape[0]):
+        if length[i] <= 0.0:
+            out[i, 0], out[i, 1], out[i, 2] = 0.0, 0.0, 1.0
+            continue
+        x = summed[i, 0] / length[i]
+        y = summed[i, 1] / length[i]
+        z = summed[i, 2] / length[i]
+        unit = math.sqrt((x * x + y * y) + z * z)
+        bad = not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)) or not (
+            abs(unit - 1.0) <= 1e-6)
+        if bad:
+            x, y, z = 0.0, 0.0, 1.0
+        out[i, 0], out[i, 1], out[i, 2] = x, y, z
 
 
 def bounding_diagonal(vertices):
     """Length of the axis-aligned bounding box diagonal (1.0 for a single point)."""
-    extent = np.ptp(vertices, axis=0)
+    lo, hi = box_corners(vertices)
+    extent = hi - lo
     diag = float(np.linalg.norm(extent))
     return diag if diag > 0 else 1.0
+
+
+def box_corners(points):
+    """The lowest and highest coordinates of ``(N, 3)`` points (N > 0), as
+    ``points.min(axis=0)`` and ``points.max(axis=0)`` give them, in one
+    compiled pass (numpy's two reductions along the short axis: 0.5 ms of an
+    elephant frame). Finite points only (a NaN is not carried through)."""
+    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(points) == 0:
+        raise ValueError("box_corners needs at least one point")
+    lo = np.empty(3)
+    hi = np.empty(3)
+    _box_kernel(points, lo, hi)
+    return lo, hi
+
+
+@jit_serial
+def _box_kernel(points, lo, hi):
+    for k in range(3):
+        lo[k] = points[0, k]
+        hi[k] = points[0, k]
+    for i in range(1, points.shape[0]):
+        for k in range(3):
+            lo[k] = min(lo[k], points[i, k])
+            hi[k] = max(hi[k], points[i, k])
+
+
+@jit_serial
+def _farthest_coordinate(points, centre):
+    """``np.abs(points - centre).max()``."""
+    far = 0.0
+    for i in range(points.shape[0]):
+        for k in range(3):
+            far = max(far, abs(points[i, k] - centre[k]))
+    return far
 
 
 def vertex_tangents(vertices, faces, normals):
@@ -265,31 +350,58 @@ def vertex_tangents(vertices, faces, normals):
     -------
     (V, 3) float64, orthogonal to ``normals``.
     """
-    vertices = np.asarray(vertices, dtype=np.float64)
-    normals = np.asarray(normals, dtype=np.float64)
-    faces = np.asarray(faces, dtype=np.int64)
-    n_v = len(vertices)
-    flat = faces.ravel()
-    first = np.full(n_v, -1, dtype=np.int64)
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    normals = np.ascontiguousarray(normals, dtype=np.float64)
+    faces = np.ascontiguousarray(faces, dtype=np.int64)
+    out = np.empty_like(vertices)
+    # compiled: every frame of an animation makes them (numpy: 1.3 ms of an
+    # elephant frame)
+    _tangent_kernel(vertices, faces, normals, out)
+    return out
+
+
+@jit_serial
+def _tangent_kernel(vertices, faces, normals, out):
+    n_v = vertices.shape[0]
+    following = np.full(n_v, -1, dtype=np.int64)
     # the first corner (face-major order) where each vertex appears
-    order = np.arange(len(flat))[::-1]
-    first[flat[order]] = order
-    tangent = np.zeros_like(vertices)
-    used = first >= 0
-    corner = first[used]
-    nxt = faces.ravel()[(corner // 3) * 3 + (corner % 3 + 1) % 3]
-    tangent[used] = vertices[nxt] - vertices[used]
-    tangent -= np.einsum("ij,ij->i", tangent, normals)[:, None] * normals
-    length = np.linalg.norm(tangent, axis=1)
-    scale = np.linalg.norm(vertices[used] - vertices[nxt], axis=1).max(initial=0.0)
-    weak = length <= 1e-9 * max(scale, 1e-300)
-    if weak.any():
-        # any vector not parallel to the normal, made orthogonal
-        helper = np.where(np.abs(normals[weak, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-        t = np.cross(normals[weak], helper)
-        tangent[weak] = t
-        length[weak] = np.linalg.norm(t, axis=1)
-    return tangent / length[:, None]
+    for f in range(faces.shape[0]):
+        for k in range(3):
+            v = faces[f, k]
+            if following[v] < 0:
+                following[v] = faces[f, (k + 1) % 3]
+    length = np.zeros(n_v)
+    scale = 0.0
+    for i in range(n_v):
+        j = following[i]
+        if j < 0:
+            out[i, 0] = out[i, 1] = out[i, 2] = 0.0
+            continue
+        tx = vertices[j, 0] - vertices[i, 0]
+        ty = vertices[j, 1] - vertices[i, 1]
+        tz = vertices[j, 2] - vertices[i, 2]
+        scale = max(scale, math.sqrt(tx * tx + ty * ty + tz * tz))
+        # the order numpy's einsum added them in before, so that the tangents stayed the same
+        dot = (tx * normals[i, 0] + tz * normals[i, 2]) + ty * normals[i, 1]
+        tx -= dot * normals[i, 0]
+        ty -= dot * normals[i, 1]
+        tz -= dot * normals[i, 2]
+        out[i, 0], out[i, 1], out[i, 2] = tx, ty, tz
+        length[i] = math.sqrt(tx * tx + ty * ty + tz * tz)
+    weak = 1e-9 * max(scale, 1e-300)
+    for i in range(n_v):
+        if length[i] <= weak:
+            # any vector not parallel to the normal, made orthogonal
+            nx, ny, nz = normals[i, 0], normals[i, 1], normals[i, 2]
+            if abs(nx) < 0.9:   # n x (1, 0, 0)
+                tx, ty, tz = 0.0, nz, -ny
+            else:               # n x (0, 1, 0)
+                tx, ty, tz = -nz, 0.0, nx
+            out[i, 0], out[i, 1], out[i, 2] = tx, ty, tz
+            length[i] = math.sqrt(tx * tx + ty * ty + tz * tz)
+        out[i, 0] /= length[i]
+        out[i, 1] /= length[i]
+        out[i, 2] /= length[i]
 
 
 def _weld_labels(vertices):
@@ -418,8 +530,10 @@ def offset_floor(points, corners):
     points = np.asarray(points, dtype=np.float64)
     if len(corners) == 0 or len(points) == 0:
         return 0.0
-    centre = 0.5 * (corners.min(axis=0) + corners.max(axis=0))
-    extent = float(np.abs(points - centre).max()) + float(np.abs(corners - centre).max())
+    lo, hi = box_corners(corners)
+    centre = 0.5 * (lo + hi)
+    extent = (_farthest_coordinate(np.ascontiguousarray(points).reshape(-1, 3), centre)
+              + _farthest_coordinate(np.ascontiguousarray(corners), centre))
     return 8 * float(np.finfo(np.float32).eps) * extent
 
 

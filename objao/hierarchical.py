@@ -18,7 +18,7 @@ from .solver import VIS_CELLS, VIS_SUM, buried, hierarchy_occlusion, winding_num
 from .solver import bent_normals as solver_bent_normals  # the argument's name is taken
 from .solver.pieces import (OTHER_PIECES, OWN_PIECE, node_piece_masks, rigid_pieces,
                             triangle_pieces)
-from .solver.packets import morton_order
+from .solver.packets import morton_order, order_of_subset
 from .solver.receivers import (WINDING_EPS, combine_cells, default_offset, point_receivers,
                                prepare_receivers, tree_hits)
 from .validation import (DEFAULT_CELL_LAYOUT, DEFAULT_OPENING_EPS, check_bent, check_fraction,
@@ -155,7 +155,8 @@ class HierarchicalAO:
         if len(walked):
             open_bent = None if bent is None else np.empty((len(walked), 3))
             occlusion[walked] = self._walk(points[walked], normals[walked], tangents[walked],
-                                           VIS_CELLS, data, bent=open_bent)
+                                           VIS_CELLS, data, bent=open_bent,
+                                           order=order_of_subset(order, walked, len(points)))
             visits[walked] = self.last_visits
             exact[walked] = self.last_exact
             if bent is not None:
@@ -202,15 +203,18 @@ class HierarchicalAO:
         turned_t = np.einsum("vij,vj->vi", rot, rest_tangents[rigid])
         turned_t -= np.einsum("vi,vi->v", turned_t, turned_n)[:, None] * turned_n
         tangents[rigid] = turned_t / np.linalg.norm(turned_t, axis=1, keepdims=True)
+        # one packet order for the offset search, the walk and the inside test:
+        # the receivers lie an offset above the vertices, and a packet's lanes
+        # come out the same in any packing
+        order = morton_order(vertices)
         # the rest pose's offset (the kept terms were made with it), clamped anew
         receivers = point_receivers(vertices, normals, default_offset(self.vertices, self.offset),
-                                    tree_hits(h, d), vertices[self._corner_vertices], tangents)
+                                    tree_hits(h, d, order), vertices[self._corner_vertices],
+                                    tangents)
         # a receiver whose offset the frame clamped otherwise than the rest pose
         # did has no valid kept term: it walks everything
         frame_piece = np.where(receivers.offsets == rest_offsets, pieces["vertex"], -1)
         cover = np.zeros((len(vertices), kept.shape[1]), dtype=np.float32)
-        # one packet order for the walk and the inside test (the same points)
-        order = morton_order(receivers.points)
         self._walk(receivers.points, normals, tangents, VIS_CELLS, d, cells_out=cover,
                    pieces=(OTHER_PIECES, pieces["masks"], pieces["tri"], frame_piece),
                    order=order)
@@ -276,12 +280,16 @@ class HierarchicalAO:
         # the offset clamped as the ray methods clamp it, found on the refitted
         # tree: a short segment per vertex, no BVH built per frame; the floor from
         # the triangles' corners, without gathering all 3F of them each frame
+        # one packet order for the offset search and every walk of these points
+        # (the receivers lie an offset above the vertices; a packet's lanes come
+        # out the same in any packing)
+        order = morton_order(vertices)
         receivers = prepare_receivers(vertices, self.faces, normals,
-                                      default_offset(vertices, self.offset), tree_hits(h, d),
+                                      default_offset(vertices, self.offset),
+                                      tree_hits(h, d, order),
                                       corners=vertices[self._corner_vertices])
         points, tangents = receivers.points, receivers.tangents
         bent = np.empty((len(vertices), 3)) if bent_normals else None
-        order = morton_order(points)  # the packets of every walk of these points
 
         def walk(vis, node_weight=None, tri_weight=None):
             return self._walk(points, normals, tangents, vis, d, order=order,

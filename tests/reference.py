@@ -114,3 +114,27 @@ def distance_to_triangles(points, triangles):
         s = np.clip(((p - u) * e).sum(-1) / np.maximum((e * e).sum(-1), 1e-300), 0.0, 1.0)
         best = np.minimum(best, np.linalg.norm(p - (u + s[..., None] * e), axis=-1))
     return best.min(axis=1)
+
+
+def first_edge_tangents(vertices, faces, normals):
+    """Plain loops: each vertex's first edge (the first face that uses it, face
+    by face, then its next corner) projected onto its tangent plane; where
+    that is shorter than 1e-9 of the longest such edge, or there is no edge,
+    ``n x (1, 0, 0)`` (``n x (0, 1, 0)`` where ``|n_x| >= 0.9``). Unit length.
+    The reference for the compiled tangents."""
+    vertices = np.asarray(vertices, dtype=float)
+    following = {}
+    for face in np.asarray(faces):
+        for k in range(3):
+            following.setdefault(int(face[k]), int(face[(k + 1) % 3]))
+    edges = {i: vertices[j] - vertices[i] for i, j in following.items()}
+    longest = max([float(np.linalg.norm(e)) for e in edges.values()], default=0.0)
+    out = np.zeros_like(vertices)
+    for i in range(len(vertices)):
+        n = np.asarray(normals[i], dtype=float)
+        t = edges.get(i, np.zeros(3))
+        t = t - float(t @ n) * n
+        if np.linalg.norm(t) <= 1e-9 * max(longest, 1e-300):
+            t = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+        out[i] = t / np.linalg.norm(t)
+    return out

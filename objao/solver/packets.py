@@ -11,7 +11,7 @@ import numpy as np
 
 from .._numba import jit_serial
 
-__all__ = ["LANES", "morton_order", "packet_starts"]
+__all__ = ["LANES", "morton_order", "order_of_subset", "packet_starts"]
 
 # receivers per packet: the lane loops run over this many receivers, so it is
 # a multiple of the widest SIMD register's float64 lanes (8 on AVX-512)
@@ -65,6 +65,17 @@ def morton_order(points):
     if len(points) == 0:
         return np.zeros(0, dtype=np.int64)
     return np.argsort(_morton_codes(points), kind="stable").astype(np.int64)
+
+
+def order_of_subset(order, subset, count):
+    """The packet order of the points ``subset`` (ascending indices into
+    ``count`` points) that keeps them in ``order``'s sequence: a walk of some
+    of the points packs them as the walk of all of them did, without sorting
+    them again."""
+    position = np.full(count, -1, dtype=np.int64)
+    position[subset] = np.arange(len(subset), dtype=np.int64)
+    kept = position[order]
+    return kept[kept >= 0]
 
 
 def packet_starts(count, lanes=LANES):

@@ -41,10 +41,11 @@ def default_offset(vertices, offset=None):
     return RECEIVER_OFFSET * bounding_diagonal(vertices) if offset is None else float(offset)
 
 
-def tree_hits(hierarchy, data):
-    """The surface-above search on a refitted tree, as ``prepare_receivers`` asks for it."""
+def tree_hits(hierarchy, data, order=None):
+    """The surface-above search on a refitted tree, as ``prepare_receivers`` asks for it
+    (``order``: the points' packet order, :func:`objao.solver.segments.surface_above`)."""
     def hits(points, normals, start, reach):
-        return surface_above(hierarchy, data, points, normals, start, reach)
+        return surface_above(hierarchy, data, points, normals, start, reach, order=order)
     return hits
 
 

@@ -158,11 +158,12 @@ def _segments_kernel(tree, centre, radius, box, corners, points, directions, sta
             out[order[first + l]] = ln[TOTAL * L + l]
 
 
-def surface_above(hierarchy, data, points, normals, start, length):
+def surface_above(hierarchy, data, points, normals, start, length, order=None):
     """Distance from each point to the nearest surface straight above it
     (along its normal), looked for between ``start`` and ``length`` (per
     point); ``inf`` where there is none. The walk visits only nodes whose
-    bounding sphere meets that short segment."""
+    bounding sphere meets that short segment. ``order``: the points' packet
+    order (default their Morton order; any order gives the same distances)."""
     h, d = hierarchy, data
     n = len(points)
     out = np.empty(n)
@@ -174,7 +175,8 @@ def surface_above(hierarchy, data, points, normals, start, length):
     length = np.array(np.broadcast_to(np.asarray(length, dtype=np.float64), (n,)))
     _segments_kernel(tree_record(h), d.centre, d.radius, d.box, d.tri, points,
                      np.ascontiguousarray(normals, dtype=np.float64), float(start), length,
-                     morton_order(points), packet_starts(n), True, 0.0, out)
+                     morton_order(points) if order is None else order, packet_starts(n), True,
+                     0.0, out)
     return np.where(out < math.inf, out + float(start), math.inf)
 
 
@@ -222,11 +224,12 @@ def _meets_box(px, py, pz, nx, ny, nz, reach, lo_x, lo_y, lo_z, hi_x, hi_y, hi_z
     return (enter <= leave) & inside_x & inside_y & inside_z
 
 
-def rays_escape(hierarchy, data, points, directions, reach):
+def rays_escape(hierarchy, data, points, directions, reach, order=None):
     """Whether the ray from each point along its unit direction, up to
     ``reach``, meets no triangle of the refitted tree (a conservative test:
     the hit test is widened by ``ESCAPE_MARGIN``, so a ray that grazes an
-    edge or passes through a corner counts as a hit).
+    edge or passes through a corner counts as a hit). ``order``: as for
+    :func:`surface_above`.
 
     Where the ray leaves every closed part's bound without a hit, the point
     lies outside them all: their winding number there is exactly 0, for a
@@ -239,6 +242,7 @@ def rays_escape(hierarchy, data, points, directions, reach):
     nearest = np.empty(n)
     _segments_kernel(tree_record(h), d.centre, d.radius, d.box, d.tri, points,
                      np.ascontiguousarray(directions, dtype=np.float64), 0.0,
-                     np.full(n, float(reach)), morton_order(points), packet_starts(n), False,
+                     np.full(n, float(reach)), morton_order(points) if order is None else order,
+                     packet_starts(n), False,
                      ESCAPE_MARGIN, nearest)
     return nearest > 0.0

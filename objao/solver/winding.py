@@ -15,7 +15,7 @@ from .._numba import jit_parallel, jit_serial, prange
 from ..kernels import atan2_branchless, solid_angle_terms
 from .lanes import (ALL_FAR, LANE_ROWS, MIXED, NEAR, P_X, P_Y, P_Z, TOTAL, classify, packet_bound,
                     push_children)
-from .packets import LANES, morton_order, packet_starts
+from .packets import LANES, morton_order, order_of_subset, packet_starts
 from .records import tree_record
 from .segments import rays_escape
 
@@ -161,9 +161,12 @@ def winding_numbers(hierarchy, data, points, *, opening_eps=4.0, order=None, dir
     points = np.ascontiguousarray(points, dtype=np.float64)
     if directions is not None and h.part_count == 1 and bool(h.part_closed[0]):
         # the root's sphere holds the mesh: from inside it, 4 radii leave it
-        walked = np.flatnonzero(~rays_escape(h, d, points, directions, 4.0 * d.radius[0]))
+        walked = np.flatnonzero(~rays_escape(h, d, points, directions, 4.0 * d.radius[0],
+                                             order=order))
         if len(walked) < len(points):
-            out[walked] = winding_numbers(h, d, points[walked], opening_eps=opening_eps)
+            out[walked] = winding_numbers(
+                h, d, points[walked], opening_eps=opening_eps,
+                order=None if order is None else order_of_subset(order, walked, len(points)))
             return out
     # a closed part's axis-aligned box (d.box) is a tighter bound than its
     # sphere where parts are long or flat (plates stacked in a pile, shafts): a
