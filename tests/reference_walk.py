@@ -10,7 +10,7 @@ import math
 import numpy as np
 import numba
 
-from objao.kernels import (_MAX_SPLIT, deposit_direction, falloff_weight, node_projected_area,
+from objao.kernels import (GRID_SCRATCH, deposit_direction, falloff_weight, node_projected_area,
                            open_moment, point_form_factor)
 from objao.kernels import (SPLAT_FROM, auto_element_eps, auto_splat, cell_capacity,
                            cell_directions, cell_layout, split_scratch_size, triangle_solid_angle)
@@ -53,7 +53,7 @@ def _hierarchy_kernel(child_start, child_count, tri_start, tri_count, area, cent
         local = np.empty((3, 3))
         poly = np.empty((4, 3))
         cov = np.zeros((1, ncells))
-        grid = np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2))
+        grid = np.empty(GRID_SCRATCH)
         cells = np.empty(n_split, dtype=np.int64)
         weights = np.empty(n_split)
         stack = np.empty(stack_size, dtype=np.int64)

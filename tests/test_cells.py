@@ -10,7 +10,8 @@ from objao.errors import InvalidOptionError
 from objao.kernels import (cell_layout, deposit_disc, deposit_polygon, image_axes, round_axes,
                            triangle_form_factor)
 from objao.kernels.cells import _disc_cells
-from objao.kernels.polygon_cells import _MAX_SPLIT, _under_samples, split_scratch_size
+from objao.kernels.polygon_cells import (GRID_SCRATCH, _MAX_SPLIT, _under_samples,
+                                         split_scratch_size)
 from objao.kernels.form_factors import clip_triangle_to_hemisphere
 from objao.procedural import stacked_plates
 
@@ -26,7 +27,7 @@ def _polygon_cover(layout, corners):
     n = split_scratch_size(layout.rings, layout.sectors)
     cov = np.zeros((1, layout.rings * layout.sectors))
     deposit_polygon(cov, 0, value, tri, 3, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, layout,
-                    np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2)), np.empty(n, dtype=np.int64),
+                    np.empty(GRID_SCRATCH), np.empty(n, dtype=np.int64),
                     np.empty(n))
     return value, cov[0]
 
@@ -146,7 +147,7 @@ def test_a_cut_polygon_matches_the_plain_cut(layout):
         n = split_scratch_size(cells.rings, cells.sectors)
         cov = np.zeros((1, cells.rings * cells.sectors))
         deposit_polygon(cov, 0, 0.1, poly, count, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, cells,
-                        np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2)),
+                        np.empty(GRID_SCRATCH),
                         np.empty(n, dtype=np.int64), np.empty(n))
         np.testing.assert_allclose(cov[0], _split_reference(cells, 0.1, poly[:count], m),
                                    rtol=1e-12, atol=1e-15)
@@ -185,7 +186,7 @@ def test_a_thin_triangle_is_cut_into_strips_no_worse_than_the_grid():
         m = min(int(math.ceil(extent / (cells.polygon_step * h))), _MAX_SPLIT)
         cov = np.zeros((1, cells.rings * cells.sectors))
         deposit_polygon(cov, 0, 0.1, poly, 3, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, cells,
-                        np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2)),
+                        np.empty(GRID_SCRATCH),
                         np.empty(n, dtype=np.int64), np.empty(n))
         strips = _split_reference(cells, 0.1, poly[:3], m)
         np.testing.assert_allclose(cov[0], strips, rtol=1e-12, atol=1e-15)
@@ -610,7 +611,7 @@ def test_a_polygon_of_tiny_form_factor_goes_into_one_cell():
     poly = np.empty((4, 3))
     count = clip_triangle_to_hemisphere(tri, 0.0, 0.0, 1.0, poly)
     n = split_scratch_size(layout.rings, layout.sectors)
-    scratch = (np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2)), np.empty(n, dtype=np.int64),
+    scratch = (np.empty(GRID_SCRATCH), np.empty(n, dtype=np.int64),
                np.empty(n))
     tiny = 0.5 * tiny_value(layout.cell_size)
     for value, cells_hit in ((tiny, 1), (100 * tiny, None)):
@@ -643,7 +644,7 @@ def test_centre_cells_are_the_cells_a_tiny_exact_deposit_goes_into(layout):
     tiny = tiny_value(cells.cell_size)
     rng = np.random.default_rng(11)
     L = LANES
-    grid = np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2))
+    grid = np.empty(GRID_SCRATCH)
     n_split = split_scratch_size(cells.rings, cells.sectors)
     scratch_cells = np.empty(n_split, dtype=np.int64)
     scratch_weights = np.empty(n_split)

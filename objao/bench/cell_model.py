@@ -38,7 +38,7 @@ from .._numba import jit_parallel, jit_serial, prange
 from ..api import RECEIVER_OFFSET
 from ..geometry import (as_vertices_faces, bounding_diagonal, closed_triangle_mask, mesh_parts,
                         vertex_normals, vertex_tangents)
-from ..kernels import _MAX_SPLIT, cell_layout, split_scratch_size
+from ..kernels import GRID_SCRATCH, cell_layout, split_scratch_size
 from ..raytrace import clamped_offsets
 from ..solver import exact_winding_numbers, inside_factor
 from ..solver.common import _frame
@@ -79,7 +79,7 @@ def _laid_triangle(tri, k, points, normals, tangents, r, layout, scratch):
 @jit_serial
 def _scratch(layout):
     n_split = split_scratch_size(layout.rings, layout.sectors)
-    return (np.empty((3, 3)), np.empty((4, 3)), np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2)),
+    return (np.empty((3, 3)), np.empty((4, 3)), np.empty(GRID_SCRATCH),
             np.empty(n_split, dtype=np.int64), np.empty(n_split),
             np.zeros((1, layout.rings * layout.sectors)))
 

@@ -25,6 +25,7 @@ import sys
 import tempfile
 import time
 
+from ..validation import cell_layout_argument
 from .common import (Column, Table, add_output_arguments, load_case_mesh, positive_int,
                      write_outputs)
 
@@ -139,11 +140,12 @@ def _report(data_path):
     return out
 
 
-def profile_solve(mesh, eps=None, repeats=20, name=None, out=sys.stdout):
+def profile_solve(mesh, eps=None, repeats=20, name=None, out=sys.stdout, cell_layout=None):
     """Rows ``{mesh, function, share, ms_per_solve}``: the share of the CPU
     samples of ``repeats`` solves of ``mesh`` (after one to build and compile)
     in each compiled function, the rest (Python, numpy, the threads' waits)
-    summed in one row, and each share times the mean solve's wall time."""
+    summed in one row, and each share times the mean solve's wall time.
+    ``eps`` and ``cell_layout``: the solver's own where None."""
     import numpy as np
 
     from ..hierarchical import HierarchicalAO
@@ -152,8 +154,10 @@ def profile_solve(mesh, eps=None, repeats=20, name=None, out=sys.stdout):
         raise RuntimeError("objao bench profile needs Linux perf, allowed to sample this "
                            "process (perf_event_paranoid <= 2)")
     vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
-    solver = (HierarchicalAO(vertices, faces) if eps is None
-              else HierarchicalAO(vertices, faces, opening_eps=eps))
+    settings = {} if eps is None else {"opening_eps": eps}
+    if cell_layout is not None:
+        settings["cell_layout"] = cell_layout
+    solver = HierarchicalAO(vertices, faces, **settings)
     solver.solve()
     map_paths, _ = write_perf_map()
     with tempfile.TemporaryDirectory() as tmp:
@@ -189,6 +193,8 @@ def add_arguments(parser):
                              f"{' '.join(DEFAULT_MESHES)})")
     parser.add_argument("--eps", type=float, default=None,
                         help="opening_eps (default: the solver's)")
+    parser.add_argument("--cells", type=cell_layout_argument, default=None, metavar="RxS",
+                        help="cell layout, RINGSxSECTORS or auto (default: the solver's own)")
     parser.add_argument("--repeats", type=positive_int, default=20,
                         help="solves sampled (default 20)")
     add_output_arguments(parser, "profile.csv")
@@ -198,6 +204,9 @@ def run(args):
     rows = []
     for mesh_name in args.mesh:
         name, mesh, _ = load_case_mesh(mesh_name)
-        rows += profile_solve(mesh, eps=args.eps, repeats=args.repeats, name=name)
+        if args.cells is not None:
+            name = f"{name} {args.cells[0]}x{args.cells[1]}"
+        rows += profile_solve(mesh, eps=args.eps, repeats=args.repeats, name=name,
+                              cell_layout=args.cells)
     write_outputs(rows, args)
     return rows

@@ -129,7 +129,7 @@ def _warm_lanes():
     weights = np.zeros(4 * LANES)
     count = np.zeros(LANES, dtype=np.int64)
     lanes.decide_node(ln, weights, 0, count, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, lanes.MIXED, 0, 0.0,
-                      np.array([0.0, 0.0, 0.0, 0.5, 0.5, 0.5]))
+                      np.array([[0.0, 0.0, 0.0, 0.5, 0.5, 0.5]]), 0)
     lanes.decide_triangle(ln, count, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, lanes.MIXED, np.int64(-1),
                           lanes.ALL_PIECES, 0.0, 0.0, 1.0, False)
     coeffs = node_term_coefficients(np.zeros((1, 9)), np.zeros((1, 3)), 0)

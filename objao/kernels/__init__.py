@@ -9,7 +9,8 @@ from .cells import (SPREAD_POINTS, SPREAD_REACH, _disc_cells, cell_capacity, cel
                     lay_point, splat_point, SPLAT_FROM, TINY_SHARE, tiny_value)
 from .layout import (ONE_PART_LAYOUT, RINGS, SECTORS, CellLayout, auto_cell_layout,
                      auto_element_eps, auto_splat, cell_layout)
-from .polygon_cells import _MAX_SPLIT, _cone_deposit, deposit_polygon, split_scratch_size
+from .polygon_cells import (GRID_SCRATCH, _MAX_SPLIT, _cone_deposit, deposit_polygon,
+                            split_scratch_size)
 from .far_field import (FLAT_SHARE_SCALE, SH_CLAMPED_COSINE, SH_COEFFICIENTS,
                         add_clamped_cosine_sh, flat_share, node_projected_area,
                         node_term_coefficients, projected_area_from, sh_basis,
@@ -34,4 +35,4 @@ __all__ = ["clip_triangle_to_hemisphere", "polygon_form_factor", "triangle_form_
            "sh_basis", "add_clamped_cosine_sh", "sh_projected_area", "node_projected_area",
            "flat_share", "node_term_coefficients", "projected_area_from", "SH_CLAMPED_COSINE",
            "SH_COEFFICIENTS", "FLAT_SHARE_SCALE", "one_ring_limit", "ring1_point", "INV_TWO_PI",
-           "_MAX_SPLIT", "_cone_deposit", "_disc_cells"]
+           "GRID_SCRATCH", "_MAX_SPLIT", "_cone_deposit", "_disc_cells"]

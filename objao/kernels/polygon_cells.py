@@ -9,7 +9,7 @@ from .._numba import jit_serial
 from .cells import disc_cell, tiny_value
 from .form_factors import polygon_vertex_sum
 
-__all__ = ["deposit_polygon", "split_scratch_size", "polygon_pieces"]
+__all__ = ["deposit_polygon", "split_scratch_size", "polygon_pieces", "GRID_SCRATCH"]
 
 
 @jit_serial
@@ -19,6 +19,10 @@ def _disc_point(px, py, pz, tx, ty, tz, bx, by, bz):
 
 
 _MAX_SPLIT = 8
+# the scratch of a split's grid points, x then y, flat and read at offsets: a
+# reshape or a view in the kernel is one more reference to count, an atomic
+# increment and decrement at every wide deposit
+GRID_SCRATCH = 2 * (_MAX_SPLIT + 1) * (_MAX_SPLIT + 1)
 # An exact polygon's image wider than WIDE cell sizes is laid into the cells by
 # testing sample directions of every cell against the polygon's cone (side x
 # side samples per cell), one narrower than ONE_CELL goes whole into one cell,
@@ -278,7 +282,7 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
     image on the disc is weighted by its own area there, and the weights are
     scaled so that they add up to ``value`` exactly. ``grid``, ``cells`` and
     ``weights`` are scratch arrays of :func:`split_scratch_size` entries and
-    ``grid`` one of ``(_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2)``. The thresholds
+    ``grid`` one of ``GRID_SCRATCH``. The thresholds
     and the size of the pieces scale with the cells (see ``_WIDE_IMAGE``).
 
     Inlined into its callers, the pieces a function of their own
@@ -342,10 +346,8 @@ def _deposit_pieces(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
     # (_split_tables) or of m strips (_strip_tables), in loops of their own so
     # that the points' projections and the pieces' cells run as SIMD code; the
     # sums stay in the pieces' order
-    flat = grid.reshape(grid.size)
-    half = flat.shape[0] // 2
-    grid_x = flat[:half]
-    grid_y = flat[half:]
+    # the points' x in grid[:half], y in grid[half:] (GRID_SCRATCH)
+    half = grid.shape[0] // 2
     point_start = _STRIP_POINT_START if strips else _SPLIT_POINT_START
     piece_start = _STRIP_PIECE_START if strips else _SPLIT_PIECE_START
     p_lo = point_start[m - 1]
@@ -373,15 +375,15 @@ def _deposit_pieces(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
             py = ay + s * uy + r * vy
             pz = az + s * uz + r * vz
             inv = 1.0 / math.sqrt(px * px + py * py + pz * pz)
-            grid_x[q] = (px * tx + py * ty + pz * tz) * inv
-            grid_y[q] = (px * bx + py * by + pz * bz) * inv
+            grid[q] = (px * tx + py * ty + pz * tz) * inv
+            grid[half + q] = (px * bx + py * by + pz * bz) * inv
         for k in range(pieces):
             i0 = piece_points[k, 0]
             i1 = piece_points[k, 1]
             i2 = piece_points[k, 2]
-            p0x, p0y = grid_x[i0], grid_y[i0]
-            p1x, p1y = grid_x[i1], grid_y[i1]
-            p2x, p2y = grid_x[i2], grid_y[i2]
+            p0x, p0y = grid[i0], grid[half + i0]
+            p1x, p1y = grid[i1], grid[half + i1]
+            p2x, p2y = grid[i2], grid[half + i2]
             area = 0.5 * abs((p1x - p0x) * (p2y - p0y) - (p2x - p0x) * (p1y - p0y))
             cells[n_out + k] = disc_cell((p0x + p1x + p2x) / 3.0, (p0y + p1y + p2y) / 3.0,
                                          rings, sectors)

@@ -99,7 +99,7 @@ def deposit_log(rows):
     return far, exact_tri, exact_value, counts, cells
 
 
-@jit_serial
+@jit_serial(inline=True)
 def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny, enz, flat,
             held, splat_from):
     """Log each lane's far-field VALUE at its disc point (D) and SPREAD, with
@@ -113,7 +113,13 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny,
     only at the end of its walk (:func:`take_held`); but a lane whose sum has
     reached ``splat_from`` already will splat (every term is at least 0), so
     its log goes into ``cov`` splatted (the receivers of the nested shells:
-    most of their logs, which laid both ways made their walk 2x as long)."""
+    most of their logs, which laid both ways made their walk 2x as long).
+
+    Inlined into the walk: called, a function that calls another (here
+    :func:`_flush`) keeps numba's reference counts of its array arguments, an
+    atomic increment and decrement of each at every call (six arrays, at
+    every far node and point-kernel triangle; the elephant's solve 0.80-0.88
+    of the time without them, with the other counts the walk dropped)."""
     L = LANES
     single = ONE_CELL * cell_size
     tiny = tiny_value(cell_size)
@@ -358,12 +364,13 @@ def _splat_cells_of(xs, ys, rings, sectors):
     return cells4, fractions
 
 
-@jit_serial
+@jit_serial(inline=True)
 def log_exact(ln, m, i, cov, corners, fans, exact_tri, exact_value, counts, local, poly, layout,
               grid, split_cells, split_weights):
     """Log each lane's exact VALUE of triangle ``i`` (``i < 0``: fan triangle
     ``-1 - i`` of a polygon node) and its row CELL (the one cell a tiny
-    deposit goes into, else -1; :func:`lanes.centre_cells`)."""
+    deposit goes into, else -1; :func:`lanes.centre_cells`). Inlined into
+    the walk, as :func:`log_far` is and for the same reason."""
     L = LANES
     for l in range(m):
         v = ln[VALUE * L + l]

@@ -5,8 +5,8 @@ import math
 import numpy as np
 
 from .._numba import jit_parallel, jit_serial, prange
-from ..kernels import (_MAX_SPLIT, cell_layout, deposit_polygon, split_scratch_size, falloff_weight, open_moment,
-                       triangle_form_factor, triangle_solid_angle)
+from ..kernels import (GRID_SCRATCH, cell_layout, deposit_polygon, falloff_weight, open_moment,
+                       split_scratch_size, triangle_form_factor, triangle_solid_angle)
 from .common import VIS_CELLS, VIS_SUM, _bent_arguments, _frame, _saturated, _tangent_array
 
 __all__ = ["exact_occlusion_sum", "exact_winding_numbers"]
@@ -64,7 +64,7 @@ def _exact_kernel(tri, points, normals, tangents, max_distance, falloff_mode, vi
         local = np.empty((3, 3))
         poly = np.empty((4, 3))
         cov = np.zeros((1, ncells))
-        grid = np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2))
+        grid = np.empty(GRID_SCRATCH)
         cells = np.empty(n_split, dtype=np.int64)
         weights = np.empty(n_split)
         total = 0.0

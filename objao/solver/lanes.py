@@ -103,12 +103,15 @@ def classify(cx, cy, cz, bound2, lo, hi, packet):
 
 @jit_serial
 def decide_node(ln, weights, offset, count, cx, cy, cz, rad, lo, band, kind, falloff_mode,
-                max_distance, box):
+                max_distance, boxes, node):
     """One node, every lane: its weight (row W, from ``weights[offset:]``), the
     vector to the centre (V, D2), the share taken whole (FAR) and the weight
     left for the children (NEAR: 0 where the node lies wholly below the lane's
     tangent plane or beyond the distance limit). Counts the lane's visit.
-    Returns the number of lanes taking some of it whole and opening it."""
+    Returns the number of lanes taking some of it whole and opening it.
+    ``boxes[node]``: the node's box (centre, half extents), read here rather
+    than passed as a row, whose view is a new reference (an atomic increment
+    and decrement at every node, on a count both threads share)."""
     L = LANES
     rad2 = rad * rad
     inv_band = 1.0 / band if band > 0.0 else 0.0
@@ -131,9 +134,9 @@ def decide_node(ln, weights, offset, count, cx, cy, cz, rad, lo, band, kind, fal
         # box (centre, half extents) reach over it. Wholly below, everything
         # in it adds exactly 0, so it is not opened
         above = (vx * nx + vy * ny + vz * nz >= -rad) & (
-            (box[0] - ln[P_X * L + l]) * nx + (box[1] - ln[P_Y * L + l]) * ny
-            + (box[2] - ln[P_Z * L + l]) * nz + box[3] * abs(nx) + box[4] * abs(ny)
-            + box[5] * abs(nz) >= 0.0)
+            (boxes[node, 0] - ln[P_X * L + l]) * nx + (boxes[node, 1] - ln[P_Y * L + l]) * ny
+            + (boxes[node, 2] - ln[P_Z * L + l]) * nz + boxes[node, 3] * abs(nx)
+            + boxes[node, 4] * abs(ny) + boxes[node, 5] * abs(nz) >= 0.0)
         ln[ABOVE * L + l] = 1.0 if above else 0.0
         live = (w > 0.0) & above
         if falloff_mode != 0:

@@ -23,7 +23,7 @@ __all__ = ["surface_above", "rays_escape", "ESCAPE_MARGIN"]
 
 
 @jit_serial
-def _segments_met(ln, weights, offset, cx, cy, cz, rad, box):
+def _segments_met(ln, weights, offset, cx, cy, cz, rad, boxes, node):
     """Each active lane whose segment ``o + s n``, ``0 <= s <= min(reach,
     best)`` (row D2 the reach, row TOTAL the nearest hit so far; a lane whose
     best is 0 has nothing left to find) meets the node's sphere and its box
@@ -34,13 +34,15 @@ def _segments_met(ln, weights, offset, cx, cy, cz, rad, box):
     often lie below it, which the box test sees (the escape rays, one thread:
     elephant 8.3 -> 3.5 ms, rocker-arm 13 -> 8.9, fandisk 3 -> 1; igea's dense
     patches hold their receivers' points, 178 -> 179; the offset search:
-    stacked plates 46 -> 12 ms, box of balls 34 -> 16)."""
+    stacked plates 46 -> 12 ms, box of balls 34 -> 16). The box is read from
+    ``boxes[node]`` here: a row passed in is a view, a new reference to count
+    atomically at every node (see :func:`objao.solver.lanes.decide_node`)."""
     L = LANES
     bound = rad * rad * (1.0 + 1e-9) + 1e-300
     pad = 1e-6 * rad + 1e-300
-    lo_x, hi_x = box[0] - box[3] - pad, box[0] + box[3] + pad
-    lo_y, hi_y = box[1] - box[4] - pad, box[1] + box[4] + pad
-    lo_z, hi_z = box[2] - box[5] - pad, box[2] + box[5] + pad
+    lo_x, hi_x = boxes[node, 0] - boxes[node, 3] - pad, boxes[node, 0] + boxes[node, 3] + pad
+    lo_y, hi_y = boxes[node, 1] - boxes[node, 4] - pad, boxes[node, 1] + boxes[node, 4] + pad
+    lo_z, hi_z = boxes[node, 2] - boxes[node, 5] - pad, boxes[node, 2] + boxes[node, 5] + pad
     n_met = 0
     for l in range(L):
         nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
@@ -144,7 +146,7 @@ def _segments_kernel(tree, centre, radius, box, corners, points, directions, sta
             gap = math.sqrt(dx * dx + dy * dy + dz * dz) - reach_all
             if nearest and gap > rad * (1.0 + 1e-9):
                 continue
-            if _segments_met(ln, stack_w, sp * L, cx, cy, cz, rad, box[node]) == 0:
+            if _segments_met(ln, stack_w, sp * L, cx, cy, cz, rad, box, node) == 0:
                 continue
             if tree.child_count[node] > 0:
                 sp = push_children(tree, node, stack, stack_w, sp, ln)

@@ -29,7 +29,7 @@ import math
 import numpy as np
 
 from .._numba import jit_parallel, prange
-from ..kernels import _MAX_SPLIT, node_term_coefficients, open_moment, split_scratch_size
+from ..kernels import GRID_SCRATCH, node_term_coefficients, open_moment, split_scratch_size
 from .common import VIS_CELLS, _bent_arguments, _cells_argument, _frame, _saturated
 from .deposits import (LOG_ENTRIES, deposit_cells, deposit_exact, deposit_log, held_log,
                        log_exact, log_far, replay_exact, replay_log, take_held)
@@ -91,6 +91,10 @@ def _make_walk(skip, culled=False):
         keep_cells = bent.shape[0] > 0 or cells_out.shape[0] > 0
         n_split = split_scratch_size(cells.rings, cells.sectors)
         n_packets = recv.packets.shape[0] - 1
+        # a record's array read inside the loop is a new reference at every
+        # read (an atomic increment and decrement around each call it is
+        # passed to, on a count every thread shares); read once here
+        corners, fan_corners = elems.corners, nodes.fan_corners
         for p in prange(n_packets):
             first = recv.packets[p]
             m = recv.packets[p + 1] - first
@@ -108,7 +112,7 @@ def _make_walk(skip, culled=False):
             held = held_log(splat_from < math.inf and use_cells and deferred, ncells)
             local = np.empty((3, 3))
             poly = np.empty((4, 3))
-            grid = np.empty((_MAX_SPLIT + 1, _MAX_SPLIT + 1, 2))
+            grid = np.empty(GRID_SCRATCH)
             split_cells = np.empty(n_split, dtype=np.int64)
             split_weights = np.empty(n_split)
             for l in range(m):
@@ -140,7 +144,7 @@ def _make_walk(skip, culled=False):
                 band = 2.0 * zone * threshold
                 kind = classify(cx, cy, cz, rad * rad, lo, lo + band, packet)
                 n_far, n_near = decide_node(ln, stack_w, row * L, count, cx, cy, cz, rad, lo, band,
-                                            kind, falloff_mode, max_distance, boxes[node])
+                                            kind, falloff_mode, max_distance, boxes, node)
                 if use_pieces:
                     n_far, n_near = restrict_to_pieces(ln, nodes.piece_mask[node], piece_mode,
                                                        rad, falloff_mode, max_distance)
@@ -165,22 +169,22 @@ def _make_walk(skip, culled=False):
                     steps += fans
                     w_node = nodes.weight[node]
                     for t in range(nodes.fan_start[node], nodes.fan_start[node] + fans):
-                        n_fan = fan_lanes(ln, nodes.fan_corners, t, two_sided)
+                        n_fan = fan_lanes(ln, fan_corners, t, two_sided)
                         if n_fan == 0:
                             continue
                         count_exact(ln, exact_count, 1)
                         if (skip & SKIP_EXACT_TRIANGLES) != 0:
                             continue
-                        if exact_terms(ln, nodes.fan_corners, t, w_node, two_sided,
+                        if exact_terms(ln, fan_corners, t, w_node, two_sided,
                                        max_distance, falloff_mode, n_fan) > 0 and use_cells and (
                                 skip & SKIP_EXACT_DEPOSITS) == 0:
                             if deferred:
-                                centre_cells(ln, nodes.fan_corners, t, tiny, rings, sectors)
-                                log_exact(ln, m, -1 - t, cov, elems.corners, nodes.fan_corners,
+                                centre_cells(ln, fan_corners, t, tiny, rings, sectors)
+                                log_exact(ln, m, -1 - t, cov, corners, fan_corners,
                                           exact_tri, exact_value, counts, local, poly, cells,
                                           grid, split_cells, split_weights)
                             else:
-                                deposit_exact(cov, ln, m, nodes.fan_corners, t, local, poly,
+                                deposit_exact(cov, ln, m, fan_corners, t, local, poly,
                                               cells, grid, split_cells, split_weights)
                     continue
                 if tree.child_count[node] > 0:
@@ -227,17 +231,17 @@ def _make_walk(skip, culled=False):
                                 deposit_cells(cov, ln, m, cells, culled, elems.normal[i, 0],
                                               elems.normal[i, 1], elems.normal[i, 2], 1.0)
                     if n_exact > 0 and (skip & SKIP_EXACT_TRIANGLES) == 0:
-                        if exact_terms(ln, elems.corners, i, tri_weight, two_sided,
+                        if exact_terms(ln, corners, i, tri_weight, two_sided,
                                        max_distance, falloff_mode, n_exact) > 0 and use_cells and (
                                 skip & SKIP_EXACT_DEPOSITS) == 0:
                             if deferred:
-                                centre_cells(ln, elems.corners, i, tiny, rings, sectors)
-                                log_exact(ln, m, i, cov, elems.corners, nodes.fan_corners,
+                                centre_cells(ln, corners, i, tiny, rings, sectors)
+                                log_exact(ln, m, i, cov, corners, fan_corners,
                                           exact_tri, exact_value,
                                           counts, local, poly, cells, grid, split_cells,
                                           split_weights)
                             else:
-                                deposit_exact(cov, ln, m, elems.corners, i, local, poly, cells,
+                                deposit_exact(cov, ln, m, corners, i, local, poly, cells,
                                               grid, split_cells, split_weights)
             packet_visits[p] = steps
             for l in range(m):
@@ -248,7 +252,7 @@ def _make_walk(skip, culled=False):
                     take_held(cov, held, l, splat)
                     replay_log(cov, ln, l, far_log, counts, log_cells, rings, sectors,
                                cell_size, splat)
-                    replay_exact(cov, ln, l, elems.corners, nodes.fan_corners, exact_tri,
+                    replay_exact(cov, ln, l, corners, fan_corners, exact_tri,
                                  exact_value, counts[l, 1],
                                  local, poly, cells, grid, split_cells, split_weights)
                 if use_cells and (total >= cells.smallest or not deferred):
