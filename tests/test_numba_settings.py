@@ -45,7 +45,34 @@ if sys.argv[1:] == ["call"]:
             for key, obj in vars(module).items():
                 if isinstance(obj, numba.core.registry.CPUDispatcher) and len(obj.signatures) > 1:
                     twice[name + "." + key] = [str(sig) for sig in obj.signatures]
-print(json.dumps({"shared": _numba.share_inline_copies(), "twice": twice,
+# reference counts left in the walk's loops: each NRT_incref is an atomic
+# increment (and its decref another), a fifth of a solve's time when a view
+# or a record's array was made at every node
+counted = {}
+if sys.argv[1:] == ["call"]:
+    import re
+    from objao.solver import lanes as lane_kernels, segments, walk
+    def increfs(ir, name, repeated=False):
+        # NRT_incref calls in the named functions' definitions; ``repeated``:
+        # only those of a pointer counted already (the walk counts each of
+        # its arguments once as it starts, outside its loops)
+        total = 0
+        for m in re.finditer(r'define [^\n]*@"?[^"(\s]*' + name + r'[^"(\s]*"?\(.*?\n}\n', ir,
+                             re.S):
+            pointers = re.findall(r'call void @NRT_incref\(ptr ([^)]*)\)', m.group(0))
+            total += len(pointers) - (len(set(pointers)) if repeated else 0)
+        return total
+    for dispatcher in walk._walk_kernel.values():
+        for ir in dispatcher.inspect_llvm().values():
+            counted["walk loop"] = increfs(ir, "numba_parfor_gufunc", repeated=True)
+    for kernel in ("decide_node", "decide_triangle", "far_terms", "point_terms", "exact_terms",
+                   "fan_lanes", "count_exact"):
+        dispatcher = getattr(lane_kernels, kernel)
+        for ir in dispatcher.inspect_llvm().values():
+            counted[kernel] = increfs(ir, kernel)
+    for ir in segments._segments_met.inspect_llvm().values():
+        counted["_segments_met"] = increfs(ir, "_segments_met")
+print(json.dumps({"shared": _numba.share_inline_copies(), "twice": twice, "counted": counted,
                   "all": ln.tobytes().hex(), "few": few.tobytes().hex()}))
 """
 
@@ -65,13 +92,20 @@ def _compiled_in_child(tmp_path, shared, call=False):
 
 @pytest.mark.skipif(os.environ.get("NUMBA_DISABLE_JIT") == "1", reason="compiles kernels")
 def test_shared_copies_compile_the_same_kernel(tmp_path):
-    """Also: a new user's first call compiles each kernel once. A constant
+    """Also: a new user's first call compiles each kernel once, and its walk
+    counts no references in its loops (below). A constant
     argument (``Literal[int]``, ``Literal[bool]``) or a strided view where
     other calls pass arrays makes numba compile a callee again, seconds each
     time (the first call with an empty cache is about 60-70 s on 2 cores)."""
     shared = _compiled_in_child(tmp_path, True, call=True)
     plain = _compiled_in_child(tmp_path, False)
     assert shared["twice"] == {}
+    # and no reference counted inside the walk's packet loop or in the lane
+    # kernels it calls at every node and triangle (a row view such as
+    # boxes[node] passed to a call, or a record's array read in the loop,
+    # brings an atomic increment and decrement there)
+    assert len(shared["counted"]) == 9
+    assert shared["counted"] == {name: 0 for name in shared["counted"]}
     assert shared["shared"] and not plain["shared"]
     # every lane's term and running total to the last bit, down both paths
     # (all sixteen lanes in the SIMD loop; lane by lane for few lanes)
