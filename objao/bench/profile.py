@@ -44,6 +44,12 @@ COLUMNS = (Column("mesh", width=16, align="<"), Column("function", width=40, ali
            Column("ms_per_solve", "ms per solve", fmt=".2f"))
 
 _PARFOR = "parfor_gufunc"
+# numba's runtime: the atomic increment and decrement behind NRT_incref and
+# NRT_decref (an array's reference count), JIT code outside the engine's
+# symbols; a quarter of the elephant's samples once (README, session 10)
+_NRT_ATOMICS = ("nrt_atomic_add", "nrt_atomic_sub")
+_NRT_STUB_SIZE = 16
+REFERENCE_COUNTS = "numba reference counts (NRT atomics)"
 
 
 def function_name(symbol):
@@ -53,6 +59,8 @@ def function_name(symbol):
     by numba)."""
     if _PARFOR in symbol:
         return "parallel loop"
+    if symbol in _NRT_ATOMICS:
+        return REFERENCE_COUNTS
     if not symbol.startswith("_ZN"):
         return None
     # numba mangles a qualified name as _ZN, then <length><name> for each of
@@ -86,13 +94,24 @@ def compiled_functions():
         address = engine.get_function_address(name)
         if address:
             found[int(address)] = name
+    try:
+        from numba.core.runtime import nrt
+
+        library = nrt.rtsys._library  # compiled when the first kernel ran
+        for name in _NRT_ATOMICS:
+            address = library.get_pointer_to_function(name)
+            if address:
+                found[int(address)] = name
+    except (AttributeError, ImportError, RuntimeError):
+        pass  # another numba's runtime: its atomics count as "other"
     return found
 
 
 def write_perf_map(path=None):
     """Write the perf map of this process's compiled functions (``perf``
     reads ``/tmp/perf-PID.map``): one line per function, its start, its size
-    (up to the next function's start, at most 1 MiB) and its symbol. A perf
+    (up to the next function's start, at most 1 MiB; numba's two atomic
+    stubs, 16 bytes) and its symbol. A perf
     attached to a running process looks the map up by each thread's id, so
     the same map is written for every thread alive now (the numba threads
     too). Returns the paths written and the number of functions."""
@@ -101,7 +120,10 @@ def write_perf_map(path=None):
     lines = []
     for k, start in enumerate(starts):
         end = starts[k + 1] if k + 1 < len(starts) else start + 4096
-        lines.append(f"{start:x} {min(end - start, 1 << 20):x} {found[start]}\n")
+        size = min(end - start, 1 << 20)
+        if found[start] in _NRT_ATOMICS:
+            size = min(size, _NRT_STUB_SIZE)
+        lines.append(f"{start:x} {size:x} {found[start]}\n")
     if path is not None:
         paths = [path]
     else:
