@@ -411,8 +411,8 @@ def test_profile_names_numba_symbols():
     assert function_name("_ZN5objao8raytrace22_radical_inverse_base2B4v359B44c8tJTIeFIjxB2IKS"
                          "gI4CrvQCk0Z4yRYcWsBAK4JIagIAEx") == "raytrace._radical_inverse_base2"
     assert function_name(_PARFOR) == "parallel loop"
-    assert function_name("nrt_atomic_add") == function_name("nrt_atomic_sub") == \
-        "numba reference counts (NRT atomics)"
+    assert function_name("NRT_incref") == function_name("nrt_atomic_add") == \
+        "numba refcounts (NRT_incref, decref)"
     assert function_name("DOUBLE_add_X86_V3") is None
     assert function_name("_PyEval_EvalFrameDefault") is None
 
@@ -437,7 +437,7 @@ def test_perf_map_holds_the_compiled_kernels(tmp_path):
     assert all(a + n <= b for a, n, b in zip(starts, sizes, starts[1:]))
     assert "solver.packets._morton_codes" in {function_name(n) for n in names}
     # numba's atomic reference counts are named too (JIT code of its runtime)
-    assert "numba reference counts (NRT atomics)" in {function_name(n) for n in names}
+    assert "numba refcounts (NRT_incref, decref)" in {function_name(n) for n in names}
 
 
 @pytest.mark.slow

@@ -44,12 +44,13 @@ COLUMNS = (Column("mesh", width=16, align="<"), Column("function", width=40, ali
            Column("ms_per_solve", "ms per solve", fmt=".2f"))
 
 _PARFOR = "parfor_gufunc"
-# numba's runtime: the atomic increment and decrement behind NRT_incref and
-# NRT_decref (an array's reference count), JIT code outside the engine's
-# symbols; a quarter of the elephant's samples once (README, session 10)
-_NRT_ATOMICS = ("nrt_atomic_add", "nrt_atomic_sub")
+# numba's runtime: NRT_incref and NRT_decref (an array's reference count, an
+# atomic increment or decrement each) and their few helpers, JIT code outside
+# the engine's symbols; a quarter of the elephant's samples once (README,
+# session 10)
+_NRT_PREFIXES = ("NRT_", "nrt_")
 _NRT_STUB_SIZE = 16
-REFERENCE_COUNTS = "numba reference counts (NRT atomics)"
+REFERENCE_COUNTS = "numba refcounts (NRT_incref, decref)"
 
 
 def function_name(symbol):
@@ -59,7 +60,7 @@ def function_name(symbol):
     by numba)."""
     if _PARFOR in symbol:
         return "parallel loop"
-    if symbol in _NRT_ATOMICS:
+    if symbol.startswith(_NRT_PREFIXES):
         return REFERENCE_COUNTS
     if not symbol.startswith("_ZN"):
         return None
@@ -94,24 +95,32 @@ def compiled_functions():
         address = engine.get_function_address(name)
         if address:
             found[int(address)] = name
+    found.update(_runtime_functions())
+    return found
+
+
+def _runtime_functions():
+    """``{address: symbol}`` of numba's runtime functions (NRT_incref, ...)."""
     try:
         from numba.core.runtime import nrt
 
         library = nrt.rtsys._library  # compiled when the first kernel ran
-        for name in _NRT_ATOMICS:
+        names = [f.name for f in library._final_module.functions if not f.is_declaration]
+        found = {}
+        for name in names:
             address = library.get_pointer_to_function(name)
-            if address:
+            if address and name.startswith(_NRT_PREFIXES):
                 found[int(address)] = name
+        return found
     except (AttributeError, ImportError, RuntimeError):
-        pass  # another numba's runtime: its atomics count as "other"
-    return found
+        return {}  # another numba's runtime: its functions count as "other"
 
 
 def write_perf_map(path=None):
     """Write the perf map of this process's compiled functions (``perf``
     reads ``/tmp/perf-PID.map``): one line per function, its start, its size
-    (up to the next function's start, at most 1 MiB; numba's two atomic
-    stubs, 16 bytes) and its symbol. A perf
+    (up to the next function's start, at most 1 MiB; numba's runtime
+    functions at most 16 bytes) and its symbol. A perf
     attached to a running process looks the map up by each thread's id, so
     the same map is written for every thread alive now (the numba threads
     too). Returns the paths written and the number of functions."""
@@ -121,7 +130,7 @@ def write_perf_map(path=None):
     for k, start in enumerate(starts):
         end = starts[k + 1] if k + 1 < len(starts) else start + 4096
         size = min(end - start, 1 << 20)
-        if found[start] in _NRT_ATOMICS:
+        if found[start].startswith(_NRT_PREFIXES):
             size = min(size, _NRT_STUB_SIZE)
         lines.append(f"{start:x} {size:x} {found[start]}\n")
     if path is not None:
@@ -136,6 +145,24 @@ def write_perf_map(path=None):
         with open(p, "w") as fh:
             fh.writelines(lines)
     return paths, len(starts)
+
+
+def _stub_at(symbol, stubs):
+    """The runtime stub (of ``{address: name}``) that a raw sampled address
+    such as ``0x00007f57dee0e059`` lies in, else None."""
+    if not symbol.startswith("0x"):
+        return None
+    try:
+        address = int(symbol, 16)
+    except ValueError:
+        return None
+    starts = sorted(stubs)
+    for k, start in enumerate(starts):
+        end = min(starts[k + 1] if k + 1 < len(starts) else start + _NRT_STUB_SIZE,
+                  start + 2 * _NRT_STUB_SIZE)
+        if start <= address < end:
+            return stubs[start]
+    return None
 
 
 def perf_available():
@@ -182,6 +209,10 @@ def profile_solve(mesh, eps=None, repeats=20, name=None, out=sys.stdout, cell_la
     solver = HierarchicalAO(vertices, faces, **settings)
     solver.solve()
     map_paths, _ = write_perf_map()
+    # perf leaves the runtime's stubs unnamed (their code lies outside the
+    # regions it maps to the JIT's symbols): their sampled addresses are
+    # matched here
+    stubs = _runtime_functions()
     with tempfile.TemporaryDirectory() as tmp:
         data = os.path.join(tmp, "perf.data")
         recorder = subprocess.Popen(["perf", "record", "-q", "-F", str(SAMPLE_HZ), "-p",
@@ -200,7 +231,7 @@ def profile_solve(mesh, eps=None, repeats=20, name=None, out=sys.stdout, cell_la
         os.remove(path)
     shares = {}
     for symbol, share in samples:
-        fn = function_name(symbol) or "other (Python, numpy, waits)"
+        fn = function_name(_stub_at(symbol, stubs) or symbol) or "other (Python, numpy, waits)"
         shares[fn] = shares.get(fn, 0.0) + share
     rows = [{"mesh": name or "mesh", "function": fn, "share": share,
              "ms_per_solve": share * wall * 1e3}
