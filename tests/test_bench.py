@@ -417,6 +417,20 @@ def test_profile_names_numba_symbols():
     assert function_name("_PyEval_EvalFrameDefault") is None
 
 
+def test_profile_matches_raw_addresses_to_the_runtime_stubs():
+    # perf leaves numba's runtime functions unnamed: a sampled address inside
+    # one (NRT_incref at +9 is its atomic add) is matched to it, one past the
+    # last stub or a symbol that is no address is not
+    from objao.bench.profile import _stub_at
+    stubs = {0x7F0000000050: "NRT_incref", 0x7F0000000060: "NRT_decref"}
+    assert _stub_at("0x00007f0000000059", stubs) == "NRT_incref"
+    assert _stub_at("0x00007f0000000069", stubs) == "NRT_decref"
+    assert _stub_at("0x00007f0000000090", stubs) is None
+    assert _stub_at("0x00007f000000004f", stubs) is None
+    assert _stub_at("_PyEval_EvalFrameDefault", stubs) is None
+    assert _stub_at("0xzz", stubs) is None
+
+
 def test_perf_map_holds_the_compiled_kernels(tmp_path):
     # the map perf reads: ascending, non-overlapping ranges of real code, and
     # among them the kernel just run (whether compiled now or loaded from the
