@@ -72,6 +72,17 @@ if sys.argv[1:] == ["call"]:
             counted[kernel] = increfs(ir, kernel)
     for ir in segments._segments_met.inspect_llvm().values():
         counted["_segments_met"] = increfs(ir, "_segments_met")
+    # the loop over a lane's logged exact deposits: each array counted once,
+    # as it starts, not again at every deposit
+    from objao.solver import deposits
+    for ir in deposits.replay_exact.inspect_llvm().values():
+        counted["replay_exact loop"] = increfs(ir, "replay_exact", repeated=True)
+    # the wide deposit's loops, called from it
+    from objao.kernels import polygon_cells
+    for kernel in ("_under_samples", "_cone_planes", "_cone_hits", "_cell_hits",
+                   "_lay_cell_hits", "_cut_pieces", "_lay_pieces"):
+        for ir in getattr(polygon_cells, kernel).inspect_llvm().values():
+            counted[kernel] = increfs(ir, kernel)
 print(json.dumps({"shared": _numba.share_inline_copies(), "twice": twice, "counted": counted,
                   "all": ln.tobytes().hex(), "few": few.tobytes().hex()}))
 """
@@ -100,11 +111,13 @@ def test_shared_copies_compile_the_same_kernel(tmp_path):
     shared = _compiled_in_child(tmp_path, True, call=True)
     plain = _compiled_in_child(tmp_path, False)
     assert shared["twice"] == {}
-    # and no reference counted inside the walk's packet loop or in the lane
+    # and no reference counted inside the walk's packet loop, in the lane
     # kernels it calls at every node and triangle (a row view such as
     # boxes[node] passed to a call, or a record's array read in the loop,
-    # brings an atomic increment and decrement there)
-    assert len(shared["counted"]) == 9
+    # brings an atomic increment and decrement there), in the loops over a
+    # lane's exact deposits (an inlined deposit that calls another kernel
+    # keeps its copies' counts) or in the wide deposit's own loops
+    assert len(shared["counted"]) == 17
     assert shared["counted"] == {name: 0 for name in shared["counted"]}
     assert shared["shared"] and not plain["shared"]
     # every lane's term and running total to the last bit, down both paths

@@ -10,7 +10,7 @@ from .cells import (SPREAD_POINTS, SPREAD_REACH, _disc_cells, cell_capacity, cel
 from .layout import (ONE_PART_LAYOUT, RINGS, SECTORS, CellLayout, auto_cell_layout,
                      auto_element_eps, auto_splat, cell_layout)
 from .polygon_cells import (GRID_SCRATCH, _MAX_SPLIT, _cone_deposit, deposit_polygon,
-                            split_scratch_size)
+                            deposit_wide_polygon, polygon_image, split_scratch_size)
 from .far_field import (FLAT_SHARE_SCALE, SH_CLAMPED_COSINE, SH_COEFFICIENTS,
                         add_clamped_cosine_sh, flat_share, node_projected_area,
                         node_term_coefficients, projected_area_from, sh_basis,
@@ -29,7 +29,8 @@ __all__ = ["clip_triangle_to_hemisphere", "polygon_form_factor", "triangle_form_
            "split_scratch_size", "spread_rings", "spread_point", "spread_layout", "disc_cell",
            "diamond_angle",
            "deposit_direction", "deposit_disc", "deposit_disc_axes", "image_axes",
-           "frame_image_axes", "round_axes", "deposit_polygon", "spread_cell", "RINGS", "SECTORS",
+           "frame_image_axes", "round_axes", "deposit_polygon", "polygon_image",
+           "deposit_wide_polygon", "spread_cell", "RINGS", "SECTORS",
            "SPREAD_POINTS", "SPREAD_REACH", "TINY_SHARE", "tiny_value", "splat_point", "lay_point",
            "SPLAT_FROM", "ONE_PART_LAYOUT", "auto_cell_layout", "auto_splat", "auto_element_eps",
            "sh_basis", "add_clamped_cosine_sh", "sh_projected_area", "node_projected_area",

@@ -7,9 +7,9 @@ import numpy as np
 
 from .._numba import jit_serial
 from .cells import disc_cell, tiny_value
-from .form_factors import polygon_vertex_sum
 
-__all__ = ["deposit_polygon", "split_scratch_size", "polygon_pieces", "GRID_SCRATCH"]
+__all__ = ["deposit_polygon", "polygon_image", "deposit_wide_polygon", "split_scratch_size",
+           "polygon_pieces", "GRID_SCRATCH"]
 
 
 @jit_serial
@@ -105,6 +105,17 @@ def _strip_tables(largest):
 _STRIP_S, _STRIP_R, _STRIP_PIECES, _STRIP_POINT_START, _STRIP_PIECE_START = _strip_tables(
     (3 * _MAX_SPLIT + 1) // 2)
 
+# Both cuts in one table, the strips after the m x m splits, read at offsets
+# (no slice or choice of table made in the kernel); a cut's pieces index its
+# own points.
+_CUT_S = np.concatenate([_SPLIT_S, _STRIP_S])
+_CUT_R = np.concatenate([_SPLIT_R, _STRIP_R])
+_CUT_PIECES = np.concatenate([_SPLIT_PIECES, _STRIP_PIECES])
+_CUT_POINT_START = np.concatenate([_SPLIT_POINT_START, _STRIP_POINT_START + len(_SPLIT_S)])
+_CUT_PIECE_START = np.concatenate([_SPLIT_PIECE_START, _STRIP_PIECE_START + len(_SPLIT_PIECES)])
+# where the strips' starts begin in the two start tables
+_STRIP_STARTS = len(_SPLIT_POINT_START)
+
 
 # Pieces in cell sizes shrink with the cells, so the coarse ones serve up to
 # 8 x 24 (192 cells): there they gave the hierarchy a lower MAE than the fine
@@ -154,7 +165,7 @@ def _cell_sample_directions(rings, sectors, side):
     return np.ascontiguousarray(out.T)
 
 
-@jit_serial(inline=True)
+@jit_serial
 def _cone_deposit(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout, hits):
     """Spread ``value`` over the cells in proportion to how much of each cell the
     polygon covers, found by testing 4 directions per cell against its cone.
@@ -162,40 +173,84 @@ def _cone_deposit(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout, 
     Splitting the polygon in 3D fails for a large polygon close to the
     receiver: its outer pieces each project onto many cells but land in one,
     which then saturates. Returns False when no sample hit (a sliver), so that
-    the caller splits instead.
+    the caller splits instead. :func:`deposit_wide_polygon` makes the same
+    calls itself (a call of this would count its five arrays again).
     """
-    samples, share = layout.samples, layout.sector_share
-    sectors = layout.sectors
-    per_cell = samples.shape[1] // (layout.rings * sectors)
+    rings, sectors, samples = layout.rings, layout.sectors, layout.samples
+    e0x, e0y, e0z, e1x, e1y, e1z, e2x, e2y, e2z, e3x, e3y, e3z = _cone_planes(
+        poly, count, tx, ty, tz, bx, by, bz)
+    ncell = rings * sectors
+    per_cell = samples.shape[1] // ncell
+    _cone_hits(samples, e0x, e0y, e0z, e1x, e1y, e1z, e2x, e2y, e2z, e3x, e3y, e3z, hits,
+               ncell * per_cell)
+    weight_sum = _cell_hits(hits, layout.sector_share, ncell, per_cell, sectors)
+    laid = weight_sum > 0.0
+    if laid:
+        _lay_cell_hits(cov, row, hits, value / weight_sum, ncell)
+    return laid
+
+
+@jit_serial
+def _cone_planes(poly, count, tx, ty, tz, bx, by, bz):
+    """The cone's side planes (edge i from corner i to i + 1) in the receiver's
+    frame (t, b, n); a triangle repeats its first plane as the fourth, which
+    changes no test, so that the sample loop has no inner loop. (The corners
+    read here, not by :func:`_frame_point`: an inlined helper's copy of
+    ``poly`` would keep this kernel's count of it, see above ``_cone_hits``.)"""
     nx = ty * bz - tz * by
     ny = tz * bx - tx * bz
     nz = tx * by - ty * bx
-    # the cone's side planes (edge i from corner i to i + 1), in the receiver's
-    # frame (t, b, n); a triangle repeats its first plane as the fourth, which
-    # changes no test, so that the sample loop has no inner loop
-    x0, y0, z0 = _frame_point(poly, 0, tx, ty, tz, bx, by, bz, nx, ny, nz)
-    x1, y1, z1 = _frame_point(poly, 1, tx, ty, tz, bx, by, bz, nx, ny, nz)
-    x2, y2, z2 = _frame_point(poly, 2, tx, ty, tz, bx, by, bz, nx, ny, nz)
-    x3, y3, z3 = x0, y0, z0
-    if count == 4:
-        x3, y3, z3 = _frame_point(poly, 3, tx, ty, tz, bx, by, bz, nx, ny, nz)
+    x0 = poly[0, 0] * tx + poly[0, 1] * ty + poly[0, 2] * tz
+    y0 = poly[0, 0] * bx + poly[0, 1] * by + poly[0, 2] * bz
+    z0 = poly[0, 0] * nx + poly[0, 1] * ny + poly[0, 2] * nz
+    x1 = poly[1, 0] * tx + poly[1, 1] * ty + poly[1, 2] * tz
+    y1 = poly[1, 0] * bx + poly[1, 1] * by + poly[1, 2] * bz
+    z1 = poly[1, 0] * nx + poly[1, 1] * ny + poly[1, 2] * nz
+    x2 = poly[2, 0] * tx + poly[2, 1] * ty + poly[2, 2] * tz
+    y2 = poly[2, 0] * bx + poly[2, 1] * by + poly[2, 2] * bz
+    z2 = poly[2, 0] * nx + poly[2, 1] * ny + poly[2, 2] * nz
+    # a triangle's fourth corner is its first (read, not chosen in a branch,
+    # so that this kernel's last use of ``poly`` lies on every path)
+    c = 3 if count == 4 else 0
+    x3 = poly[c, 0] * tx + poly[c, 1] * ty + poly[c, 2] * tz
+    y3 = poly[c, 0] * bx + poly[c, 1] * by + poly[c, 2] * bz
+    z3 = poly[c, 0] * nx + poly[c, 1] * ny + poly[c, 2] * nz
     e0x, e0y, e0z = y0 * z1 - z0 * y1, z0 * x1 - x0 * z1, x0 * y1 - y0 * x1
     e1x, e1y, e1z = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
     e2x, e2y, e2z = y2 * z3 - z2 * y3, z2 * x3 - x2 * z3, x2 * y3 - y2 * x3
     e3x, e3y, e3z = e0x, e0y, e0z
     if count == 4:
         e3x, e3y, e3z = y3 * z0 - z3 * y0, z3 * x0 - x3 * z0, x3 * y0 - y3 * x0
-    ncell = layout.rings * sectors
-    # every sample against the cone, in one loop without branches (SIMD), then
-    # the hits summed per cell (4 samples each, cell-major)
-    for k in range(ncell * per_cell):
+    return e0x, e0y, e0z, e1x, e1y, e1z, e2x, e2y, e2z, e3x, e3y, e3z
+
+
+# The wide deposit's loops are kernels of their own, called, not inlined,
+# each with one loop over which every array it takes stays alive: numba counts
+# a reference to each array argument as a function starts and ends (and to
+# each copy an inlined function makes of one), and llvmlite's pruning pass
+# drops those counts only where no other array's count ends on the way, the
+# path is short, and no call lies between (a call's error check is a way out
+# without the count's end). These kernels hold none. ``deposit_wide_polygon``,
+# which calls them, keeps its seven arrays' counts: one kernel that held all
+# the loops kept nine, and the inlined deposit around it nine more, at every
+# deposit wider than one cell.
+@jit_serial
+def _cone_hits(samples, e0x, e0y, e0z, e1x, e1y, e1z, e2x, e2y, e2z, e3x, e3y, e3z, hits, n):
+    """Every sample against the cone, in one loop without branches (SIMD):
+    1 where it lies inside (on the same side of every plane as of the first)."""
+    for k in range(n):
         dx, dy, dz = samples[0, k], samples[1, k], samples[2, k]
         first = e0x * dx + e0y * dy + e0z * dz
-        # inside: on the same side of every plane as of the first
         inside = (((e1x * dx + e1y * dy + e1z * dz) * first >= 0.0)
                   & ((e2x * dx + e2y * dy + e2z * dz) * first >= 0.0)
                   & ((e3x * dx + e3y * dy + e3z * dz) * first >= 0.0))
         hits[k] = 1.0 if inside else 0.0
+
+
+@jit_serial
+def _cell_hits(hits, share, ncell, per_cell, sectors):
+    """The hits summed per cell (``per_cell`` samples each, cell-major) into
+    ``hits[:ncell]``, each times its sector's share; returns their sum."""
     weight_sum = 0.0
     for c in range(ncell):
         h = 0.0
@@ -204,16 +259,17 @@ def _cone_deposit(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout, 
         # cells differ in share only by their sector's width
         hits[c] = h * share[c % sectors]
         weight_sum += hits[c]
-    if weight_sum <= 0.0:
-        return False
-    scale = value / weight_sum
+    return weight_sum
+
+
+@jit_serial
+def _lay_cell_hits(cov, row, hits, scale, ncell):
     for c in range(ncell):
         if hits[c] > 0.0:
             cov[row, c] += hits[c] * scale
-    return True
 
 
-@jit_serial(inline=True)
+@jit_serial
 def _under_samples(poly, count, tx, ty, tz, bx, by, bz, floor):
     """Whether the polygon's directions all lie lower above the tangent plane
     than ``floor`` (so that :func:`_cone_deposit` would find no sample in it).
@@ -285,82 +341,132 @@ def deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
     ``grid`` one of ``GRID_SCRATCH``. The thresholds
     and the size of the pieces scale with the cells (see ``_WIDE_IMAGE``).
 
-    Inlined into its callers, the pieces a function of their own
-    (:func:`_deposit_pieces`): most exact deposits are tiny or within one cell
-    (70 % on the gearbox), and a call with this many array arguments cost
-    them about 50 ns against some 20 ns of work (a micro-benchmark of the
-    gearbox's deposits: 75 -> 60 ns a tiny one).
+    Two steps: :func:`polygon_image` (inlined: most exact deposits are tiny or
+    within one cell, 70 % on the gearbox, and go whole into the cell it
+    gives), then, for an image wider than one cell,
+    :func:`deposit_wide_polygon` (called). Loops over many deposits write the
+    two steps out themselves (``polygon_image`` says why).
     """
-    rings, sectors, cell_size = layout.rings, layout.sectors, layout.cell_size
-    one_cell = layout.one_cell_polygon
-    if value <= tiny_value(cell_size):
-        # too little to matter where it lies (kernels.cells.TINY_SHARE)
-        _deposit_at_centre(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors)
-        return
-    x0, y0 = _disc_point(poly[0, 0], poly[0, 1], poly[0, 2], tx, ty, tz, bx, by, bz)
-    xmin, xmax, ymin, ymax = x0, x0, y0, y0
-    # the second and third corners' images, kept for the thin-triangle test
-    x1, y1, x2, y2 = x0, y0, x0, y0
-    for i in range(1, count):
-        x, y = _disc_point(poly[i, 0], poly[i, 1], poly[i, 2], tx, ty, tz, bx, by, bz)
-        if i == 1:
-            x1, y1 = x, y
-        elif i == 2:
-            x2, y2 = x, y
-        xmin = min(xmin, x)
-        xmax = max(xmax, x)
-        ymin = min(ymin, y)
-        ymax = max(ymax, y)
-    extent = max(xmax - xmin, ymax - ymin)
-    if extent <= one_cell * cell_size:
-        _deposit_at_centre(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors)
-        return
-    _deposit_pieces(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout, grid, cells,
-                    weights, extent, x0, y0, x1, y1, x2, y2)
+    cell, wide, extent, x0, y0, x1, y1, x2, y2 = polygon_image(
+        poly, count, tx, ty, tz, bx, by, bz, value, layout)
+    if wide:
+        deposit_wide_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz,
+                             layout.samples, layout.sector_share, layout.rings, layout.sectors,
+                             layout.cell_size, layout.polygon_step, layout.sample_floor, grid,
+                             cells, weights, extent, x0, y0, x1, y1, x2, y2)
+    else:
+        cov[row, cell] += value
+
+
+@jit_serial(inline=True)
+def polygon_image(poly, count, tx, ty, tz, bx, by, bz, value, layout):
+    """:func:`deposit_polygon`'s first step: whether the polygon's image is
+    wider than one cell (and its value not tiny, ``kernels.cells.TINY_SHARE``),
+    else the cell of its centre direction, which takes the whole value.
+    Returns (cell, wide, extent, the first three corners' images x0, y0, x1,
+    y1, x2, y2), the rest for :func:`deposit_wide_polygon`.
+
+    Every array is read in its first lines, without a branch: inlined, this
+    copies its array arguments, each a reference that numba counts, and
+    llvmlite's pruning pass drops such a count where it ends in the block it
+    began in, but not where it ends in a branch and after it, or where a
+    call lies between (its error exit leaves without the count's end). The
+    whole deposit inlined into a loop over deposits counted nine arrays at
+    every deposit; such loops add the value into the cell or call
+    :func:`deposit_wide_polygon` themselves, with their own arrays."""
+    rings, sectors = layout.rings, layout.sectors
+    cell_size, one_cell = layout.cell_size, layout.one_cell_polygon
+    # a triangle's fourth corner read as its third again (the same bounds)
+    last = 2 + (count == 4)
+    p0x, p0y, p0z = poly[0, 0], poly[0, 1], poly[0, 2]
+    p1x, p1y, p1z = poly[1, 0], poly[1, 1], poly[1, 2]
+    p2x, p2y, p2z = poly[2, 0], poly[2, 1], poly[2, 2]
+    p3x, p3y, p3z = poly[last, 0], poly[last, 1], poly[last, 2]
+    # (branches on numbers only from here)
+    x0 = y0 = x1 = y1 = x2 = y2 = extent = 0.0
+    # too little to matter where it lies (kernels.cells.TINY_SHARE): no extent
+    wide = value > tiny_value(cell_size)
+    if wide:
+        x0, y0 = _disc_point(p0x, p0y, p0z, tx, ty, tz, bx, by, bz)
+        x1, y1 = _disc_point(p1x, p1y, p1z, tx, ty, tz, bx, by, bz)
+        x2, y2 = _disc_point(p2x, p2y, p2z, tx, ty, tz, bx, by, bz)
+        x3, y3 = x2, y2
+        if count == 4:
+            x3, y3 = _disc_point(p3x, p3y, p3z, tx, ty, tz, bx, by, bz)
+        extent = max(max(x0, x1, x2, x3) - min(x0, x1, x2, x3),
+                     max(y0, y1, y2, y3) - min(y0, y1, y2, y3))
+        wide = extent > one_cell * cell_size
+    cell = 0
+    if not wide:
+        # the corners' sum (polygon_vertex_sum's order)
+        cx = 0.0 + p0x + p1x + p2x
+        cy = 0.0 + p0y + p1y + p2y
+        cz = 0.0 + p0z + p1z + p2z
+        if count == 4:
+            cx += p3x
+            cy += p3y
+            cz += p3z
+        x, y = _disc_point(cx, cy, cz, tx, ty, tz, bx, by, bz)
+        cell = disc_cell(x, y, rings, sectors)
+    return cell, wide, extent, x0, y0, x1, y1, x2, y2
 
 
 @jit_serial
-def _deposit_pieces(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout, grid, cells,
-                    weights, extent, x0, y0, x1, y1, x2, y2):
+def deposit_wide_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, samples, share,
+                         rings, sectors, cell_size, step, sample_floor, grid, cells, weights,
+                         extent, x0, y0, x1, y1, x2, y2):
     """:func:`deposit_polygon` for an image wider than one cell (``extent`` and
-    the first three corners' images given): by the cone's samples, else cut
-    into pieces. The cone's kernels are inlined here (the call's cost again),
-    but not this into every caller of ``deposit_polygon``: that gained
-    another 3-4 % on the assemblies for 10 s more of first-call compile."""
-    rings, sectors, cell_size = layout.rings, layout.sectors, layout.cell_size
-    step = layout.polygon_step
+    the first three corners' images given, by :func:`polygon_image`; the
+    layout's arrays and numbers given one by one): by the cone's samples,
+    else cut into pieces."""
+    laid = False
     # a wide image that lies along the horizon below every cone sample (the
     # receiver's neighbouring triangles, nearly in its tangent plane: nine in
     # ten wide images on the bunny) would hit none of them: it is split at once
     if extent > _WIDE_IMAGE * cell_size and not _under_samples(
-            poly, count, tx, ty, tz, bx, by, bz, layout.sample_floor) and _cone_deposit(
-            cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout, weights):
-        return
-    m = int(math.ceil(extent / (step * cell_size)))
-    if m > _MAX_SPLIT:
-        m = _MAX_SPLIT
-    apex, strips = _thin_apex(count, x0, y0, x1, y1, x2, y2, step * cell_size)
-    if strips:
-        m = (3 * m + 1) // 2
-    # the grid's points and its pieces from the tables of an m x m split
-    # (_split_tables) or of m strips (_strip_tables), in loops of their own so
-    # that the points' projections and the pieces' cells run as SIMD code; the
-    # sums stay in the pieces' order
-    # the points' x in grid[:half], y in grid[half:] (GRID_SCRATCH)
+            poly, count, tx, ty, tz, bx, by, bz, sample_floor):
+        # _cone_deposit's calls written out (it says why)
+        e0x, e0y, e0z, e1x, e1y, e1z, e2x, e2y, e2z, e3x, e3y, e3z = _cone_planes(
+            poly, count, tx, ty, tz, bx, by, bz)
+        ncell = rings * sectors
+        per_cell = samples.shape[1] // ncell
+        _cone_hits(samples, e0x, e0y, e0z, e1x, e1y, e1z, e2x, e2y, e2z, e3x, e3y, e3z,
+                   weights, ncell * per_cell)
+        weight_sum = _cell_hits(weights, share, ncell, per_cell, sectors)
+        if weight_sum > 0.0:
+            _lay_cell_hits(cov, row, weights, value / weight_sum, ncell)
+            laid = True
+    if not laid:
+        m = int(math.ceil(extent / (step * cell_size)))
+        if m > _MAX_SPLIT:
+            m = _MAX_SPLIT
+        apex, strips = _thin_apex(count, x0, y0, x1, y1, x2, y2, step * cell_size)
+        if strips:
+            m = (3 * m + 1) // 2
+        n_out, total = _cut_pieces(poly, count, tx, ty, tz, bx, by, bz, rings, sectors, m,
+                                   apex, strips, grid, cells, weights)
+        _lay_pieces(cov, row, value, cells, weights, n_out, total)
+
+
+@jit_serial
+def _cut_pieces(poly, count, tx, ty, tz, bx, by, bz, rings, sectors, m, apex, strips, grid,
+                cells, weights):
+    """Cut the polygon (a fan from corner 0, or a thin triangle from its apex)
+    into the pieces of an m x m split (_split_tables) or of m strips
+    (_strip_tables): each piece's cell into ``cells`` and its image's area
+    into ``weights``. Returns how many pieces and their areas' sum (in the
+    pieces' order). The points' projections and the pieces' cells are loops of
+    their own, so that they run as SIMD code; the points' x in grid[:half],
+    y in grid[half:] (GRID_SCRATCH)."""
     half = grid.shape[0] // 2
-    point_start = _STRIP_POINT_START if strips else _SPLIT_POINT_START
-    piece_start = _STRIP_PIECE_START if strips else _SPLIT_PIECE_START
-    p_lo = point_start[m - 1]
-    points = point_start[m] - p_lo
-    split_s = (_STRIP_S if strips else _SPLIT_S)[p_lo:p_lo + points]
-    split_r = (_STRIP_R if strips else _SPLIT_R)[p_lo:p_lo + points]
-    t_lo = piece_start[m - 1]
-    pieces = piece_start[m] - t_lo
-    piece_points = (_STRIP_PIECES if strips else _SPLIT_PIECES)[t_lo:t_lo + pieces]
+    table = m - 1 + (_STRIP_STARTS if strips else 0)
+    p_lo = _CUT_POINT_START[table]
+    points = _CUT_POINT_START[table + 1] - p_lo
+    t_lo = _CUT_PIECE_START[table]
+    pieces = _CUT_PIECE_START[table + 1] - t_lo
     n_out = 0
     total = 0.0
     for f in range(1, count - 1):
-        # the fan from corner 0, or a thin triangle from its apex
         i0 = apex
         i1 = (apex + f) % count
         i2 = (apex + f + 1) % count
@@ -368,8 +474,8 @@ def _deposit_pieces(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
         ux, uy, uz = poly[i1, 0] - ax, poly[i1, 1] - ay, poly[i1, 2] - az
         vx, vy, vz = poly[i2, 0] - ax, poly[i2, 1] - ay, poly[i2, 2] - az
         for q in range(points):
-            s = split_s[q]
-            r = split_r[q]
+            s = _CUT_S[p_lo + q]
+            r = _CUT_R[p_lo + q]
             # _disc_point written out: called, it kept this loop scalar
             px = ax + s * ux + r * vx
             py = ay + s * uy + r * vy
@@ -378,12 +484,12 @@ def _deposit_pieces(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
             grid[q] = (px * tx + py * ty + pz * tz) * inv
             grid[half + q] = (px * bx + py * by + pz * bz) * inv
         for k in range(pieces):
-            i0 = piece_points[k, 0]
-            i1 = piece_points[k, 1]
-            i2 = piece_points[k, 2]
-            p0x, p0y = grid[i0], grid[half + i0]
-            p1x, p1y = grid[i1], grid[half + i1]
-            p2x, p2y = grid[i2], grid[half + i2]
+            j0 = _CUT_PIECES[t_lo + k, 0]
+            j1 = _CUT_PIECES[t_lo + k, 1]
+            j2 = _CUT_PIECES[t_lo + k, 2]
+            p0x, p0y = grid[j0], grid[half + j0]
+            p1x, p1y = grid[j1], grid[half + j1]
+            p2x, p2y = grid[j2], grid[half + j2]
             area = 0.5 * abs((p1x - p0x) * (p2y - p0y) - (p2x - p0x) * (p1y - p0y))
             cells[n_out + k] = disc_cell((p0x + p1x + p2x) / 3.0, (p0y + p1y + p2y) / 3.0,
                                          rings, sectors)
@@ -391,20 +497,21 @@ def _deposit_pieces(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout
         for k in range(pieces):
             total += weights[n_out + k]
         n_out += pieces
-    if total <= 0.0:
-        cov[row, cells[0]] += value
-        return
-    scale = value / total
+    return n_out, total
+
+
+@jit_serial
+def _lay_pieces(cov, row, value, cells, weights, n_out, total):
+    """The pieces' weights scaled to add up to ``value``, into their cells
+    (all into the first piece's cell when their images have no area)."""
+    # no branch around the loop (the pruning pass above): a sum of no area
+    # lays its value into the first piece's cell after the loop, and one with
+    # area adds 0 there
+    scale = value / total if total > 0.0 else 0.0
+    rest = 0.0 if total > 0.0 else value
     for k in range(n_out):
         cov[row, cells[k]] += weights[k] * scale
-
-
-@jit_serial(inline=True)
-def _deposit_at_centre(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, rings, sectors):
-    """The whole ``value`` into the cell of the polygon's centre direction."""
-    cx, cy, cz = polygon_vertex_sum(poly, count)
-    x, y = _disc_point(cx, cy, cz, tx, ty, tz, bx, by, bz)
-    cov[row, disc_cell(x, y, rings, sectors)] += value
+    cov[row, cells[0]] += rest
 
 
 @jit_serial(inline=True)

@@ -7,8 +7,9 @@ import numpy as np
 
 from .._numba import jit_serial
 from ..kernels import (SPREAD_POINTS, SPREAD_REACH, clip_triangle_to_hemisphere,
-                       deposit_direction, deposit_polygon, disc_cell, frame_image_axes,
-                       one_ring_limit, ring1_point, spread_layout, spread_point, tiny_value)
+                       deposit_direction, deposit_wide_polygon, disc_cell, frame_image_axes,
+                       one_ring_limit, polygon_image, ring1_point, spread_layout,
+                       spread_point, tiny_value)
 from ..kernels.cells import _ONE_CELL as ONE_CELL
 from ..kernels.cells import add_splat, splat_cells
 from .common import _hidden
@@ -22,10 +23,13 @@ __all__ = ["deposit_exact", "deposit_cells", "LOG_ENTRIES", "deposit_log", "log_
 
 
 @jit_serial
-def deposit_exact(cov, ln, m, corners, i, local, poly, layout, grid, split_cells,
-                  split_weights):
+def deposit_exact(cov, ln, m, corners, i, local, poly, layout, samples, share, grid,
+                  split_cells, split_weights):
     """Each lane's exact value (row VALUE) laid into its cells by the clipped
-    polygon's image (:func:`objao.kernels.deposit_polygon`), lane by lane."""
+    polygon's image (:func:`objao.kernels.deposit_polygon`), lane by lane.
+    ``samples`` and ``share`` are the layout's (``layout.samples``,
+    ``layout.sector_share``), read by the caller once: read here, each
+    would be a reference counted at every call."""
     L = LANES
     for l in range(m):
         v = ln[VALUE * L + l]
@@ -37,9 +41,18 @@ def deposit_exact(cov, ln, m, corners, i, local, poly, layout, grid, split_cells
             local[c, 1] = corners[i, c, 1] - ln[P_Y * L + l]
             local[c, 2] = corners[i, c, 2] - ln[P_Z * L + l]
         count = clip_triangle_to_hemisphere(local, nx, ny, nz, poly)
-        deposit_polygon(cov, l, v, poly, count, ln[T_X * L + l], ln[T_Y * L + l],
-                        ln[T_Z * L + l], ln[B_X * L + l], ln[B_Y * L + l], ln[B_Z * L + l],
-                        layout, grid, split_cells, split_weights)
+        tx, ty, tz = ln[T_X * L + l], ln[T_Y * L + l], ln[T_Z * L + l]
+        bx, by, bz = ln[B_X * L + l], ln[B_Y * L + l], ln[B_Z * L + l]
+        # deposit_polygon's two steps written out (polygon_image says why)
+        cell, wide, extent, x0, y0, x1, y1, x2, y2 = polygon_image(
+            poly, count, tx, ty, tz, bx, by, bz, v, layout)
+        if not wide:
+            cov[l, cell] += v
+        else:
+            deposit_wide_polygon(cov, l, v, poly, count, tx, ty, tz, bx, by, bz, samples, share,
+                                 layout.rings, layout.sectors, layout.cell_size,
+                                 layout.polygon_step, layout.sample_floor, grid, split_cells,
+                                 split_weights, extent, x0, y0, x1, y1, x2, y2)
 
 
 @jit_serial
@@ -366,7 +379,7 @@ def _splat_cells_of(xs, ys, rings, sectors):
 
 @jit_serial(inline=True)
 def log_exact(ln, m, i, cov, corners, fans, exact_tri, exact_value, counts, local, poly, layout,
-              grid, split_cells, split_weights):
+              samples, share, grid, split_cells, split_weights):
     """Log each lane's exact VALUE of triangle ``i`` (``i < 0``: fan triangle
     ``-1 - i`` of a polygon node) and its row CELL (the one cell a tiny
     deposit goes into, else -1; :func:`lanes.centre_cells`). Inlined into
@@ -379,7 +392,7 @@ def log_exact(ln, m, i, cov, corners, fans, exact_tri, exact_value, counts, loca
         n = counts[l, 1]
         if n == LOG_ENTRIES:
             replay_exact(cov, ln, l, corners, fans, exact_tri, exact_value, n, local, poly,
-                         layout, grid, split_cells, split_weights)
+                         layout, samples, share, grid, split_cells, split_weights)
             n = 0
         exact_tri[l, 0, n] = i
         exact_tri[l, 1, n] = np.int64(ln[CELL * L + l])
@@ -388,15 +401,18 @@ def log_exact(ln, m, i, cov, corners, fans, exact_tri, exact_value, counts, loca
 
 
 @jit_serial
-def replay_exact(cov, ln, l, corners, fans, exact_tri, exact_value, n, local, poly, layout, grid,
-                 split_cells, split_weights):
+def replay_exact(cov, ln, l, corners, fans, exact_tri, exact_value, n, local, poly, layout,
+                 samples, share, grid, split_cells, split_weights):
     """Lay lane ``l``'s logged exact triangles (elements, or polygon nodes'
     fan triangles) into its cells by their clipped polygons' images
     (:func:`objao.kernels.deposit_polygon`); a tiny one into the cell logged
-    with it, as ``deposit_polygon`` would lay it."""
+    with it, as ``deposit_polygon`` would lay it. ``samples`` and ``share``
+    as for :func:`deposit_exact`."""
     L = LANES
     px, py, pz = ln[P_X * L + l], ln[P_Y * L + l], ln[P_Z * L + l]
     nx, ny, nz = ln[N_X * L + l], ln[N_Y * L + l], ln[N_Z * L + l]
+    tx, ty, tz = ln[T_X * L + l], ln[T_Y * L + l], ln[T_Z * L + l]
+    bx, by, bz = ln[B_X * L + l], ln[B_Y * L + l], ln[B_Z * L + l]
     for k in range(n):
         one = exact_tri[l, 1, k]
         if one >= 0:
@@ -410,6 +426,14 @@ def replay_exact(cov, ln, l, corners, fans, exact_tri, exact_value, n, local, po
             local[c, 1] = src[j, c, 1] - py
             local[c, 2] = src[j, c, 2] - pz
         count = clip_triangle_to_hemisphere(local, nx, ny, nz, poly)
-        deposit_polygon(cov, l, exact_value[l, k], poly, count, ln[T_X * L + l],
-                        ln[T_Y * L + l], ln[T_Z * L + l], ln[B_X * L + l], ln[B_Y * L + l],
-                        ln[B_Z * L + l], layout, grid, split_cells, split_weights)
+        v = exact_value[l, k]
+        # deposit_polygon's two steps written out (polygon_image says why)
+        cell, wide, extent, x0, y0, x1, y1, x2, y2 = polygon_image(
+            poly, count, tx, ty, tz, bx, by, bz, v, layout)
+        if not wide:
+            cov[l, cell] += v
+        else:
+            deposit_wide_polygon(cov, l, v, poly, count, tx, ty, tz, bx, by, bz, samples, share,
+                                 layout.rings, layout.sectors, layout.cell_size,
+                                 layout.polygon_step, layout.sample_floor, grid, split_cells,
+                                 split_weights, extent, x0, y0, x1, y1, x2, y2)

@@ -95,6 +95,7 @@ def _make_walk(skip, culled=False):
         # read (an atomic increment and decrement around each call it is
         # passed to, on a count every thread shares); read once here
         corners, fan_corners = elems.corners, nodes.fan_corners
+        samples, share = cells.samples, cells.sector_share
         for p in prange(n_packets):
             first = recv.packets[p]
             m = recv.packets[p + 1] - first
@@ -182,10 +183,11 @@ def _make_walk(skip, culled=False):
                                 centre_cells(ln, fan_corners, t, tiny, rings, sectors)
                                 log_exact(ln, m, -1 - t, cov, corners, fan_corners,
                                           exact_tri, exact_value, counts, local, poly, cells,
-                                          grid, split_cells, split_weights)
+                                          samples, share, grid, split_cells, split_weights)
                             else:
                                 deposit_exact(cov, ln, m, fan_corners, t, local, poly,
-                                              cells, grid, split_cells, split_weights)
+                                              cells, samples, share, grid, split_cells,
+                                              split_weights)
                     continue
                 if tree.child_count[node] > 0:
                     for l in range(L):
@@ -237,12 +239,12 @@ def _make_walk(skip, culled=False):
                             if deferred:
                                 centre_cells(ln, corners, i, tiny, rings, sectors)
                                 log_exact(ln, m, i, cov, corners, fan_corners,
-                                          exact_tri, exact_value,
-                                          counts, local, poly, cells, grid, split_cells,
-                                          split_weights)
+                                          exact_tri, exact_value, counts, local, poly, cells,
+                                          samples, share, grid, split_cells, split_weights)
                             else:
                                 deposit_exact(cov, ln, m, corners, i, local, poly, cells,
-                                              grid, split_cells, split_weights)
+                                              samples, share, grid, split_cells,
+                                              split_weights)
             packet_visits[p] = steps
             for l in range(m):
                 r = recv.order[first + l]
@@ -253,8 +255,8 @@ def _make_walk(skip, culled=False):
                     replay_log(cov, ln, l, far_log, counts, log_cells, rings, sectors,
                                cell_size, splat)
                     replay_exact(cov, ln, l, corners, fan_corners, exact_tri,
-                                 exact_value, counts[l, 1],
-                                 local, poly, cells, grid, split_cells, split_weights)
+                                 exact_value, counts[l, 1], local, poly, cells, samples, share,
+                                 grid, split_cells, split_weights)
                 if use_cells and (total >= cells.smallest or not deferred):
                     out[r] = _saturated(cov, l, capacity)
                 else:
