@@ -77,12 +77,10 @@ if sys.argv[1:] == ["call"]:
     from objao.solver import deposits
     for ir in deposits.replay_exact.inspect_llvm().values():
         counted["replay_exact loop"] = increfs(ir, "replay_exact", repeated=True)
-    # the wide deposit's loops, called from it
+    # the wide deposit, called at every exact polygon wider than one cell
     from objao.kernels import polygon_cells
-    for kernel in ("_under_samples", "_cone_planes", "_cone_hits", "_cell_hits",
-                   "_lay_cell_hits", "_cut_pieces", "_lay_pieces"):
-        for ir in getattr(polygon_cells, kernel).inspect_llvm().values():
-            counted[kernel] = increfs(ir, kernel)
+    for ir in polygon_cells.deposit_wide_polygon.inspect_llvm().values():
+        counted["deposit_wide_polygon"] = increfs(ir, "deposit_wide_polygon")
 print(json.dumps({"shared": _numba.share_inline_copies(), "twice": twice, "counted": counted,
                   "all": ln.tobytes().hex(), "few": few.tobytes().hex()}))
 """
@@ -116,8 +114,8 @@ def test_shared_copies_compile_the_same_kernel(tmp_path):
     # boxes[node] passed to a call, or a record's array read in the loop,
     # brings an atomic increment and decrement there), in the loops over a
     # lane's exact deposits (an inlined deposit that calls another kernel
-    # keeps its copies' counts) or in the wide deposit's own loops
-    assert len(shared["counted"]) == 17
+    # keeps its copies' counts) or in the wide deposit
+    assert len(shared["counted"]) == 11
     assert shared["counted"] == {name: 0 for name in shared["counted"]}
     assert shared["shared"] and not plain["shared"]
     # every lane's term and running total to the last bit, down both paths

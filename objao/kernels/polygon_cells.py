@@ -173,30 +173,37 @@ def _cone_deposit(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout, 
     Splitting the polygon in 3D fails for a large polygon close to the
     receiver: its outer pieces each project onto many cells but land in one,
     which then saturates. Returns False when no sample hit (a sliver), so that
-    the caller splits instead. :func:`deposit_wide_polygon` makes the same
-    calls itself (a call of this would count its five arrays again).
+    the caller splits instead. :func:`deposit_wide_polygon` inlines the same
+    kernels.
     """
-    rings, sectors, samples = layout.rings, layout.sectors, layout.samples
+    weight_sum = _cone_weights(poly, count, tx, ty, tz, bx, by, bz, layout.samples,
+                               layout.sector_share, layout.rings, layout.sectors, hits)
+    laid = weight_sum > 0.0
+    if laid:
+        _lay_cell_hits(cov, row, hits, value / weight_sum, layout.rings * layout.sectors)
+    return laid
+
+
+@jit_serial(inline=True)
+def _cone_weights(poly, count, tx, ty, tz, bx, by, bz, samples, share, rings, sectors, hits):
+    """Each cell's share of the polygon by the cone's samples into
+    ``hits[:cells]``; returns their sum (0 when no sample hit)."""
     e0x, e0y, e0z, e1x, e1y, e1z, e2x, e2y, e2z, e3x, e3y, e3z = _cone_planes(
         poly, count, tx, ty, tz, bx, by, bz)
     ncell = rings * sectors
     per_cell = samples.shape[1] // ncell
     _cone_hits(samples, e0x, e0y, e0z, e1x, e1y, e1z, e2x, e2y, e2z, e3x, e3y, e3z, hits,
                ncell * per_cell)
-    weight_sum = _cell_hits(hits, layout.sector_share, ncell, per_cell, sectors)
-    laid = weight_sum > 0.0
-    if laid:
-        _lay_cell_hits(cov, row, hits, value / weight_sum, ncell)
-    return laid
+    return _cell_hits(hits, share, ncell, per_cell, sectors)
 
 
-@jit_serial
+@jit_serial(inline=True)
 def _cone_planes(poly, count, tx, ty, tz, bx, by, bz):
     """The cone's side planes (edge i from corner i to i + 1) in the receiver's
     frame (t, b, n); a triangle repeats its first plane as the fourth, which
     changes no test, so that the sample loop has no inner loop. (The corners
     read here, not by :func:`_frame_point`: an inlined helper's copy of
-    ``poly`` would keep this kernel's count of it, see above ``_cone_hits``.)"""
+    ``poly`` would keep a count of it, see above ``_cone_hits``.)"""
     nx = ty * bz - tz * by
     ny = tz * bx - tx * bz
     nz = tx * by - ty * bx
@@ -224,17 +231,18 @@ def _cone_planes(poly, count, tx, ty, tz, bx, by, bz):
     return e0x, e0y, e0z, e1x, e1y, e1z, e2x, e2y, e2z, e3x, e3y, e3z
 
 
-# The wide deposit's loops are kernels of their own, called, not inlined,
-# each with one loop over which every array it takes stays alive: numba counts
-# a reference to each array argument as a function starts and ends (and to
-# each copy an inlined function makes of one), and llvmlite's pruning pass
-# drops those counts only where no other array's count ends on the way, the
-# path is short, and no call lies between (a call's error check is a way out
-# without the count's end). These kernels hold none. ``deposit_wide_polygon``,
-# which calls them, keeps its seven arrays' counts: one kernel that held all
-# the loops kept nine, and the inlined deposit around it nine more, at every
-# deposit wider than one cell.
-@jit_serial
+# The wide deposit (deposit_wide_polygon) holds no reference count. numba
+# counts a reference to each array argument as a function starts and ends, and
+# to each copy that an inlined function makes of one; llvmlite's pruning pass
+# drops a count only where it ends once on every path, no other array's count
+# ends on the way, and no call lies between (a call's error check is a way out
+# of the function without the count's end). So the deposit's loops below are
+# inlined into it (it calls nothing), it has no early return, and it reads
+# every array once more in its last block; its two loops that add into cov are
+# written out there (an inlined kernel's copy of cov kept its count). The one
+# kernel before kept nine arrays' counts at every wide deposit, and the
+# inlined deposit around it nine more at every exact deposit.
+@jit_serial(inline=True)
 def _cone_hits(samples, e0x, e0y, e0z, e1x, e1y, e1z, e2x, e2y, e2z, e3x, e3y, e3z, hits, n):
     """Every sample against the cone, in one loop without branches (SIMD):
     1 where it lies inside (on the same side of every plane as of the first)."""
@@ -247,29 +255,34 @@ def _cone_hits(samples, e0x, e0y, e0z, e1x, e1y, e1z, e2x, e2y, e2z, e3x, e3y, e
         hits[k] = 1.0 if inside else 0.0
 
 
-@jit_serial
+@jit_serial(inline=True)
 def _cell_hits(hits, share, ncell, per_cell, sectors):
     """The hits summed per cell (``per_cell`` samples each, cell-major) into
     ``hits[:ncell]``, each times its sector's share; returns their sum."""
     weight_sum = 0.0
-    for c in range(ncell):
-        h = 0.0
-        for k in range(per_cell * c, per_cell * (c + 1)):
-            h += hits[k]
-        # cells differ in share only by their sector's width
-        hits[c] = h * share[c % sectors]
-        weight_sum += hits[c]
+    # ring by ring, so that a cell's sector needs no division (c % sectors was
+    # an integer division at every cell: 192 of them a deposit at 8 x 24)
+    for ring in range(ncell // sectors):
+        for sector in range(sectors):
+            c = ring * sectors + sector
+            h = 0.0
+            for k in range(per_cell * c, per_cell * (c + 1)):
+                h += hits[k]
+            # cells differ in share only by their sector's width
+            hits[c] = h * share[sector]
+            weight_sum += hits[c]
     return weight_sum
 
 
-@jit_serial
+@jit_serial(inline=True)
 def _lay_cell_hits(cov, row, hits, scale, ncell):
+    """Each cell's share (``hits[:ncell]``) times ``scale`` into row ``row``."""
     for c in range(ncell):
         if hits[c] > 0.0:
             cov[row, c] += hits[c] * scale
 
 
-@jit_serial
+@jit_serial(inline=True)
 def _under_samples(poly, count, tx, ty, tz, bx, by, bz, floor):
     """Whether the polygon's directions all lie lower above the tangent plane
     than ``floor`` (so that :func:`_cone_deposit` would find no sample in it).
@@ -425,16 +438,14 @@ def deposit_wide_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, s
     # ten wide images on the bunny) would hit none of them: it is split at once
     if extent > _WIDE_IMAGE * cell_size and not _under_samples(
             poly, count, tx, ty, tz, bx, by, bz, sample_floor):
-        # _cone_deposit's calls written out (it says why)
-        e0x, e0y, e0z, e1x, e1y, e1z, e2x, e2y, e2z, e3x, e3y, e3z = _cone_planes(
-            poly, count, tx, ty, tz, bx, by, bz)
-        ncell = rings * sectors
-        per_cell = samples.shape[1] // ncell
-        _cone_hits(samples, e0x, e0y, e0z, e1x, e1y, e1z, e2x, e2y, e2z, e3x, e3y, e3z,
-                   weights, ncell * per_cell)
-        weight_sum = _cell_hits(weights, share, ncell, per_cell, sectors)
+        weight_sum = _cone_weights(poly, count, tx, ty, tz, bx, by, bz, samples, share, rings,
+                                   sectors, weights)
         if weight_sum > 0.0:
-            _lay_cell_hits(cov, row, weights, value / weight_sum, ncell)
+            # _lay_cell_hits written out: inlined, its copy of cov kept a count
+            scale = value / weight_sum
+            for c in range(rings * sectors):
+                if weights[c] > 0.0:
+                    cov[row, c] += weights[c] * scale
             laid = True
     if not laid:
         m = int(math.ceil(extent / (step * cell_size)))
@@ -445,10 +456,19 @@ def deposit_wide_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, s
             m = (3 * m + 1) // 2
         n_out, total = _cut_pieces(poly, count, tx, ty, tz, bx, by, bz, rings, sectors, m,
                                    apex, strips, grid, cells, weights)
-        _lay_pieces(cov, row, value, cells, weights, n_out, total)
+        # _lay_pieces written out (as above)
+        scale = value / total if total > 0.0 else 0.0
+        rest = 0.0 if total > 0.0 else value
+        for k in range(n_out):
+            cov[row, cells[k]] += weights[k] * scale
+        cov[row, cells[0]] += rest
+    # every array read once more here, in the last block, so that each one's
+    # count ends in one place (see above _cone_hits); the sum is not used
+    return (cov.shape[0] + poly.shape[0] + samples.shape[0] + share.shape[0] + grid.shape[0]
+            + cells.shape[0] + weights.shape[0])
 
 
-@jit_serial
+@jit_serial(inline=True)
 def _cut_pieces(poly, count, tx, ty, tz, bx, by, bz, rings, sectors, m, apex, strips, grid,
                 cells, weights):
     """Cut the polygon (a fan from corner 0, or a thin triangle from its apex)
@@ -498,20 +518,6 @@ def _cut_pieces(poly, count, tx, ty, tz, bx, by, bz, rings, sectors, m, apex, st
             total += weights[n_out + k]
         n_out += pieces
     return n_out, total
-
-
-@jit_serial
-def _lay_pieces(cov, row, value, cells, weights, n_out, total):
-    """The pieces' weights scaled to add up to ``value``, into their cells
-    (all into the first piece's cell when their images have no area)."""
-    # no branch around the loop (the pruning pass above): a sum of no area
-    # lays its value into the first piece's cell after the loop, and one with
-    # area adds 0 there
-    scale = value / total if total > 0.0 else 0.0
-    rest = 0.0 if total > 0.0 else value
-    for k in range(n_out):
-        cov[row, cells[k]] += weights[k] * scale
-    cov[row, cells[0]] += rest
 
 
 @jit_serial(inline=True)
