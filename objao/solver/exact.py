@@ -5,8 +5,8 @@ import math
 import numpy as np
 
 from .._numba import jit_parallel, jit_serial, prange
-from ..kernels import (GRID_SCRATCH, cell_layout, deposit_wide_polygon, falloff_weight,
-                       open_moment, polygon_image, split_scratch_size, triangle_form_factor,
+from ..kernels import (GRID_SCRATCH, cell_layout, deposit_polygon, falloff_weight,
+                       open_moment, split_scratch_size, triangle_form_factor,
                        triangle_solid_angle)
 from .common import VIS_CELLS, VIS_SUM, _bent_arguments, _frame, _saturated, _tangent_array
 
@@ -36,17 +36,8 @@ def _exact_triangle(tri, f, px, py, pz, nx, ny, nz, tx, ty, tz, bx, by, bz, loca
     if visibility == VIS_CELLS and value > 0.0:
         # the kernel left the clipped polygon in poly; recount its corners
         count = _clipped_count(local, nx, ny, nz)
-        # deposit_polygon's two steps written out (polygon_image says why)
-        cell, wide, extent, x0, y0, x1, y1, x2, y2 = polygon_image(
-            poly, count, tx, ty, tz, bx, by, bz, value, layout)
-        if not wide:
-            cov[row, cell] += value
-        else:
-            deposit_wide_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz,
-                                 layout.samples, layout.sector_share, layout.rings,
-                                 layout.sectors, layout.cell_size, layout.polygon_step,
-                                 layout.sample_floor, grid, cells, weights, extent, x0, y0, x1,
-                                 y1, x2, y2)
+        deposit_polygon(cov, row, value, poly, count, tx, ty, tz, bx, by, bz, layout,
+                        grid, cells, weights)
     return value
 
 
