@@ -12,6 +12,7 @@ reversed every other round); it prints whether their AO is identical and the
 median of the paired ratios q / p. Which copy is imported and built first
 biased an A/A run of two identical copies by up to 5 % (fandisk 1.047 one way,
 0.963 the other), so read both orders. Give it its own ``NUMBA_CACHE_DIR``.
+``AB_EPS=1`` solves at that ``opening_eps`` instead of the default.
 """
 import os
 import sys
@@ -32,7 +33,8 @@ for name in sys.argv[2:]:
     else:
         mesh = load_case_mesh(name)[1]
     v, f = np.asarray(mesh.vertices), np.asarray(mesh.faces)
-    solvers = {k: mods[k].HierarchicalAO(v, f) for k in mods}
+    knob = {"opening_eps": float(os.environ["AB_EPS"])} if os.environ.get("AB_EPS") else {}
+    solvers = {k: mods[k].HierarchicalAO(v, f, **knob) for k in mods}
     results = {k: s.solve() for k, s in solvers.items()}
     times = {k: [] for k in solvers}
     for r in range(rounds):
