@@ -77,6 +77,10 @@ if sys.argv[1:] == ["call"]:
     from objao.solver import deposits
     for ir in deposits.replay_exact.inspect_llvm().values():
         counted["replay_exact loop"] = increfs(ir, "replay_exact", repeated=True)
+    # the loops over a lane's far entries wider than one ring: an array made in
+    # one branch was counted down and up again at every point of the loop after it
+    for ir in deposits._replay_wide.inspect_llvm().values():
+        counted["_replay_wide loops"] = increfs(ir, "_replay_wide", repeated=True)
     # the wide deposit, called at every exact polygon wider than one cell
     from objao.kernels import polygon_cells
     for ir in polygon_cells.deposit_wide_polygon.inspect_llvm().values():
@@ -114,8 +118,8 @@ def test_shared_copies_compile_the_same_kernel(tmp_path):
     # boxes[node] passed to a call, or a record's array read in the loop,
     # brings an atomic increment and decrement there), in the loops over a
     # lane's exact deposits (an inlined deposit that calls another kernel
-    # keeps its copies' counts) or in the wide deposit
-    assert len(shared["counted"]) == 11
+    # keeps its copies' counts), in the wide far entries' loops or in the wide deposit
+    assert len(shared["counted"]) == 12
     assert shared["counted"] == {name: 0 for name in shared["counted"]}
     assert shared["shared"] and not plain["shared"]
     # every lane's term and running total to the last bit, down both paths

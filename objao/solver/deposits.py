@@ -317,7 +317,14 @@ def _replay_wide(cov, l, far, entries, count, tx, ty, tz, bx, by, bz, rings, sec
     ring, into its cells: the points of :func:`objao.kernels.deposit_disc_axes`
     (the same points, shares and cells), all entries' points in one loop, their
     cells in another, then the additions. One deposit at a time, each point's
-    cell found beside its arithmetic, ran scalar."""
+    cell found beside its arithmetic, ran scalar.
+
+    Every array is made before the branches on ``splat`` (empty where that
+    way does not need it), and each way has loops of its own: an array made
+    in one branch kept numba's reference count going down and up again at
+    every point of the loop after it (an atomic decrement and increment a
+    point, and that loop scalar: at eps 1 the elephant's samples were a third
+    in the runtime's counts; README "A reference count at every wide point")."""
     sizes = np.empty(count, dtype=np.int64)
     steps = np.empty(count)
     for w in range(count):
@@ -337,23 +344,30 @@ def _replay_wide(cov, l, far, entries, count, tx, ty, tz, bx, by, bz, rings, sec
         for p in range(points):
             px[start + p], py[start + p] = spread_point(x, y, step, p, a1x, a1y, a2x, a2y)
         start += points
+    split = total if splat else 0
+    cells4 = np.empty((4, split), dtype=np.int32)
+    fractions = np.empty((2, split))
+    cell = np.empty(total - split, dtype=np.int32)
     if splat:
-        cells4, fractions = _splat_cells_of(px, py, rings, sectors)
-    else:
-        cell = np.empty(total, dtype=np.int32)
-        for q in range(total):
-            cell[q] = disc_cell(px[q], py[q], rings, sectors)
-    start = 0
-    for w in range(count):
-        points = sizes[w]
-        share = far[l, 3, entries[w]] / points
-        for q in range(start, start + points):
-            if splat:
+        _splat_cells_into(px, py, rings, sectors, cells4, fractions)
+        start = 0
+        for w in range(count):
+            points = sizes[w]
+            share = far[l, 3, entries[w]] / points
+            for q in range(start, start + points):
                 add_splat(cov, l, cells4[0, q], cells4[1, q], cells4[2, q], cells4[3, q],
                           fractions[0, q], fractions[1, q], share)
-            else:
+            start += points
+    else:
+        for q in range(total):
+            cell[q] = disc_cell(px[q], py[q], rings, sectors)
+        start = 0
+        for w in range(count):
+            points = sizes[w]
+            share = far[l, 3, entries[w]] / points
+            for q in range(start, start + points):
                 cov[l, cell[q]] += share
-        start += points
+            start += points
 
 
 @jit_serial
@@ -366,7 +380,14 @@ def _splat_cells_of(xs, ys, rings, sectors):
     n = xs.shape[0]
     cells4 = np.empty((4, n), dtype=np.int32)
     fractions = np.empty((2, n))
-    for k in range(n):
+    _splat_cells_into(xs, ys, rings, sectors, cells4, fractions)
+    return cells4, fractions
+
+
+@jit_serial(inline=True)
+def _splat_cells_into(xs, ys, rings, sectors, cells4, fractions):
+    """:func:`_splat_cells_of` into arrays made by the caller."""
+    for k in range(xs.shape[0]):
         c0, c1, c2, c3, a, b = splat_cells(xs[k], ys[k], rings, sectors)
         cells4[0, k] = c0
         cells4[1, k] = c1
@@ -374,7 +395,6 @@ def _splat_cells_of(xs, ys, rings, sectors):
         cells4[3, k] = c3
         fractions[0, k] = a
         fractions[1, k] = b
-    return cells4, fractions
 
 
 @jit_serial(inline=True)
