@@ -19,8 +19,12 @@ Copy each revision's ``objao/`` under another name into one folder, as for
 
 then ``AB_DIR=/tmp/ab python docs/results/process_pairs_ab.py 6 elephant gearbox``
 (rounds, then meshes: names of the study's cases or files). ``AB_EPS``: an
-``opening_eps`` instead of the default; ``SOLVES`` (default 5). Give it its
-own ``NUMBA_CACHE_DIR``.
+``opening_eps`` instead of the default; ``SOLVES`` (default 5). Give every
+experiment a new, empty ``NUMBA_CACHE_DIR``: numba checks a cached kernel
+against its own file's time stamp and size only, and ``git archive`` stamps
+every file with the commit's time, so a kernel whose file did not change
+comes back from the cache as compiled with the last experiment's callees
+(a walk with the last copy's inlined ``log_far``).
 """
 import json
 import os
