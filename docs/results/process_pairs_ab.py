@@ -19,17 +19,19 @@ Copy each revision's ``objao/`` under another name into one folder, as for
 
 then ``AB_DIR=/tmp/ab python docs/results/process_pairs_ab.py 6 elephant gearbox``
 (rounds, then meshes: names of the study's cases or files). ``AB_EPS``: an
-``opening_eps`` instead of the default; ``SOLVES`` (default 5). Give every
-experiment a new, empty ``NUMBA_CACHE_DIR``: numba checks a cached kernel
-against its own file's time stamp and size only, and ``git archive`` stamps
-every file with the commit's time, so a kernel whose file did not change
-comes back from the cache as compiled with the last experiment's callees
-(a walk with the last copy's inlined ``log_far``).
+``opening_eps`` instead of the default; ``SOLVES`` (default 5). Every run
+compiles into a new, empty numba cache of its own (``AB_CACHE``: a folder to
+use instead, which must be empty): numba checks a cached kernel against its
+own file's time stamp and size only, and ``git archive`` stamps every file
+with the commit's time, so a kernel whose file did not change came back from
+a shared cache as compiled with the last experiment's callees (a walk with
+the last copy's inlined ``log_far``).
 """
 import json
 import os
 import subprocess
 import sys
+import tempfile
 
 import numpy as np
 
@@ -58,23 +60,26 @@ print(json.dumps({"median": float(np.median(times)),
 """
 
 
-def _run(copy, name):
+def _run(copy, name, cache):
     out = subprocess.run([sys.executable, "-c", _CHILD, copy, name], capture_output=True,
-                         text=True, check=True, env=dict(os.environ))
+                         text=True, check=True, env=dict(os.environ, NUMBA_CACHE_DIR=cache))
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def main():
     rounds = int(sys.argv[1])
+    cache = os.environ.get("AB_CACHE") or tempfile.mkdtemp(prefix="ab_numba_cache_")
+    if os.listdir(cache):
+        sys.exit(f"AB_CACHE {cache} is not empty: give each experiment a new cache")
     for name in sys.argv[2:]:
         # a first process of each compiles into the cache; not timed
-        _run("p", name)
-        _run("q", name)
+        _run("p", name, cache)
+        _run("q", name, cache)
         ratios, medians, same = [], {"p": [], "q": []}, True
         for r in range(rounds):
             result = {}
             for copy in (["p", "q"] if r % 2 == 0 else ["q", "p"]):
-                result[copy] = _run(copy, name)
+                result[copy] = _run(copy, name, cache)
                 medians[copy].append(result[copy]["median"])
             same &= result["p"]["ao"] == result["q"]["ao"]
             ratios.append(result["q"]["median"] / result["p"]["median"])
