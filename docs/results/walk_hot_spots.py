@@ -16,10 +16,8 @@ samples, copies its machine code out of this process and disassembles it with
 import collections
 import ctypes
 import os
-import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 from objao.bench import profile as P
@@ -38,13 +36,10 @@ print(len(cand), "candidates")
 def fsize(a):
     i = starts.index(a)
     return min(starts[i + 1] - a, 1 << 20) if i + 1 < len(starts) else 1 << 16
+if not cand:
+    sys.exit(f"no compiled function's symbol holds {target!r}")
 P.write_perf_map()
-rec = subprocess.Popen(["perf", "record", "-q", "-F", "4000", "-p", str(os.getpid()), "-o", "/tmp/p/hot.data"],
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-time.sleep(1.0)
-for _ in range(int(os.environ.get("REPEATS", "20"))):
-    s._last = None; s.solve()
-rec.send_signal(signal.SIGINT); rec.wait()
+P.record_solves(s, int(os.environ.get("REPEATS", "20")), "/tmp/p/hot.data", hz=4000)
 out = subprocess.run(["perf", "script", "-i", "/tmp/p/hot.data", "-F", "ip"], capture_output=True, text=True).stdout
 ips = [int(x, 16) for x in out.split()]
 total = len(ips)

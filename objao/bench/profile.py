@@ -30,7 +30,7 @@ from .common import (Column, Table, add_output_arguments, load_case_mesh, positi
                      write_outputs)
 
 __all__ = ["function_name", "compiled_functions", "write_perf_map", "perf_available",
-           "profile_solve", "add_arguments", "run"]
+           "record_solves", "profile_solve", "add_arguments", "run"]
 
 COMMAND = "profile"
 HELP = ("where a solve's time goes, by compiled function: perf samples of repeated solves "
@@ -147,6 +147,24 @@ def write_perf_map(path=None):
     return paths, len(starts)
 
 
+def record_solves(solver, repeats, data_path, hz=SAMPLE_HZ):
+    """``repeats`` solves of ``solver`` (each walked afresh) under ``perf
+    record`` of this process at ``hz``, its samples into ``data_path``.
+    Returns the mean wall time of a solve, in seconds."""
+    recorder = subprocess.Popen(["perf", "record", "-q", "-F", str(hz), "-p", str(os.getpid()),
+                                 "-o", data_path],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    time.sleep(1.0)  # perf attaches to every thread before the first solve
+    start = time.perf_counter()
+    for _ in range(repeats):
+        solver._last = None  # else the same positions give the last result back
+        solver.solve()
+    wall = (time.perf_counter() - start) / repeats
+    recorder.send_signal(signal.SIGINT)
+    recorder.wait()
+    return wall
+
+
 def _stub_at(symbol, stubs):
     """The runtime stub (of ``{address: name}``) that a raw sampled address
     such as ``0x00007f57dee0e059`` lies in, else None."""
@@ -215,17 +233,7 @@ def profile_solve(mesh, eps=None, repeats=20, name=None, out=sys.stdout, cell_la
     stubs = _runtime_functions()
     with tempfile.TemporaryDirectory() as tmp:
         data = os.path.join(tmp, "perf.data")
-        recorder = subprocess.Popen(["perf", "record", "-q", "-F", str(SAMPLE_HZ), "-p",
-                                     str(os.getpid()), "-o", data],
-                                    stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        time.sleep(1.0)  # perf attaches to every thread before the first solve
-        start = time.perf_counter()
-        for _ in range(repeats):
-            solver._last = None  # else the same positions give the last result back
-            solver.solve()
-        wall = (time.perf_counter() - start) / repeats
-        recorder.send_signal(signal.SIGINT)
-        recorder.wait()
+        wall = record_solves(solver, repeats, data)
         samples = _report(data)
     for path in map_paths:
         os.remove(path)
