@@ -19,6 +19,7 @@ from .assets import FAMILIES
 from .bake import BAKE_FORMATS, _bake
 from .io import bundled_file, load_mesh, save_ao
 from .io.formats import animation_format, animation_formats, ao_format, keeping_formats, one_of
+from .rigid_motion import RIGID_TOLERANCE
 from .validation import cell_layout_argument
 
 __all__ = ["main"]
@@ -330,13 +331,14 @@ def _frames_for(mesh, source, every, limit):
     frames = load_frames(source, vertex_count=n)[::every]
     if limit:
         frames = frames[:limit]
-    return iter(frames), len(frames), None
+    return frames, len(frames), None
 
 
 def _cmd_animate(args):
     import numpy as np
 
     from .api import HierarchicalAO
+    from .rigid_motion import find_rigid_pieces
 
     out_format = animation_format(args.output)
     if out_format is None:
@@ -347,6 +349,11 @@ def _cmd_animate(args):
         raise _CliError(out_format.missing())
     if args.every < 1 or (args.limit is not None and args.limit < 1):
         raise _CliError("--every and --limit must be positive")
+    if args.rigid_tolerance is not None and (args.workers or args.scheduler):
+        raise _CliError("--rigid-pieces keeps terms between the frames of one solver: it "
+                        "solves here, not with --workers or --scheduler")
+    if args.rigid_tolerance is not None and not args.rigid_tolerance >= 0.0:
+        raise _CliError("--rigid-pieces takes a tolerance >= 0")
     mesh = load_mesh(args.mesh)
     frames, count, skinning = _frames_for(mesh, args.frames, args.every, args.limit)
     from tqdm import tqdm
@@ -367,11 +374,16 @@ def _cmd_animate(args):
                                         cell_layout=args.cells)
                 frames = zip(frames, bone_frames)
             else:
+                # frames as positions: rigid pieces found from the frames, if asked
+                pieces = (None if args.rigid_tolerance is None
+                          else find_rigid_pieces(mesh.vertices, frames,
+                                                 tolerance=args.rigid_tolerance))
                 solver = HierarchicalAO(mesh.vertices, mesh.faces, opening_eps=args.eps,
-                                        cell_layout=args.cells)
+                                        cell_layout=args.cells, pieces=pieces,
+                                        rigid_tolerance=args.rigid_tolerance or 0.0)
                 frames = ((frame, None) for frame in frames)
             build = time.perf_counter() - t0
-            out, times, positions, bent = [], [], [], []
+            out, times, positions, bent, reuse = [], [], [], [], []
             for frame, bones in frames:
                 t0 = time.perf_counter()
                 if bones is not None:
@@ -379,6 +391,8 @@ def _cmd_animate(args):
                 else:
                     result = solver.solve(frame, bent_normals=args.bent_normals)
                 times.append(time.perf_counter() - t0)
+                if solver.last_reuse is not None:
+                    reuse.append(solver.last_reuse)
                 if args.bent_normals:
                     result, b = result
                     bent.append(b)
@@ -405,7 +419,8 @@ def _cmd_animate(args):
               f"{build:.2f} s once; first frame {times[0] * 1e3:.0f} ms (numba compilation "
               f"included); then median {np.median(rest) * 1e3:.1f} ms, min "
               f"{np.min(rest) * 1e3:.1f} ms, max {np.max(rest) * 1e3:.1f} ms per frame "
-              "(refit + walk)")
+              "(refit + walk)" + (f"; kept rigid-piece terms for {np.mean(reuse):.0%} of the "
+                                  "receivers" if reuse else ""))
     return 0
 
 
@@ -570,6 +585,12 @@ def build_parser():
     animate.add_argument("--eps", type=float, default=DEFAULT_OPENING_EPS,
                          help="hierarchy accuracy knob opening_eps")
     _add_cells_option(animate)
+    animate.add_argument("--rigid-pieces", dest="rigid_tolerance", type=float, nargs="?",
+                         const=RIGID_TOLERANCE, default=None, metavar="TOLERANCE",
+                         help="frames as positions: find the parts that move rigidly and keep "
+                              "their own terms between frames (tolerance over the mesh's "
+                              f"diagonal, default {RIGID_TOLERANCE:g}); skinning data keeps "
+                              "its bones' pieces without it")
     animate.add_argument("--every", type=int, default=1, help="take every N-th frame")
     animate.add_argument("--limit", type=int, default=None, help="at most this many frames")
     _add_cluster_options(animate, "solve the frames in chunks")

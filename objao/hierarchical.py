@@ -8,21 +8,22 @@ per frame.
 import numpy as np
 
 from .errors import InvalidMeshError, InvalidOptionError
-from .geometry import (as_vertices_faces, used_vertices, validate_normals, validate_vertices,
-                       vertex_normals, vertex_tangents)
+from .geometry import (as_vertices_faces, bounding_diagonal, used_vertices, validate_normals,
+                       validate_vertices, vertex_normals, vertex_tangents)
 from .hierarchy import build_hierarchy, refit
 from .hole_caps import occluder_faces, occluder_vertices, solver_caps
 from .kernels import auto_cell_layout, cell_capacity, cell_directions
+from .rigid_motion import RIGID_TOLERANCE, fit_pieces
 from .skinning import skin, validate_bone_matrices, validate_skin_weights
 from .solver import VIS_CELLS, VIS_SUM, buried, hierarchy_occlusion, winding_numbers
 from .solver import bent_normals as solver_bent_normals  # the argument's name is taken
-from .solver.pieces import (OTHER_PIECES, OWN_PIECE, node_piece_masks, rigid_pieces,
-                            triangle_pieces)
+from .solver.pieces import (MAX_PIECES, OTHER_PIECES, OWN_PIECE, node_piece_masks,
+                            rigid_pieces, triangle_pieces)
 from .solver.packets import morton_order, order_of_subset
 from .solver.receivers import (WINDING_EPS, combine_cells, default_offset, point_receivers,
                                prepare_receivers, tree_hits)
 from .validation import (DEFAULT_CELL_LAYOUT, DEFAULT_OPENING_EPS, check_bent, check_fraction,
-                         checked_solver_settings)
+                         check_nonnegative, checked_solver_settings)
 
 __all__ = ["HierarchicalAO", "node_average"]
 
@@ -50,6 +51,18 @@ class HierarchicalAO:
         The dominant weight at which a vertex rides its bone rigidly. Below 1
         a kept term is the rest pose's while the vertex moves a little apart
         from its bone (README: the error it costs on the elephant clip).
+    pieces : (V,) array_like of int, optional
+        Rigid pieces for frames given as positions (a point cache): each
+        vertex's piece, -1 for none, as :func:`objao.find_rigid_pieces` finds
+        them from the frames. Then each ``solve(vertices)`` fits every
+        piece's rigid motion from the rest pose (least squares); a piece whose
+        vertices all lie within ``rigid_tolerance`` of that motion keeps what
+        it does to its own receivers, as with ``weights``, and the other
+        pieces' receivers walk everything that frame. Frames solved with
+        ``normals`` given walk everything.
+    rigid_tolerance : float
+        How far a piece's vertices may stray from its fitted motion, over the
+        rest pose's bounding diagonal, for its kept terms to be used.
     hole_caps : bool
         Cap the mesh's holes with occluders (:mod:`objao.hole_caps`), as
         :func:`ambient_occlusion` does. Found once, on the rest positions;
@@ -64,12 +77,16 @@ class HierarchicalAO:
     >>> skinned = HierarchicalAO(rest_vertices, faces, weights=w)      # doctest: +SKIP
     >>> for bones in bone_matrices:                                    # doctest: +SKIP
     ...     ao = skinned.solve(bone_matrices=bones)
+    >>> pieces = objao.find_rigid_pieces(rest_vertices, frames)        # doctest: +SKIP
+    >>> cached = HierarchicalAO(rest_vertices, faces, pieces=pieces)   # doctest: +SKIP
+    >>> for frame in frames:                                           # doctest: +SKIP
+    ...     ao = cached.solve(frame)
     """
 
     def __init__(self, vertices, faces, *, opening_eps=DEFAULT_OPENING_EPS, visibility="cells",
                  max_distance=None, falloff="step", offset=None, zone=0.1, cull_hidden=False,
                  cell_layout=DEFAULT_CELL_LAYOUT, weights=None, rigid_weight=0.99,
-                 hole_caps=True):
+                 pieces=None, rigid_tolerance=RIGID_TOLERANCE, hole_caps=True):
         self.vertices, self.faces = as_vertices_faces(vertices, faces)
         settings = checked_solver_settings(opening_eps=opening_eps, visibility=visibility,
                                             max_distance=max_distance, falloff=falloff,
@@ -95,27 +112,37 @@ class HierarchicalAO:
         self.last_exact = None
         self._last = None   # (vertices, normals given, settings, result) of the last solve
         self.weights = None
+        self.rigid_weight = None
+        self.rigid_tolerance = None
         self._pieces = None
+        self.last_reuse = None         # share of receivers that used kept terms last frame
+        self.last_rigid_pieces = None  # pieces that stayed rigid in the last fitted frame
+        if weights is not None and pieces is not None:
+            raise InvalidOptionError("give weights= (skinned frames) or pieces= (frames as "
+                                     "positions), not both")
         if weights is not None:
-            self._set_pieces(weights, rigid_weight)
+            w = validate_skin_weights(weights, len(self.vertices))
+            self.rigid_weight = check_fraction("rigid_weight", rigid_weight)
+            vertex_piece, bones = rigid_pieces(w, self.rigid_weight)
+            self.weights = w
+            self._set_pieces(vertex_piece, "weights", bones=bones)
+        elif pieces is not None:
+            self.rigid_tolerance = check_nonnegative("rigid_tolerance", rigid_tolerance)
+            self._set_pieces(_checked_pieces(pieces, len(self.vertices)), "pieces")
 
-    def _set_pieces(self, weights, rigid_weight):
-        w = validate_skin_weights(weights, len(self.vertices))
-        threshold = check_fraction("rigid_weight", rigid_weight)
+    def _set_pieces(self, vertex_piece, given, bones=None):
         if self.visibility != "cells":
             raise InvalidOptionError("kept rigid-piece terms are hemisphere cells: use "
-                                     "visibility='cells' with weights")
-        vertex_piece, bones = rigid_pieces(w, threshold)
+                                     f"visibility='cells' with {given}")
         h = self.hierarchy
         # the caps' apexes ride no piece, so neither do the caps
         apex_piece = np.full(0 if self.caps is None else self.caps.count, -1,
                              dtype=vertex_piece.dtype)
         tri_piece = triangle_pieces(self._occluder_faces,
                                     np.concatenate([vertex_piece, apex_piece]))[h.tri_order]
-        self.weights = w
-        self.rigid_weight = threshold
         self._pieces = {"vertex": vertex_piece, "bone": bones, "tri": tri_piece,
-                        "masks": node_piece_masks(h, tri_piece), "kept": None}
+                        "masks": node_piece_masks(h, tri_piece), "kept": None,
+                        "count": int(vertex_piece.max()) + 1 if len(vertex_piece) else 0}
 
     def _walk(self, points, normals, tangents, vis, data, bent=None, cells_out=None,
               node_weight=None, tri_weight=None, pieces=None, order=None):
@@ -186,16 +213,36 @@ class HierarchicalAO:
     def _skinned_solve(self, bone_matrices, bent_normals):
         """A posed frame: the kept own-piece covers plus a walk of the rest."""
         pieces = self._pieces
-        rest_normals, rest_tangents, rest_offsets, kept = self._kept_terms()
         bones = np.asarray(bone_matrices, dtype=np.float64)
         vertices = skin(self.vertices, self.weights, bones)
+        return self._piece_frame(vertices, bones[pieces["bone"], :3, :3], pieces["vertex"],
+                                 bent_normals)
+
+    def _fitted_solve(self, vertices, bent_normals):
+        """A frame given as positions: each piece's rigid motion fitted, its
+        kept covers used where its vertices stay within the tolerance."""
+        pieces = self._pieces
+        rot, _, stray = fit_pieces(self.vertices, vertices, pieces["vertex"], pieces["count"])
+        reach = self.rigid_tolerance * bounding_diagonal(self.vertices)
+        rigid_now = np.append(stray <= reach, False)  # index -1: on no piece
+        self.last_rigid_pieces = int(rigid_now.sum())
+        frame_piece = np.where(rigid_now[pieces["vertex"]], pieces["vertex"], -1)
+        return self._piece_frame(vertices, rot, frame_piece, bent_normals)
+
+    def _piece_frame(self, vertices, piece_rotations, vertex_piece, bent_normals):
+        """The frame at ``vertices``: the rest pose's kept own-piece covers of
+        the receivers on a piece (``vertex_piece``, -1: none this frame), whose
+        normals and tangents turn with the piece (``piece_rotations``), plus a
+        walk of every other occluder."""
+        pieces = self._pieces
+        rest_normals, rest_tangents, rest_offsets, kept = self._kept_terms()
         self._data = refit(self.hierarchy, occluder_vertices(self.caps, vertices), self._data)
         h, d = self.hierarchy, self._data
         normals = vertex_normals(vertices, self.faces)
-        rigid = pieces["vertex"] >= 0
-        # a rigid receiver's normal and tangent turn with its bone, as its kept
-        # term's cells do
-        rot = bones[pieces["bone"][pieces["vertex"][rigid]], :3, :3]
+        rigid = vertex_piece >= 0
+        # a rigid receiver's normal and tangent turn with its piece, as its
+        # kept term's cells do
+        rot = piece_rotations[vertex_piece[rigid]]
         turned_n = np.einsum("vij,vj->vi", rot, rest_normals[rigid])
         turned_n /= np.linalg.norm(turned_n, axis=1, keepdims=True)
         normals[rigid] = turned_n
@@ -213,7 +260,7 @@ class HierarchicalAO:
                                     tangents)
         # a receiver whose offset the frame clamped otherwise than the rest pose
         # did has no valid kept term: it walks everything
-        frame_piece = np.where(receivers.offsets == rest_offsets, pieces["vertex"], -1)
+        frame_piece = np.where(receivers.offsets == rest_offsets, vertex_piece, -1)
         cover = np.zeros((len(vertices), kept.shape[1]), dtype=np.float32)
         self._walk(receivers.points, normals, tangents, VIS_CELLS, d, cells_out=cover,
                    pieces=(OTHER_PIECES, pieces["masks"], pieces["tri"], frame_piece),
@@ -273,6 +320,10 @@ class HierarchicalAO:
             # the frame of the last call again (a held pose): its result, not a walk
             return _copied(last[3])
         given_normals = None if normals is None else normals.copy()
+        if self._pieces is not None and self.weights is None and normals is None:
+            result = self._fitted_solve(vertices, bent_normals)
+            self._last = (np.array(vertices, copy=True), None, settings, _copied(result))
+            return result
         if normals is None:
             normals = vertex_normals(vertices, self.faces)
         self._data = refit(self.hierarchy, occluder_vertices(self.caps, vertices), self._data)
@@ -313,6 +364,22 @@ class HierarchicalAO:
         # copies both ways: neither the caller nor the next call may change the other's
         self._last = (np.array(vertices, copy=True), given_normals, settings, _copied(result))
         return result
+
+
+def _checked_pieces(pieces, vertex_count):
+    """A rigid piece per vertex as int64 ``(V,)``, -1 for none."""
+    arr = np.asarray(pieces)
+    if arr.shape != (vertex_count,):
+        raise InvalidMeshError(f"pieces must hold one piece per vertex, shape ({vertex_count},), "
+                               f"got {arr.shape}")
+    if arr.dtype.kind not in "iu":
+        raise InvalidMeshError(f"pieces must be integers (-1 for a vertex on none), got "
+                               f"{arr.dtype}")
+    arr = arr.astype(np.int64)
+    if len(arr) and (arr.min() < -1 or arr.max() >= MAX_PIECES):
+        raise InvalidMeshError(f"pieces must lie in -1 .. {MAX_PIECES - 1}, got "
+                               f"{arr.min()} .. {arr.max()}")
+    return arr
 
 
 def _same_or_both_none(a, b):

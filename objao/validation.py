@@ -23,7 +23,8 @@ from .kernels import FALLOFF_NONE, FALLOFF_QUADRATIC, FALLOFF_STEP
 __all__ = ["VISIBILITY", "FALLOFFS", "DEFAULT_OPENING_EPS", "check_positive_int",
            "check_seed", "check_distance", "check_offset", "check_visibility", "check_falloff",
            "check_flag", "check_bent", "check_cull", "checked_solver_settings",
-           "check_transform", "check_choice", "check_cell_layout", "DEFAULT_CELL_LAYOUT", "check_fraction"]
+           "check_transform", "check_choice", "check_cell_layout", "DEFAULT_CELL_LAYOUT", "check_fraction",
+           "check_nonnegative"]
 
 # "cells": per-receiver saturating hemisphere cells; "sum": single-pass sum;
 # "bunnell": Bunnell's second pass (occluders weighted by their own first-pass AO)
@@ -67,14 +68,17 @@ def check_distance(name, value, allow_none=True):
 
 def check_offset(offset):
     """None (the default offset) or a finite number >= 0."""
-    if offset is None:
-        return None
+    return None if offset is None else check_nonnegative("offset", offset)
+
+
+def check_nonnegative(name, value):
+    """A finite number >= 0."""
     try:
-        x = float(offset)
+        x = float(value)
     except (TypeError, ValueError):
-        raise InvalidOptionError(f"offset must be a number >= 0, got {offset!r}") from None
+        raise InvalidOptionError(f"{name} must be a number >= 0, got {value!r}") from None
     if not math.isfinite(x) or x < 0:
-        raise InvalidOptionError(f"offset must be a finite number >= 0, got {offset!r}")
+        raise InvalidOptionError(f"{name} must be a finite number >= 0, got {value!r}")
     return x
 
 

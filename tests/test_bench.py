@@ -327,6 +327,11 @@ def test_animation_study_summarises_the_clip(tmp_path):
     assert row["objao_mae_max"] == pytest.approx(np.max(maes), abs=1e-6)
     assert 0 < row["kept_vs_full_mean"] < 0.002
     assert 0 < row["kept_reuse_share"] < 1
+    # the frames as positions with the rigid pieces found in them (measured:
+    # 45 % of the receivers reuse, 0.0004 from the full walk)
+    assert 0 < row["fitted_vs_full_mean"] < 0.002
+    assert 0.3 < row["fitted_reuse_share"] < 0.6
+    assert row["fitted_mae_mean"] <= 0.008 and row["flicker_objao-fitted"] > 0
     assert row["objao_ms_median"] > 0 and row["embree64_ms_median"] > 0
     assert row["flicker_objao"] > 0 and row["flicker_rays16-per-frame"] > row["flicker_objao"]
 
@@ -377,22 +382,25 @@ def test_matched_ratios_read_embree_off_its_plain_ray_curve():
 
 def test_frame_time_split_finds_every_part():
     # each part's function is found by name in the profile (a renamed kernel
-    # would drop to 0 here), the walk is most of a frame, and only the
-    # skinned path skins and reuses kept terms
+    # would drop to 0 here), the walk is most of a frame, only the skinned
+    # path skins, only the point cache's path fits pieces, and both reuse
     from conftest import SHARED_MESHES
     from objao.bench.animation import SPLIT_PARTS, frame_time_split
     if not os.path.exists(os.path.join(SHARED_MESHES, "elephant-anim.npz")):
         pytest.skip("../shared/meshes/elephant-anim.npz is not available")
-    positions, skinned = frame_time_split(first=10, count=2, eps=4, cells=(4, 12))
-    for row in (positions, skinned):
+    positions, skinned, fitted = frame_time_split(first=10, count=2, eps=4, cells=(4, 12))
+    for row in (positions, skinned, fitted):
         assert row["frames"] == 2 and row["opening_eps"] == 4 and row["cells"] == "4x12"
         for name, _, _ in SPLIT_PARTS:
-            if name != "skinning":
+            if name not in ("skinning", "rigid_fit"):
                 assert row[f"{name}_ms"] > 0, name
         assert row["walk_ms"] > 0.5 * row["frame_ms"]
         assert row["rest_ms"] >= 0
     assert positions["skinning_ms"] == 0 and skinned["skinning_ms"] > 0
+    assert fitted["skinning_ms"] == 0 and fitted["rigid_fit_ms"] > 0
+    assert positions["rigid_fit_ms"] == 0 and skinned["rigid_fit_ms"] == 0
     assert positions["reuse_share"] == 0 and 0 < skinned["reuse_share"] < 1
+    assert 0 < fitted["reuse_share"] < 1
 
 
 # a symbol as numba mangles it (objao.solver.lanes.exact_terms, from a perf

@@ -7,7 +7,8 @@ reference's. ``--eps`` and ``--cells`` take several values: a row per
 setting, in one run (the rays' sequences made once), so that the knobs for
 animation compare at one state of the machine. ``--split`` prints instead
 where a frame's time goes, part by part (:func:`frame_time_split`), for
-frames given as positions and for skinned frames with kept piece terms.
+frames given as positions, for skinned frames with kept piece terms and for
+positions with the rigid pieces found in them (a point cache's path).
 """
 import os
 import statistics
@@ -16,12 +17,13 @@ import sys
 import numpy as np
 
 from ..api import DEFAULT_OPENING_EPS, HierarchicalAO, ambient_occlusion
+from ..rigid_motion import find_rigid_pieces
 from ..skinning import skin
 from ..validation import cell_layout_argument
 from .common import add_output_arguments, print_summary, shared_meshes_dir, timed, \
     write_outputs
 
-__all__ = ["load_clip", "time_reference_frames", "flicker_sequences", "flicker",
+__all__ = ["load_clip", "time_reference_frames", "fitted_solver", "flicker_sequences", "flicker",
            "animation_study", "animation_sweep", "frame_time_split", "SPLIT_PARTS",
            "cell_layout_argument", "add_arguments", "run"]
 
@@ -36,7 +38,8 @@ SPLIT_PARTS = (("walk", "solver/walk.py", "walk"),
                ("refit", "hierarchy/refit.py", "_refit_kernel"),
                ("normals", "geometry.py", "vertex_normals"),
                ("tangents", "geometry.py", "vertex_tangents"),
-               ("skinning", "skinning.py", "_skin_kernel"))
+               ("skinning", "skinning.py", "_skin_kernel"),
+               ("rigid_fit", "rigid_motion.py", "fit_pieces"))
 
 COMMAND = "animation"
 HELP = ("the elephant clip: per-frame time and MAE, Embree rebuild + 64 rays beside it, "
@@ -54,11 +57,14 @@ def load_clip():
             {key: gt[key] for key in sorted(gt.files)})
 
 
-def time_reference_frames(solver, rest, faces, weights, bones, frames, skinned=None):
+def time_reference_frames(solver, rest, faces, weights, bones, frames, skinned=None,
+                          fitted=None):
     """Per reference frame (``frame_NNN`` keys): objao's and Embree's (64 rays,
     BVH rebuilt) AO and seconds, the two alternating; and, given a solver
     built with the skinning weights, its AO, seconds and share of receivers
-    reusing kept terms."""
+    reusing kept terms; and the same of a solver given the frames as
+    positions with rigid pieces found from them (``fitted``; needs
+    ``skinned``)."""
     out = []
     for key in frames:
         f = int(key.split("_")[1])
@@ -69,14 +75,27 @@ def time_reference_frames(solver, rest, faces, weights, bones, frames, skinned=N
         if skinned is not None:
             kept, kept_s = timed(skinned.solve, bone_matrices=bones[f])
             row += (kept, kept_s, skinned.last_reuse)
+        if fitted is not None:
+            found, found_s = timed(fitted.solve, v)
+            row += (found, found_s, fitted.last_reuse)
         out.append(row)
     return out
 
 
+def fitted_solver(rest, faces, weights, bones, **knobs):
+    """The clip's frames as a point cache gives them: a solver with the rigid
+    pieces :func:`objao.find_rigid_pieces` finds in the positions of all of
+    them, and the seconds that search took."""
+    frames = np.stack([skin(rest, weights, b) for b in bones])
+    pieces, search = timed(find_rigid_pieces, rest, frames)
+    return HierarchicalAO(rest, faces, pieces=pieces, **knobs), search
+
+
 def flicker_sequences(solver, rest, faces, weights, bones, first, count, skinned=None,
-                      rays=None):
+                      rays=None, fitted=None):
     """AO of ``count`` consecutive frames from ``first``: objao's (and with kept
-    rigid-piece terms, given ``skinned``), 16 and 64 rays with a fixed seed and
+    rigid-piece terms, given ``skinned``; with rigid pieces found in the
+    positions, given ``fitted``), 16 and 64 rays with a fixed seed and
     with a seed per frame, and a 1024-ray reference. Given ``rays``, the
     sequences of an earlier call on the same frames, its ray sequences are
     taken over instead of traced again."""
@@ -85,12 +104,16 @@ def flicker_sequences(solver, rest, faces, weights, bones, first, count, skinned
     seqs = {"objao": []}
     if skinned is not None:
         seqs["objao-kept"] = []
+    if fitted is not None:
+        seqs["objao-fitted"] = []
     seqs.update({key: [] if rays is None else rays[key] for key in ray_keys})
     for k, f in enumerate(range(first, first + count)):
         v = skin(rest, weights, bones[f])
         seqs["objao"].append(solver.solve(v))
         if skinned is not None:
             seqs["objao-kept"].append(skinned.solve(bone_matrices=bones[f]))
+        if fitted is not None:
+            seqs["objao-fitted"].append(fitted.solve(v))
         if rays is not None:
             continue
         seqs["reference"].append(ambient_occlusion(v, faces, method="raytrace", rays=1024, seed=1))
@@ -123,7 +146,10 @@ def animation_study(first=100, count=20, repeats=1, eps=None, out=sys.stdout, ce
     _, first_call = timed(solver.solve, skin(rest, weights, bones[0]))
     skinned, skinned_build = timed(HierarchicalAO, rest, faces, weights=weights, **knobs)
     _, kept_first = timed(skinned.solve, bone_matrices=bones[0])  # makes the kept terms
-    timed_frames = time_reference_frames(solver, rest, faces, weights, bones, gt, skinned)
+    fitted, search = fitted_solver(rest, faces, weights, bones, **knobs)
+    _, fitted_first = timed(fitted.solve, skin(rest, weights, bones[0]))
+    timed_frames = time_reference_frames(solver, rest, faces, weights, bones, gt, skinned,
+                                         fitted)
     # rows: key, AO, seconds, Embree's AO, its seconds, then the kept-term solve's
     objao_t = [row[2] for row in timed_frames]
     embree_t = [row[4] for row in timed_frames]
@@ -147,9 +173,21 @@ def animation_study(first=100, count=20, repeats=1, eps=None, out=sys.stdout, ce
         "kept_mae_mean": float(np.mean(kept_maes)), "kept_mae_max": float(np.max(kept_maes)),
         "kept_vs_full_mean": float(np.mean([np.abs(row[5] - row[1]).mean()
                                             for row in timed_frames]))})
+    # the frames as positions, rigid pieces found from them (a point cache's path)
+    fitted_t = [row[9] for row in timed_frames]
+    fitted_maes = [float(np.abs(row[8] - gt[row[0]]).mean()) for row in timed_frames]
+    summary.update({
+        "fitted_search_s": search, "fitted_first_call_s": fitted_first,
+        "fitted_ms_median": 1e3 * statistics.median(fitted_t),
+        "fitted_ratio": statistics.median(fitted_t) / statistics.median(embree_t),
+        "fitted_reuse_share": float(np.mean([row[10] for row in timed_frames])),
+        "fitted_mae_mean": float(np.mean(fitted_maes)),
+        "fitted_mae_max": float(np.max(fitted_maes)),
+        "fitted_vs_full_mean": float(np.mean([np.abs(row[8] - row[1]).mean()
+                                              for row in timed_frames]))})
     # an empty dict is filled with this run's ray sequences, a full one lends them
     seqs = flicker_sequences(solver, rest, faces, weights, bones, first, count, skinned,
-                             rays=rays or None)
+                             rays=rays or None, fitted=fitted)
     if rays is not None and not rays:
         rays.update({k: v for k, v in seqs.items() if not k.startswith("objao")})
     ref = seqs.pop("reference")
@@ -194,16 +232,24 @@ def frame_time_split(first=61, count=20, step=3, eps=None, cells=None):
     skinned = HierarchicalAO(rest, faces, opening_eps=eps, weights=weights, **layout)
     plain.solve(skin(rest, weights, bones[0]))        # compiled, built, kept terms made
     skinned.solve(bone_matrices=bones[0])
+    fitted, _ = fitted_solver(rest, faces, weights, bones, opening_eps=eps, **layout)
+    fitted.solve(skin(rest, weights, bones[0]))
     positions = {f: skin(rest, weights, bones[f]) for f in frames}
-    reuse = []
+    reuse = {"positions": [0.0], "skinned, kept piece terms": [],
+             "positions, rigid pieces found": []}
 
     def pose(f):
         skinned.solve(bone_matrices=bones[f])
-        reuse.append(skinned.last_reuse)
+        reuse["skinned, kept piece terms"].append(skinned.last_reuse)
+
+    def found(f):
+        fitted.solve(positions[f])
+        reuse["positions, rigid pieces found"].append(fitted.last_reuse)
 
     rows = []
     for path, solve in (("positions", lambda f: plain.solve(positions[f])),
-                        ("skinned, kept piece terms", pose)):
+                        ("skinned, kept piece terms", pose),
+                        ("positions, rigid pieces found", found)):
         profile = cProfile.Profile()
         t0 = time.perf_counter()
         profile.enable()
@@ -220,7 +266,7 @@ def frame_time_split(first=61, count=20, step=3, eps=None, cells=None):
                 if fn == func and path_.replace(os.sep, "/").endswith(file)) / len(frames)
         row["rest_ms"] = 1e3 * whole - sum(row[f"{name}_ms"] for name, _, _ in SPLIT_PARTS)
         row["frame_ms"] = 1e3 * whole
-        row["reuse_share"] = float(np.mean(reuse)) if path != "positions" else 0.0
+        row["reuse_share"] = float(np.mean(reuse[path]))
         rows.append(row)
     return rows
 

@@ -1,0 +1,201 @@
+"""Rigid pieces of a deforming mesh found from its positions alone.
+
+A point cache (PC2, MDD, a sequence of meshes) holds positions, not bones.
+Where parts of the mesh still move rigidly (a character's torso, the links of
+a machine, the wheels of a vehicle), their vertices keep their distances to
+one another in every frame: one rotation and translation takes the rest pose
+of all of them to each frame. :func:`find_rigid_pieces` finds such groups of
+vertices; :func:`fit_pieces` fits each group's motion in one frame (least
+squares, Kabsch) and says how far its vertices stray from it. A solver keeps
+what a piece does to its own receivers while the piece stays rigid, as it does
+for the rigid pieces of a skinned mesh (:mod:`objao.solver.pieces`).
+
+Needs nothing of objao's other stages but the geometry's errors.
+"""
+import collections
+
+import numpy as np
+
+from .errors import InvalidMeshError
+
+__all__ = ["find_rigid_pieces", "fit_pieces", "RIGID_TOLERANCE", "MAX_RIGID_PIECES"]
+
+# how far (over the rest pose's bounding diagonal) a piece's vertices may lie
+# from its rigid fit and still count as riding it; measured on the elephant
+# clip's frames given as positions (README: reuse against the AO's departure
+# from a full walk at 1e-5 / 1e-4 / 1e-3)
+RIGID_TOLERANCE = 1e-4
+# a piece is a bit in the solver's int64 node masks (bit 63: no piece)
+MAX_RIGID_PIECES = 63
+_SEED_SIZE = 32           # vertices of a seed group, neighbours along a Morton curve
+_SMALLEST_SEED = 4        # a seed halved no further (three points fix a motion)
+_SAMPLE_FRAMES = 32       # frames a search looks at, evenly spread over the clip
+# a search admits vertices within this share of the tolerance, so that the
+# frames it did not look at stay within the whole (the solver checks each)
+_SEARCH_SHARE = 0.5
+
+
+def _morton_order(points):
+    """Order of the points along a Morton curve over their bounding box."""
+    lo = points.min(axis=0)
+    span = np.maximum(points.max(axis=0) - lo, 1e-300)
+    q = np.minimum(((points - lo) / span * 1023.0).astype(np.int64), 1023)
+    code = np.zeros(len(points), dtype=np.int64)
+    for bit in range(10):
+        for axis in range(3):
+            code |= ((q[:, axis] >> bit) & 1) << (3 * bit + axis)
+    return np.argsort(code, kind="stable")
+
+
+def _fit(rest, frames):
+    """The least-squares rigid motion of ``rest`` (n, 3) onto each of
+    ``frames`` (F, n, 3): rotations (F, 3, 3) and translations (F, 3)."""
+    cp = rest.mean(axis=0)
+    cq = frames.mean(axis=1)
+    h = np.einsum("ni,fnj->fij", rest - cp, frames - cq[:, None, :])
+    return _rotations_of(h, cp, cq)
+
+
+def _rotations_of(h, cp, cq):
+    """Kabsch's rotation from cross-covariances ``h`` (K, 3, 3) and the
+    translation that takes centroids ``cp`` (K, 3) or (3,) to ``cq`` (K, 3)."""
+    u, _, vt = np.linalg.svd(h)
+    # a reflection is no motion: flip the axis of the smallest singular value
+    d = np.sign(np.linalg.det(np.einsum("kji,klj->kil", vt, u)))
+    d = np.where(d == 0.0, 1.0, d)
+    vt = vt.copy()
+    vt[:, 2, :] *= d[:, None]
+    rot = np.einsum("kji,klj->kil", vt, u)
+    t = cq - np.einsum("kij,kj->ki", rot, np.broadcast_to(cp, cq.shape))
+    return rot, t
+
+
+def _strays(rot, t, rest, frames):
+    """Each vertex's largest distance over the frames from the motion (rot, t)."""
+    moved = np.einsum("fij,nj->fni", rot, rest) + t[:, None, :]
+    return np.sqrt(((moved - frames) ** 2).sum(axis=2)).max(axis=0)
+
+
+def _checked_frames(rest, frames):
+    rest = np.asarray(rest, dtype=np.float64)
+    frames = np.asarray(frames, dtype=np.float64)
+    if rest.ndim != 2 or rest.shape[1] != 3:
+        raise InvalidMeshError(f"rest vertices must have shape (V, 3), got {rest.shape}")
+    if frames.ndim == 2:
+        frames = frames[None]
+    if frames.ndim != 3 or frames.shape[1:] != rest.shape:
+        raise InvalidMeshError(f"frames must have shape (F, {len(rest)}, 3) like the rest pose, "
+                               f"got {frames.shape}")
+    if not (np.isfinite(rest).all() and np.isfinite(frames).all()):
+        raise InvalidMeshError("rest vertices and frames must be finite (found NaN or inf)")
+    return rest, frames
+
+
+def find_rigid_pieces(rest_vertices, frames, *, tolerance=RIGID_TOLERANCE, min_vertices=16,
+                      max_frames=_SAMPLE_FRAMES):
+    """Groups of vertices that move rigidly together from the rest pose to
+    every frame.
+
+    Seeds are runs of neighbouring vertices (along a Morton curve over the
+    rest pose; one that does not move rigidly is halved, down to 4); a seed
+    whose vertices one rigid motion per frame takes to the frames (none
+    strays further than ``tolerance`` times the rest pose's
+    bounding diagonal; half of that here, so that frames not looked at stay
+    within it) gathers every vertex not yet in a piece that rides the same
+    motions, is fitted again on all of them, and becomes a piece if it
+    holds ``min_vertices``. A piece need not be connected: whatever moves as
+    one is one. At most :data:`MAX_RIGID_PIECES`, the largest.
+
+    Parameters
+    ----------
+    rest_vertices : (V, 3) array_like
+    frames : (F, V, 3) array_like
+        Positions of the same vertices; ``max_frames`` of them, evenly spread,
+        are looked at. A solver checks every frame it solves again
+        (:func:`fit_pieces`), so a piece that bends in a frame not looked at
+        here costs that frame its reuse, never its accuracy.
+    tolerance : float
+        Over the rest pose's bounding diagonal.
+
+    Returns
+    -------
+    (V,) int64
+        Each vertex's piece, 0 the largest, or -1 for a vertex on none.
+    """
+    rest, frames = _checked_frames(rest_vertices, frames)
+    if not np.isfinite(tolerance) or tolerance < 0.0:
+        raise InvalidMeshError(f"tolerance must be a finite number >= 0, got {tolerance}")
+    if len(frames) > max_frames:
+        frames = frames[np.linspace(0, len(frames) - 1, max_frames).round().astype(np.int64)]
+    n = len(rest)
+    label = np.full(n, -1, dtype=np.int64)
+    if n == 0:
+        return label
+    reach = _SEARCH_SHARE * tolerance * float(np.linalg.norm(rest.max(axis=0) - rest.min(axis=0)))
+    order = _morton_order(rest)
+    free = np.ones(n, dtype=bool)
+    sizes = []
+    # seeds in Morton order; one that does not move rigidly (it straddles two
+    # pieces, or a blended region) is tried again as its two halves
+    seeds = collections.deque((s, min(_SEED_SIZE, n - s)) for s in range(0, n, _SEED_SIZE))
+    while seeds:
+        start, length = seeds.popleft()
+        seed = order[start:start + length]
+        seed = seed[free[seed]]
+        if len(seed) < _SMALLEST_SEED:
+            continue
+        rot, t = _fit(rest[seed], frames[:, seed])
+        if _strays(rot, t, rest[seed], frames[:, seed]).max() > reach:
+            if length >= 2 * _SMALLEST_SEED:
+                half = length // 2
+                seeds.extendleft(((start + half, length - half), (start, half)))
+            continue
+        members = free & (_strays(rot, t, rest, frames) <= reach)
+        if members.sum() > len(seed):
+            # fitted again on all of them: the seed's few vertices fix the
+            # motion less well than the whole piece does
+            rot, t = _fit(rest[members], frames[:, members])
+            members = free & (_strays(rot, t, rest, frames) <= reach)
+        if members.sum() >= max(min_vertices, _SMALLEST_SEED):
+            label[members] = len(sizes)
+            sizes.append(int(members.sum()))
+            free &= ~members
+    # the largest first, and no more than the node masks hold
+    rank = np.argsort(-np.asarray(sizes, dtype=np.int64), kind="stable")
+    new = np.full(len(sizes) + 1, -1, dtype=np.int64)
+    kept = rank[:MAX_RIGID_PIECES]
+    new[kept] = np.arange(len(kept))
+    return new[label]  # label -1 reads new[-1], which is -1
+
+
+def fit_pieces(rest_vertices, vertices, vertex_piece, count):
+    """Each piece's least-squares rigid motion from the rest pose to one frame.
+
+    Returns rotations ``(count, 3, 3)``, translations ``(count, 3)`` and each
+    piece's largest stray: how far its farthest vertex lies from where the
+    motion takes it (0 for a piece with no vertices, whose motion is the
+    identity).
+    """
+    rest = np.asarray(rest_vertices, dtype=np.float64)
+    v = np.asarray(vertices, dtype=np.float64)
+    piece = np.asarray(vertex_piece)
+    on = piece >= 0
+    p, r, q = piece[on], rest[on], v[on]
+    size = np.bincount(p, minlength=count).astype(np.float64)
+    safe = np.maximum(size, 1.0)[:, None]
+    cp = np.stack([np.bincount(p, weights=r[:, k], minlength=count) for k in range(3)], 1) / safe
+    cq = np.stack([np.bincount(p, weights=q[:, k], minlength=count) for k in range(3)], 1) / safe
+    dr, dq = r - cp[p], q - cq[p]
+    h = np.empty((count, 3, 3))
+    for i in range(3):
+        for j in range(3):
+            h[:, i, j] = np.bincount(p, weights=dr[:, i] * dq[:, j], minlength=count)
+    rot, t = _rotations_of(h, cp, cq)
+    empty = size == 0
+    rot[empty] = np.eye(3)
+    t[empty] = 0.0
+    stray = np.zeros(count)
+    if len(p):
+        moved = np.einsum("kij,kj->ki", rot[p], r) + t[p]
+        np.maximum.at(stray, p, np.sqrt(((moved - q) ** 2).sum(axis=1)))
+    return rot, t, stray
