@@ -70,12 +70,21 @@ def test_cost_floor_parts_switch_off():
     none, visits_none = hierarchy_occlusion(h, d, points, n, opening_eps=4.0, _skip=everything)
     assert np.array_equal(visits, visits_none)
     assert np.all(none == 0.0) and full.max() > 0.1
-    # without exact triangles the sum loses exactly the exact part: the rest adds up
-    plain, _ = hierarchy_occlusion(h, d, points, n, opening_eps=4.0, visibility=VIS_SUM)
-    parts = [hierarchy_occlusion(h, d, points, n, opening_eps=4.0, visibility=VIS_SUM,
-                                 _skip=everything & ~keep)[0]
-             for keep in (SKIP_NODES, SKIP_EXACT_TRIANGLES, SKIP_POINT_TRIANGLES)]
-    np.testing.assert_allclose(sum(parts), plain, rtol=1e-12, atol=1e-12)
+    # the plain sum splits into its parts: the exact triangles alone and the
+    # rest add up to it, and the far nodes and point-kernel triangles each add
+    # something of their own. Only the masks that the cost study below times
+    # (each mask a kernel compiled in CI: about 20 s each on 2 cores)
+    def plain_sum(skip=0):
+        return hierarchy_occlusion(h, d, points, n, opening_eps=4.0, visibility=VIS_SUM,
+                                   _skip=skip)[0]
+
+    plain = plain_sum()
+    exact_only = plain_sum(SKIP_NODES | SKIP_POINT_TRIANGLES)
+    without_exact = plain_sum(SKIP_EXACT_TRIANGLES)
+    without_nodes = plain_sum(SKIP_NODES)
+    np.testing.assert_allclose(exact_only + without_exact, plain, rtol=1e-12, atol=1e-12)
+    for part in (without_nodes - exact_only, plain - without_nodes):  # points, nodes
+        assert part.min() >= -1e-12 and part.max() > 1e-3
     # deposits off: cells get nothing from far nodes, so less cover, never more
     fewer, _ = hierarchy_occlusion(h, d, points, n, opening_eps=4.0, _skip=SKIP_DEPOSITS)
     assert np.all(fewer <= full + 1e-12) and fewer.mean() < full.mean()

@@ -285,7 +285,8 @@ def add_arguments(parser):
                              "or auto (the solver's own; the default)")
     parser.add_argument("--split", action="store_true",
                         help="where a frame's time goes, part by part (frames --first, every "
-                             "third, --count of them), as positions and skinned, at one --eps "
+                             "third, --count of them), as positions, skinned and as positions "
+                             "with the rigid pieces found in them, at one --eps "
                              "and one --cells")
     add_output_arguments(parser, "animation.csv")
 
