@@ -20,6 +20,7 @@ from .solver import bent_normals as solver_bent_normals  # the argument's name i
 from .solver.pieces import (MAX_PIECES, OTHER_PIECES, OWN_PIECE, node_piece_masks,
                             rigid_pieces, triangle_pieces)
 from .solver.packets import morton_order, order_of_subset
+from .solver.winding import escape_reach
 from .solver.receivers import (WINDING_EPS, combine_cells, default_offset, point_receivers,
                                prepare_receivers, tree_hits)
 from .validation import (DEFAULT_CELL_LAYOUT, DEFAULT_OPENING_EPS, check_bent, check_fraction,
@@ -254,10 +255,11 @@ class HierarchicalAO:
         # the receivers lie an offset above the vertices, and a packet's lanes
         # come out the same in any packing
         order = morton_order(vertices)
-        # the rest pose's offset (the kept terms were made with it), clamped anew
+        # the rest pose's offset (the kept terms were made with it), clamped
+        # anew; the inside test's escape rays cast by the same walk
+        hits = tree_hits(h, d, order, escape_reach(h, d))
         receivers = point_receivers(vertices, normals, default_offset(self.vertices, self.offset),
-                                    tree_hits(h, d, order), vertices[self._corner_vertices],
-                                    tangents)
+                                    hits, vertices[self._corner_vertices], tangents)
         # a receiver whose offset the frame clamped otherwise than the rest pose
         # did has no valid kept term: it walks everything
         frame_piece = np.where(receivers.offsets == rest_offsets, vertex_piece, -1)
@@ -271,7 +273,7 @@ class HierarchicalAO:
         capacity = cell_capacity(*self.cell_layout)
         saturated = np.minimum(cover, capacity)
         winding = winding_numbers(h, d, receivers.points, opening_eps=WINDING_EPS, order=order,
-                                  directions=normals)
+                                  directions=normals, escaped=hits.escaped)
         ao = combine_cells(saturated.sum(axis=1), winding)
         if not bent_normals:
             return ao
@@ -335,9 +337,11 @@ class HierarchicalAO:
         # (the receivers lie an offset above the vertices; a packet's lanes come
         # out the same in any packing)
         order = morton_order(vertices)
+        # the inside test's escape rays (cells only) cast by the offset search's walk
+        hits = tree_hits(h, d, order,
+                         escape_reach(h, d) if self.visibility == "cells" else None)
         receivers = prepare_receivers(vertices, self.faces, normals,
-                                      default_offset(vertices, self.offset),
-                                      tree_hits(h, d, order),
+                                      default_offset(vertices, self.offset), hits,
                                       corners=vertices[self._corner_vertices])
         points, tangents = receivers.points, receivers.tangents
         bent = np.empty((len(vertices), 3)) if bent_normals else None
@@ -354,7 +358,7 @@ class HierarchicalAO:
             ao = combine_cells(walk(VIS_SUM, node_w, tri_w))
         elif self.visibility == "cells":
             winding = winding_numbers(h, d, points, opening_eps=WINDING_EPS, order=order,
-                                      directions=normals)
+                                      directions=normals, escaped=hits.escaped)
             ao = combine_cells(self._open_walk(points, normals, tangents, d, order, winding, bent),
                                winding)
         else:

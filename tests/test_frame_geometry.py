@@ -96,3 +96,64 @@ def test_searches_do_not_depend_on_the_packet_order():
     assert not rays_escape(h, d, out, -n, 4.0).any()
     assert np.array_equal(rays_escape(h, d, out, n, 4.0, order=shuffled),
                           rays_escape(h, d, out, n, 4.0))
+
+
+def _ray_meets_brute(tri, origin, direction, lo, hi):
+    """Whether the ray ``origin + s direction``, ``lo <= s <= hi``, meets any
+    of the triangles ``(F, 3, 3)``: Moller-Trumbore over all of them, plainly."""
+    a, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    h = np.cross(direction, e2)
+    det = np.einsum("ij,ij->i", e1, h)
+    ok = np.abs(det) > 1e-300
+    inv = 1.0 / np.where(ok, det, 1.0)
+    t_vec = origin - a
+    u = np.einsum("ij,ij->i", t_vec, h) * inv
+    q = np.cross(t_vec, e1)
+    v = (q @ direction) * inv
+    t = np.einsum("ij,ij->i", e2, q) * inv
+    return bool((ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t >= lo) & (t <= hi)).any())
+
+
+def test_the_offset_search_casts_the_escape_rays_too():
+    # the knight is one closed part with hollows: rays from some receivers meet
+    # the knight again, the others leave it. The search's distances are the
+    # same to the last bit with the rays cast beside it; a ray it says escapes
+    # meets nothing from the receiver, lifted as the clamp lifts it (brute
+    # force), and it says so of the same receivers as the inside test's own
+    # rays but for grazing ones (the hit tests are widened the same way)
+    from objao.geometry import clamp_offsets, offset_search_start
+    from objao.io import bundled_file, load_mesh
+    from objao.solver.winding import escape_reach, inside_factor, winding_numbers
+    mesh = load_mesh(bundled_file("knight.off"))
+    v, f = np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces)
+    n = vertex_normals(v, f)
+    h = build_hierarchy(v, f)
+    d = refit(h, v)
+    reach = escape_reach(h, d)
+    assert reach == 4.0 * d.radius[0]
+    offset = np.full(len(v), 2e-3 * bounding_diagonal(v))
+    floor = offset_floor(v, v[f])
+    start = offset_search_start(offset.max(), floor)
+    order = morton_order(v)
+    alone = surface_above(h, d, v, n, start, 2.0 * offset, order=order)
+    found, escaped = surface_above(h, d, v, n, start, 2.0 * offset, order=order,
+                                   escape_reach=reach)
+    assert np.array_equal(found, alone)
+    lifted = clamp_offsets(offset, found, floor)
+    points = v + lifted[:, None] * n
+    own = rays_escape(h, d, points, n, reach, order=order)
+    assert 0.5 < escaped.mean() < 0.99  # both kinds are here
+    assert np.array_equal(escaped, own) or (escaped != own).mean() < 0.005
+    tri = v[f]
+    for i in np.flatnonzero(escaped)[::7]:
+        assert not _ray_meets_brute(tri, points[i], n[i], 0.0, reach), i
+    # what stopped the others lies on the ray from the search's start on (but
+    # for a ray that only grazes an edge, which the widened test stops)
+    stopped = np.flatnonzero(~escaped)[::3]
+    missed = [i for i in stopped
+              if not _ray_meets_brute(tri, v[i], n[i], start, 2.0 * offset[i] + reach)]
+    assert len(missed) <= 0.01 * len(stopped), missed
+    # the inside test gives the same inside factors either way
+    by_search = winding_numbers(h, d, points, order=order, escaped=escaped)
+    by_rays = winding_numbers(h, d, points, order=order, directions=n)
+    np.testing.assert_array_equal(inside_factor(by_search), inside_factor(by_rays))

@@ -41,11 +41,22 @@ def default_offset(vertices, offset=None):
     return RECEIVER_OFFSET * bounding_diagonal(vertices) if offset is None else float(offset)
 
 
-def tree_hits(hierarchy, data, order=None):
+def tree_hits(hierarchy, data, order=None, escape_reach=None):
     """The surface-above search on a refitted tree, as ``prepare_receivers`` asks for it
-    (``order``: the points' packet order, :func:`objao.solver.segments.surface_above`)."""
+    (``order``: the points' packet order, :func:`objao.solver.segments.surface_above`).
+
+    ``escape_reach`` (:func:`objao.solver.winding.escape_reach`): the same walk
+    casts the inside test's escape rays too, and ``hits.escaped`` holds their
+    flags after the search has run (None before, or where no search runs: a
+    zero offset), for :func:`objao.solver.winding.winding_numbers`. One walk
+    instead of two: the escape rays start on the offset search's segments."""
     def hits(points, normals, start, reach):
-        return surface_above(hierarchy, data, points, normals, start, reach, order=order)
+        if escape_reach is None:
+            return surface_above(hierarchy, data, points, normals, start, reach, order=order)
+        distances, hits.escaped = surface_above(hierarchy, data, points, normals, start, reach,
+                                                order=order, escape_reach=escape_reach)
+        return distances
+    hits.escaped = None
     return hits
 
 

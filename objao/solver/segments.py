@@ -1,5 +1,6 @@
 """The nearest surface straight above each receiver, found on the refitted
-tree: what clamps receiver offsets between close plates.
+tree: what clamps receiver offsets between close plates; and the inside
+test's escape rays along the same normals, cast alone or by the same walk.
 
 Walked a packet of receivers at a time, as the occlusion walk is: a node is
 skipped for the whole packet when its sphere misses the sphere holding all the
@@ -11,15 +12,24 @@ import math
 import numpy as np
 
 from .._numba import jit_parallel, jit_serial, prange
-from .lanes import (D2, LANE_ROWS, N_X, N_Y, N_Z, NEAR, P_X, P_Y, P_Z, TOTAL, packet_bound,
-                    push_children)
+from .lanes import (D2, FAR, LANE_ROWS, N_X, N_Y, N_Z, NEAR, P_X, P_Y, P_Z, TOTAL, VALUE,
+                    packet_bound, push_children)
 from .packets import LANES, morton_order, packet_starts
 from .records import tree_record
 
 __all__ = ["surface_above", "rays_escape", "ESCAPE_MARGIN"]
 
 # rows of the lane block here: P the segment's start, N its direction, D2 its
-# reach, TOTAL the nearest hit so far, NEAR the lanes a node's sphere meets
+# reach, TOTAL the nearest hit so far, NEAR the lanes a node's sphere meets;
+# in a walk of both searches at once (BOTH), the offset search's own reach and
+# whether the lane's ray has escaped so far (1) or met a triangle (0)
+SHORT = FAR
+ESCAPED = VALUE
+
+# what a walk of segments looks for
+RAYS = 0      # any triangle met along each ray (the inside test's escape rays)
+NEAREST = 1   # the nearest triangle along each short segment (the offset search)
+BOTH = 2      # the nearest within each segment's first stretch, and any along all of it
 
 
 @jit_serial
@@ -87,14 +97,20 @@ def _moller_trumbore(ln, l, ax, ay, az, e1x, e1y, e1z, e2x, e2y, e2z):
     return det, u, v, t
 
 
+@jit_serial(inline=True)
+def _corner_and_edges(corners, i):
+    """Triangle ``i``'s first corner and its two edges from it."""
+    ax, ay, az = corners[i, 0, 0], corners[i, 0, 1], corners[i, 0, 2]
+    return (ax, ay, az, corners[i, 1, 0] - ax, corners[i, 1, 1] - ay, corners[i, 1, 2] - az,
+            corners[i, 2, 0] - ax, corners[i, 2, 1] - ay, corners[i, 2, 2] - az)
+
+
 @jit_serial
 def _hits(ln, corners, i):
     """Each meeting lane's segment against triangle ``i`` (Moller-Trumbore,
     either side): the nearest hit so far (row TOTAL) shortened."""
     L = LANES
-    ax, ay, az = corners[i, 0, 0], corners[i, 0, 1], corners[i, 0, 2]
-    e1x, e1y, e1z = corners[i, 1, 0] - ax, corners[i, 1, 1] - ay, corners[i, 1, 2] - az
-    e2x, e2y, e2z = corners[i, 2, 0] - ax, corners[i, 2, 1] - ay, corners[i, 2, 2] - az
+    ax, ay, az, e1x, e1y, e1z, e2x, e2y, e2z = _corner_and_edges(corners, i)
     for l in range(L):
         det, u, v, t = _moller_trumbore(ln, l, ax, ay, az, e1x, e1y, e1z, e2x, e2y, e2z)
         best = ln[TOTAL * L + l]
@@ -103,13 +119,41 @@ def _hits(ln, corners, i):
         ln[TOTAL * L + l] = t if hit else best
 
 
+@jit_serial
+def _hits_and_escapes(ln, corners, i, margin):
+    """Both searches at triangle ``i``, every meeting lane: the nearest hit
+    within the offset search's reach (row SHORT) shortens row TOTAL as
+    :func:`_hits` does, and a hit anywhere within the lane's reach (row D2),
+    widened by ``margin`` as :func:`_any_hits` widens it, ends the lane's
+    escape (row ESCAPED 0) and its reach becomes the short one: what is left
+    to find is the nearest hit, and only within that."""
+    L = LANES
+    ax, ay, az, e1x, e1y, e1z, e2x, e2y, e2z = _corner_and_edges(corners, i)
+    for l in range(L):
+        det, u, v, t = _moller_trumbore(ln, l, ax, ay, az, e1x, e1y, e1z, e2x, e2y, e2z)
+        met = ln[NEAR * L + l] > 0.0
+        best = ln[TOTAL * L + l]
+        short = ln[SHORT * L + l]
+        reach = ln[D2 * L + l]
+        hit = (met & (det != 0.0) & (u >= 0.0) & (u <= 1.0) & (v >= 0.0) & (u + v <= 1.0)
+               & (t >= 0.0) & (t <= short) & (t < best))
+        ln[TOTAL * L + l] = t if hit else best
+        wide = met & ((det == 0.0) | ((u >= -margin) & (v >= -margin) & (u + v <= 1.0 + margin)
+                                      & (t >= -margin * reach) & (t <= reach)))
+        ln[ESCAPED * L + l] = 0.0 if wide else ln[ESCAPED * L + l]
+        ln[D2 * L + l] = short if wide else reach
+
+
 @jit_parallel
 def _segments_kernel(tree, centre, radius, box, corners, points, directions, start, length,
-                     order, packets, nearest, margin, out):
+                     order, packets, mode, margin, escape_reach, out, escaped):
     """Each receiver's segment ``p + s n``, ``start <= s <= length``, walked
     against the tree a packet at a time: the nearest hit's distance from
-    ``p + start n`` (``nearest``; inf where none), or, for rays, 0 where any
-    triangle is met (widened by ``margin``) and inf where none is (row TOTAL)."""
+    ``p + start n`` (``mode`` NEAREST; inf where none), or, for rays (RAYS),
+    0 where any triangle is met (widened by ``margin``) and inf where none is
+    (row TOTAL). BOTH: the nearest hit as NEAREST finds it, and in
+    ``escaped`` whether the segment's ray on to ``length + escape_reach``
+    meets no triangle (1; widened by ``margin``) or meets one (0)."""
     L = LANES
     for p in prange(packets.shape[0] - 1):
         first = packets[p]
@@ -125,10 +169,14 @@ def _segments_kernel(tree, centre, radius, box, corners, points, directions, sta
                 ln[(N_X + k) * L + l] = directions[r, k]
                 ln[(P_X + k) * L + l] = points[r, k] + start * directions[r, k]
             reach = length[r] - start
+            ln[SHORT * L + l] = reach
+            ln[ESCAPED * L + l] = 1.0
+            # both searches: the ray's reach first, the short one after a hit
+            reach = reach + escape_reach if mode == BOTH else reach
             ln[D2 * L + l] = reach
             ln[TOTAL * L + l] = math.inf
             # an empty segment has nothing to find; a ray is always walked
-            stack_w[l] = 1.0 if (reach > 0.0) | (not nearest) else 0.0
+            stack_w[l] = 1.0 if (reach > 0.0) | (mode != NEAREST) else 0.0
             longest = max(longest, reach)
         packet_bound(ln, m, packet)
         # a sphere holding every point of every segment of the packet
@@ -144,7 +192,7 @@ def _segments_kernel(tree, centre, radius, box, corners, points, directions, sta
             # the root's bound, where this never skips)
             dx, dy, dz = cx - packet[0], cy - packet[1], cz - packet[2]
             gap = math.sqrt(dx * dx + dy * dy + dz * dz) - reach_all
-            if nearest and gap > rad * (1.0 + 1e-9):
+            if (mode == NEAREST) and gap > rad * (1.0 + 1e-9):
                 continue
             if _segments_met(ln, stack_w, sp * L, cx, cy, cz, rad, box, node) == 0:
                 continue
@@ -152,34 +200,53 @@ def _segments_kernel(tree, centre, radius, box, corners, points, directions, sta
                 sp = push_children(tree, node, stack, stack_w, sp, ln)
                 continue
             for i in range(tree.tri_start[node], tree.tri_start[node] + tree.tri_count[node]):
-                if nearest:
+                if mode == NEAREST:
                     _hits(ln, corners, i)
-                else:
+                elif mode == RAYS:
                     _any_hits(ln, corners, i, margin)
+                else:
+                    _hits_and_escapes(ln, corners, i, margin)
         for l in range(m):
             out[order[first + l]] = ln[TOTAL * L + l]
+            if mode == BOTH:
+                escaped[order[first + l]] = ln[ESCAPED * L + l]
 
 
-def surface_above(hierarchy, data, points, normals, start, length, order=None):
+def surface_above(hierarchy, data, points, normals, start, length, order=None,
+                  escape_reach=None):
     """Distance from each point to the nearest surface straight above it
     (along its normal), looked for between ``start`` and ``length`` (per
     point); ``inf`` where there is none. The walk visits only nodes whose
     bounding sphere meets that short segment. ``order``: the points' packet
-    order (default their Morton order; any order gives the same distances)."""
+    order (default their Morton order; any order gives the same distances).
+
+    ``escape_reach``: also whether each ray goes on from ``start`` to
+    ``length + escape_reach`` without meeting a triangle (widened by
+    ``ESCAPE_MARGIN``, as :func:`rays_escape` tests), in the same walk; then
+    ``(distances, escaped)``. The distances are the same to the last bit:
+    the walk goes on past what the offset search alone would visit, and a
+    lane's reach falls back to its short one once its ray has met anything.
+    A receiver lifted along its normal by at most half the distance found
+    (:func:`objao.geometry.clamp_offsets`) lies on that ray, so a ray that
+    escapes here escapes from the receiver too, up to ``escape_reach``."""
     h, d = hierarchy, data
     n = len(points)
     out = np.empty(n)
+    both = escape_reach is not None
+    escaped = np.ones(n if both else 0)
     if n == 0:
-        return out
+        return (out, escaped.astype(np.bool_)) if both else out
     points = np.ascontiguousarray(points, dtype=np.float64)
     # always a writable copy: a read-only view (broadcast_to of an array already
     # (n,)) would make numba compile the kernel a second time for it
     length = np.array(np.broadcast_to(np.asarray(length, dtype=np.float64), (n,)))
     _segments_kernel(tree_record(h), d.centre, d.radius, d.box, d.tri, points,
                      np.ascontiguousarray(normals, dtype=np.float64), float(start), length,
-                     morton_order(points) if order is None else order, packet_starts(n), True,
-                     0.0, out)
-    return np.where(out < math.inf, out + float(start), math.inf)
+                     morton_order(points) if order is None else order, packet_starts(n),
+                     BOTH if both else NEAREST, ESCAPE_MARGIN if both else 0.0,
+                     float(escape_reach) if both else 0.0, out, escaped)
+    distances = np.where(out < math.inf, out + float(start), math.inf)
+    return (distances, escaped > 0.0) if both else distances
 
 
 # the escape test's hit test is widened by this much (barycentrics and
@@ -194,9 +261,7 @@ def _any_hits(ln, corners, i, margin):
     ``margin``): a hit ends the lane (row TOTAL set to 0, which no node test
     passes again)."""
     L = LANES
-    ax, ay, az = corners[i, 0, 0], corners[i, 0, 1], corners[i, 0, 2]
-    e1x, e1y, e1z = corners[i, 1, 0] - ax, corners[i, 1, 1] - ay, corners[i, 1, 2] - az
-    e2x, e2y, e2z = corners[i, 2, 0] - ax, corners[i, 2, 1] - ay, corners[i, 2, 2] - az
+    ax, ay, az, e1x, e1y, e1z, e2x, e2y, e2z = _corner_and_edges(corners, i)
     for l in range(L):
         det, u, v, t = _moller_trumbore(ln, l, ax, ay, az, e1x, e1y, e1z, e2x, e2y, e2z)
         # a ray in the triangle's plane (det 0) counts as a hit too
@@ -245,6 +310,5 @@ def rays_escape(hierarchy, data, points, directions, reach, order=None):
     _segments_kernel(tree_record(h), d.centre, d.radius, d.box, d.tri, points,
                      np.ascontiguousarray(directions, dtype=np.float64), 0.0,
                      np.full(n, float(reach)), morton_order(points) if order is None else order,
-                     packet_starts(n), False,
-                     ESCAPE_MARGIN, nearest)
+                     packet_starts(n), RAYS, ESCAPE_MARGIN, 0.0, nearest, np.empty(0))
     return nearest > 0.0

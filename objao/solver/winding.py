@@ -19,7 +19,7 @@ from .packets import LANES, morton_order, order_of_subset, packet_starts
 from .records import tree_record
 from .segments import rays_escape
 
-__all__ = ["winding_numbers", "inside_factor", "buried", "INSIDE_RAMP"]
+__all__ = ["winding_numbers", "escape_reach", "inside_factor", "buried", "INSIDE_RAMP"]
 
 
 @jit_serial
@@ -133,7 +133,17 @@ def _winding_kernel(tree, area, centre, radius, normal_sum, tri_closed, closed_p
             out[order[first + l]] = ln[TOTAL * L + l] * inv_4pi
 
 
-def winding_numbers(hierarchy, data, points, *, opening_eps=4.0, order=None, directions=None):
+def escape_reach(hierarchy, data):
+    """How far the inside test's escape rays go (4 radii of the root's sphere,
+    which holds the mesh), or None where it casts none (several parts, or an
+    open one): for a search that casts them beside its own
+    (:func:`objao.solver.receivers.tree_hits`)."""
+    h = hierarchy
+    return 4.0 * float(data.radius[0]) if h.part_count == 1 and bool(h.part_closed[0]) else None
+
+
+def winding_numbers(hierarchy, data, points, *, opening_eps=4.0, order=None, directions=None,
+                    escaped=None):
     """Winding number of the mesh's closed parts at each point (1 inside a closed
     part with outward normals, 0 outside), by the same hierarchy: exact solid
     angles near, node dipoles far (Barill et al. 2018, fast winding numbers);
@@ -153,16 +163,22 @@ def winding_numbers(hierarchy, data, points, *, opening_eps=4.0, order=None, dir
     621 ms on one thread, 160 ms with the rays (all of them escape). Where
     there are several parts the rays mostly meet another part (the box of
     balls: 27 % escape) and the walk already skips each part outside whose
-    box a point lies, so the rays are not cast."""
+    box a point lies, so the rays are not cast.
+
+    ``escaped``: those rays' flags, cast already by the offset search's walk
+    (:func:`objao.solver.receivers.tree_hits` with :func:`escape_reach`),
+    along the same directions from the same points; then none are cast here."""
     h, d = hierarchy, data
     out = np.zeros(len(points))
     if len(points) == 0:
         return out
     points = np.ascontiguousarray(points, dtype=np.float64)
-    if directions is not None and h.part_count == 1 and bool(h.part_closed[0]):
+    reach = escape_reach(h, d)
+    if reach is not None and (directions is not None or escaped is not None):
         # the root's sphere holds the mesh: from inside it, 4 radii leave it
-        walked = np.flatnonzero(~rays_escape(h, d, points, directions, 4.0 * d.radius[0],
-                                             order=order))
+        if escaped is None:
+            escaped = rays_escape(h, d, points, directions, reach, order=order)
+        walked = np.flatnonzero(~np.asarray(escaped, dtype=np.bool_))
         if len(walked) < len(points):
             out[walked] = winding_numbers(
                 h, d, points[walked], opening_eps=opening_eps,
