@@ -10,12 +10,13 @@ squares, Kabsch) and says how far its vertices stray from it. A solver keeps
 what a piece does to its own receivers while the piece stays rigid, as it does
 for the rigid pieces of a skinned mesh (:mod:`objao.solver.pieces`).
 
-Needs nothing of objao's other stages but the geometry's errors.
+Needs nothing of objao's other stages but the geometry's errors and numba's settings.
 """
 import collections
 
 import numpy as np
 
+from ._numba import jit_serial
 from .errors import InvalidMeshError
 
 __all__ = ["find_rigid_pieces", "fit_pieces", "RIGID_TOLERANCE", "MAX_RIGID_PIECES"]
@@ -174,28 +175,63 @@ def fit_pieces(rest_vertices, vertices, vertex_piece, count):
     Returns rotations ``(count, 3, 3)``, translations ``(count, 3)`` and each
     piece's largest stray: how far its farthest vertex lies from where the
     motion takes it (0 for a piece with no vertices, whose motion is the
-    identity).
+    identity). The sums and the strays are compiled loops over the vertices
+    (a frame's fit, in numpy, was 1.5 ms of an elephant frame).
     """
-    rest = np.asarray(rest_vertices, dtype=np.float64)
-    v = np.asarray(vertices, dtype=np.float64)
-    piece = np.asarray(vertex_piece)
-    on = piece >= 0
-    p, r, q = piece[on], rest[on], v[on]
-    size = np.bincount(p, minlength=count).astype(np.float64)
-    safe = np.maximum(size, 1.0)[:, None]
-    cp = np.stack([np.bincount(p, weights=r[:, k], minlength=count) for k in range(3)], 1) / safe
-    cq = np.stack([np.bincount(p, weights=q[:, k], minlength=count) for k in range(3)], 1) / safe
-    dr, dq = r - cp[p], q - cq[p]
-    h = np.empty((count, 3, 3))
-    for i in range(3):
-        for j in range(3):
-            h[:, i, j] = np.bincount(p, weights=dr[:, i] * dq[:, j], minlength=count)
+    rest = np.ascontiguousarray(rest_vertices, dtype=np.float64)
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    piece = np.ascontiguousarray(vertex_piece, dtype=np.int64)
+    size = np.zeros(count)
+    cp = np.zeros((count, 3))
+    cq = np.zeros((count, 3))
+    h = np.zeros((count, 3, 3))
+    _piece_moments(rest, v, piece, size, cp, cq, h)
     rot, t = _rotations_of(h, cp, cq)
     empty = size == 0
     rot[empty] = np.eye(3)
     t[empty] = 0.0
     stray = np.zeros(count)
-    if len(p):
-        moved = np.einsum("kij,kj->ki", rot[p], r) + t[p]
-        np.maximum.at(stray, p, np.sqrt(((moved - q) ** 2).sum(axis=1)))
+    _piece_strays(rest, v, piece, rot, t, stray)
     return rot, t, stray
+
+
+@jit_serial
+def _piece_moments(rest, v, piece, size, cp, cq, h):
+    """Each piece's vertex count, centroids at rest and in the frame, and
+    cross-covariance about them (two passes: about the centroids, not the
+    origin, so that a small piece far from it keeps its digits)."""
+    for i in range(piece.shape[0]):
+        p = piece[i]
+        if p < 0:
+            continue
+        size[p] += 1.0
+        for k in range(3):
+            cp[p, k] += rest[i, k]
+            cq[p, k] += v[i, k]
+    for p in range(size.shape[0]):
+        if size[p] > 0.0:
+            for k in range(3):
+                cp[p, k] /= size[p]
+                cq[p, k] /= size[p]
+    for i in range(piece.shape[0]):
+        p = piece[i]
+        if p < 0:
+            continue
+        for a in range(3):
+            for b in range(3):
+                h[p, a, b] += (rest[i, a] - cp[p, a]) * (v[i, b] - cq[p, b])
+
+
+@jit_serial
+def _piece_strays(rest, v, piece, rot, t, stray):
+    """Each piece's largest distance from a vertex to where (rot, t) takes its rest position."""
+    for i in range(piece.shape[0]):
+        p = piece[i]
+        if p < 0:
+            continue
+        d2 = 0.0
+        for a in range(3):
+            moved = (rot[p, a, 0] * rest[i, 0] + rot[p, a, 1] * rest[i, 1]
+                     + rot[p, a, 2] * rest[i, 2] + t[p, a])
+            d2 += (moved - v[i, a]) ** 2
+        stray[p] = max(stray[p], np.sqrt(d2))

@@ -108,6 +108,30 @@ def test_fit_pieces_equals_the_plain_fit(rng):
     assert stray[3] == 0.0 and np.all(t[3] == 0.0)
 
 
+def test_kept_covers_add_and_saturate_as_the_plain_expression(rng):
+    # the piece frame's one-pass sum against the numpy it replaced: the kept
+    # rows added (float32) where a receiver reuses them, every cell capped at
+    # its capacity, summed (to the rounding of the sum's order)
+    from objao.kernels import cell_capacity
+    from objao.solver.pieces import occlusion_with_kept
+    capacity = cell_capacity(6, 12)
+    cover = (rng.random((50, 72)) * 2.0 * capacity).astype(np.float32)
+    kept = (rng.random((50, 72)) * capacity).astype(np.float32)
+    reused = rng.random(50) < 0.5
+    plain = cover.copy()
+    plain[reused] += kept[reused]
+    want = np.minimum(plain, capacity).sum(axis=1)
+    before = cover.copy()
+    got = occlusion_with_kept(cover, kept, reused, capacity)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=0)
+    assert np.array_equal(cover, before)  # the walk's covers left as they were
+    # the kept rows count, and only where reused
+    alone = np.minimum(cover, capacity).sum(axis=1)
+    assert np.all(got[reused] > alone[reused])
+    np.testing.assert_allclose(got[~reused], alone[~reused], rtol=1e-12, atol=0)
+    assert len(occlusion_with_kept(cover[:0], kept[:0], reused[:0], capacity)) == 0
+
+
 def test_a_mirror_image_is_not_a_motion(rng):
     # points mirrored through a plane: the fit stays a rotation (det +1) and
     # says how far the mirror image lies from it

@@ -31,9 +31,9 @@ __all__ = ["load_clip", "time_reference_frames", "fitted_solver", "flicker_seque
 # function is defined in, function name)
 SPLIT_PARTS = (("walk", "solver/walk.py", "walk"),
                ("winding", "solver/winding.py", "_winding_kernel"),   # the inside test's walk
-               # the inside test's rays and the offset search share one kernel: each
-               # is timed by its entry point
-               ("inside_rays", "solver/segments.py", "rays_escape"),
+               # the offset search, and on a mesh of one closed part (the elephant) the
+               # inside test's escape rays, cast by the same walk since 2026-12-25
+               # (before, a row "inside_rays" of their own)
                ("offsets", "solver/segments.py", "surface_above"),
                ("refit", "hierarchy/refit.py", "_refit_kernel"),
                ("normals", "geometry.py", "vertex_normals"),

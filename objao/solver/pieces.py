@@ -17,11 +17,11 @@ what it leaves out, and opens one that holds both kinds.
 """
 import numpy as np
 
-from .._numba import jit_serial
+from .._numba import jit_parallel, jit_serial, prange
 from .lanes import ALL_PIECES, OTHER_PIECES, OWN_PIECE
 
 __all__ = ["MAX_PIECES", "ALL_PIECES", "OTHER_PIECES", "OWN_PIECE", "rigid_pieces",
-           "triangle_pieces", "node_piece_masks"]
+           "triangle_pieces", "node_piece_masks", "occlusion_with_kept"]
 
 # a bit per piece in an int64 node mask, bit 63 for occluders riding none
 MAX_PIECES = 63
@@ -76,3 +76,29 @@ def _fold_masks(child_start, child_count, tri_start, tri_count, tri_piece, mask)
             for c in range(child_start[node], child_start[node] + child_count[node]):
                 m |= mask[c]
         mask[node] = m
+
+
+@jit_parallel
+def _occlusion_with_kept(cover, kept, reused, capacity, out):
+    for r in prange(cover.shape[0]):
+        total = 0.0
+        for c in range(cover.shape[1]):
+            # float32 + float32, as the covers are kept
+            x = cover[r, c] + kept[r, c] if reused[r] else cover[r, c]
+            total += min(np.float64(x), capacity[c])
+        out[r] = total
+
+
+def occlusion_with_kept(cover, kept, reused, capacity):
+    """Each receiver's occlusion from a frame's walk of the other pieces
+    (``cover``, float32 ``(V, C)``) and, where it ``reused`` them, its kept
+    own-piece covers (``kept``): ``sum_c min(cover_c + kept_c, capacity_c)``
+    in one pass. The same as adding the kept rows into ``cover`` and
+    saturating it in numpy, to the rounding of the sum's order, without the
+    gathered rows and the two ``(V, C)`` float64 temporaries (about 2 ms of
+    an elephant frame)."""
+    out = np.empty(len(cover))
+    if len(cover):
+        _occlusion_with_kept(cover, kept, np.ascontiguousarray(reused, dtype=np.bool_),
+                             np.ascontiguousarray(capacity, dtype=np.float64), out)
+    return out
