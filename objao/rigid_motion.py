@@ -73,8 +73,26 @@ def _rotations_of(h, cp, cq):
 
 def _strays(rot, t, rest, frames):
     """Each vertex's largest distance over the frames from the motion (rot, t)."""
-    moved = np.einsum("fij,nj->fni", rot, rest) + t[:, None, :]
-    return np.sqrt(((moved - frames) ** 2).sum(axis=2)).max(axis=0)
+    out = np.empty(len(rest))
+    _strays_kernel(np.ascontiguousarray(rot), np.ascontiguousarray(t),
+                   np.ascontiguousarray(rest), np.ascontiguousarray(frames), out)
+    return out
+
+
+@jit_serial
+def _strays_kernel(rot, t, rest, frames, out):
+    # a loop, not numpy: the (F, V, 3) temporaries of the expression made a
+    # search on igea's 134k vertices take minutes
+    for i in range(rest.shape[0]):
+        worst = 0.0
+        for f in range(frames.shape[0]):
+            d2 = 0.0
+            for a in range(3):
+                moved = (rot[f, a, 0] * rest[i, 0] + rot[f, a, 1] * rest[i, 1]
+                         + rot[f, a, 2] * rest[i, 2] + t[f, a])
+                d2 += (moved - frames[f, i, a]) ** 2
+            worst = max(worst, d2)
+        out[i] = np.sqrt(worst)
 
 
 def _checked_frames(rest, frames):
@@ -135,6 +153,9 @@ def find_rigid_pieces(rest_vertices, frames, *, tolerance=RIGID_TOLERANCE, min_v
     reach = _SEARCH_SHARE * tolerance * float(np.linalg.norm(rest.max(axis=0) - rest.min(axis=0)))
     order = _morton_order(rest)
     free = np.ones(n, dtype=bool)
+    # vertices whose group was too small for a piece seed nothing again (they
+    # may still join a piece that another seed grows)
+    tried = np.zeros(n, dtype=bool)
     sizes = []
     # seeds in Morton order; one that does not move rigidly (it straddles two
     # pieces, or a blended region) is tried again as its two halves
@@ -142,7 +163,7 @@ def find_rigid_pieces(rest_vertices, frames, *, tolerance=RIGID_TOLERANCE, min_v
     while seeds:
         start, length = seeds.popleft()
         seed = order[start:start + length]
-        seed = seed[free[seed]]
+        seed = seed[free[seed] & ~tried[seed]]
         if len(seed) < _SMALLEST_SEED:
             continue
         rot, t = _fit(rest[seed], frames[:, seed])
@@ -161,6 +182,8 @@ def find_rigid_pieces(rest_vertices, frames, *, tolerance=RIGID_TOLERANCE, min_v
             label[members] = len(sizes)
             sizes.append(int(members.sum()))
             free &= ~members
+        else:
+            tried |= members
     # the largest first, and no more than the node masks hold
     rank = np.argsort(-np.asarray(sizes, dtype=np.int64), kind="stable")
     new = np.full(len(sizes) + 1, -1, dtype=np.int64)
