@@ -10,7 +10,7 @@ squares, Kabsch) and says how far its vertices stray from it. A solver keeps
 what a piece does to its own receivers while the piece stays rigid, as it does
 for the rigid pieces of a skinned mesh (:mod:`objao.solver.pieces`).
 
-Needs nothing of objao's other stages but the geometry's errors and numba's settings.
+Takes the solver's packet order (for its seeds) and its limit on pieces.
 """
 import collections
 
@@ -18,34 +18,25 @@ import numpy as np
 
 from ._numba import jit_serial
 from .errors import InvalidMeshError
+from .solver.packets import morton_order
+from .solver.pieces import MAX_PIECES
 
 __all__ = ["find_rigid_pieces", "fit_pieces", "RIGID_TOLERANCE", "MAX_RIGID_PIECES"]
 
 # how far (over the rest pose's bounding diagonal) a piece's vertices may lie
-# from its rigid fit and still count as riding it; measured on the elephant
-# clip's frames given as positions (README: reuse against the AO's departure
-# from a full walk at 1e-5 / 1e-4 / 1e-3)
+# from its rigid fit and still count as riding it. On the elephant clip's
+# frames given as positions 1e-5 / 1e-4 / 1e-3 found 43 / 46 / 50 % of the
+# vertices on pieces (session 14); at 1e-4 the AO is 0.0004 from a full walk
+# on average (README "Rigid pieces found in the positions")
 RIGID_TOLERANCE = 1e-4
 # a piece is a bit in the solver's int64 node masks (bit 63: no piece)
-MAX_RIGID_PIECES = 63
+MAX_RIGID_PIECES = MAX_PIECES
 _SEED_SIZE = 32           # vertices of a seed group, neighbours along a Morton curve
 _SMALLEST_SEED = 4        # a seed halved no further (three points fix a motion)
 _SAMPLE_FRAMES = 32       # frames a search looks at, evenly spread over the clip
 # a search admits vertices within this share of the tolerance, so that the
 # frames it did not look at stay within the whole (the solver checks each)
 _SEARCH_SHARE = 0.5
-
-
-def _morton_order(points):
-    """Order of the points along a Morton curve over their bounding box."""
-    lo = points.min(axis=0)
-    span = np.maximum(points.max(axis=0) - lo, 1e-300)
-    q = np.minimum(((points - lo) / span * 1023.0).astype(np.int64), 1023)
-    code = np.zeros(len(points), dtype=np.int64)
-    for bit in range(10):
-        for axis in range(3):
-            code |= ((q[:, axis] >> bit) & 1) << (3 * bit + axis)
-    return np.argsort(code, kind="stable")
 
 
 def _fit(rest, frames):
@@ -151,7 +142,7 @@ def find_rigid_pieces(rest_vertices, frames, *, tolerance=RIGID_TOLERANCE, min_v
     if n == 0:
         return label
     reach = _SEARCH_SHARE * tolerance * float(np.linalg.norm(rest.max(axis=0) - rest.min(axis=0)))
-    order = _morton_order(rest)
+    order = morton_order(rest)
     free = np.ones(n, dtype=bool)
     # vertices whose group was too small for a piece seed nothing again (they
     # may still join a piece that another seed grows)
