@@ -105,6 +105,23 @@ def _corner_and_edges(corners, i):
             corners[i, 2, 0] - ax, corners[i, 2, 1] - ay, corners[i, 2, 2] - az)
 
 
+@jit_serial(inline=True)
+def _nearer_hit(det, u, v, t, reach, best):
+    """Whether a hit (Moller-Trumbore's determinant, barycentrics, distance)
+    lies on the triangle, within ``reach`` and nearer than ``best``."""
+    return ((det != 0.0) & (u >= 0.0) & (u <= 1.0) & (v >= 0.0) & (u + v <= 1.0) & (t >= 0.0)
+            & (t <= reach) & (t < best))
+
+
+@jit_serial(inline=True)
+def _widened_hit(det, u, v, t, reach, margin):
+    """Whether a ray meets the triangle within ``reach``, the test widened by
+    ``margin`` (barycentrics, and distance as a share of the reach); a ray in
+    the triangle's plane (det 0) counts as a hit too."""
+    return (det == 0.0) | ((u >= -margin) & (v >= -margin) & (u + v <= 1.0 + margin)
+                           & (t >= -margin * reach) & (t <= reach))
+
+
 @jit_serial
 def _hits(ln, corners, i):
     """Each meeting lane's segment against triangle ``i`` (Moller-Trumbore,
@@ -114,8 +131,7 @@ def _hits(ln, corners, i):
     for l in range(L):
         det, u, v, t = _moller_trumbore(ln, l, ax, ay, az, e1x, e1y, e1z, e2x, e2y, e2z)
         best = ln[TOTAL * L + l]
-        hit = ((ln[NEAR * L + l] > 0.0) & (det != 0.0) & (u >= 0.0) & (u <= 1.0) & (v >= 0.0)
-               & (u + v <= 1.0) & (t >= 0.0) & (t <= ln[D2 * L + l]) & (t < best))
+        hit = (ln[NEAR * L + l] > 0.0) & _nearer_hit(det, u, v, t, ln[D2 * L + l], best)
         ln[TOTAL * L + l] = t if hit else best
 
 
@@ -135,11 +151,9 @@ def _hits_and_escapes(ln, corners, i, margin):
         best = ln[TOTAL * L + l]
         short = ln[SHORT * L + l]
         reach = ln[D2 * L + l]
-        hit = (met & (det != 0.0) & (u >= 0.0) & (u <= 1.0) & (v >= 0.0) & (u + v <= 1.0)
-               & (t >= 0.0) & (t <= short) & (t < best))
+        hit = met & _nearer_hit(det, u, v, t, short, best)
         ln[TOTAL * L + l] = t if hit else best
-        wide = met & ((det == 0.0) | ((u >= -margin) & (v >= -margin) & (u + v <= 1.0 + margin)
-                                      & (t >= -margin * reach) & (t <= reach)))
+        wide = met & _widened_hit(det, u, v, t, reach, margin)
         ln[ESCAPED * L + l] = 0.0 if wide else ln[ESCAPED * L + l]
         ln[D2 * L + l] = short if wide else reach
 
@@ -264,10 +278,7 @@ def _any_hits(ln, corners, i, margin):
     ax, ay, az, e1x, e1y, e1z, e2x, e2y, e2z = _corner_and_edges(corners, i)
     for l in range(L):
         det, u, v, t = _moller_trumbore(ln, l, ax, ay, az, e1x, e1y, e1z, e2x, e2y, e2z)
-        # a ray in the triangle's plane (det 0) counts as a hit too
-        hit = (ln[NEAR * L + l] > 0.0) & (
-            (det == 0.0) | ((u >= -margin) & (v >= -margin) & (u + v <= 1.0 + margin)
-                            & (t >= -margin * ln[D2 * L + l]) & (t <= ln[D2 * L + l])))
+        hit = (ln[NEAR * L + l] > 0.0) & _widened_hit(det, u, v, t, ln[D2 * L + l], margin)
         ln[TOTAL * L + l] = 0.0 if hit else ln[TOTAL * L + l]
 
 
