@@ -17,6 +17,18 @@ def shared_mesh(name):
     return path, ref
 
 
+def elephant_clip():
+    """The shared skinned clip: rest vertices, faces, weights, bone matrices
+    and its reference frames' AO (an npz by ``frame_NNN``); skips when
+    ../shared is absent."""
+    clip = os.path.join(SHARED_MESHES, "elephant-anim.npz")
+    gt = os.path.join(SHARED_MESHES, "gt", "elephant-anim.cos.npz")
+    if not (os.path.exists(clip) and os.path.exists(gt)):
+        pytest.skip("../shared/meshes/elephant-anim.npz is not available here")
+    c = np.load(clip)
+    return c["rest_vertices"], c["faces"], c["weights"], c["bone_matrices"], np.load(gt)
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)

@@ -1,6 +1,4 @@
 """Rigid pieces found from frames given as positions, and the terms they keep."""
-import os
-
 import numpy as np
 import pytest
 import trimesh
@@ -11,7 +9,7 @@ from objao.errors import InvalidMeshError, InvalidOptionError
 from objao.rigid_motion import MAX_RIGID_PIECES, find_rigid_pieces, fit_pieces
 from objao.solver.pieces import MAX_PIECES
 
-from conftest import SHARED_MESHES
+from conftest import elephant_clip
 
 
 def _rotation(rng):
@@ -269,13 +267,7 @@ def test_elephant_clip_as_positions():
     # from its frames (the body: 45 % of the vertices, measured) change AO by
     # 0.0004 on average from a full walk (measured) and keep it within the
     # reference's 0.008
-    clip = os.path.join(SHARED_MESHES, "elephant-anim.npz")
-    gt_path = os.path.join(SHARED_MESHES, "gt", "elephant-anim.cos.npz")
-    if not (os.path.exists(clip) and os.path.exists(gt_path)):
-        pytest.skip("../shared/meshes/elephant-anim.npz is not available here")
-    c = np.load(clip)
-    gt = np.load(gt_path)
-    rest, f, w, bones = c["rest_vertices"], c["faces"], c["weights"], c["bone_matrices"]
+    rest, f, w, bones, gt = elephant_clip()
     frames = np.stack([objao.skin(rest, w, b) for b in bones[::8]])
     pieces = find_rigid_pieces(rest, frames)
     assert 0.4 < (pieces >= 0).mean() < 0.55

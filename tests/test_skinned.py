@@ -1,6 +1,4 @@
 """Rigid pieces inside a skinned mesh: their own terms kept, the rest walked."""
-import os
-
 import numpy as np
 import pytest
 import trimesh
@@ -8,7 +6,7 @@ import trimesh
 import objao
 from objao.errors import InvalidMeshError, InvalidOptionError
 
-from conftest import SHARED_MESHES
+from conftest import elephant_clip
 
 
 def _two_rigid_boxes_and_a_strap():
@@ -82,13 +80,7 @@ def test_elephant_clip_with_kept_terms():
     # the shared clip's reference frames: the kept own-piece terms (dominant
     # weight 0.99: 53 % of the vertices) change AO by 0.0003 on average from a
     # full walk (measured) and keep it within the reference's 0.008
-    clip = os.path.join(SHARED_MESHES, "elephant-anim.npz")
-    gt_path = os.path.join(SHARED_MESHES, "gt", "elephant-anim.cos.npz")
-    if not (os.path.exists(clip) and os.path.exists(gt_path)):
-        pytest.skip("../shared/meshes/elephant-anim.npz is not available here")
-    c = np.load(clip)
-    gt = np.load(gt_path)
-    rest, f, w, bones = c["rest_vertices"], c["faces"], c["weights"], c["bone_matrices"]
+    rest, f, w, bones, gt = elephant_clip()
     skinned = objao.HierarchicalAO(rest, f, weights=w)
     plain = objao.HierarchicalAO(rest, f)
     for key in ("frame_000", "frame_228", "frame_456"):
