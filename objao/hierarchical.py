@@ -129,7 +129,8 @@ class HierarchicalAO(PieceFrames):
             self._set_pieces(vertex_piece, "weights", bones=bones)
         elif pieces is not None:
             self.rigid_tolerance = check_nonnegative("rigid_tolerance", rigid_tolerance)
-            self._set_pieces(checked_pieces(pieces, len(self.vertices)), "pieces")
+            self._set_pieces(checked_pieces(pieces, len(self.vertices)), "pieces",
+                             tolerance=self.rigid_tolerance)
 
     def _walk(self, points, normals, tangents, vis, data, bent=None, cells_out=None,
               node_weight=None, tri_weight=None, pieces=None, order=None):

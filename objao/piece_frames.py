@@ -31,7 +31,7 @@ class PieceFrames:
     it): the pieces' tree masks, their kept rest-pose terms, and a frame that
     adds those to a walk of the other occluders."""
 
-    def _set_pieces(self, vertex_piece, given, bones=None):
+    def _set_pieces(self, vertex_piece, given, bones=None, tolerance=None):
         if self.visibility != "cells":
             raise InvalidOptionError("kept rigid-piece terms are hemisphere cells: use "
                                      f"visibility='cells' with {given}")
@@ -43,7 +43,10 @@ class PieceFrames:
                                     np.concatenate([vertex_piece, apex_piece]))[h.tri_order]
         self._pieces = {"vertex": vertex_piece, "bone": bones, "tri": tri_piece,
                         "masks": node_piece_masks(h, tri_piece), "kept": None,
-                        "count": int(vertex_piece.max()) + 1 if len(vertex_piece) else 0}
+                        "count": int(vertex_piece.max()) + 1 if len(vertex_piece) else 0,
+                        # how far a fitted piece's vertices may stray (pieces= only)
+                        "reach": (None if tolerance is None
+                                  else tolerance * bounding_diagonal(self.vertices))}
 
     def _kept_terms(self):
         """The rest pose's receivers and each one's cover by its own piece."""
@@ -77,8 +80,7 @@ class PieceFrames:
         kept covers used where its vertices stay within the tolerance."""
         pieces = self._pieces
         rot, _, stray = fit_pieces(self.vertices, vertices, pieces["vertex"], pieces["count"])
-        reach = self.rigid_tolerance * bounding_diagonal(self.vertices)
-        rigid_now = np.append(stray <= reach, False)  # index -1: on no piece
+        rigid_now = np.append(stray <= pieces["reach"], False)  # index -1: on no piece
         self.last_rigid_pieces = int(rigid_now.sum())
         frame_piece = np.where(rigid_now[pieces["vertex"]], pieces["vertex"], -1)
         return self._piece_frame(vertices, rot, frame_piece, bent_normals)

@@ -79,12 +79,12 @@ def _cmd_animate(args):
                 frames = zip(frames, bone_frames)
             else:
                 # frames as positions: rigid pieces found from the frames, if asked
-                pieces = (None if args.rigid_tolerance is None
-                          else find_rigid_pieces(mesh.vertices, frames,
-                                                 tolerance=args.rigid_tolerance))
+                tolerance = args.rigid_tolerance
+                kept = ({} if tolerance is None else
+                        {"pieces": find_rigid_pieces(mesh.vertices, frames, tolerance=tolerance),
+                         "rigid_tolerance": tolerance})
                 solver = HierarchicalAO(mesh.vertices, mesh.faces, opening_eps=args.eps,
-                                        cell_layout=args.cells, pieces=pieces,
-                                        rigid_tolerance=args.rigid_tolerance or 0.0)
+                                        cell_layout=args.cells, **kept)
                 frames = ((frame, None) for frame in frames)
             build = time.perf_counter() - t0
             out, times, positions, bent, reuse = [], [], [], [], []
