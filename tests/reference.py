@@ -138,3 +138,25 @@ def first_edge_tangents(vertices, faces, normals):
             t = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
         out[i] = t / np.linalg.norm(t)
     return out
+
+
+def ray_hits_brute_force(tri, points, directions, reach, margin):
+    """Whether each ray meets any triangle, Moller-Trumbore over all of them
+    (numpy), the barycentric test widened by ``margin``."""
+    hit = np.zeros(len(points), dtype=bool)
+    a = tri[:, 0]
+    e1, e2 = tri[:, 1] - a, tri[:, 2] - a
+    for r, (o, dvec) in enumerate(zip(points, directions)):
+        h = np.cross(dvec, e2)
+        det = np.einsum("ij,ij->i", e1, h)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / det
+            s = o - a
+            u = np.einsum("ij,ij->i", s, h) * inv
+            q = np.cross(s, e1)
+            v = (q @ dvec) * inv
+            t = np.einsum("ij,ij->i", e2, q) * inv
+            ok = ((u >= -margin) & (v >= -margin) & (u + v <= 1 + margin)
+                  & (t >= -margin * reach) & (t <= reach))
+        hit[r] = bool((ok | (det == 0.0)).any())
+    return hit

@@ -9,7 +9,7 @@ from objao.geometry import (bounding_diagonal, box_corners, offset_floor, vertex
 from objao.hierarchy import build_hierarchy, refit
 from objao.solver.packets import morton_order, order_of_subset
 from objao.solver.segments import rays_escape, surface_above
-from reference import first_edge_tangents
+from reference import first_edge_tangents, ray_hits_brute_force
 from scenes import sphere
 
 
@@ -98,22 +98,6 @@ def test_searches_do_not_depend_on_the_packet_order():
                           rays_escape(h, d, out, n, 4.0))
 
 
-def _ray_meets_brute(tri, origin, direction, lo, hi):
-    """Whether the ray ``origin + s direction``, ``lo <= s <= hi``, meets any
-    of the triangles ``(F, 3, 3)``: Moller-Trumbore over all of them, plainly."""
-    a, e1, e2 = tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-    h = np.cross(direction, e2)
-    det = np.einsum("ij,ij->i", e1, h)
-    ok = np.abs(det) > 1e-300
-    inv = 1.0 / np.where(ok, det, 1.0)
-    t_vec = origin - a
-    u = np.einsum("ij,ij->i", t_vec, h) * inv
-    q = np.cross(t_vec, e1)
-    v = (q @ direction) * inv
-    t = np.einsum("ij,ij->i", e2, q) * inv
-    return bool((ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t >= lo) & (t <= hi)).any())
-
-
 def test_the_offset_search_casts_the_escape_rays_too():
     # the knight is one closed part with hollows: rays from some receivers meet
     # the knight again, the others leave it. The search's distances are the
@@ -145,14 +129,14 @@ def test_the_offset_search_casts_the_escape_rays_too():
     assert 0.5 < escaped.mean() < 0.99  # both kinds are here
     assert np.array_equal(escaped, own) or (escaped != own).mean() < 0.005
     tri = v[f]
-    for i in np.flatnonzero(escaped)[::7]:
-        assert not _ray_meets_brute(tri, points[i], n[i], 0.0, reach), i
+    left = np.flatnonzero(escaped)[::7]
+    assert not ray_hits_brute_force(tri, points[left], n[left], reach, 0.0).any()
     # what stopped the others lies on the ray from the search's start on (but
     # for a ray that only grazes an edge, which the widened test stops)
     stopped = np.flatnonzero(~escaped)[::3]
-    missed = [i for i in stopped
-              if not _ray_meets_brute(tri, v[i], n[i], start, 2.0 * offset[i] + reach)]
-    assert len(missed) <= 0.01 * len(stopped), missed
+    met = ray_hits_brute_force(tri, v[stopped] + start * n[stopped], n[stopped],
+                               2.0 * offset[stopped].max() + reach - start, 0.0)
+    assert (~met).sum() <= 0.01 * len(stopped), stopped[~met]
     # the inside test gives the same inside factors either way
     by_search = winding_numbers(h, d, points, order=order, escaped=escaped)
     by_rays = winding_numbers(h, d, points, order=order, directions=n)

@@ -18,6 +18,7 @@ from objao.solver import (VIS_SUM, exact_occlusion_sum, exact_winding_numbers,
 
 import scenes
 from conftest import DATA, SHARED_MESHES
+from reference import ray_hits_brute_force
 
 BOUND = max(LEAF_SIZE, CLUSTER_SIZE)
 SHARED = ["decimated-knight.off", "featuretype.ply", "fandisk.obj", "elephant.obj",
@@ -286,28 +287,6 @@ def test_winding_walk_skips_closed_parts_whose_box_a_point_is_outside():
     np.testing.assert_allclose(exact_winding_numbers(v[f], above), 0.0, atol=1e-9)
 
 
-def _ray_hits_brute_force(tri, points, directions, reach, margin):
-    """Whether each ray meets any triangle, Moller-Trumbore over all of them
-    (numpy), the barycentric test widened by ``margin``."""
-    hit = np.zeros(len(points), dtype=bool)
-    a = tri[:, 0]
-    e1, e2 = tri[:, 1] - a, tri[:, 2] - a
-    for r, (o, dvec) in enumerate(zip(points, directions)):
-        h = np.cross(dvec, e2)
-        det = np.einsum("ij,ij->i", e1, h)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv = 1.0 / det
-            s = o - a
-            u = np.einsum("ij,ij->i", s, h) * inv
-            q = np.cross(s, e1)
-            v = (q @ dvec) * inv
-            t = np.einsum("ij,ij->i", e2, q) * inv
-            ok = ((u >= -margin) & (v >= -margin) & (u + v <= 1 + margin)
-                  & (t >= -margin * reach) & (t <= reach))
-        hit[r] = bool((ok | (det == 0.0)).any())
-    return hit
-
-
 def test_rays_escape_equals_a_brute_force_ray_cast():
     # the escape test's packet walk against every triangle: the same answer for
     # rays that miss or hit clearly, and rays aimed exactly at a grid's
@@ -333,8 +312,8 @@ def test_rays_escape_equals_a_brute_force_ray_cast():
     reach = 4.0 * d.radius[0]
     escaped = rays_escape(h, d, pts, dirs, reach)
     assert not escaped[300:].any()
-    strict = _ray_hits_brute_force(v[f], pts, dirs, reach, 0.0)
-    wide = _ray_hits_brute_force(v[f], pts, dirs, reach, ESCAPE_MARGIN)
+    strict = ray_hits_brute_force(v[f], pts, dirs, reach, 0.0)
+    wide = ray_hits_brute_force(v[f], pts, dirs, reach, ESCAPE_MARGIN)
     # conservative: no escape where an exact test hits; the same as the
     # widened brute force everywhere
     assert not (escaped & strict).any()
