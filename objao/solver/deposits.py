@@ -15,7 +15,7 @@ from ..kernels.cells import add_splat, splat_cells
 from .common import _hidden
 from .lanes import (B_X, B_Y, B_Z, CELL, D_X, D_Y, N_X, N_Y, N_Z, P_X, P_Y, P_Z, SPREAD, T_X,
                     T_Y, T_Z, TOTAL, U_X, U_Y, U_Z, VALUE)
-from .packets import LANES
+from .packets import LANES, lowest_lane
 
 __all__ = ["deposit_exact", "deposit_cells", "LOG_ENTRIES", "deposit_log", "log_far", "held_log",
            "take_held",
@@ -100,11 +100,12 @@ LOG_ENTRIES = 128
 
 @jit_serial
 def deposit_log(rows):
-    """A packet's log: far-field entries ``(LANES, 11, LOG_ENTRIES)`` (rows 0-7
+    """A packet's log: far-field entries ``(LANES, 11, LOG_ENTRIES + 1)`` (rows 0-7
     the entries wider than one cell, rows 8-10 those that go into one cell:
     x, y, value), exact entries (triangle and its one cell or -1, value) and
     the counts per lane (far entries, exact entries, one-cell entries)."""
-    far = np.empty((LANES, 11, rows))
+    # a spare column: log_far writes each entry into both logs
+    far = np.empty((LANES, 11, rows + 1))
     exact_tri = np.empty((LANES, 2, rows), dtype=np.int64)
     exact_value = np.empty((LANES, rows))
     counts = np.zeros((LANES, 3), dtype=np.int64)
@@ -136,40 +137,45 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny,
     L = LANES
     single = ONE_CELL * cell_size
     tiny = tiny_value(cell_size)
+    active = 0
     for l in range(m):
+        active |= (1 << l) if ln[VALUE * L + l] > 0.0 else 0
+    while active != 0:
+        l = lowest_lane(active)
+        active &= active - 1
         v = ln[VALUE * L + l]
-        if v <= 0.0:
-            continue
         spread = ln[SPREAD * L + l]
         # a computed flag, not a constant: numba compiles a callee once per
         # constant argument value (Literal[bool]), and this chain of calls
         # made the walk's first compile 20-30 s longer
-        one_cell = spread <= single or v <= tiny
-        if one_cell:
-            n = counts[l, 2]
-            if n == LOG_ENTRIES:
-                _flush(cov, held, ln, l, far, n, cells, rings, sectors, cell_size, splat_from,
-                       one_cell)
-                n = 0
-            far[l, 8, n] = ln[D_X * L + l]
-            far[l, 9, n] = ln[D_Y * L + l]
-            far[l, 10, n] = v
-            counts[l, 2] = n + 1
-            continue
-        n = counts[l, 0]
+        one_cell = (spread <= single) | (v <= tiny)
+        wide_n = counts[l, 0]
+        one_n = counts[l, 2]
+        n = one_n if one_cell else wide_n
         if n == LOG_ENTRIES:
             _flush(cov, held, ln, l, far, n, cells, rings, sectors, cell_size, splat_from,
                    one_cell)
-            n = 0
-        far[l, 0, n] = ln[D_X * L + l]
-        far[l, 1, n] = ln[D_Y * L + l]
-        far[l, 2, n] = spread
-        far[l, 3, n] = v
-        far[l, 4, n] = enx
-        far[l, 5, n] = eny
-        far[l, 6, n] = enz
-        far[l, 7, n] = flat
-        counts[l, 0] = n + 1
+            one_n = 0 if one_cell else one_n
+            wide_n = wide_n if one_cell else 0
+        # the entry written into both logs, counted in its own: a select
+        # instead of a branch that a quarter to two fifths of the entries take
+        # (the log behind its count is not read; a full one's spare column
+        # takes the write)
+        dx = ln[D_X * L + l]
+        dy = ln[D_Y * L + l]
+        far[l, 8, one_n] = dx
+        far[l, 9, one_n] = dy
+        far[l, 10, one_n] = v
+        far[l, 0, wide_n] = dx
+        far[l, 1, wide_n] = dy
+        far[l, 2, wide_n] = spread
+        far[l, 3, wide_n] = v
+        far[l, 4, wide_n] = enx
+        far[l, 5, wide_n] = eny
+        far[l, 6, wide_n] = enz
+        far[l, 7, wide_n] = flat
+        counts[l, 2] = one_n + (1 if one_cell else 0)
+        counts[l, 0] = wide_n + (0 if one_cell else 1)
 
 
 @jit_serial
@@ -405,10 +411,13 @@ def log_exact(ln, m, i, cov, corners, fans, exact_tri, exact_value, counts, loca
     deposit goes into, else -1; :func:`lanes.centre_cells`). Inlined into
     the walk, as :func:`log_far` is and for the same reason."""
     L = LANES
+    active = 0
     for l in range(m):
+        active |= (1 << l) if ln[VALUE * L + l] > 0.0 else 0
+    while active != 0:
+        l = lowest_lane(active)
+        active &= active - 1
         v = ln[VALUE * L + l]
-        if v <= 0.0:
-            continue
         n = counts[l, 1]
         if n == LOG_ENTRIES:
             replay_exact(cov, ln, l, corners, fans, exact_tri, exact_value, n, local, poly,

@@ -20,7 +20,7 @@ import numpy as np
 
 from .._numba import jit_serial
 from ..kernels import atan2_nonnegative, disc_cell, falloff_weight, projected_area_from
-from .packets import LANES
+from .packets import LANES, lowest_lane
 
 # rows of the lane block: receiver data, then the current node's or triangle's
 P_X, P_Y, P_Z, N_X, N_Y, N_Z, T_X, T_Y, T_Z, B_X, B_Y, B_Z = range(12)
@@ -482,11 +482,16 @@ def exact_terms(ln, corners, i, tri_weight, two_sided, max_distance, falloff_mod
     edges = abs(e1x) + abs(e1y) + abs(e1z) + abs(e2x) + abs(e2y) + abs(e2z)
     n_exact = 0
     if lanes <= FEW_EXACT_LANES:
+        # the lanes taken from a mask (packets.lowest_lane says why)
+        active = 0
         for l in range(L):
-            v = 0.0
-            if (ln[TRI_W * L + l] > 0.0) & (ln[FAR * L + l] < 1.0):
-                v = _exact_lane(ln, l, ax, ay, az, bx, by, bz, qx, qy, qz, gx, gy, gz, glen,
-                                edges, tri_weight, two_sided, max_distance, falloff_mode)
+            ln[VALUE * L + l] = 0.0
+            active |= (1 << l) if (ln[TRI_W * L + l] > 0.0) & (ln[FAR * L + l] < 1.0) else 0
+        while active != 0:
+            l = lowest_lane(active)
+            active &= active - 1
+            v = _exact_lane(ln, l, ax, ay, az, bx, by, bz, qx, qy, qz, gx, gy, gz, glen,
+                            edges, tri_weight, two_sided, max_distance, falloff_mode)
             ln[VALUE * L + l] = v
             ln[TOTAL * L + l] += v
             n_exact += v > 0.0

@@ -8,14 +8,35 @@ their walks open nearly the same nodes (measured on the bunny at eps 8: a
 makes its own decisions, so the mix costs time, never accuracy.
 """
 import numpy as np
+from numba.cpython.unsafe.numbers import trailing_zeros
+from numba.extending import overload
 
 from .._numba import jit_serial
 
-__all__ = ["LANES", "morton_order", "order_of_subset", "packet_starts"]
+__all__ = ["LANES", "morton_order", "order_of_subset", "packet_starts", "lowest_lane"]
 
 # receivers per packet: the lane loops run over this many receivers, so it is
 # a multiple of the widest SIMD register's float64 lanes (8 on AVX-512)
 LANES = 16
+
+
+def lowest_lane(mask):
+    """The lowest lane in ``mask`` (an integer with bit ``l`` set for lane
+    ``l``; not 0). A loop over a packet's active lanes takes them from a mask
+    this way, one lowest bit at a time, instead of testing each of the 16
+    lanes: which lanes have work at a node is close to random at a packet's
+    edge, and a branch per lane is then mispredicted about half the time
+    (a logged far-field entry 95 -> 53 ns a call on the elephant's own
+    lanes, a quarter of them active)."""
+    return (int(mask) & -int(mask)).bit_length() - 1
+
+
+@overload(lowest_lane)
+def _lowest_lane_compiled(mask):
+    """In compiled code: the count of trailing zero bits (one instruction)."""
+    def lowest(mask):
+        return trailing_zeros(mask)
+    return lowest
 
 
 @jit_serial(inline=True)
