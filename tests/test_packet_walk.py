@@ -15,7 +15,7 @@ from objao.hierarchy import build_hierarchy, refit
 from objao.kernels import FALLOFF_QUADRATIC, FALLOFF_STEP
 from objao.procedural import assembly
 from objao.solver import VIS_CELLS, VIS_SUM, hierarchy_occlusion
-from objao.solver.packets import LANES, morton_order
+from objao.solver.packets import LANES, lowest_lane, morton_order
 
 from conftest import DATA
 from reference_walk import per_receiver_walk
@@ -193,6 +193,33 @@ def test_morton_order_equals_the_definition(count):
     pts[count // 2:] = pts[: count - count // 2]   # repeated points: ties keep their order
     assert morton_order(pts).tolist() == _slow_morton_order(pts)
     assert morton_order(np.zeros((3, 3))).tolist() == [0, 1, 2]
+
+
+@numba.njit(cache=False)
+def _lanes_of_mask(mask):
+    out = np.empty(LANES, dtype=np.int64)
+    n = 0
+    while mask != 0:
+        out[n] = lowest_lane(mask)
+        mask &= mask - 1
+        n += 1
+    return out[:n]
+
+
+def test_lanes_taken_from_a_mask_are_its_set_bits_in_order():
+    # the lane loops take their active lanes one lowest bit at a time; the
+    # compiled form (a count of trailing zeros) and the plain one must give
+    # every set bit of every 16-lane mask, lowest first
+    rng = np.random.default_rng(5)
+    masks = [0, 1, 1 << (LANES - 1), (1 << LANES) - 1] + list(rng.integers(1, 1 << LANES, 300))
+    for mask in masks:
+        expected = [l for l in range(LANES) if (int(mask) >> l) & 1]
+        assert list(_lanes_of_mask(np.int64(mask))) == expected
+        plain, left = [], int(mask)
+        while left:
+            plain.append(lowest_lane(left))
+            left &= left - 1
+        assert plain == expected
 
 
 def test_a_node_whose_box_lies_below_the_tangent_plane_is_not_opened():
