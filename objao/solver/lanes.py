@@ -101,7 +101,7 @@ def classify(cx, cy, cz, bound2, lo, hi, packet):
     return MIXED
 
 
-@jit_serial
+@jit_serial(inline=True)
 def decide_node(ln, weights, offset, count, cx, cy, cz, rad, lo, band, kind, falloff_mode,
                 max_distance, boxes, node):
     """One node, every lane: its weight (row W, from ``weights[offset:]``), the
@@ -204,7 +204,7 @@ def _seen_from_behind(vx, vy, vz, v2, gx, gy, gz, g2, two_sided):
     return (not two_sided) & (facing > 0.0) & (facing * facing > _BEHIND * v2 * g2)
 
 
-@jit_serial
+@jit_serial(inline=True)
 def decide_triangle(ln, count, ex, ey, ez, t2, lo, band, kind, piece, piece_mode, enx, eny, enz,
                     two_sided):
     """One triangle of an opened bottom cluster (riding rigid piece ``piece``,
