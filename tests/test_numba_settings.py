@@ -65,8 +65,9 @@ if sys.argv[1:] == ["call"]:
     for dispatcher in walk._walk_kernel.values():
         for ir in dispatcher.inspect_llvm().values():
             counted["walk loop"] = increfs(ir, "numba_parfor_gufunc", repeated=True)
-    for kernel in ("decide_node", "decide_triangle", "far_terms", "point_terms", "exact_terms",
-                   "fan_lanes", "count_exact"):
+    # (decide_node and decide_triangle are inlined into the walk's loop,
+    # which the first count covers)
+    for kernel in ("far_terms", "point_terms", "exact_terms", "fan_lanes", "count_exact"):
         dispatcher = getattr(lane_kernels, kernel)
         for ir in dispatcher.inspect_llvm().values():
             counted[kernel] = increfs(ir, kernel)
@@ -119,7 +120,7 @@ def test_shared_copies_compile_the_same_kernel(tmp_path):
     # brings an atomic increment and decrement there), in the loops over a
     # lane's exact deposits (an inlined deposit that calls another kernel
     # keeps its copies' counts), in the wide far entries' loops or in the wide deposit
-    assert len(shared["counted"]) == 12
+    assert len(shared["counted"]) == 10
     assert shared["counted"] == {name: 0 for name in shared["counted"]}
     assert shared["shared"] and not plain["shared"]
     # every lane's term and running total to the last bit, down both paths

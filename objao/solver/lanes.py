@@ -221,8 +221,10 @@ def decide_triangle(ln, count, ex, ey, ez, t2, lo, band, kind, piece, piece_mode
     nothing more."""
     L = LANES
     inv_band = 1.0 / band if band > 0.0 else 0.0
-    n_point = 0
-    n_exact = 0
+    # int64s, not the constant 0: inlined into the walk, the count passed on
+    # to exact_terms was typed Literal[int](0) there, a second compile of it
+    n_point = np.int64(0)
+    n_exact = np.int64(0)
     for l in range(L):
         near = ln[NEAR * L + l]
         count[l] += near > 0.0
