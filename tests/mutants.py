@@ -75,10 +75,11 @@ def _scaled(s):
 # The exact clipped triangle lives twice: triangle_form_factor (the exact
 # method, and clip_triangle_to_hemisphere for every cell deposit of a clipped
 # polygon) and the walk's branch-free copy over a packet's lanes
-# (solver/lanes.py exact_terms). A mutant of the exact triangle changes both,
+# (solver/exact_lanes.py exact_terms). A mutant of the exact triangle changes both,
 # as it changed the one function that both used when it was written.
 _FORM_FACTORS = "kernels/form_factors.py"
 _LANES = "solver/lanes.py"
+_EXACT_LANES = "solver/exact_lanes.py"
 
 MUTANTS = {
     **_scaled(0.85),
@@ -86,7 +87,7 @@ MUTANTS = {
     # the hemisphere clip of an exact triangle: the crossing at 1 - t
     "clip-flipped": [
         (_FORM_FACTORS, "            t = hi / (hi - hj)\n", "            t = hj / (hj - hi)\n"),
-        (_LANES, "        t01 = h0 / (h0 - h1)\n"
+        (_EXACT_LANES, "        t01 = h0 / (h0 - h1)\n"
                  "        t12 = h1 / (h1 - h2)\n"
                  "        t20 = h2 / (h2 - h0)\n",
          "        t01 = h1 / (h1 - h0)\n"
@@ -104,7 +105,7 @@ MUTANTS = {
          "            poly[i, k] = tri[i, k]\n"
          "    count = 3\n"
          "    if count < 3:\n"),
-        (_LANES, "        a0 = h0 > 0.0\n        a1 = h1 > 0.0\n        a2 = h2 > 0.0\n",
+        (_EXACT_LANES, "        a0 = h0 > 0.0\n        a1 = h1 > 0.0\n        a2 = h2 > 0.0\n",
          "        a0 = (h0 > 0.0) | (h1 > 0.0) | (h2 > 0.0)\n        a1 = a0\n        a2 = a0\n")],
     # cells not capped at their share: the single-pass sum again (the walks,
     # the exact sum, a scene, a skinned frame's kept and walked covers)
@@ -118,7 +119,7 @@ MUTANTS = {
         ("scene/receiving.py",
          "            saturated = np.minimum(dequantized(self.cover), capacity)\n",
          "            saturated = dequantized(self.cover)\n"),
-        ("hierarchical.py", "        saturated = np.minimum(cover, capacity)\n",
+        ("piece_frames.py", "        saturated = np.minimum(cover, capacity)\n",
          "        saturated = cover\n")],
     # buried receivers left open
     "inside-test-dropped": [
@@ -135,7 +136,7 @@ MUTANTS = {
     "back-faces-counted": [
         (_FORM_FACTORS, "    if two_sided:\n        height = abs(height)\n",
          "    height = abs(height)\n"),
-        (_LANES, "    height = abs(height) if two_sided else height\n",
+        (_EXACT_LANES, "    height = abs(height) if two_sided else height\n",
          "    height = abs(height)\n"),
         (_LANES, "    return (not two_sided) & (facing > 0.0)",
          "    return False & (facing > 0.0)")],
@@ -143,8 +144,7 @@ MUTANTS = {
     # surface search, so the offset is never clamped
     "offset-clamp-dropped": [
         ("hierarchical.py",
-         "                                      default_offset(vertices, self.offset), "
-         "tree_hits(h, d),\n",
+         "                                      default_offset(vertices, self.offset), hits,\n",
          "                                      default_offset(vertices, self.offset), None,\n")],
     # rays uniform over the hemisphere instead of cosine-weighted (libigl's bias)
     "rays-uniform": [("raytrace.py", "            rad = math.sqrt(u)\n",

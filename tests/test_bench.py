@@ -483,4 +483,4 @@ def test_profile_study_samples_the_walk():
     share = {r["function"]: r["share"] for r in rows}
     assert 0.95 <= sum(share.values()) <= 1.05
     walk = sum(v for k, v in share.items() if k == "parallel loop" or k.startswith("solver."))
-    assert walk > 0.3 and "solver.lanes.exact_terms" in share
+    assert walk > 0.3 and "solver.exact_lanes.exact_terms" in share

@@ -631,13 +631,14 @@ def test_a_polygon_of_tiny_form_factor_goes_into_one_cell():
 @pytest.mark.parametrize("layout", [(4, 12), (6, 12)])
 def test_centre_cells_are_the_cells_a_tiny_exact_deposit_goes_into(layout):
     # the walk finds the one cell of each lane's tiny exact deposit in a loop
-    # over the lanes (solver.lanes.centre_cells); deposit_polygon, given the
+    # over the lanes (solver.exact_lanes.centre_cells); deposit_polygon, given the
     # clipped polygon, must lay that value into that cell and nowhere else.
     # Triangles all above, clipped to a triangle and to a quad; frames tilted
     from objao.kernels import clip_triangle_to_hemisphere
     from objao.kernels.cells import tiny_value
+    from objao.solver.exact_lanes import centre_cells
     from objao.solver.lanes import (B_X, B_Y, B_Z, CELL, LANE_ROWS, N_X, N_Y, N_Z, P_X, P_Y, P_Z,
-                                    T_X, T_Y, T_Z, VALUE, centre_cells)
+                                    T_X, T_Y, T_Z, VALUE)
     from objao.solver.packets import LANES
     cells = cell_layout(*layout)
     ncells = cells.rings * cells.sectors

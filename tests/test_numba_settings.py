@@ -17,7 +17,7 @@ _CHILD = r"""
 import json, sys
 import numpy as np
 from objao import _numba
-from objao.solver import lanes
+from objao.solver import exact_lanes, lanes
 rng = np.random.default_rng(7)
 ln = lanes.lane_block()
 L = lanes.LANES
@@ -30,8 +30,8 @@ ln[lanes.FAR * L:(lanes.FAR + 1) * L] = rng.uniform(0.0, 0.9, L)
 ln[lanes.TOTAL * L:(lanes.TOTAL + 1) * L] = 0.0
 corners = rng.normal(size=(1, 3, 3)) * 2.0
 few = ln.copy()
-lanes.exact_terms(ln, corners, 0, 1.0, False, 0.0, 0, lanes.LANES)
-lanes.exact_terms(few, corners, 0, 1.0, False, 0.0, 0, 2)
+exact_lanes.exact_terms(ln, corners, 0, 1.0, False, 0.0, 0, lanes.LANES)
+exact_lanes.exact_terms(few, corners, 0, 1.0, False, 0.0, 0, 2)
 twice = {}
 if sys.argv[1:] == ["call"]:
     # a default call (two closed parts, one inside the other: the inside test

@@ -315,8 +315,8 @@ def test_exact_terms_of_a_few_lanes_equal_all_lanes():
     # exactly, else all sixteen in one loop: the same terms to the last bit,
     # each lane's the exact form factor times its weights (triangle_form_factor)
     from objao.kernels import triangle_form_factor
-    from objao.solver.lanes import (FAR, FEW_EXACT_LANES, N_X, P_X, TOTAL, TRI_W, VALUE,
-                                    exact_terms, lane_block)
+    from objao.solver.exact_lanes import FEW_EXACT_LANES, exact_terms
+    from objao.solver.lanes import FAR, N_X, P_X, TOTAL, TRI_W, VALUE, lane_block
     rng = np.random.default_rng(11)
     poly = np.empty((4, 3))
     for trial in range(40):

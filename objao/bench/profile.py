@@ -55,7 +55,7 @@ REFERENCE_COUNTS = "numba refcounts (NRT_incref, decref)"
 
 def function_name(symbol):
     """A short, readable name for a sampled symbol: ``module.function`` of a
-    numba function (``solver.lanes.exact_terms``), ``parallel loop`` for the
+    numba function (``solver.exact_lanes.exact_terms``), ``parallel loop`` for the
     body of a ``prange`` (the walk's packet loop), else ``None`` (not compiled
     by numba)."""
     if _PARFOR in symbol:

@@ -33,7 +33,8 @@ __all__ = ["KERNEL_MODULES", "WARM_UPS", "instruction_counts", "inspect_kernels"
 COMMAND = "simd"
 HELP = "packed (SIMD) instructions in the assembly of the walks' lane loops, per kernel"
 
-KERNEL_MODULES = ("objao.solver.lanes", "objao.solver.deposits", "objao.solver.winding",
+KERNEL_MODULES = ("objao.solver.lanes", "objao.solver.exact_lanes", "objao.solver.deposits",
+                  "objao.solver.winding",
                   "objao.solver.segments", "objao.solver.walk")
 WARM_UPS = ("solve", "lanes")
 

@@ -408,7 +408,7 @@ def log_exact(ln, m, i, cov, corners, fans, exact_tri, exact_value, counts, loca
               samples, share, grid, split_cells, split_weights):
     """Log each lane's exact VALUE of triangle ``i`` (``i < 0``: fan triangle
     ``-1 - i`` of a polygon node) and its row CELL (the one cell a tiny
-    deposit goes into, else -1; :func:`lanes.centre_cells`). Inlined into
+    deposit goes into, else -1; :func:`exact_lanes.centre_cells`). Inlined into
     the walk, as :func:`log_far` is and for the same reason."""
     L = LANES
     active = 0

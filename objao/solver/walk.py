@@ -33,10 +33,10 @@ from ..kernels import GRID_SCRATCH, node_term_coefficients, open_moment, split_s
 from .common import VIS_CELLS, _bent_arguments, _cells_argument, _frame, _saturated
 from .deposits import (LOG_ENTRIES, deposit_cells, deposit_exact, deposit_log, held_log,
                        log_exact, log_far, replay_exact, replay_log, take_held)
-from .lanes import (ALL_PIECES, NEAR, PIECE, TOTAL, centre_cells, classify, count_exact,
-                    decide_node, decide_triangle, exact_terms, fan_lanes, far_terms,
-                    image_normal, lane_block, packet_bound, point_terms, restrict_to_pieces,
-                    take_polygon)
+from .exact_lanes import centre_cells, exact_terms
+from .lanes import (ALL_PIECES, NEAR, PIECE, TOTAL, classify, count_exact, decide_node,
+                    decide_triangle, fan_lanes, far_terms, image_normal, lane_block,
+                    packet_bound, point_terms, restrict_to_pieces, take_polygon)
 from .packets import LANES, morton_order, packet_starts
 from ..kernels import RINGS, SECTORS, SPLAT_FROM, auto_element_eps, auto_splat, cell_layout
 from ..kernels.cells import tiny_value
