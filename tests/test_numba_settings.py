@@ -67,8 +67,11 @@ if sys.argv[1:] == ["call"]:
             counted["walk loop"] = increfs(ir, "numba_parfor_gufunc", repeated=True)
     # (decide_node and decide_triangle are inlined into the walk's loop,
     # which the first count covers)
-    for kernel in ("far_terms", "point_terms", "exact_terms", "fan_lanes", "count_exact"):
-        dispatcher = getattr(lane_kernels, kernel)
+    from objao.solver import exact_lanes
+    for module, kernel in ((lane_kernels, "far_terms"), (lane_kernels, "point_terms"),
+                           (exact_lanes, "exact_terms"), (lane_kernels, "fan_lanes"),
+                           (lane_kernels, "count_exact")):
+        dispatcher = getattr(module, kernel)
         for ir in dispatcher.inspect_llvm().values():
             counted[kernel] = increfs(ir, kernel)
     for ir in segments._segments_met.inspect_llvm().values():
