@@ -70,6 +70,18 @@ def _strays(rot, t, rest, frames):
     return out
 
 
+@jit_serial(inline=True)
+def _stray2(rot, t, k, rest, i, x, y, z):
+    """Squared distance from (x, y, z) to where motion ``k`` (rot, t) takes
+    rest vertex ``i``."""
+    d2 = 0.0
+    for a, target in enumerate((x, y, z)):
+        moved = (rot[k, a, 0] * rest[i, 0] + rot[k, a, 1] * rest[i, 1]
+                 + rot[k, a, 2] * rest[i, 2] + t[k, a])
+        d2 += (moved - target) ** 2
+    return d2
+
+
 @jit_serial
 def _strays_kernel(rot, t, rest, frames, out):
     # a loop, not numpy: the (F, V, 3) temporaries of the expression made a
@@ -77,12 +89,8 @@ def _strays_kernel(rot, t, rest, frames, out):
     for i in range(rest.shape[0]):
         worst = 0.0
         for f in range(frames.shape[0]):
-            d2 = 0.0
-            for a in range(3):
-                moved = (rot[f, a, 0] * rest[i, 0] + rot[f, a, 1] * rest[i, 1]
-                         + rot[f, a, 2] * rest[i, 2] + t[f, a])
-                d2 += (moved - frames[f, i, a]) ** 2
-            worst = max(worst, d2)
+            worst = max(worst, _stray2(rot, t, f, rest, i, frames[f, i, 0], frames[f, i, 1],
+                                       frames[f, i, 2]))
         out[i] = np.sqrt(worst)
 
 
@@ -243,9 +251,5 @@ def _piece_strays(rest, v, piece, rot, t, stray):
         p = piece[i]
         if p < 0:
             continue
-        d2 = 0.0
-        for a in range(3):
-            moved = (rot[p, a, 0] * rest[i, 0] + rot[p, a, 1] * rest[i, 1]
-                     + rot[p, a, 2] * rest[i, 2] + t[p, a])
-            d2 += (moved - v[i, a]) ** 2
-        stray[p] = max(stray[p], np.sqrt(d2))
+        stray[p] = max(stray[p], np.sqrt(_stray2(rot, t, p, rest, i, v[i, 0], v[i, 1],
+                                                 v[i, 2])))

@@ -14,7 +14,7 @@ from ..kernels.cells import _ONE_CELL as ONE_CELL
 from ..kernels.cells import add_splat, splat_cells
 from .common import _hidden
 from .lanes import (B_X, B_Y, B_Z, CELL, D_X, D_Y, N_X, N_Y, N_Z, P_X, P_Y, P_Z, SPREAD, T_X,
-                    T_Y, T_Z, TOTAL, U_X, U_Y, U_Z, VALUE)
+                    T_Y, T_Z, TOTAL, U_X, U_Y, U_Z, VALUE, lanes_with_value)
 from .packets import LANES, lowest_lane
 
 __all__ = ["deposit_exact", "deposit_cells", "LOG_ENTRIES", "deposit_log", "log_far", "held_log",
@@ -137,9 +137,7 @@ def log_far(ln, m, cov, far, counts, cells, rings, sectors, cell_size, enx, eny,
     L = LANES
     single = ONE_CELL * cell_size
     tiny = tiny_value(cell_size)
-    active = 0
-    for l in range(m):
-        active |= (1 << l) if ln[VALUE * L + l] > 0.0 else 0
+    active = lanes_with_value(ln, m)
     while active != 0:
         l = lowest_lane(active)
         active &= active - 1
@@ -411,9 +409,7 @@ def log_exact(ln, m, i, cov, corners, fans, exact_tri, exact_value, counts, loca
     deposit goes into, else -1; :func:`exact_lanes.centre_cells`). Inlined into
     the walk, as :func:`log_far` is and for the same reason."""
     L = LANES
-    active = 0
-    for l in range(m):
-        active |= (1 << l) if ln[VALUE * L + l] > 0.0 else 0
+    active = lanes_with_value(ln, m)
     while active != 0:
         l = lowest_lane(active)
         active &= active - 1

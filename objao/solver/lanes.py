@@ -395,6 +395,18 @@ def count_exact(ln, exact_count, triangles):
         exact_count[l] += triangles if (ln[TRI_W * L + l] > 0.0) & (ln[FAR * L + l] < 1.0) else 0
 
 
+@jit_serial(inline=True)
+def lanes_with_value(ln, m):
+    """A mask of the first ``m`` lanes whose VALUE is above 0 (bit ``l`` for
+    lane ``l``), for loops that take their lanes from it
+    (:func:`objao.solver.packets.lowest_lane`)."""
+    L = LANES
+    active = 0
+    for l in range(m):
+        active |= (1 << l) if ln[VALUE * L + l] > 0.0 else 0
+    return active
+
+
 @jit_serial
 def lane_block():
     """A packet's lane block, zeroed."""

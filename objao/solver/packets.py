@@ -25,9 +25,9 @@ def lowest_lane(mask):
     ``l``; not 0). A loop over a packet's active lanes takes them from a mask
     this way, one lowest bit at a time, instead of testing each of the 16
     lanes: which lanes have work at a node is close to random at a packet's
-    edge, and a branch per lane is then mispredicted about half the time
-    (a logged far-field entry 95 -> 53 ns a call on the elephant's own
-    lanes, a quarter of them active)."""
+    edge, and a branch per lane is then mispredicted often (a call of the
+    far-field log on the elephant's own lanes, a quarter of them active:
+    96-152 -> 74-81 ns; docs/results/active_lanes_from_a_mask_2026-12-25.py)."""
     return (int(mask) & -int(mask)).bit_length() - 1
 
 
